@@ -1,0 +1,220 @@
+"""Dict <-> frozen-dataclass conversion with validation that names the field.
+
+Every scenario component is a frozen dataclass. ``from_data`` builds one from a plain
+mapping (as read from YAML), rejecting unknown keys with a "did you mean" hint, and
+``to_data`` turns it back into plain Python types so that a round trip is exact.
+Polymorphic lists (faults, attacks, plant terms) carry a ``kind`` key that selects the
+class from a registry.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+class ScenarioError(ValueError):
+    """A scenario value is invalid; the message names the field, the value and what is allowed."""
+
+
+def did_you_mean(word: str, options: Sequence[str]) -> str:
+    """Return ``"; did you mean 'x'?"`` for the closest option, or ``""``."""
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
+    return f"; did you mean '{close[0]}'?" if close else ""
+
+
+def unknown_key_error(where: str, key: str, allowed: Sequence[str]) -> ScenarioError:
+    return ScenarioError(
+        f"unknown {where} field '{key}'{did_you_mean(key, allowed)} "
+        f"(allowed: {', '.join(sorted(allowed))})"
+    )
+
+
+# --------------------------------------------------------------------------- checks
+def check_finite(name: str, value: float) -> None:
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    if not math.isfinite(value):
+        raise ScenarioError(f"{name} = {value!r} is not allowed: it must be finite")
+
+
+def check_range(
+    name: str,
+    value: float,
+    low: float = -math.inf,
+    high: float = math.inf,
+    *,
+    low_open: bool = False,
+    high_open: bool = False,
+    allow_inf: bool = False,
+) -> None:
+    """Raise a ``ScenarioError`` unless ``low <= value <= high`` (or open bounds)."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    if math.isnan(value) or (not allow_inf and math.isinf(value)):
+        raise ScenarioError(f"{name} = {value!r} is not allowed: it must be finite")
+    bad_low = value <= low if low_open else value < low
+    bad_high = value >= high if high_open else value > high
+    if bad_low or bad_high:
+        lb = "(" if low_open else "["
+        hb = ")" if high_open else "]"
+        raise ScenarioError(f"{name} = {value!r} is out of range; allowed: {lb}{low}, {high}{hb}")
+
+
+def check_choice(name: str, value: Any, allowed: Sequence[str]) -> None:
+    if value not in allowed:
+        hint = did_you_mean(str(value), allowed) if isinstance(value, str) else ""
+        raise ScenarioError(
+            f"{name} = {value!r} is not allowed{hint}; allowed: {', '.join(map(repr, allowed))}"
+        )
+
+
+# --------------------------------------------------------------------------- conversion
+_REGISTRIES: dict[type, dict[str, type]] = {}
+
+
+def register(base: type, kind: str):
+    """Class decorator: register ``cls`` under ``kind`` for the polymorphic ``base``."""
+
+    def deco(cls: type) -> type:
+        _REGISTRIES.setdefault(base, {})[kind] = cls
+        cls.kind = kind  # type: ignore[attr-defined]
+        return cls
+
+    return deco
+
+
+def registry(base: type) -> dict[str, type]:
+    return _REGISTRIES.setdefault(base, {})
+
+
+def _convert(tp: Any, value: Any, path: str) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        non_none = [a for a in args if a is not type(None)]
+        errors = []
+        for a in non_none:
+            try:
+                return _convert(a, value, path)
+            except (TypeError, ValueError) as exc:
+                errors.append(exc)
+        raise errors[-1]
+    if origin is typing.Literal:
+        check_choice(path, value, args)
+        return value
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise TypeError(f"{path} must be a mapping, got {value!r}")
+        kt, vt = args
+        return {_convert(kt, k, path): _convert(vt, v, f"{path}.{k}") for k, v in value.items()}
+    if origin is tuple:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+            raise TypeError(f"{path} must be a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ScenarioError(f"{path} must have {len(args)} entries, got {len(value)}")
+        return tuple(_convert(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if isinstance(tp, type) and tp in _REGISTRIES:
+        return build_kind(tp, value, path)
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        return from_data(tp, value, path)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, str):
+                try:
+                    return float(value)  # YAML writes ".inf" but users write "inf"
+                except ValueError:
+                    pass
+            raise TypeError(f"{path} must be a number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                return int(value)
+            raise TypeError(f"{path} must be an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise TypeError(f"{path} must be true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise TypeError(f"{path} must be a string, got {value!r}")
+        return value
+    return value
+
+
+def build_kind(base: type, value: Any, path: str) -> Any:
+    """Build a registered subclass of ``base`` from ``{"kind": name, ...}``."""
+    if isinstance(value, base):
+        return value
+    if not isinstance(value, Mapping):
+        raise TypeError(f"{path} must be a mapping with a 'kind' key, got {value!r}")
+    kinds = registry(base)
+    if "kind" not in value:
+        raise ScenarioError(f"{path} needs a 'kind'; allowed: {', '.join(sorted(kinds))}")
+    kind = value["kind"]
+    if kind not in kinds:
+        raise ScenarioError(
+            f"{path}.kind = {kind!r} is unknown{did_you_mean(str(kind), list(kinds))}; "
+            f"allowed: {', '.join(sorted(kinds))}"
+        )
+    rest = {k: v for k, v in value.items() if k != "kind"}
+    return from_data(kinds[kind], rest, path)
+
+
+def from_data(cls: type[T], data: Mapping[str, Any] | None, path: str = "") -> T:
+    """Build the dataclass ``cls`` from ``data``, validating every key."""
+    if data is None:
+        data = {}
+    if not isinstance(data, Mapping):
+        raise TypeError(f"{path or cls.__name__} must be a mapping, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    kwargs = {}
+    for key, value in data.items():
+        where = f"{path}.{key}" if path else str(key)
+        if key not in fields:
+            label = path or cls.__name__
+            raise unknown_key_error(f"{label}", str(key), list(fields))
+        kwargs[key] = _convert(hints[key], value, where)
+    try:
+        return cls(**kwargs)
+    except ScenarioError as exc:
+        if path and not str(exc).startswith(path):
+            raise ScenarioError(f"{path}: {exc}") from None
+        raise
+
+
+def to_data(obj: Any) -> Any:
+    """Plain-Python (YAML-safe) form of a scenario component; inverse of ``from_data``."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        out: dict[str, Any] = {}
+        if hasattr(type(obj), "kind") and any(type(obj) in r.values() for r in _REGISTRIES.values()):
+            out["kind"] = type(obj).kind
+        for f in dataclasses.fields(obj):
+            if f.init:
+                out[f.name] = to_data(getattr(obj, f.name))
+        return out
+    if isinstance(obj, tuple):
+        return [to_data(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_data(v) for k, v in obj.items()}
+    if isinstance(obj, float) and math.isinf(obj):
+        return obj
+    return obj

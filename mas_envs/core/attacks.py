@@ -1,0 +1,253 @@
+"""Cyber attacks (MODEL.md §4): sensor deception, control-channel deception, DoS.
+
+* Sensor / communication deception (eq. 2.2): ``x̄_ik = (1 + Γ_i(t))·x_ik + a_ik(t)`` with
+  multiplicative terms ``Γ = amp·sin(w1 t + phase)·cos(w2 t)`` (paper: 0.1 sin(t) cos(2t) on
+  10–18 s) and additive false-data injection ``a = offset + amp·sin(w1 t + phase)``.
+* Control-channel deception (eq. 2.3): ``ũ_i = d_i(t)·u_i + Ω_i(x_i, t)`` with ``d`` a
+  product of piecewise-constant gains (``d < 0`` reverses the control direction) and
+  ``Ω = amp·sin(freq·t + state_coef·x_i1 + phase)``, bounded by ``|amp|``.
+* DoS on links: during attack intervals a follower receives nothing on the attacked links and
+  holds the last value it received (:mod:`mas_envs.core.network`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from mas_envs.config._data import ScenarioError, check_finite, check_range, register
+from mas_envs.core.windowed import Windowed
+
+SENSOR_GENERIC = ("additive", "amp", "w1", "phase", "w2", "offset", "state_mask", "onset", "end")
+CHANNEL_GAIN_GENERIC = ("outside", "inside", "onset", "end")
+INJECTION_GENERIC = ("amp", "freq", "state_coef", "phase", "onset", "end")
+SENSOR_NEUTRAL = np.array([0.0, 0, 0, 0, 0, 0, 0, 0, np.inf])
+CHANNEL_GAIN_NEUTRAL = np.array([1.0, 1.0, 0.0, np.inf])
+INJECTION_NEUTRAL = np.array([0.0, 0, 0, 0, 0, np.inf])
+
+
+def _mask(states: tuple[int, ...]) -> float:
+    return float(sum(1 << (k - 1) for k in states)) if states else -1.0  # -1: every state
+
+
+class SensorAttack(Windowed):
+    """Base of the deception attacks on measured / transmitted states."""
+
+    generic: ClassVar[tuple[str, ...]] = SENSOR_GENERIC
+
+
+class ChannelAttack(Windowed):
+    """Base of the deception attacks on the control channel."""
+
+
+def _check_states(kind: str, states: tuple[int, ...]) -> None:
+    for k in states:
+        if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= 30:
+            raise ScenarioError(f"{kind} states contains {k!r}; allowed: state indices 1..m")
+
+
+@register(SensorAttack, "multiplicative")
+@dataclass(frozen=True)
+class MultiplicativeDeception(SensorAttack):
+    """Γ_i(t) = amplitude·sin(w1·t + phase)·cos(w2·t) (eq. 2.2; paper: 0.1, 1, 0, 2)."""
+
+    amplitude: float = 0.1
+    w1: float = 1.0
+    phase: float = 0.0
+    w2: float = 2.0
+    states: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("amplitude", "w1", "phase", "w2"):
+            check_finite(f"multiplicative {name}", getattr(self, name))
+        _check_states(self.kind, self.states)
+
+    def rows(self, v, agent):
+        n = len(v["onset"])
+        z = np.zeros(n)
+        mask = np.full(n, _mask(self.states))
+        cols = [z, v["amplitude"], v["w1"], v["phase"], v["w2"], z, mask, v["onset"], v["end"]]
+        return np.stack(cols, axis=1)
+
+
+@register(SensorAttack, "additive")
+@dataclass(frozen=True)
+class AdditiveInjection(SensorAttack):
+    """False-data injection a_i(t) = offset + amplitude·sin(freq·t + phase)."""
+
+    offset: float = 0.1
+    amplitude: float = 0.0
+    freq: float = 1.0
+    phase: float = 0.0
+    states: tuple[int, ...] = (1,)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("offset", "amplitude", "freq", "phase"):
+            check_finite(f"additive {name}", getattr(self, name))
+        _check_states(self.kind, self.states)
+
+    def rows(self, v, agent):
+        n = len(v["onset"])
+        z, one = np.zeros(n), np.ones(n)
+        mask = np.full(n, _mask(self.states))
+        cols = [one, v["amplitude"], v["freq"], v["phase"], z, v["offset"], mask, v["onset"], v["end"]]
+        return np.stack(cols, axis=1)
+
+
+@register(ChannelAttack, "gain")
+@dataclass(frozen=True)
+class ChannelGain(ChannelAttack):
+    """d_i = gain inside the window, 1 outside (gain = -1: reversed control direction)."""
+
+    generic: ClassVar[tuple[str, ...]] = CHANNEL_GAIN_GENERIC
+    gain: float = -1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_finite("channel gain", self.gain)
+        if self.gain == 0:
+            raise ScenarioError("channel gain = 0 is not allowed: use a 'stuck' gain fault")
+
+    def rows(self, v, agent):
+        return np.stack([np.ones_like(v["gain"]), v["gain"], v["onset"], v["end"]], axis=1)
+
+
+@register(ChannelAttack, "sign-switch")
+@dataclass(frozen=True)
+class SignSwitch(ChannelAttack):
+    """d_i switches from ``before`` to ``after`` at ``onset`` (outside the paper's theory)."""
+
+    generic: ClassVar[tuple[str, ...]] = CHANNEL_GAIN_GENERIC
+    onset: float = 10.0
+    before: float = 1.0
+    after: float = -1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("before", "after"):
+            check_finite(f"sign-switch {name}", getattr(self, name))
+            if getattr(self, name) == 0:
+                raise ScenarioError(f"sign-switch {name} = 0 is not allowed; it must be nonzero")
+
+    def rows(self, v, agent):
+        return np.stack([v["before"], v["after"], v["onset"], v["end"]], axis=1)
+
+
+@register(ChannelAttack, "injection")
+@dataclass(frozen=True)
+class BoundedInjection(ChannelAttack):
+    """Ω_i(x_i, t) = amplitude·sin(freq·t + state_coef·x_i1 + phase), |Ω| <= |amplitude|."""
+
+    generic: ClassVar[tuple[str, ...]] = INJECTION_GENERIC
+    amplitude: float = 0.5
+    freq: float = 1.0
+    state_coef: float = 1.0
+    phase: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("amplitude", "freq", "state_coef", "phase"):
+            check_finite(f"injection {name}", getattr(self, name))
+
+    def rows(self, v, agent):
+        cols = [v["amplitude"], v["freq"], v["state_coef"], v["phase"], v["onset"], v["end"]]
+        return np.stack(cols, axis=1)
+
+
+@dataclass(frozen=True)
+class DoSAttack:
+    """Denial of service on communication links.
+
+    ``intervals`` gives explicit ``(start, end)`` attack intervals; otherwise they are drawn per
+    episode (seeded) on ``[onset, end)``: alternating quiet and attack periods with exponential
+    lengths, attack mean ``mean_duration`` and quiet mean ``mean_duration·(1 - d)/d`` so that the
+    long-run fraction of attacked time is the ``duty_cycle`` d. ``links`` lists ``(i, j)`` pairs
+    (i receives from j, j = 0 the leader); empty means every link. ``per_link`` draws an
+    independent schedule per link instead of one shared by all.
+    """
+
+    duty_cycle: float = 0.3
+    mean_duration: float = 0.5
+    intervals: tuple[tuple[float, float], ...] = ()
+    links: tuple[tuple[int, int], ...] = ()
+    per_link: bool = False
+    onset: float = 0.0
+    end: float = math.inf
+
+    def __post_init__(self) -> None:
+        check_range("dos duty_cycle", self.duty_cycle, 0.0, 1.0, low_open=True, high_open=True)
+        check_range("dos mean_duration", self.mean_duration, 0.0, low_open=True)
+        check_range("dos onset", self.onset, 0.0)
+        check_range("dos end", self.end, 0.0, allow_inf=True)
+        for a, b in self.intervals:
+            if not (0 <= a < b):
+                raise ScenarioError(f"dos interval ({a}, {b}) is not allowed; need 0 <= start < end")
+        for i, j in self.links:
+            if i < 1 or j < 0 or i == j:
+                raise ScenarioError(
+                    f"dos link ({i}, {j}) is not allowed; need receiver i >= 1, sender j >= 0 "
+                    "(0 = leader), i != j"
+                )
+
+    def draw_intervals(
+        self, n_env: int, n_groups: int, horizon: float, rng: np.random.Generator
+    ) -> np.ndarray:
+        """Attack intervals ``(E, G, K, 2)`` (padded with ``inf``)."""
+        if self.intervals:
+            iv = np.asarray(self.intervals, float)
+            return np.broadcast_to(iv, (n_env, n_groups) + iv.shape).copy()
+        stop = min(self.end, horizon)
+        quiet_mean = self.mean_duration * (1 - self.duty_cycle) / self.duty_cycle
+        lists = []
+        for _ in range(n_env * n_groups):
+            t, ivs = self.onset, []
+            while True:
+                t += rng.exponential(quiet_mean)
+                if t >= stop:
+                    break
+                d = rng.exponential(self.mean_duration)
+                ivs.append((t, min(t + d, stop)))
+                t += d
+            lists.append(ivs)
+        k = max(1, max(len(v) for v in lists))
+        out = np.full((n_env * n_groups, k, 2), np.inf)
+        for r, ivs in enumerate(lists):
+            if ivs:
+                out[r, : len(ivs)] = ivs
+        return out.reshape(n_env, n_groups, k, 2)
+
+
+@dataclass(frozen=True)
+class AttackConfig:
+    """The attacks of a scenario."""
+
+    sensor: tuple[SensorAttack, ...] = ()
+    channel: tuple[ChannelAttack, ...] = ()
+    dos: DoSAttack | None = None
+
+
+def sensor_signals(rows: np.ndarray, t: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Γ and a, each ``(E, N, m)``, from sensor rows ``(E, N, K, 9)`` at times ``t`` ``(E,)``."""
+    add, amp, w1, ph, w2, off, mask, on, end = np.moveaxis(rows, -1, 0)
+    tt = t[:, None, None]
+    active = (tt >= on) & (tt < end)
+    val = np.where(active, amp * np.sin(w1 * tt + ph) * np.cos(w2 * tt) + off, 0.0)
+    bits = np.arange(m)
+    imask = mask.astype(np.int64)
+    in_state = (mask[..., None] < 0) | (((imask[..., None] >> bits) & 1) == 1)  # (E,N,K,m)
+    contrib = val[..., None] * in_state
+    is_add = (add > 0.5)[..., None]
+    gamma = np.where(is_add, 0.0, contrib).sum(axis=2)
+    offset = np.where(is_add, contrib, 0.0).sum(axis=2)
+    return gamma, offset
+
+
+def dos_blocked(intervals: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``(E, G)`` True where a DoS interval covers ``t`` ``(E,)``."""
+    tt = t[:, None, None]
+    return np.any((intervals[..., 0] <= tt) & (tt < intervals[..., 1]), axis=-1)

@@ -1,0 +1,253 @@
+"""The batched simulation core: ``E`` independent envs of ``N`` followers of order ``m``.
+
+Every array carries the env axis first: states ``(E, N, m)``, commands ``(E, N)``,
+observations ``(E, N, obs_dim)``. Each env has its own ``numpy.random.Generator``, seeded
+at :meth:`BatchedCore.reset`; all its random draws (initial state, fault and attack
+parameters, DoS schedule) come from it in a fixed order, so env ``e`` reset with seed ``s``
+is identical to a single env reset with seed ``s``. The facades (PettingZoo, Gymnasium, SB3
+VecEnv) only reshape and name what this class computes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mas_envs.core import kernel
+from mas_envs.core.attacks import (
+    CHANNEL_GAIN_NEUTRAL,
+    INJECTION_NEUTRAL,
+    SENSOR_NEUTRAL,
+    BoundedInjection,
+    sensor_signals,
+)
+from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
+from mas_envs.core.network import Network
+from mas_envs.core.observation import observation_layout, observation_size
+from mas_envs.core.plant import compile_plant
+from mas_envs.core.windowed import compile_terms
+from mas_envs.scenario import Scenario
+
+_OBS_CLIP = 1e6  # observations stay finite even after divergence
+
+
+@dataclass
+class StepResult:
+    """Arrays of one batched step (fresh arrays every step).
+
+    ``obs`` ``(E, N, D)`` float32, ``reward`` ``(E, N)``, ``terminated`` / ``truncated`` /
+    ``diverged`` ``(E,)``, ``time`` ``(E,)`` after the step, true ``state`` ``(E, N, m)`` and
+    ``tracking_error`` ``(E, N)`` after the step, ``u_commanded`` / ``u_applied`` ``(E, N)``
+    and ``signals`` ``(E, N, 5)`` = (ρ, ζ, d, Ω, u_applied) over the step (at its start),
+    ``gamma`` / ``injection`` ``(E, N, m)`` the sensor deception at the new time.
+    """
+
+    obs: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    diverged: np.ndarray
+    time: np.ndarray
+    state: np.ndarray
+    tracking_error: np.ndarray
+    u_commanded: np.ndarray
+    u_applied: np.ndarray
+    signals: np.ndarray
+    gamma: np.ndarray
+    injection: np.ndarray
+
+
+class BatchedCore:
+    """Simulate ``n_envs`` copies of ``scenario`` in lockstep arrays."""
+
+    def __init__(self, scenario: Scenario, n_envs: int = 1):
+        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs = {n_envs!r} is not allowed; allowed: an integer >= 1")
+        self.scenario = sc = scenario
+        self.n_envs = E = int(n_envs)
+        self.n_agents = N = sc.n_agents
+        self.m = m = sc.order
+        self.a, self.b = sc.graph.matrices(N)
+        self.codes, self.params, self.dist = compile_plant(sc.plant, N)
+        self.layout = observation_layout(N, m, sc.graph.mode)
+        self.obs_dim = observation_size(self.layout)
+        self.network = Network(E, self.a, self.b, m, sc.graph.mode, sc.attacks.dos)
+        channel_gains = tuple(c for c in sc.attacks.channel if not isinstance(c, BoundedInjection))
+        injections = tuple(c for c in sc.attacks.channel if isinstance(c, BoundedInjection))
+        self._components = (
+            ("gain", sc.faults.gain, GAIN_NEUTRAL),
+            ("bias", sc.faults.bias, BIAS_NEUTRAL),
+            ("sensor", sc.attacks.sensor, SENSOR_NEUTRAL),
+            ("chgain", channel_gains, CHANNEL_GAIN_NEUTRAL),
+            ("inj", injections, INJECTION_NEUTRAL),
+        )
+        self._randomised = any(c.randomize for _, items, _ in self._components for c in items)
+        for name, items, neutral in self._components:
+            # placeholder rows; randomised components are redrawn per env at reset
+            rows = compile_terms(items, len(neutral), 1, N, np.random.default_rng(0), neutral)
+            setattr(self, name, np.repeat(rows, E, axis=0))
+        self._has_sensor = bool(sc.attacks.sensor)
+        self._x0 = np.asarray(sc.initial_state.values, float) if not sc.random_init else None
+        self._low, self._high = sc.initial_state.bounds(m)
+        self.rngs = [np.random.default_rng() for _ in range(E)]
+        self.x = np.zeros((E, N, m))
+        self.steps = np.zeros(E, dtype=np.int64)
+        self.u_prev = np.zeros((E, N))
+        self.diverged = np.zeros(E, bool)
+        self._active = np.ones(E, bool)
+        self._needs_reset = True
+        self._sig = np.zeros((E, N, 5))
+        kernel.warm_up()
+
+    # ------------------------------------------------------------------ time
+    @property
+    def time(self) -> np.ndarray:
+        return self.steps * self.scenario.control_dt
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seeds=None, mask: np.ndarray | None = None) -> np.ndarray:
+        """Reset the envs in ``mask`` (default all); ``seeds`` is ``None``, an int (env ``e``
+        of the reset ones gets ``seed + e``... see below) or a sequence with one seed (or
+        ``None``) per reset env. Returns the observations ``(E, N, D)`` of all envs.
+
+        An int seed ``s`` seeds env ``e`` with ``s + e`` (SB3's VecEnv convention), so a
+        single env reset with ``s`` matches env 0.
+        """
+        idx = np.arange(self.n_envs) if mask is None else np.flatnonzero(mask)
+        if seeds is None or isinstance(seeds, (int, np.integer)):
+            seed_list = [None if seeds is None else int(seeds) + int(e) for e in idx]
+        else:
+            seed_list = list(seeds)
+            if len(seed_list) != len(idx):
+                raise ValueError(f"got {len(seed_list)} seeds for {len(idx)} envs to reset")
+        sc = self.scenario
+        for e, seed in zip(idx, seed_list):
+            if seed is not None or self._needs_reset:
+                self.rngs[e] = np.random.default_rng(seed)
+            rng = self.rngs[e]
+            if self._x0 is None:
+                self.x[e] = rng.uniform(self._low, self._high, size=(self.n_agents, self.m))
+            else:
+                self.x[e] = self._x0
+            if self._randomised:
+                for name, items, neutral in self._components:
+                    if any(c.randomize for c in items):
+                        getattr(self, name)[e] = compile_terms(items, len(neutral), 1, self.n_agents, rng, neutral)[0]
+            self.network.draw(int(e), sc.duration, rng)
+        self._needs_reset = False
+        sel = np.zeros(self.n_envs, bool)
+        sel[idx] = True
+        self.steps[sel] = 0
+        self.u_prev[sel] = 0.0
+        self.diverged[sel] = False
+        self._active[sel] = True
+        self.network.clear(sel)
+        obs, *_ = self._observe(force=sel)
+        return obs
+
+    # ------------------------------------------------------------------ step
+    def step(self, u: np.ndarray) -> StepResult:
+        """Advance every env by one control step under commanded inputs ``u`` ``(E, N)``.
+
+        ``u`` is clipped to ``[-u_max, u_max]`` (actuator limit, MODEL.md §2 step 3). Envs that
+        diverged are frozen until reset.
+        """
+        if self._needs_reset:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        sc = self.scenario
+        u = np.clip(np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents), -sc.u_max, sc.u_max)
+        t0 = self.time
+        x_new = np.empty_like(self.x)
+        sig = np.empty((self.n_envs, self.n_agents, 5))
+        kernel.control_step(
+            self.x, u, t0, sc.sim_dt, sc.substeps, sc.integrator == "rk4",
+            self.codes, self.params, self.dist, self.gain, self.bias, self.chgain, self.inj,
+            self._active, x_new, sig,
+        )  # fmt: skip
+        self.x = x_new
+        self.steps = self.steps + self._active
+        with np.errstate(invalid="ignore"):
+            bad = ~np.all(np.abs(x_new) <= sc.x_limit, axis=(1, 2))  # NaN counts as bad
+        new_div = bad & self._active
+        self.diverged = self.diverged | new_div
+        self._active = ~self.diverged
+        du = u - self.u_prev * sc.u_max
+        self.u_prev = u / sc.u_max
+        obs, ref, gamma, inj = self._observe()
+        e_true = self.x[..., 0] - ref[:, None, 0]
+        rw = sc.reward
+        r = -sc.control_dt * (
+            rw.error_weight * np.minimum(e_true**2, 1e6)
+            + rw.effort_weight * (u / sc.u_max) ** 2
+            + rw.rate_weight * (du / sc.u_max) ** 2
+        )
+        r = np.where(np.isfinite(r), r, -1e6 * sc.control_dt)
+        r = r - rw.divergence_penalty * new_div[:, None]
+        if rw.team_weight:
+            r = (1 - rw.team_weight) * r + rw.team_weight * r.mean(axis=1, keepdims=True)
+        truncated = (self.steps >= sc.max_steps) & ~self.diverged
+        return StepResult(
+            obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
+            diverged=self.diverged.copy(), time=self.time, state=self.x.copy(),
+            tracking_error=e_true, u_commanded=u, u_applied=sig[..., 4].copy(), signals=sig,
+            gamma=gamma, injection=inj,
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ observation
+    def reference(self, t: np.ndarray | None = None) -> np.ndarray:
+        """``(E, m+1)`` true leader signal (y_r, ẏ_r, …) at ``t`` (default: now)."""
+        return self.scenario.reference.derivatives(self.time if t is None else t, self.m)
+
+    def measured(self, t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Measured states x̄ = (1 + Γ)·x + a (eq. 2.2) and (Γ, a), each ``(E, N, m)``."""
+        x = np.clip(np.nan_to_num(self.x, nan=0.0), -_OBS_CLIP, _OBS_CLIP)
+        if not self._has_sensor:
+            z = np.zeros_like(x)
+            return x, z, z
+        gamma, inj = sensor_signals(self.sensor, self.time if t is None else t, self.m)
+        return (1.0 + gamma) * x + inj, gamma, inj
+
+    def _observe(self, force: np.ndarray | None = None):
+        t = self.time
+        ref = self.reference(t)
+        x_meas, gamma, inj = self.measured(t)
+        net = self.network
+        net.transmit(t, x_meas, ref, force)
+        lay = self.layout
+        obs = np.empty((self.n_envs, self.n_agents, self.obs_dim), np.float32)
+        obs[..., lay["time"]] = t[:, None, None]
+        obs[..., lay["x_measured"]] = x_meas
+        obs[..., lay["ref"]] = net.leader
+        obs[..., lay["error_measured"]] = net.local_error(x_meas[..., 0])[..., None]
+        obs[..., lay["u_prev"]] = self.u_prev[..., None]
+        if self.scenario.graph.mode == "graph":
+            E, N = self.n_envs, self.n_agents
+            obs[..., lay["neighbour_states"]] = net.neighbours.reshape(E, N, N * self.m)
+            obs[..., lay["neighbour_weights"]] = self.a
+            obs[..., lay["leader_weight"]] = self.b[:, None]
+            obs[..., lay["link_fresh"]] = net.fresh
+        np.clip(obs, -_OBS_CLIP, _OBS_CLIP, out=obs)
+        return obs, ref, gamma, inj
+
+    # ------------------------------------------------------------------ snapshot
+    _STATE = ("x", "steps", "u_prev", "diverged", "_active", "_needs_reset", "gain", "bias",
+              "sensor", "chgain", "inj")  # fmt: skip
+
+    def snapshot(self) -> dict:
+        """Everything that a step changes, for exact restore (used to prove rejected calls
+        change nothing, and by users who branch rollouts)."""
+        import copy
+
+        snap = {k: copy.deepcopy(getattr(self, k)) for k in self._STATE}
+        snap["rngs"] = copy.deepcopy(self.rngs)
+        snap["network"] = copy.deepcopy(self.network.__dict__)
+        return snap
+
+    def restore(self, snap: dict) -> None:
+        import copy
+
+        for k in self._STATE:
+            setattr(self, k, copy.deepcopy(snap[k]))
+        self.rngs = copy.deepcopy(snap["rngs"])
+        self.network.__dict__.update(copy.deepcopy(snap["network"]))

@@ -1,0 +1,97 @@
+"""What each follower receives (MODEL.md §2 step 2, §4 DoS, §5 information modes).
+
+Follower i receives the transmitted (measured, possibly deceived) states x̄_j of its
+in-neighbours and, if pinned, the leader's signal (y_r, ẏ_r, …). During a DoS interval on a
+link the receiver keeps the last value it received on that link (hold-last-value). In
+``global`` mode every follower receives the leader's signal; a DoS attack there acts on that
+leader link.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mas_envs.core.attacks import DoSAttack, dos_blocked
+
+
+class Network:
+    """Received-value buffers for ``E`` envs and ``N`` followers of order ``m``."""
+
+    def __init__(self, n_env: int, a: np.ndarray, b: np.ndarray, m: int, mode: str, dos: DoSAttack | None):
+        n = len(b)
+        self.mode = mode
+        self.a, self.b = a, b
+        self.dos = dos
+        # link (i, j): i receives from j, j = 0 the leader, j >= 1 followers (column j)
+        exists = np.zeros((n, n + 1), bool)
+        exists[:, 0] = True if mode == "global" else b > 0
+        if mode == "graph":
+            exists[:, 1:] = a > 0
+        self.exists = exists
+        attacked = np.zeros((n, n + 1), bool)
+        if dos is not None:
+            if dos.links:
+                for i, j in dos.links:
+                    attacked[i - 1, j] = True
+            else:
+                attacked[:] = True
+        self.attacked = attacked & exists
+        self.n_groups = int(self.attacked.sum()) if (dos and dos.per_link) else 1
+        self.neighbours = np.zeros((n_env, n, n, m))  # received x̄_j
+        self.leader = np.zeros((n_env, n, m + 1))  # received (y_r, ..., y_r^(m))
+        self.fresh = np.ones((n_env, n, n + 1), bool)
+        self.intervals = np.full((n_env, self.n_groups, 1, 2), np.inf)
+
+    def draw(self, e: int, horizon: float, rng: np.random.Generator) -> None:
+        """Draw env ``e``'s DoS schedule."""
+        if self.dos is None:
+            return
+        iv = self.dos.draw_intervals(1, self.n_groups, horizon, rng)[0]
+        k = max(iv.shape[1], self.intervals.shape[2])
+        if k > self.intervals.shape[2]:
+            pad = np.full(self.intervals.shape[:2] + (k - self.intervals.shape[2], 2), np.inf)
+            self.intervals = np.concatenate([self.intervals, pad], axis=2)
+        self.intervals[e] = np.inf
+        self.intervals[e, :, : iv.shape[1]] = iv
+
+    def clear(self, mask: np.ndarray) -> None:
+        """Forget everything received by the envs in ``mask`` (at reset)."""
+        self.neighbours[mask] = 0.0
+        self.leader[mask] = 0.0
+
+    def blocked(self, t: np.ndarray) -> np.ndarray:
+        """``(E, N, N+1)`` True where link (i, j) is under DoS at ``t``."""
+        n_env = len(t)
+        out = np.zeros((n_env,) + self.attacked.shape, bool)
+        if self.dos is None:
+            return out
+        groups = dos_blocked(self.intervals, t)  # (E, G)
+        if self.n_groups == 1:
+            out[:] = self.attacked & groups[:, :1, None]
+        else:
+            out[:, self.attacked] = groups
+        return out
+
+    def transmit(self, t: np.ndarray, x_meas: np.ndarray, ref: np.ndarray, force: np.ndarray | None = None) -> None:
+        """Deliver this step's values on every link that is not blocked (all where ``force``)."""
+        if self.dos is None:
+            self.fresh = np.broadcast_to(self.exists, (len(t),) + self.exists.shape)
+            self.leader[:] = np.where(self.exists[None, :, 0, None], ref[:, None, :], 0.0)
+            if self.mode == "graph":
+                self.neighbours[:] = np.where(self.exists[None, :, 1:, None], x_meas[:, None, :, :], 0.0)
+            return
+        ok = self.exists & ~self.blocked(t)
+        if force is not None:
+            ok = np.where(force[:, None, None], self.exists, ok)
+        self.fresh = ok
+        self.leader[:] = np.where(ok[:, :, 0, None], ref[:, None, :], self.leader)
+        if self.mode == "graph":
+            self.neighbours[:] = np.where(ok[:, :, 1:, None], x_meas[:, None, :, :], self.neighbours)
+
+    def local_error(self, x_meas1: np.ndarray) -> np.ndarray:
+        """Measured tracking error: ``x̄_i1 - y_r`` (global) or the neighbourhood error
+        ``ε_i = Σ_j a_ij (x̄_i1 - ŷ_j) + b_i (x̄_i1 - ŷ_r)`` (graph, eq. 3.1) from received values."""
+        if self.mode == "global":
+            return x_meas1 - self.leader[..., 0]
+        yj = self.neighbours[..., 0]  # (E, N, N)
+        return (self.a * (x_meas1[..., None] - yj)).sum(-1) + self.b * (x_meas1 - self.leader[..., 0])

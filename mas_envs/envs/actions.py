@@ -1,0 +1,62 @@
+"""Validation of actions at the env boundary (DESIGN.md principle 7).
+
+A rejected action raises before anything is touched, so the env is exactly as before.
+Finite out-of-range actions are clipped to [-1, 1] (documented in the env docstrings).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+
+def validate_action_dict(actions: object, agents: Sequence[str]) -> np.ndarray:
+    """``{agent: action}`` for exactly the live ``agents`` -> normalised array ``(N,)``."""
+    if not isinstance(actions, Mapping):
+        raise TypeError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+    missing = [a for a in agents if a not in actions]
+    unknown = [a for a in actions if a not in agents]
+    if unknown:
+        raise KeyError(
+            f"actions given for unknown or finished agent(s) {unknown}; live agents: {list(agents)}"
+        )
+    if missing:
+        raise KeyError(f"actions missing for agent(s) {missing}; every live agent must act")
+    out = np.empty(len(agents))
+    for i, agent in enumerate(agents):
+        a = actions[agent]
+        try:
+            arr = np.asarray(a, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"action of {agent} must be numeric, got {a!r}") from None
+        if arr.size != 1 or arr.ndim > 1:
+            raise ValueError(
+                f"action of {agent} has shape {arr.shape}; expected (1,) (Box(-1, 1, (1,)))"
+            )
+        out[i] = arr.reshape(())
+    check_finite_actions(out, list(agents))
+    return np.clip(out, -1.0, 1.0)
+
+
+def validate_action_array(action: object, shape: tuple[int, ...], what: str = "action") -> np.ndarray:
+    """Array action of exactly ``shape`` (or one that squeezes to it) -> float array, clipped."""
+    try:
+        arr = np.asarray(action, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{what} must be numeric, got {type(action).__name__}") from None
+    if arr.shape != shape:
+        if arr.size == int(np.prod(shape)) and arr.squeeze().shape == tuple(s for s in shape if s != 1):
+            arr = arr.reshape(shape)
+        else:
+            raise ValueError(f"{what} has shape {arr.shape}; expected {shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr)).tolist()
+        raise ValueError(f"{what} contains NaN or inf at index {bad}; actions must be finite")
+    return np.clip(arr, -1.0, 1.0)
+
+
+def check_finite_actions(values: np.ndarray, names: list[str]) -> None:
+    if not np.all(np.isfinite(values)):
+        bad = [names[i] for i in np.flatnonzero(~np.isfinite(values))]
+        raise ValueError(f"action of {', '.join(bad)} is NaN or inf; actions must be finite")

@@ -1,0 +1,108 @@
+"""Gymnasium view: one (centralised) agent acting for all followers.
+
+``gymnasium.make("mas_envs/LeaderFollower-v0", scenario=...)`` after ``import mas_envs``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from mas_envs.core.batched import BatchedCore
+from mas_envs.envs.actions import validate_action_array
+from mas_envs.envs.render import TrajectoryRecorder, render_rgb
+from mas_envs.presets import make_scenario
+from mas_envs.scenario import Scenario
+
+
+class LeaderFollowerEnv(gym.Env):
+    """Centralised Gymnasium env over the same core as :class:`LeaderFollowerParallelEnv`.
+
+    ## Action space
+    ``Box(-1, 1, (N,), float32)``: ``a_i`` is follower i's normalised command
+    (``u_i = a_i·u_max``); finite out-of-range values are clipped, NaN/inf and wrong shapes
+    raise without changing the env.
+
+    ## Observation space
+    ``Box(-inf, inf, (N·D,), float32)``: the per-follower observations of the parallel env
+    concatenated in follower order; ``observation_layout`` gives one follower's slices and
+    ``agent_slices[i]`` the block of follower i.
+
+    ## Rewards
+    The mean over followers of the per-follower rewards (see the parallel env).
+
+    ## Episode end
+    ``terminated`` on divergence (any |x| > x_limit or non-finite), ``truncated`` at
+    ``duration``. ``info`` holds arrays over followers: ``time``, ``state`` (N, m),
+    ``tracking_error``, ``u_commanded``, ``u_applied``, ``diverged``, ``gain_fault``,
+    ``bias_fault``, ``channel_gain``, ``channel_injection``, ``sensor_gain``.
+
+    ## Version history
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, scenario: str | Scenario = "paper-fault-attack", render_mode: str | None = None, **overrides: Any):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'")
+        self.scenario = make_scenario(scenario, **overrides)
+        self.render_mode = render_mode
+        self.core = BatchedCore(self.scenario, 1)
+        n, d = self.scenario.n_agents, self.core.obs_dim
+        self.observation_layout = dict(self.core.layout)
+        self.agent_slices = [slice(i * d, (i + 1) * d) for i in range(n)]
+        self.observation_space = spaces.Box(-np.inf, np.inf, (n * d,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self._recorder = TrajectoryRecorder()
+        self._ready = False
+        self._done = False
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        obs = self.core.reset(seeds=[seed])
+        self._ready, self._done = True, False
+        self._recorder.clear()
+        core = self.core
+        if self.render_mode is not None:
+            self._recorder.add(core.time[0], core.reference()[0, 0], core.x[0, :, 0], None)
+        info = {"time": 0.0, "state": core.x[0].copy(), "tracking_error": core.x[0, :, 0] - core.reference()[0, 0]}
+        return obs[0].reshape(-1), info
+
+    def step(self, action):
+        if not self._ready:
+            raise RuntimeError("step() called before reset(); call env.reset() first")
+        a = validate_action_array(action, (self.scenario.n_agents,))
+        res = self.core.step(a[None] * self.scenario.u_max)
+        sig = res.signals[0]
+        info = {
+            "time": float(res.time[0]),
+            "state": res.state[0],
+            "tracking_error": res.tracking_error[0],
+            "u_commanded": res.u_commanded[0],
+            "u_applied": sig[:, 4].copy(),
+            "diverged": bool(res.diverged[0]),
+            "gain_fault": sig[:, 0].copy(),
+            "bias_fault": sig[:, 1].copy(),
+            "channel_gain": sig[:, 2].copy(),
+            "channel_injection": sig[:, 3].copy(),
+            "sensor_gain": res.gamma[0],
+        }
+        if self.render_mode is not None:
+            self._recorder.add(res.time[0], self.core.reference()[0, 0], res.state[0, :, 0], res.u_applied[0])
+        return (
+            res.obs[0].reshape(-1),
+            float(res.reward[0].mean()),
+            bool(res.terminated[0]),
+            bool(res.truncated[0]),
+            info,
+        )
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        return render_rgb(self._recorder, title=f"{self.scenario.name}  t = {self.core.time[0]:.2f} s")

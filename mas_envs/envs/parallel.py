@@ -1,0 +1,213 @@
+"""PettingZoo ParallelEnv over the batched core with one env (E = 1)."""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from mas_envs.core.batched import BatchedCore, StepResult
+from mas_envs.envs.actions import validate_action_dict
+from mas_envs.envs.render import TrajectoryRecorder, render_rgb
+from mas_envs.presets import make_scenario
+from mas_envs.scenario import Scenario
+
+
+class LeaderFollowerParallelEnv(ParallelEnv):
+    """Leader-follower tracking under actuator faults and cyber attacks (MODEL.md).
+
+    ## Description
+    ``N`` nonlinear followers in strict-feedback form (eq. 2.1; paper example eq. 5.1:
+    ``ẋ_i1 = x_i2 + x_i1 sin(3x_i1)``, ``ẋ_i2 = x_i2 cos(x_i2) + u_i^applied``) must track the
+    leader ``y_r(t)`` (paper: ``0.5 cos(0.5 t)``) while their actuators suffer gain and bias
+    faults (``u^applied = ρ(x,t)·(d·u + Ω) + ζ(t)``) and an attacker deceives sensors,
+    tampers with the control channel or jams links (DoS). One control step is ``control_dt``
+    (default 0.01 s) integrated with ``control_dt/sim_dt`` RK4 substeps (default 10).
+
+    ## Agents
+    ``follower_1 … follower_N`` (``possible_agents``), all acting simultaneously.
+
+    ## Action space
+    ``Box(-1, 1, (1,), float32)`` per agent; the commanded input is ``u_i = a_i·u_max``
+    (default ``u_max = 50``). Finite actions outside [-1, 1] are clipped; NaN/inf, a wrong
+    shape, a missing or unknown agent raise and leave the env unchanged.
+
+    ## Observation space
+    ``Box(-inf, inf, (D,), float32)``; the layout is ``env.observation_layout`` (name ->
+    slice). Global mode (D = 2m + 4; m = 2 gives 8):
+
+    | index      | name            | meaning                                          | unit  |
+    |------------|-----------------|--------------------------------------------------|-------|
+    | 0          | time            | time after the step                              | s     |
+    | 1..m       | x_measured      | measured (possibly deceived) x̄_i1..x̄_im         | state |
+    | m+1..2m+1  | ref             | received y_r, ẏ_r, …, y_r^(m)                    |       |
+    | 2m+2       | error_measured  | x̄_i1 - y_r (graph mode: ε_i, eq. 3.1)           |       |
+    | 2m+3       | u_prev          | previous command / u_max                         | -     |
+
+    Graph mode appends ``neighbour_states`` (N·m received x̄_j, 0 for non-neighbours),
+    ``neighbour_weights`` (a_ij), ``leader_weight`` (b_i) and ``link_fresh`` (N+1 flags,
+    leader first; 0 while a link is under DoS and the value is held). The observation never
+    contains the true state or fault values; those are in ``info`` (for evaluation only).
+
+    ## Rewards
+    ``r_i = -Δ·(w_e·e_i² + w_u·(u_i/u_max)² + w_du·(Δu_i/u_max)²) - P·[diverged]`` on the true
+    error ``e_i = y_i - y_r``; weights in the scenario's ``reward`` section (defaults
+    w_e = 1, w_u = 0.01, w_du = 0, P = 10; optional team averaging).
+
+    ## Starting state
+    Paper presets: x(0) = (0.8, 0), (-0.6, 0), (0.3, 0), (-1, 0); with ``random_init``
+    uniform x_1 ∈ [-1, 1], x_2 ∈ [-0.5, 0.5]. Random fault/attack parameters (``randomize``)
+    are drawn at reset from the seeded generator.
+
+    ## Episode end
+    Truncation at ``duration`` (default 20 s = 2000 steps). Termination of every agent when
+    any state leaves ``[-x_limit, x_limit]`` (default 20) or is not finite
+    (``info["diverged"]``). Observations stay finite.
+
+    ## Info (per agent)
+    ``time``, ``state`` (true x_i), ``tracking_error`` (true y_i - y_r), ``y_r``,
+    ``u_commanded``, ``u_applied`` (at the step start), ``diverged``, ``gain_fault`` ρ_i,
+    ``bias_fault`` ζ_i, ``channel_gain`` d_i, ``channel_injection`` Ω_i, ``sensor_gain`` Γ_i
+    (per state), ``sensor_injection`` a_i (per state), ``links_blocked`` (DoS count).
+
+    ## Arguments
+    ``scenario``: a preset name (``mas_envs.list_scenarios()``), a YAML path or a
+    :class:`~mas_envs.Scenario`; ``render_mode``: ``None`` or ``"rgb_array"``; ``**overrides``:
+    scenario fields (``make_scenario``).
+
+    ## Version history
+    * v0: initial release.
+    """
+
+    metadata = {"name": "leader_follower_v0", "render_modes": ["rgb_array"], "is_parallelizable": True, "render_fps": 10}
+
+    def __init__(self, scenario: str | Scenario = "paper-fault-attack", render_mode: str | None = None, **overrides: Any):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'")
+        self.scenario = make_scenario(scenario, **overrides)
+        self.render_mode = render_mode
+        self.core = BatchedCore(self.scenario, 1)
+        self.possible_agents = self.scenario.agents
+        self.agents: list[str] = []
+        self.observation_layout = dict(self.core.layout)
+        obs_dim = self.core.obs_dim
+        self._obs_space = {a: spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32) for a in self.possible_agents}
+        self._act_space = {a: spaces.Box(-1.0, 1.0, (1,), np.float32) for a in self.possible_agents}
+        n, m = self.scenario.n_agents, self.scenario.order
+        self.state_space = spaces.Box(-np.inf, np.inf, (n * m + m + 2,), np.float64)
+        self._recorder = TrajectoryRecorder()
+        self._last: StepResult | None = None
+        self._reset_done = False
+
+    # ------------------------------------------------------------------ spaces
+    @functools.lru_cache(maxsize=None)  # noqa: B019 - same object every call (PettingZoo rule)
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._space(self._obs_space, agent)
+
+    @functools.lru_cache(maxsize=None)  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._space(self._act_space, agent)
+
+    def _space(self, table: dict, agent: str) -> spaces.Box:
+        if agent not in table:
+            raise KeyError(f"unknown agent {agent!r}; agents: {self.possible_agents}")
+        return table[agent]
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        obs = self.core.reset(seeds=[seed])
+        self.agents = list(self.possible_agents)
+        self._reset_done = True
+        self._last = None
+        self._recorder.clear()
+        if self.render_mode is not None:
+            self._record(None)
+        return self._split(obs[0]), self._reset_infos()
+
+    def step(self, actions: dict[str, Any]):
+        if not self._reset_done:
+            raise RuntimeError("step() called before reset(); call env.reset() first")
+        if not self.agents:
+            raise RuntimeError("the episode is over (no live agents); call env.reset()")
+        a = validate_action_dict(actions, self.agents)
+        res = self.core.step((a * self.scenario.u_max)[None, :])
+        self._last = res
+        done_all = bool(res.terminated[0] or res.truncated[0])
+        agents = self.agents
+        obs = self._split(res.obs[0])
+        rewards = dict(zip(agents, res.reward[0].tolist()))
+        term = dict.fromkeys(agents, bool(res.terminated[0]))
+        trunc = dict.fromkeys(agents, bool(res.truncated[0]))
+        infos = self._infos(res)
+        if self.render_mode is not None:
+            self._record(res)
+        if done_all:
+            self.agents = []
+        return obs, rewards, term, trunc, infos
+
+    def _split(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        return dict(zip(self.possible_agents, obs))
+
+    def _infos(self, res: StepResult) -> dict[str, dict]:
+        t = float(res.time[0])
+        sig = res.signals[0]
+        fresh = self.core.network.fresh[0]
+        exists = self.core.network.exists
+        out = {}
+        for i, agent in enumerate(self.agents):
+            out[agent] = {
+                "time": t,
+                "state": res.state[0, i],
+                "tracking_error": float(res.tracking_error[0, i]),
+                "u_commanded": float(res.u_commanded[0, i]),
+                "u_applied": float(sig[i, 4]),
+                "diverged": bool(res.diverged[0]),
+                "gain_fault": float(sig[i, 0]),
+                "bias_fault": float(sig[i, 1]),
+                "channel_gain": float(sig[i, 2]),
+                "channel_injection": float(sig[i, 3]),
+                "sensor_gain": res.gamma[0, i],
+                "sensor_injection": res.injection[0, i],
+                "links_blocked": int(np.sum(exists[i] & ~fresh[i])),
+            }
+        return out
+
+    def _reset_infos(self) -> dict[str, dict]:
+        core = self.core
+        e_true = core.x[0, :, 0] - core.reference()[0, 0]
+        return {
+            agent: {"time": 0.0, "state": core.x[0, i].copy(), "tracking_error": float(e_true[i]), "diverged": False}
+            for i, agent in enumerate(self.possible_agents)
+        }
+
+    def state(self) -> np.ndarray:
+        """Global state: true x of every follower (row-major), time, y_r..y_r^(m-1)... see
+        ``state_space``: ``[x_11..x_Nm, t, y_r, ẏ_r, …, y_r^(m)]``."""
+        if not self._reset_done:
+            raise RuntimeError("state() called before reset()")
+        core = self.core
+        return np.concatenate([core.x[0].ravel(), core.time, core.reference()[0]]).astype(np.float64)
+
+    def _record(self, res: StepResult | None) -> None:
+        core = self.core
+        u = None if res is None else res.u_applied[0]
+        self._recorder.add(core.time[0], core.reference()[0, 0], core.x[0, :, 0], u)
+
+    def render(self):
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            return None
+        return render_rgb(self._recorder, title=f"{self.scenario.name}  t = {self.core.time[0]:.2f} s")
+
+    def close(self) -> None:
+        pass
+
+
+def parallel_env(scenario: str | Scenario = "paper-fault-attack", render_mode: str | None = None, **overrides: Any) -> LeaderFollowerParallelEnv:
+    """The PettingZoo parallel env (see :class:`LeaderFollowerParallelEnv`)."""
+    return LeaderFollowerParallelEnv(scenario, render_mode=render_mode, **overrides)

@@ -1,0 +1,152 @@
+"""Named scenario presets (MODEL.md §8). ``make_scenario(name, **overrides)`` builds one."""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+from mas_envs.config._data import ScenarioError, did_you_mean
+from mas_envs.core.attacks import (
+    AttackConfig,
+    ChannelGain,
+    DoSAttack,
+    MultiplicativeDeception,
+    SignSwitch,
+)
+from mas_envs.core.faults import (
+    ConstantBias,
+    FaultConfig,
+    LossOfEffectiveness,
+    SinusoidalBias,
+    SinusoidalGain,
+)
+from mas_envs.core.graph import GraphConfig
+from mas_envs.scenario import Scenario
+
+#: paper §5 faults: ρ_i = 1 + 0.3 sin(x_i1 + i t), ζ_i = 0.15 cos(1.5 t), from t = 0
+PAPER_FAULTS = FaultConfig(gain=(SinusoidalGain(),), bias=(SinusoidalBias(),))
+#: paper §5 deception: Γ_i(t) = 0.1 sin(t) cos(2t) on 10 <= t <= 18, all followers
+PAPER_DECEPTION = MultiplicativeDeception(amplitude=0.1, w1=1.0, w2=2.0, onset=10.0, end=18.0)
+
+
+def _paper_nominal() -> Scenario:
+    return Scenario(
+        name="paper-nominal",
+        description="Paper example (eq. 5.1), no faults, no attacks (paper Figs. 5, 12, 14, 16).",
+    )
+
+
+def _paper_fault_attack() -> Scenario:
+    return Scenario(
+        name="paper-fault-attack",
+        description=(
+            "Paper example with the §5 actuator faults from t = 0 and sensor deception on "
+            "10-18 s (paper Figs. 6-9, 13, 15, 17, Table 2)."
+        ),
+        faults=PAPER_FAULTS,
+        attacks=AttackConfig(sensor=(PAPER_DECEPTION,)),
+    )
+
+
+def _severe_fault() -> Scenario:
+    return Scenario(
+        name="severe-fault",
+        description=(
+            "Abrupt loss of effectiveness ρ 1 -> 0.4 at t = 5 s on followers 1 and 3, a bias "
+            "step of 0.5 at t = 8 s on every follower, deception amplitude 0.3 on 10-18 s."
+        ),
+        faults=FaultConfig(
+            gain=(LossOfEffectiveness(value=0.4, onset=5.0, agents=(1, 3)),),
+            bias=(ConstantBias(value=0.5, onset=8.0),),
+        ),
+        attacks=AttackConfig(sensor=(MultiplicativeDeception(amplitude=0.3, onset=10.0, end=18.0),)),
+    )
+
+
+def _reversed_direction() -> Scenario:
+    return Scenario(
+        name="reversed-direction",
+        description="Control channel d = -1 for the whole episode (unknown control direction), "
+        "plus the paper's faults.",
+        faults=PAPER_FAULTS,
+        attacks=AttackConfig(channel=(ChannelGain(gain=-1.0),)),
+    )
+
+
+def _direction_switch() -> Scenario:
+    return Scenario(
+        name="direction-switch",
+        description="Control direction switches d: 1 -> -1 at t = 10 s (outside the paper's "
+        "assumptions), plus the paper's faults.",
+        faults=PAPER_FAULTS,
+        attacks=AttackConfig(channel=(SignSwitch(onset=10.0, before=1.0, after=-1.0),)),
+    )
+
+
+def _dos() -> Scenario:
+    return Scenario(
+        name="dos",
+        description="Graph mode (ring, leader pinned to follower 1), DoS on every link with a "
+        "30 % duty cycle (mean attack 0.3 s), plus the paper's faults.",
+        graph=GraphConfig(mode="graph"),
+        faults=PAPER_FAULTS,
+        attacks=AttackConfig(dos=DoSAttack(duty_cycle=0.3, mean_duration=0.3)),
+    )
+
+
+def _randomized() -> Scenario:
+    return Scenario(
+        name="randomized",
+        description=(
+            "For RL training: random initial states; per episode and follower, sinusoidal "
+            "gain fault base ∈ [0.5, 1.2], amplitude ∈ [0, 0.4], bias amplitude ∈ [0, 0.4], "
+            "bias offset ∈ [-0.3, 0.3], deception amplitude ∈ [0, 0.3] on 10-18 s."
+        ),
+        random_init=True,
+        faults=FaultConfig(
+            gain=(SinusoidalGain(randomize={"base": (0.5, 1.2), "amplitude": (0.0, 0.4)}),),
+            bias=(SinusoidalBias(randomize={"amplitude": (0.0, 0.4), "offset": (-0.3, 0.3)}),),
+        ),
+        attacks=AttackConfig(
+            sensor=(
+                MultiplicativeDeception(
+                    amplitude=0.1, onset=10.0, end=18.0, randomize={"amplitude": (0.0, 0.3)}
+                ),
+            )
+        ),
+    )
+
+
+PRESETS: dict[str, Callable[[], Scenario]] = {
+    "paper-nominal": _paper_nominal,
+    "paper-fault-attack": _paper_fault_attack,
+    "severe-fault": _severe_fault,
+    "reversed-direction": _reversed_direction,
+    "direction-switch": _direction_switch,
+    "dos": _dos,
+    "randomized": _randomized,
+}
+
+
+def list_scenarios() -> list[str]:
+    """Names of the presets, in MODEL.md §8 order."""
+    return list(PRESETS)
+
+
+def make_scenario(name: str | Scenario = "paper-fault-attack", **overrides: Any) -> Scenario:
+    """Preset ``name`` with ``overrides`` (top-level fields, or dotted / ``__`` paths such as
+    ``faults__gain=[...]`` or ``**{"reference.freq": 1.0}``), validated.
+
+    ``name`` may also be a path to a YAML file or an existing :class:`Scenario`.
+    """
+    if isinstance(name, Scenario):
+        base = name
+    elif isinstance(name, str) and name.endswith((".yaml", ".yml")):
+        base = Scenario.from_yaml(name)
+    elif name in PRESETS:
+        base = PRESETS[name]()
+    else:
+        raise ScenarioError(
+            f"unknown scenario {name!r}{did_you_mean(str(name), list(PRESETS))}; "
+            f"allowed: {', '.join(PRESETS)} or a .yaml file"
+        )
+    return base.replace(**overrides) if overrides else base

@@ -1,0 +1,231 @@
+"""The scenario: one validated, frozen description of a simulation (MODEL.md §2, §8).
+
+Build one with :func:`mas_envs.make_scenario` (named preset + overrides), from a dict with
+:meth:`Scenario.from_dict` or from YAML with :meth:`Scenario.from_yaml`; save it back with
+:meth:`Scenario.to_dict` / :meth:`Scenario.to_yaml` (an exact round trip). Every value is
+checked on construction; errors name the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mas_envs.config._data import (
+    ScenarioError,
+    check_choice,
+    check_range,
+    from_data,
+    to_data,
+    unknown_key_error,
+)
+from mas_envs.core.attacks import AttackConfig
+from mas_envs.core.faults import FaultConfig
+from mas_envs.core.graph import GraphConfig
+from mas_envs.core.plant import PlantConfig
+from mas_envs.core.reference import ReferenceConfig
+
+PAPER_INITIAL_STATE = ((0.8, 0.0), (-0.6, 0.0), (0.3, 0.0), (-1.0, 0.0))
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Start state. ``values`` (N×m; MODEL.md §8 paper default) unless ``random_init`` on the
+    scenario, then uniform in ``[low_k, high_k]`` per state k (default x_1 ∈ [-1, 1],
+    x_2 ∈ [-0.5, 0.5], higher states use the last bound)."""
+
+    values: tuple[tuple[float, ...], ...] = PAPER_INITIAL_STATE
+    low: tuple[float, ...] = (-1.0, -0.5)
+    high: tuple[float, ...] = (1.0, 0.5)
+
+    def __post_init__(self) -> None:
+        if len(self.low) != len(self.high) or not self.low:
+            raise ScenarioError("initial_state low and high must be non-empty and of equal length")
+        for lo, hi in zip(self.low, self.high):
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ScenarioError(f"initial_state bounds ({lo}, {hi}) need finite low <= high")
+
+    def bounds(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        pad = lambda v: np.array([v[min(k, len(v) - 1)] for k in range(m)])  # noqa: E731
+        return pad(self.low), pad(self.high)
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Per-follower reward, each control step (all terms on TRUE signals):
+
+    ``r_i = -Δ·(error_weight·e_i² + effort_weight·(u_i/u_max)² + rate_weight·(Δu_i/u_max)²)
+    - divergence_penalty·[diverged]``  with ``e_i = y_i - y_r``.
+    In ``shared`` mode each follower gets ``(1 - team_weight)·r_i + team_weight·mean_j r_j``.
+    """
+
+    error_weight: float = 1.0
+    effort_weight: float = 0.01
+    rate_weight: float = 0.0
+    divergence_penalty: float = 10.0
+    team_weight: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("error_weight", "effort_weight", "rate_weight", "divergence_penalty"):
+            check_range(f"reward {name}", getattr(self, name), 0.0)
+        check_range("reward team_weight", self.team_weight, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything a simulation needs; see MODEL.md for the meaning of each part.
+
+    Time: ``control_dt`` Δ (policy step), ``sim_dt`` h (integration step, must divide Δ),
+    ``duration`` T. Actuator limit ``u_max``; divergence threshold ``x_limit``.
+    """
+
+    name: str = "custom"
+    description: str = ""
+    n_agents: int = 4
+    control_dt: float = 0.01
+    sim_dt: float = 0.001
+    duration: float = 20.0
+    integrator: str = "rk4"
+    u_max: float = 50.0
+    x_limit: float = 20.0
+    random_init: bool = False
+    initial_state: InitialState = field(default_factory=InitialState)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    reference: ReferenceConfig = field(default_factory=ReferenceConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    faults: FaultConfig = field(default_factory=FaultConfig)
+    attacks: AttackConfig = field(default_factory=AttackConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 1:
+            raise ScenarioError(f"n_agents = {self.n_agents!r} is not allowed; allowed: integer >= 1")
+        check_range("control_dt", self.control_dt, 0.0, low_open=True)
+        check_range("sim_dt", self.sim_dt, 0.0, low_open=True)
+        check_range("duration", self.duration, 0.0, low_open=True)
+        ratio = self.control_dt / self.sim_dt
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise ScenarioError(
+                f"sim_dt = {self.sim_dt} does not divide control_dt = {self.control_dt}; allowed: "
+                "control_dt = k·sim_dt for an integer k >= 1"
+            )
+        steps = self.duration / self.control_dt
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+            raise ScenarioError(
+                f"control_dt = {self.control_dt} does not divide duration = {self.duration}"
+            )
+        check_choice("integrator", self.integrator, ("rk4", "euler"))
+        check_range("u_max", self.u_max, 0.0, low_open=True)
+        check_range("x_limit", self.x_limit, 0.0, low_open=True)
+        self._check_counts()
+
+    def _check_counts(self) -> None:
+        n, m = self.n_agents, self.plant.order
+        if not self.random_init:
+            vals = self.initial_state.values
+            if len(vals) != n:
+                raise ScenarioError(
+                    f"initial_state.values has {len(vals)} rows but n_agents = {n}; give one "
+                    "row per follower or set random_init: true"
+                )
+            for i, row in enumerate(vals):
+                if len(row) != m:
+                    raise ScenarioError(
+                        f"initial_state.values[{i}] has {len(row)} entries but plant.order = {m}"
+                    )
+                if any(abs(v) > self.x_limit for v in row):
+                    raise ScenarioError(f"initial_state.values[{i}] = {row} exceeds x_limit")
+        self.graph.matrices(n)  # spanning tree, shapes
+        for comp in (*self.faults.gain, *self.faults.bias, *self.attacks.sensor, *self.attacks.channel):
+            comp.applies_to(n)
+            for k in getattr(comp, "states", ()):
+                if k > m:
+                    raise ScenarioError(f"{comp.kind} states contains {k}; allowed: 1..{m}")
+        for d in self.attacks.dos.links if self.attacks.dos else ():
+            if d[0] > n or d[1] > n:
+                raise ScenarioError(f"dos link {d} names a follower > n_agents = {n}")
+        for h in self.plant.heterogeneous:
+            if h.agent > n:
+                raise ScenarioError(f"plant.heterogeneous agent = {h.agent} exceeds n_agents = {n}")
+        for dist in self.plant.disturbances:
+            for a in dist.agents:
+                if a > n:
+                    raise ScenarioError(f"disturbance agents contains {a}; allowed: 1..{n}")
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def order(self) -> int:
+        return self.plant.order
+
+    @property
+    def substeps(self) -> int:
+        return int(round(self.control_dt / self.sim_dt))
+
+    @property
+    def max_steps(self) -> int:
+        return int(round(self.duration / self.control_dt))
+
+    @property
+    def agents(self) -> list[str]:
+        return [f"follower_{i}" for i in range(1, self.n_agents + 1)]
+
+    # ------------------------------------------------------------------ (de)serialisation
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Scenario:
+        return from_data(cls, data)
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_data(self)
+
+    @classmethod
+    def from_yaml(cls, path_or_text: str | Path) -> Scenario:
+        import yaml
+
+        text = Path(path_or_text).read_text() if _is_path(path_or_text) else str(path_or_text)
+        data = yaml.safe_load(text)
+        if not isinstance(data, dict):
+            raise ScenarioError(f"a scenario YAML must hold a mapping, got {type(data).__name__}")
+        return cls.from_dict(data)
+
+    def to_yaml(self, path: str | Path | None = None) -> str:
+        import yaml
+
+        text = yaml.safe_dump(self.to_dict(), sort_keys=False)
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    def replace(self, **overrides: Any) -> Scenario:
+        """A copy with top-level or dotted (``"faults.gain"``) overrides, validated."""
+        data = self.to_dict()
+        for key, value in overrides.items():
+            merge_override(data, key.replace("__", "."), value)
+        return Scenario.from_dict(data)
+
+
+def _is_path(p: str | Path) -> bool:
+    if isinstance(p, Path):
+        return True
+    return "\n" not in p and p.endswith((".yaml", ".yml"))
+
+
+def merge_override(data: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``data[a][b]... = value`` for ``dotted = "a.b..."``, merging mappings."""
+    parts = dotted.split(".")
+    node = data
+    for depth, part in enumerate(parts[:-1]):
+        if part not in node or not isinstance(node[part], dict):
+            raise unknown_key_error(".".join(parts[:depth]) or "scenario", part, list(node))
+        node = node[part]
+    last = parts[-1]
+    if last not in node:
+        raise unknown_key_error(".".join(parts[:-1]) or "scenario", last, list(node))
+    if isinstance(value, dict) and isinstance(node[last], dict):
+        for k, v in value.items():
+            merge_override(node[last], k, v)
+    else:
+        node[last] = to_data(value)
