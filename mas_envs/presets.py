@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from mas_envs.config._data import ScenarioError, did_you_mean
 from mas_envs.core.attacks import (
@@ -58,7 +59,9 @@ def _severe_fault() -> Scenario:
             gain=(LossOfEffectiveness(value=0.4, onset=5.0, agents=(1, 3)),),
             bias=(ConstantBias(value=0.5, onset=8.0),),
         ),
-        attacks=AttackConfig(sensor=(MultiplicativeDeception(amplitude=0.3, onset=10.0, end=18.0),)),
+        attacks=AttackConfig(
+            sensor=(MultiplicativeDeception(amplitude=0.3, onset=10.0, end=18.0),)
+        ),
     )
 
 

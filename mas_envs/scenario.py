@@ -102,8 +102,14 @@ class Scenario:
     reward: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self) -> None:
-        if isinstance(self.n_agents, bool) or not isinstance(self.n_agents, int) or self.n_agents < 1:
-            raise ScenarioError(f"n_agents = {self.n_agents!r} is not allowed; allowed: integer >= 1")
+        if (
+            isinstance(self.n_agents, bool)
+            or not isinstance(self.n_agents, int)
+            or self.n_agents < 1
+        ):
+            raise ScenarioError(
+                f"n_agents = {self.n_agents!r} is not allowed; allowed: integer >= 1"
+            )
         check_range("control_dt", self.control_dt, 0.0, low_open=True)
         check_range("sim_dt", self.sim_dt, 0.0, low_open=True)
         check_range("duration", self.duration, 0.0, low_open=True)
@@ -140,7 +146,12 @@ class Scenario:
                 if any(abs(v) > self.x_limit for v in row):
                     raise ScenarioError(f"initial_state.values[{i}] = {row} exceeds x_limit")
         self.graph.matrices(n)  # spanning tree, shapes
-        for comp in (*self.faults.gain, *self.faults.bias, *self.attacks.sensor, *self.attacks.channel):
+        for comp in (
+            *self.faults.gain,
+            *self.faults.bias,
+            *self.attacks.sensor,
+            *self.attacks.channel,
+        ):
             comp.applies_to(n)
             for k in getattr(comp, "states", ()):
                 if k > m:

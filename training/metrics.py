@@ -37,8 +37,7 @@ def _time(t: npt.ArrayLike, name: str = "t", min_len: int = 1) -> FloatArray:
     arr = np.asarray(t, dtype=float)
     if arr.ndim != 1 or arr.size < min_len:
         raise ValueError(
-            f"{name} must be a 1-D array with at least {min_len} sample(s); "
-            f"got shape {arr.shape}"
+            f"{name} must be a 1-D array with at least {min_len} sample(s); got shape {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must contain only finite values")
@@ -52,9 +51,7 @@ def _signal(
 ) -> FloatArray:
     arr = np.asarray(x, dtype=float)
     if arr.ndim < min_ndim:
-        raise ValueError(
-            f"{name} must have at least {min_ndim} axes; got shape {arr.shape}"
-        )
+        raise ValueError(f"{name} must have at least {min_ndim} axes; got shape {arr.shape}")
     if arr.shape[-1] != t.size:
         raise ValueError(
             f"{name} has {arr.shape[-1]} samples on its last (time) axis but "
@@ -104,9 +101,7 @@ def settling_time(t: npt.ArrayLike, e: npt.ArrayLike, delta: float = 0.1) -> Flo
     return np.where(outside.any(axis=-1), st, t_arr[0])
 
 
-def steady_state_error(
-    t: npt.ArrayLike, e: npt.ArrayLike, t_ss: float = 10.0
-) -> FloatArray:
+def steady_state_error(t: npt.ArrayLike, e: npt.ArrayLike, t_ss: float = 10.0) -> FloatArray:
     """Steady-state error ``SSE = max_{t in [t_ss, T]} |e(t)|`` (NaN -> ``inf``).
 
     ``t_ss`` must be finite and ``<= t[-1]``; returns shape ``e.shape[:-1]``.
@@ -116,9 +111,7 @@ def steady_state_error(
     return np.asarray(np.max(_abs_or_inf(e_arr[..., _window(t_arr, t_ss)]), axis=-1))
 
 
-def control_effort(
-    t: npt.ArrayLike, u: npt.ArrayLike, dt: float | None = None
-) -> FloatArray:
+def control_effort(t: npt.ArrayLike, u: npt.ArrayLike, dt: float | None = None) -> FloatArray:
     """Control effort ``CE = sqrt(int u^2 dt)`` under a zero-order hold.
 
     Sample ``u_k`` is held over ``[t_k, t_{k+1})``, so
@@ -173,9 +166,7 @@ def max_input(u: npt.ArrayLike) -> FloatArray:
     """Peak input ``max_t |u(t)|`` over the last (time) axis (non-finite -> ``inf``)."""
     u_arr = np.asarray(u, dtype=float)
     if u_arr.ndim < 1 or u_arr.shape[-1] == 0:
-        raise ValueError(
-            f"u must have a non-empty last (time) axis; got shape {u_arr.shape}"
-        )
+        raise ValueError(f"u must have a non-empty last (time) axis; got shape {u_arr.shape}")
     return np.asarray(np.max(_abs_or_inf(u_arr), axis=-1))
 
 
@@ -191,9 +182,7 @@ def disagreement(t: npt.ArrayLike, y: npt.ArrayLike, t_ss: float = 10.0) -> Floa
     return np.asarray(np.max(np.where(np.isfinite(spread), spread, np.inf), axis=-1))
 
 
-def detect_divergence(
-    e: npt.ArrayLike, diverged: npt.ArrayLike | None = None
-) -> BoolArray:
+def detect_divergence(e: npt.ArrayLike, diverged: npt.ArrayLike | None = None) -> BoolArray:
     """Per-episode divergence flag: ``diverged | any(~isfinite(e))`` over (N, T).
 
     ``e`` is shaped (..., N, T_steps); ``diverged`` (optional) must broadcast to (...,).
@@ -228,9 +217,7 @@ def team_metrics(per_follower: Mapping[str, npt.ArrayLike]) -> dict[str, FloatAr
             )
         arr = np.asarray(values, dtype=float)
         if arr.ndim < 1 or arr.shape[-1] == 0:
-            raise ValueError(
-                f"per_follower[{name!r}] needs a non-empty follower axis (last)"
-            )
+            raise ValueError(f"per_follower[{name!r}] needs a non-empty follower axis (last)")
         out[name] = arr
         out[f"team_{name}"] = np.asarray(reducers[TEAM_REDUCTIONS[name]](arr, axis=-1))
     return out
@@ -264,9 +251,7 @@ def compute_all(
     e_arr = _signal(e, t_arr, "e", min_ndim=2)
     y_arr = _signal(y, t_arr, "y", min_ndim=2)
     if y_arr.shape != e_arr.shape:
-        raise ValueError(
-            f"y must have the same shape as e {e_arr.shape}; got {y_arr.shape}"
-        )
+        raise ValueError(f"y must have the same shape as e {e_arr.shape}; got {y_arr.shape}")
     tu_arr = t_arr if t_u is None else _time(t_u, "t_u")
     tu_name = "t" if t_u is None else "t_u"
     u_c = _signal(u_cmd, tu_arr, "u_cmd", tu_name)

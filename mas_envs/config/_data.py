@@ -205,7 +205,9 @@ def to_data(obj: Any) -> Any:
     """Plain-Python (YAML-safe) form of a scenario component; inverse of ``from_data``."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out: dict[str, Any] = {}
-        if hasattr(type(obj), "kind") and any(type(obj) in r.values() for r in _REGISTRIES.values()):
+        if hasattr(type(obj), "kind") and any(
+            type(obj) in r.values() for r in _REGISTRIES.values()
+        ):
             out["kind"] = type(obj).kind
         for f in dataclasses.fields(obj):
             if f.init:

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numba as nb
 import numpy as np
 
 from mas_envs.config._data import ScenarioError, check_finite, check_range, register
@@ -95,7 +96,17 @@ class AdditiveInjection(SensorAttack):
         n = len(v["onset"])
         z, one = np.zeros(n), np.ones(n)
         mask = np.full(n, _mask(self.states))
-        cols = [one, v["amplitude"], v["freq"], v["phase"], z, v["offset"], mask, v["onset"], v["end"]]
+        cols = [
+            one,
+            v["amplitude"],
+            v["freq"],
+            v["phase"],
+            z,
+            v["offset"],
+            mask,
+            v["onset"],
+            v["end"],
+        ]
         return np.stack(cols, axis=1)
 
 
@@ -186,7 +197,9 @@ class DoSAttack:
         check_range("dos end", self.end, 0.0, allow_inf=True)
         for a, b in self.intervals:
             if not (0 <= a < b):
-                raise ScenarioError(f"dos interval ({a}, {b}) is not allowed; need 0 <= start < end")
+                raise ScenarioError(
+                    f"dos interval ({a}, {b}) is not allowed; need 0 <= start < end"
+                )
         for i, j in self.links:
             if i < 1 or j < 0 or i == j:
                 raise ScenarioError(
@@ -231,20 +244,39 @@ class AttackConfig:
     dos: DoSAttack | None = None
 
 
+@nb.njit(cache=True, nogil=True)
+def _sensor_kernel(rows, t, m, gamma, inj):
+    n_env, n_agents, n_terms = rows.shape[0], rows.shape[1], rows.shape[2]
+    for e in range(n_env):
+        for i in range(n_agents):
+            for k in range(m):
+                gamma[e, i, k] = 0.0
+                inj[e, i, k] = 0.0
+            for q in range(n_terms):
+                r = rows[e, i, q]
+                if not (r[7] <= t[e] < r[8]):
+                    continue
+                val = r[5]
+                if r[1] != 0.0:
+                    val += r[1] * math.sin(r[2] * t[e] + r[3]) * math.cos(r[4] * t[e])
+                mask = int(r[6])
+                for k in range(m):
+                    if mask < 0 or (mask >> k) & 1:
+                        if r[0] > 0.5:
+                            inj[e, i, k] += val
+                        else:
+                            gamma[e, i, k] += val
+
+
 def sensor_signals(rows: np.ndarray, t: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """Γ and a, each ``(E, N, m)``, from sensor rows ``(E, N, K, 9)`` at times ``t`` ``(E,)``."""
-    add, amp, w1, ph, w2, off, mask, on, end = np.moveaxis(rows, -1, 0)
-    tt = t[:, None, None]
-    active = (tt >= on) & (tt < end)
-    val = np.where(active, amp * np.sin(w1 * tt + ph) * np.cos(w2 * tt) + off, 0.0)
-    bits = np.arange(m)
-    imask = mask.astype(np.int64)
-    in_state = (mask[..., None] < 0) | (((imask[..., None] >> bits) & 1) == 1)  # (E,N,K,m)
-    contrib = val[..., None] * in_state
-    is_add = (add > 0.5)[..., None]
-    gamma = np.where(is_add, 0.0, contrib).sum(axis=2)
-    offset = np.where(is_add, contrib, 0.0).sum(axis=2)
-    return gamma, offset
+    """Γ and a, each ``(E, N, m)``, from sensor rows ``(E, N, K, 9)`` at times ``t`` ``(E,)``
+    (eq. 2.2): ``Γ = Σ_mult amp·sin(w1 t + phase)·cos(w2 t)``, ``a = Σ_add offset + amp·sin(w1 t + phase)``
+    over the terms active at ``t`` and covering the state."""
+    n_env, n_agents = rows.shape[:2]
+    gamma = np.empty((n_env, n_agents, m))
+    inj = np.empty((n_env, n_agents, m))
+    _sensor_kernel(rows, np.ascontiguousarray(t, dtype=float), m, gamma, inj)
+    return gamma, inj
 
 
 def dos_blocked(intervals: np.ndarray, t: np.ndarray) -> np.ndarray:

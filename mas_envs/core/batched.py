@@ -26,6 +26,7 @@ from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
 from mas_envs.core.network import Network
 from mas_envs.core.observation import observation_layout, observation_size
 from mas_envs.core.plant import compile_plant
+from mas_envs.core.reward import step_reward
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
 
@@ -122,6 +123,7 @@ class BatchedCore:
             if len(seed_list) != len(idx):
                 raise ValueError(f"got {len(seed_list)} seeds for {len(idx)} envs to reset")
         sc = self.scenario
+        self.x = self.x.copy()  # never mutate arrays handed out in a StepResult
         for e, seed in zip(idx, seed_list):
             if seed is not None or self._needs_reset:
                 self.rngs[e] = np.random.default_rng(seed)
@@ -133,7 +135,9 @@ class BatchedCore:
             if self._randomised:
                 for name, items, neutral in self._components:
                     if any(c.randomize for c in items):
-                        getattr(self, name)[e] = compile_terms(items, len(neutral), 1, self.n_agents, rng, neutral)[0]
+                        getattr(self, name)[e] = compile_terms(
+                            items, len(neutral), 1, self.n_agents, rng, neutral
+                        )[0]
             self.network.draw(int(e), sc.duration, rng)
         self._needs_reset = False
         sel = np.zeros(self.n_envs, bool)
@@ -143,7 +147,8 @@ class BatchedCore:
         self.diverged[sel] = False
         self._active[sel] = True
         self.network.clear(sel)
-        obs, *_ = self._observe(force=sel)
+        t = self.time
+        obs, *_ = self._observe(t, self.reference(t), force=sel)
         return obs
 
     # ------------------------------------------------------------------ step
@@ -156,8 +161,8 @@ class BatchedCore:
         if self._needs_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
         sc = self.scenario
-        u = np.clip(np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents), -sc.u_max, sc.u_max)
-        t0 = self.time
+        u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
+        t0 = self.steps * sc.control_dt
         x_new = np.empty_like(self.x)
         sig = np.empty((self.n_envs, self.n_agents, 5))
         kernel.control_step(
@@ -166,30 +171,18 @@ class BatchedCore:
             self._active, x_new, sig,
         )  # fmt: skip
         self.x = x_new
-        self.steps = self.steps + self._active
-        with np.errstate(invalid="ignore"):
-            bad = ~np.all(np.abs(x_new) <= sc.x_limit, axis=(1, 2))  # NaN counts as bad
-        new_div = bad & self._active
-        self.diverged = self.diverged | new_div
+        self.steps += self._active
+        t = self.steps * sc.control_dt
+        ref = sc.reference.derivatives(t, self.m)
+        e_true, r, new_div = step_reward(sc, x_new, ref[:, 0], u, self.u_prev, self._active)
+        self.diverged |= new_div
         self._active = ~self.diverged
-        du = u - self.u_prev * sc.u_max
         self.u_prev = u / sc.u_max
-        obs, ref, gamma, inj = self._observe()
-        e_true = self.x[..., 0] - ref[:, None, 0]
-        rw = sc.reward
-        r = -sc.control_dt * (
-            rw.error_weight * np.minimum(e_true**2, 1e6)
-            + rw.effort_weight * (u / sc.u_max) ** 2
-            + rw.rate_weight * (du / sc.u_max) ** 2
-        )
-        r = np.where(np.isfinite(r), r, -1e6 * sc.control_dt)
-        r = r - rw.divergence_penalty * new_div[:, None]
-        if rw.team_weight:
-            r = (1 - rw.team_weight) * r + rw.team_weight * r.mean(axis=1, keepdims=True)
+        obs, gamma, inj = self._observe(t, ref)
         truncated = (self.steps >= sc.max_steps) & ~self.diverged
         return StepResult(
             obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
-            diverged=self.diverged.copy(), time=self.time, state=self.x.copy(),
+            diverged=self.diverged.copy(), time=t, state=x_new,
             tracking_error=e_true, u_commanded=u, u_applied=sig[..., 4].copy(), signals=sig,
             gamma=gamma, injection=inj,
         )  # fmt: skip
@@ -201,16 +194,16 @@ class BatchedCore:
 
     def measured(self, t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Measured states x̄ = (1 + Γ)·x + a (eq. 2.2) and (Γ, a), each ``(E, N, m)``."""
-        x = np.clip(np.nan_to_num(self.x, nan=0.0), -_OBS_CLIP, _OBS_CLIP)
+        x = self.x
+        if self.diverged.any():  # keep observations finite after divergence
+            x = np.clip(np.nan_to_num(x, nan=0.0), -_OBS_CLIP, _OBS_CLIP)
         if not self._has_sensor:
             z = np.zeros_like(x)
             return x, z, z
         gamma, inj = sensor_signals(self.sensor, self.time if t is None else t, self.m)
         return (1.0 + gamma) * x + inj, gamma, inj
 
-    def _observe(self, force: np.ndarray | None = None):
-        t = self.time
-        ref = self.reference(t)
+    def _observe(self, t: np.ndarray, ref: np.ndarray, force: np.ndarray | None = None):
         x_meas, gamma, inj = self.measured(t)
         net = self.network
         net.transmit(t, x_meas, ref, force)
@@ -228,7 +221,7 @@ class BatchedCore:
             obs[..., lay["leader_weight"]] = self.b[:, None]
             obs[..., lay["link_fresh"]] = net.fresh
         np.clip(obs, -_OBS_CLIP, _OBS_CLIP, out=obs)
-        return obs, ref, gamma, inj
+        return obs, gamma, inj
 
     # ------------------------------------------------------------------ snapshot
     _STATE = ("x", "steps", "u_prev", "diverged", "_active", "_needs_reset", "gain", "bias",

@@ -45,7 +45,12 @@ class GraphConfig:
             raise ScenarioError(
                 f"graph pinning has {b.size} entries; allowed: {n_agents} (one per follower)"
             )
-        if not np.all(np.isfinite(a)) or np.any(a < 0) or not np.all(np.isfinite(b)) or np.any(b < 0):
+        if (
+            not np.all(np.isfinite(a))
+            or np.any(a < 0)
+            or not np.all(np.isfinite(b))
+            or np.any(b < 0)
+        ):
             raise ScenarioError("graph adjacency and pinning must be finite and >= 0")
         if np.any(np.diag(a) != 0):
             raise ScenarioError("graph adjacency must have a zero diagonal (no self-loops)")

@@ -108,8 +108,56 @@ def _deriv(x, out, u, t, e, i, codes, params, dist, gain, bias, chgain, inj):
     out[m - 1] = _f(codes, params, dist, i, m - 1, x, t) + u_app
 
 
-@nb.njit(parallel=True, **_JIT)
-def control_step(
+@nb.njit(**_JIT)
+def _env_step(
+    e, x, u, t0, h, n_sub, rk4, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
+):
+    """One control step of env ``e`` (all its followers); see :func:`control_step`."""
+    n_agents, m = x.shape[1], x.shape[2]
+    kk = np.empty(m)
+    acc = np.empty(m)
+    tmp = np.empty(m)
+    xs = np.empty(m)
+    for i in range(n_agents):
+        for j in range(m):
+            xs[j] = x[e, i, j]
+        ui = u[e, i]
+        t = t0[e]
+        d, om = _channel(chgain, inj, e, i, xs[0], t)
+        rho = _rho(gain, e, i, xs[0], t)
+        zeta = _zeta(bias, e, i, t)
+        out_sig[e, i, 0] = rho
+        out_sig[e, i, 1] = zeta
+        out_sig[e, i, 2] = d
+        out_sig[e, i, 3] = om
+        out_sig[e, i, 4] = rho * (d * ui + om) + zeta
+        if active[e]:
+            for s in range(n_sub):
+                ts = t0[e] + s * h
+                if rk4:
+                    # classical RK4: stages at ts, ts + h/2, ts + h/2, ts + h
+                    for j in range(m):
+                        acc[j] = 0.0
+                        tmp[j] = xs[j]
+                    for stage in range(4):
+                        tc = ts + h * _C[stage]
+                        _deriv(tmp, kk, ui, tc, e, i, codes, params, dist, gain, bias, chgain, inj)
+                        for j in range(m):
+                            acc[j] += _W[stage] * kk[j]
+                            if stage < 3:
+                                tmp[j] = xs[j] + h * _A[stage] * kk[j]
+                    for j in range(m):
+                        xs[j] += h / 6.0 * acc[j]
+                else:
+                    _deriv(xs, kk, ui, ts, e, i, codes, params, dist, gain, bias, chgain, inj)
+                    for j in range(m):
+                        xs[j] += h * kk[j]
+        for j in range(m):
+            out_x[e, i, j] = xs[j]
+
+
+@nb.njit(**_JIT)
+def control_step_serial(
     x, u, t0, h, n_sub, rk4, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
 ):
     """Advance ``x`` ``(E, N, m)`` by ``n_sub`` substeps of length ``h`` under commanded ``u``
@@ -117,48 +165,62 @@ def control_step(
 
     ``out_sig`` ``(E, N, 5)`` receives (ρ, ζ, d, Ω, u_applied) at the start of the step.
     """
-    n_env, n_agents, m = x.shape
-    for e in nb.prange(n_env):
-        kk = np.empty(m)
-        acc = np.empty(m)
-        tmp = np.empty(m)
-        xs = np.empty(m)
-        for i in range(n_agents):
-            for j in range(m):
-                xs[j] = x[e, i, j]
-            ui = u[e, i]
-            t = t0[e]
-            d, om = _channel(chgain, inj, e, i, xs[0], t)
-            rho = _rho(gain, e, i, xs[0], t)
-            zeta = _zeta(bias, e, i, t)
-            out_sig[e, i, 0] = rho
-            out_sig[e, i, 1] = zeta
-            out_sig[e, i, 2] = d
-            out_sig[e, i, 3] = om
-            out_sig[e, i, 4] = rho * (d * ui + om) + zeta
-            if active[e]:
-                for s in range(n_sub):
-                    ts = t0[e] + s * h
-                    if rk4:
-                        # classical RK4: stages at ts, ts + h/2, ts + h/2, ts + h
-                        for j in range(m):
-                            acc[j] = 0.0
-                            tmp[j] = xs[j]
-                        for stage in range(4):
-                            tc = ts + h * _C[stage]
-                            _deriv(tmp, kk, ui, tc, e, i, codes, params, dist, gain, bias, chgain, inj)
-                            for j in range(m):
-                                acc[j] += _W[stage] * kk[j]
-                                if stage < 3:
-                                    tmp[j] = xs[j] + h * _A[stage] * kk[j]
-                        for j in range(m):
-                            xs[j] += h / 6.0 * acc[j]
-                    else:
-                        _deriv(xs, kk, ui, ts, e, i, codes, params, dist, gain, bias, chgain, inj)
-                        for j in range(m):
-                            xs[j] += h * kk[j]
-            for j in range(m):
-                out_x[e, i, j] = xs[j]
+    for e in range(x.shape[0]):
+        _env_step(
+            e,
+            x,
+            u,
+            t0,
+            h,
+            n_sub,
+            rk4,
+            codes,
+            params,
+            dist,
+            gain,
+            bias,
+            chgain,
+            inj,
+            active,
+            out_x,
+            out_sig,
+        )
+
+
+@nb.njit(parallel=True, **_JIT)
+def control_step_parallel(
+    x, u, t0, h, n_sub, rk4, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
+):
+    """:func:`control_step_serial` with the envs spread over threads."""
+    for e in nb.prange(x.shape[0]):
+        _env_step(
+            e,
+            x,
+            u,
+            t0,
+            h,
+            n_sub,
+            rk4,
+            codes,
+            params,
+            dist,
+            gain,
+            bias,
+            chgain,
+            inj,
+            active,
+            out_x,
+            out_sig,
+        )
+
+
+PARALLEL_MIN_ENVS = 16
+
+
+def control_step(x, *args):
+    """Dispatch to the serial or the parallel build by batch size."""
+    fn = control_step_parallel if x.shape[0] >= PARALLEL_MIN_ENVS else control_step_serial
+    fn(x, *args)
 
 
 def warm_up() -> None:

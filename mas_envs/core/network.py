@@ -17,7 +17,9 @@ from mas_envs.core.attacks import DoSAttack, dos_blocked
 class Network:
     """Received-value buffers for ``E`` envs and ``N`` followers of order ``m``."""
 
-    def __init__(self, n_env: int, a: np.ndarray, b: np.ndarray, m: int, mode: str, dos: DoSAttack | None):
+    def __init__(
+        self, n_env: int, a: np.ndarray, b: np.ndarray, m: int, mode: str, dos: DoSAttack | None
+    ):
         n = len(b)
         self.mode = mode
         self.a, self.b = a, b
@@ -39,7 +41,7 @@ class Network:
         self.n_groups = int(self.attacked.sum()) if (dos and dos.per_link) else 1
         self.neighbours = np.zeros((n_env, n, n, m))  # received x̄_j
         self.leader = np.zeros((n_env, n, m + 1))  # received (y_r, ..., y_r^(m))
-        self.fresh = np.ones((n_env, n, n + 1), bool)
+        self.fresh = np.broadcast_to(exists, (n_env, n, n + 1))
         self.intervals = np.full((n_env, self.n_groups, 1, 2), np.inf)
 
     def draw(self, e: int, horizon: float, rng: np.random.Generator) -> None:
@@ -72,13 +74,20 @@ class Network:
             out[:, self.attacked] = groups
         return out
 
-    def transmit(self, t: np.ndarray, x_meas: np.ndarray, ref: np.ndarray, force: np.ndarray | None = None) -> None:
+    def transmit(
+        self, t: np.ndarray, x_meas: np.ndarray, ref: np.ndarray, force: np.ndarray | None = None
+    ) -> None:
         """Deliver this step's values on every link that is not blocked (all where ``force``)."""
+        if self.dos is None and self.mode == "global":
+            self.leader[:] = ref[:, None, :]
+            return
         if self.dos is None:
             self.fresh = np.broadcast_to(self.exists, (len(t),) + self.exists.shape)
             self.leader[:] = np.where(self.exists[None, :, 0, None], ref[:, None, :], 0.0)
             if self.mode == "graph":
-                self.neighbours[:] = np.where(self.exists[None, :, 1:, None], x_meas[:, None, :, :], 0.0)
+                self.neighbours[:] = np.where(
+                    self.exists[None, :, 1:, None], x_meas[:, None, :, :], 0.0
+                )
             return
         ok = self.exists & ~self.blocked(t)
         if force is not None:
@@ -86,7 +95,9 @@ class Network:
         self.fresh = ok
         self.leader[:] = np.where(ok[:, :, 0, None], ref[:, None, :], self.leader)
         if self.mode == "graph":
-            self.neighbours[:] = np.where(ok[:, :, 1:, None], x_meas[:, None, :, :], self.neighbours)
+            self.neighbours[:] = np.where(
+                ok[:, :, 1:, None], x_meas[:, None, :, :], self.neighbours
+            )
 
     def local_error(self, x_meas1: np.ndarray) -> np.ndarray:
         """Measured tracking error: ``x̄_i1 - y_r`` (global) or the neighbourhood error
@@ -94,4 +105,6 @@ class Network:
         if self.mode == "global":
             return x_meas1 - self.leader[..., 0]
         yj = self.neighbours[..., 0]  # (E, N, N)
-        return (self.a * (x_meas1[..., None] - yj)).sum(-1) + self.b * (x_meas1 - self.leader[..., 0])
+        return (self.a * (x_meas1[..., None] - yj)).sum(-1) + self.b * (
+            x_meas1 - self.leader[..., 0]
+        )

@@ -91,7 +91,9 @@ class PlantConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.order, int) or self.order < 2:
-            raise ValueError(f"plant.order = {self.order!r} is not allowed; allowed: an integer >= 2")
+            raise ValueError(
+                f"plant.order = {self.order!r} is not allowed; allowed: an integer >= 2"
+            )
         _check_f("plant.f", self.f, self.order)
         for h in self.heterogeneous:
             _check_f(f"plant.heterogeneous[agent={h.agent}].f", h.f, self.order)

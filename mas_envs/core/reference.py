@@ -6,9 +6,11 @@ Paper: ``y_r(t) = 0.5·cos(0.5 t)``. Each reference returns ``(E, order + 1)`` =
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from mas_envs.config._data import check_choice, check_finite, check_range
@@ -47,23 +49,34 @@ class ReferenceConfig:
                 f"{len(self.amplitudes)}, {len(self.freqs)}, {len(self.phases)}"
             )
 
+    @functools.cached_property
+    def _packed(self) -> tuple:
+        sines = np.array([self.amplitudes, self.freqs, self.phases], float).reshape(3, -1)
+        if self.kind == "cosine":  # one term: amplitude·cos(wt + p) = amplitude·sin(wt + p + π/2)
+            sines = np.array([[self.amplitude], [self.freq], [self.phase + math.pi / 2]])
+        elif self.kind != "sines":
+            sines = np.zeros((3, 0))
+        step = self.amplitude if self.kind == "step" else 0.0
+        return sines, step, self.step_time, self.offset
+
     def derivatives(self, t: np.ndarray, order: int) -> np.ndarray:
-        """``(len(t), order + 1)``: y_r and its first ``order`` derivatives at ``t``."""
-        t = np.asarray(t, dtype=float)
-        out = np.zeros(t.shape + (order + 1,))
-        if self.kind == "cosine":
-            for n in range(order + 1):
-                # d^n/dt^n cos(wt + p) = w^n cos(wt + p + n·π/2)
-                out[..., n] = (
-                    self.amplitude
-                    * self.freq**n
-                    * np.cos(self.freq * t + self.phase + n * math.pi / 2)
-                )
-        elif self.kind == "sines":
-            for a, w, p in zip(self.amplitudes, self.freqs, self.phases):
-                for n in range(order + 1):
-                    out[..., n] += a * w**n * np.sin(w * t + p + n * math.pi / 2)
-        elif self.kind == "step":
-            out[..., 0] = np.where(t >= self.step_time, self.amplitude, 0.0)
-        out[..., 0] += self.offset
+        """``(len(t), order + 1)``: y_r and its first ``order`` derivatives at ``t``
+        (``d^n/dt^n sin(wt + p) = w^n sin(wt + p + nπ/2)``)."""
+        t = np.ascontiguousarray(t, dtype=float)
+        sines, step, step_time, offset = self._packed
+        out = np.empty(t.shape + (order + 1,))
+        _reference_kernel(t.reshape(-1), sines, step, step_time, offset, out.reshape(-1, order + 1))
         return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _reference_kernel(t, sines, step, step_time, offset, out):
+    order = out.shape[1] - 1
+    for e in range(t.shape[0]):
+        for n in range(order + 1):
+            v = 0.0
+            for q in range(sines.shape[1]):
+                a, w, p = sines[0, q], sines[1, q], sines[2, q]
+                v += a * w**n * math.sin(w * t[e] + p + n * math.pi / 2)
+            out[e, n] = v
+        out[e, 0] += offset + (step if t[e] >= step_time else 0.0)

@@ -39,14 +39,18 @@ def validate_action_dict(actions: object, agents: Sequence[str]) -> np.ndarray:
     return np.clip(out, -1.0, 1.0)
 
 
-def validate_action_array(action: object, shape: tuple[int, ...], what: str = "action") -> np.ndarray:
+def validate_action_array(
+    action: object, shape: tuple[int, ...], what: str = "action"
+) -> np.ndarray:
     """Array action of exactly ``shape`` (or one that squeezes to it) -> float array, clipped."""
     try:
         arr = np.asarray(action, dtype=float)
     except (TypeError, ValueError):
         raise TypeError(f"{what} must be numeric, got {type(action).__name__}") from None
     if arr.shape != shape:
-        if arr.size == int(np.prod(shape)) and arr.squeeze().shape == tuple(s for s in shape if s != 1):
+        if arr.size == int(np.prod(shape)) and arr.squeeze().shape == tuple(
+            s for s in shape if s != 1
+        ):
             arr = arr.reshape(shape)
         else:
             raise ValueError(f"{what} has shape {arr.shape}; expected {shape}")

@@ -46,9 +46,16 @@ class LeaderFollowerEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, scenario: str | Scenario = "paper-fault-attack", render_mode: str | None = None, **overrides: Any):
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper-fault-attack",
+        render_mode: str | None = None,
+        **overrides: Any,
+    ):
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'")
+            raise ValueError(
+                f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'"
+            )
         self.scenario = make_scenario(scenario, **overrides)
         self.render_mode = render_mode
         self.core = BatchedCore(self.scenario, 1)
@@ -69,7 +76,11 @@ class LeaderFollowerEnv(gym.Env):
         core = self.core
         if self.render_mode is not None:
             self._recorder.add(core.time[0], core.reference()[0, 0], core.x[0, :, 0], None)
-        info = {"time": 0.0, "state": core.x[0].copy(), "tracking_error": core.x[0, :, 0] - core.reference()[0, 0]}
+        info = {
+            "time": 0.0,
+            "state": core.x[0].copy(),
+            "tracking_error": core.x[0, :, 0] - core.reference()[0, 0],
+        }
         return obs[0].reshape(-1), info
 
     def step(self, action):
@@ -92,7 +103,9 @@ class LeaderFollowerEnv(gym.Env):
             "sensor_gain": res.gamma[0],
         }
         if self.render_mode is not None:
-            self._recorder.add(res.time[0], self.core.reference()[0, 0], res.state[0, :, 0], res.u_applied[0])
+            self._recorder.add(
+                res.time[0], self.core.reference()[0, 0], res.state[0, :, 0], res.u_applied[0]
+            )
         return (
             res.obs[0].reshape(-1),
             float(res.reward[0].mean()),
@@ -105,4 +118,6 @@ class LeaderFollowerEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
             return None
-        return render_rgb(self._recorder, title=f"{self.scenario.name}  t = {self.core.time[0]:.2f} s")
+        return render_rgb(
+            self._recorder, title=f"{self.scenario.name}  t = {self.core.time[0]:.2f} s"
+        )

@@ -82,11 +82,23 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     * v0: initial release.
     """
 
-    metadata = {"name": "leader_follower_v0", "render_modes": ["rgb_array"], "is_parallelizable": True, "render_fps": 10}
+    metadata = {
+        "name": "leader_follower_v0",
+        "render_modes": ["rgb_array"],
+        "is_parallelizable": True,
+        "render_fps": 10,
+    }
 
-    def __init__(self, scenario: str | Scenario = "paper-fault-attack", render_mode: str | None = None, **overrides: Any):
+    def __init__(
+        self,
+        scenario: str | Scenario = "paper-fault-attack",
+        render_mode: str | None = None,
+        **overrides: Any,
+    ):
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'")
+            raise ValueError(
+                f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'"
+            )
         self.scenario = make_scenario(scenario, **overrides)
         self.render_mode = render_mode
         self.core = BatchedCore(self.scenario, 1)
@@ -94,7 +106,9 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         self.agents: list[str] = []
         self.observation_layout = dict(self.core.layout)
         obs_dim = self.core.obs_dim
-        self._obs_space = {a: spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32) for a in self.possible_agents}
+        self._obs_space = {
+            a: spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32) for a in self.possible_agents
+        }
         self._act_space = {a: spaces.Box(-1.0, 1.0, (1,), np.float32) for a in self.possible_agents}
         n, m = self.scenario.n_agents, self.scenario.order
         self.state_space = spaces.Box(-np.inf, np.inf, (n * m + m + 2,), np.float64)
@@ -103,11 +117,11 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         self._reset_done = False
 
     # ------------------------------------------------------------------ spaces
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - same object every call (PettingZoo rule)
+    @functools.cache  # noqa: B019 - same object every call (PettingZoo rule)
     def observation_space(self, agent: str) -> spaces.Box:
         return self._space(self._obs_space, agent)
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
+    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Box:
         return self._space(self._act_space, agent)
 
@@ -153,33 +167,41 @@ class LeaderFollowerParallelEnv(ParallelEnv):
 
     def _infos(self, res: StepResult) -> dict[str, dict]:
         t = float(res.time[0])
-        sig = res.signals[0]
-        fresh = self.core.network.fresh[0]
-        exists = self.core.network.exists
-        out = {}
-        for i, agent in enumerate(self.agents):
-            out[agent] = {
+        rho, zeta, d, om, u_app = res.signals[0].T.tolist()
+        err = res.tracking_error[0].tolist()
+        u_cmd = res.u_commanded[0].tolist()
+        diverged = bool(res.diverged[0])
+        net = self.core.network
+        blocked = (net.exists & ~net.fresh[0]).sum(axis=1).tolist()
+        return {
+            agent: {
                 "time": t,
                 "state": res.state[0, i],
-                "tracking_error": float(res.tracking_error[0, i]),
-                "u_commanded": float(res.u_commanded[0, i]),
-                "u_applied": float(sig[i, 4]),
-                "diverged": bool(res.diverged[0]),
-                "gain_fault": float(sig[i, 0]),
-                "bias_fault": float(sig[i, 1]),
-                "channel_gain": float(sig[i, 2]),
-                "channel_injection": float(sig[i, 3]),
+                "tracking_error": err[i],
+                "u_commanded": u_cmd[i],
+                "u_applied": u_app[i],
+                "diverged": diverged,
+                "gain_fault": rho[i],
+                "bias_fault": zeta[i],
+                "channel_gain": d[i],
+                "channel_injection": om[i],
                 "sensor_gain": res.gamma[0, i],
                 "sensor_injection": res.injection[0, i],
-                "links_blocked": int(np.sum(exists[i] & ~fresh[i])),
+                "links_blocked": blocked[i],
             }
-        return out
+            for i, agent in enumerate(self.agents)
+        }
 
     def _reset_infos(self) -> dict[str, dict]:
         core = self.core
         e_true = core.x[0, :, 0] - core.reference()[0, 0]
         return {
-            agent: {"time": 0.0, "state": core.x[0, i].copy(), "tracking_error": float(e_true[i]), "diverged": False}
+            agent: {
+                "time": 0.0,
+                "state": core.x[0, i].copy(),
+                "tracking_error": float(e_true[i]),
+                "diverged": False,
+            }
             for i, agent in enumerate(self.possible_agents)
         }
 
@@ -189,7 +211,9 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         if not self._reset_done:
             raise RuntimeError("state() called before reset()")
         core = self.core
-        return np.concatenate([core.x[0].ravel(), core.time, core.reference()[0]]).astype(np.float64)
+        return np.concatenate([core.x[0].ravel(), core.time, core.reference()[0]]).astype(
+            np.float64
+        )
 
     def _record(self, res: StepResult | None) -> None:
         core = self.core
@@ -200,14 +224,22 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         if self.render_mode is None:
             import gymnasium
 
-            gymnasium.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+            gymnasium.logger.warn(
+                "render() called with render_mode=None; pass render_mode='rgb_array'"
+            )
             return None
-        return render_rgb(self._recorder, title=f"{self.scenario.name}  t = {self.core.time[0]:.2f} s")
+        return render_rgb(
+            self._recorder, title=f"{self.scenario.name}  t = {self.core.time[0]:.2f} s"
+        )
 
     def close(self) -> None:
         pass
 
 
-def parallel_env(scenario: str | Scenario = "paper-fault-attack", render_mode: str | None = None, **overrides: Any) -> LeaderFollowerParallelEnv:
+def parallel_env(
+    scenario: str | Scenario = "paper-fault-attack",
+    render_mode: str | None = None,
+    **overrides: Any,
+) -> LeaderFollowerParallelEnv:
     """The PettingZoo parallel env (see :class:`LeaderFollowerParallelEnv`)."""
     return LeaderFollowerParallelEnv(scenario, render_mode=render_mode, **overrides)

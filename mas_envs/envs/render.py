@@ -24,7 +24,9 @@ class TrajectoryRecorder:
         self.u.append(np.zeros_like(y) if u is None else np.array(u, float))
 
 
-def render_rgb(rec: TrajectoryRecorder, title: str = "", width: int = 640, height: int = 480) -> np.ndarray:
+def render_rgb(
+    rec: TrajectoryRecorder, title: str = "", width: int = 640, height: int = 480
+) -> np.ndarray:
     """``(height, width, 3)`` uint8 image of outputs y_i vs y_r (top) and inputs u_i (bottom)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
