@@ -1,0 +1,59 @@
+"""Analytic baseline controllers as policies (MODEL.md §6).
+
+``controllers.make(name, env, **gains)`` builds one for a mas_envs ParallelEnv, Gymnasium
+env or BatchedCore; ``controllers.list_controllers()`` lists the names.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from controllers.adaptive_fuzzy import (
+    AdaptiveFuzzyController,
+    AdaptiveFuzzyGains,
+    ConventionalController,
+    NussbaumAdaptiveFuzzyController,
+)
+from controllers.base import Policy, make_from_env
+from controllers.simple import PDController, ZeroController
+from controllers.smc_paper import SMCPaperController
+from mas_envs.config._data import did_you_mean
+
+CONTROLLERS: dict[str, type[Policy]] = {
+    "adaptive-fuzzy": AdaptiveFuzzyController,
+    "adaptive-fuzzy-nussbaum": NussbaumAdaptiveFuzzyController,
+    "smc-paper": SMCPaperController,
+    "conventional": ConventionalController,
+    "pd": PDController,
+    "zero": ZeroController,
+}
+
+
+def list_controllers() -> list[str]:
+    """Names accepted by :func:`make`."""
+    return list(CONTROLLERS)
+
+
+def make(name: str, env: Any, n_envs: int | None = None, **gains: Any) -> Policy:
+    """Controller ``name`` for ``env`` with ``gains`` overriding its defaults."""
+    if name not in CONTROLLERS:
+        raise ValueError(
+            f"unknown controller {name!r}{did_you_mean(str(name), list(CONTROLLERS))}; "
+            f"allowed: {', '.join(CONTROLLERS)}"
+        )
+    return make_from_env(CONTROLLERS[name], env, n_envs=n_envs, **gains)
+
+
+__all__ = [
+    "AdaptiveFuzzyController",
+    "AdaptiveFuzzyGains",
+    "CONTROLLERS",
+    "ConventionalController",
+    "NussbaumAdaptiveFuzzyController",
+    "PDController",
+    "Policy",
+    "SMCPaperController",
+    "ZeroController",
+    "list_controllers",
+    "make",
+]

@@ -1,0 +1,106 @@
+"""The paper's literal adaptive fuzzy sliding-mode controller (MODEL.md §6.2; paper §5,
+eq. 5.5–5.7), ``global`` mode, m = 2:
+
+    e_i = x̄_i1 − y_r,   s_i = x̄_i2 − ẏ_r + λ e_i                                         (5.5)
+    u_i = (1/ρ̂_i)(−f̂_i2 − λ(f̂_i1 + x̄_i2 − ẏ_r) + ÿ_r − ζ̂_i − k s_i/(1 + |s_i|))            (5.6)
+    ρ̂̇ = γ_ρ s u,  ζ̂̇ = γ_ζ s,  Ĥ̇_2 = γ_H s φ(x̄),  Ĥ̇_1 = γ_H λ s φ(x̄)                     (5.7)
+
+φ is the paper's literal ``diagonal`` rule list over x̄ = (x̄_1, x̄_2) (11 rules, MF j on both
+inputs); ρ̂ is projected onto [ρ_min, ρ_max] (required; the paper omits it) and ÿ_r, missing
+from the OCR of (5.6), is included. Known defect kept on purpose: on s = 0 the error obeys
+ė = −λe + f_1(x_1), so e cannot settle below about |f_1|/λ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.base import Policy
+from controllers.fuzzy import FuzzyBasis
+from mas_envs.config._data import check_range, from_data
+
+
+@dataclass(frozen=True)
+class SMCPaperGains:
+    """Paper gains: λ = 2.5, k = 3.5, γ_ρ = 0.2, γ_ζ = 0.1, γ_H = 0.3."""
+
+    lam: float = 2.5
+    k: float = 3.5
+    gamma_rho: float = 0.2
+    gamma_zeta: float = 0.1
+    gamma_H: float = 0.3
+    rho_min: float = 0.2
+    rho_max: float = 5.0
+    centres: tuple[float, ...] = tuple(float(c) for c in range(-5, 6))
+    mf_sigma: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("lam", "k", "mf_sigma", "rho_min"):
+            check_range(name, getattr(self, name), 0.0, low_open=True)
+        for name in ("gamma_rho", "gamma_zeta", "gamma_H"):
+            check_range(name, getattr(self, name), 0.0)
+        check_range("rho_max", self.rho_max, self.rho_min, low_open=True)
+
+
+class SMCPaperController(Policy):
+    """``smc-paper``: eq. (5.5)–(5.7) as printed (see the module docstring)."""
+
+    name = "smc-paper"
+
+    def __init__(self, layout, scenario, n_envs: int = 1, **gains):
+        if scenario.order != 2 or scenario.graph.mode != "global":
+            raise ValueError(
+                "smc-paper is the paper's literal m = 2, global-mode law; scenario has "
+                f"order {scenario.order}, mode {scenario.graph.mode!r}"
+            )
+        self.gains = from_data(SMCPaperGains, gains, "gains")
+        self.basis = FuzzyBasis(self.gains.centres, self.gains.mf_sigma, n_inputs=2, layout="diagonal")
+        super().__init__(layout, scenario, n_envs)
+
+    def _alloc(self, n_envs: int) -> None:
+        N, L = self.n_agents, self.basis.n_rules
+        self.H1 = np.zeros((n_envs, N, L))
+        self.H2 = np.zeros((n_envs, N, L))
+        self.rho_hat = np.ones((n_envs, N))
+        self.zeta_hat = np.zeros((n_envs, N))
+        self.s = np.zeros((n_envs, N))
+        self.f_hat = np.zeros((n_envs, N, 2))
+
+    def _reset_state(self, mask: np.ndarray) -> None:
+        self.H1[mask] = 0.0
+        self.H2[mask] = 0.0
+        self.rho_hat[mask] = 1.0
+        self.zeta_hat[mask] = 0.0
+        self.s[mask] = 0.0
+        self.f_hat[mask] = 0.0
+
+    def _control(self, obs: np.ndarray) -> np.ndarray:
+        g, dt = self.gains, self.dt
+        x = self.obs_field(obs, "x_measured")
+        ref = self.obs_field(obs, "ref")
+        e = x[..., 0] - ref[..., 0]
+        s = x[..., 1] - ref[..., 1] + g.lam * e  # (5.5)
+        phi = self.basis(x)
+        f1, f2 = (self.H1 * phi).sum(-1), (self.H2 * phi).sum(-1)
+        u = (
+            -f2 - g.lam * (f1 + x[..., 1] - ref[..., 1]) + ref[..., 2] - self.zeta_hat
+            - g.k * s / (1.0 + np.abs(s))
+        ) / self.rho_hat  # (5.6)
+        u = np.clip(u, -self.u_max, self.u_max)
+        self.rho_hat = np.clip(self.rho_hat + dt * g.gamma_rho * s * u, g.rho_min, g.rho_max)  # (5.7)
+        self.zeta_hat = self.zeta_hat + dt * g.gamma_zeta * s
+        self.H2 += dt * g.gamma_H * s[..., None] * phi
+        self.H1 += dt * g.gamma_H * g.lam * s[..., None] * phi
+        self.s, self.f_hat = s, np.stack([f1, f2], axis=-1)
+        return u
+
+    @property
+    def estimates(self) -> dict[str, np.ndarray]:
+        return {
+            "rho_hat": self.rho_hat.copy(),
+            "zeta_hat": self.zeta_hat.copy(),
+            "s": self.s.copy(),
+            "f_hat": self.f_hat.copy(),
+        }

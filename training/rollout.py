@@ -1,0 +1,192 @@
+"""One rollout function for every policy (DESIGN.md): analytic or learned, batched over seeds.
+
+:func:`rollout` runs a policy on a scenario for a list of seeds at once on the batched core
+(env ``e`` reset with ``seeds[e]``, so each seed's trajectory is the one a step-by-step
+ParallelEnv run reset with that seed produces) and records, per seed, the true states and
+errors, the commanded and applied inputs, the fault and attack signals, the measured states
+and the controller's estimates. :class:`Rollout` saves to and loads from ``.npz``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mas_envs import BatchedCore, Scenario, make_scenario
+
+#: recorded fault / attack signals over each step: name -> column of StepResult.signals
+SIGNALS = {"gain_fault": 0, "bias_fault": 1, "channel_gain": 2, "channel_injection": 3}
+
+
+@dataclass
+class Rollout:
+    """Recorded trajectories of ``S`` seeds, ``N`` followers, ``T`` control steps.
+
+    Sample grids: ``t`` ``(T+1,)`` = 0, Δ, …, T·Δ for states, errors and measurements;
+    inputs and fault/attack signals are held over ``[t_k, t_{k+1})`` and have ``T`` samples
+    on ``t[:-1]``. After a seed diverges its errors and states are NaN (metrics: inf).
+    """
+
+    scenario: dict[str, Any]
+    policy: str
+    seeds: np.ndarray
+    t: np.ndarray
+    y_r: np.ndarray  # (T+1,)
+    state: np.ndarray  # (S, N, m, T+1)
+    error: np.ndarray  # (S, N, T+1)
+    x_measured: np.ndarray  # (S, N, m, T+1)
+    u_commanded: np.ndarray  # (S, N, T)
+    u_applied: np.ndarray  # (S, N, T)
+    signals: dict[str, np.ndarray]  # name -> (S, N, T); plus sensor_gain (S, N, m, T+1)
+    estimates: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (S, N, ..., T)
+    diverged: np.ndarray = None  # (S,) bool
+    diverged_step: np.ndarray = None  # (S,) int, -1 if never
+    reward: np.ndarray = None  # (S, N, T)
+
+    @property
+    def control_dt(self) -> float:
+        return float(self.t[1] - self.t[0])
+
+    @property
+    def output(self) -> np.ndarray:
+        """``y_i = x_i1`` ``(S, N, T+1)``."""
+        return self.state[:, :, 0]
+
+    def metrics(self, delta: float = 0.1, t_ss: float = 10.0) -> dict[str, np.ndarray]:
+        """MODEL.md §7 metrics per seed (and per follower), :func:`training.metrics.compute_all`."""
+        from training.metrics import compute_all
+
+        return compute_all(
+            self.t, self.error, self.output, self.u_commanded, self.u_applied,
+            diverged=self.diverged, delta=delta, t_ss=t_ss, t_u=self.t[:-1], dt=self.control_dt,
+        )  # fmt: skip
+
+    # ------------------------------------------------------------------ io
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        arrays = {
+            "seeds": self.seeds, "t": self.t, "y_r": self.y_r, "state": self.state,
+            "error": self.error, "x_measured": self.x_measured, "u_commanded": self.u_commanded,
+            "u_applied": self.u_applied, "diverged": self.diverged,
+            "diverged_step": self.diverged_step, "reward": self.reward,
+        }  # fmt: skip
+        arrays.update({f"signal__{k}": v for k, v in self.signals.items()})
+        arrays.update({f"estimate__{k}": v for k, v in self.estimates.items()})
+        meta = json.dumps({"format": "mas-envs-rollout/1", "scenario": self.scenario, "policy": self.policy})
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(tmp, __meta__=np.array(meta), **arrays)
+        tmp.replace(path)  # atomic: an interrupted save never leaves a half-written run
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> Rollout:
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                meta = json.loads(str(z["__meta__"]))
+                if meta.get("format") != "mas-envs-rollout/1":
+                    raise ValueError(f"{path}: not a mas-envs rollout (format {meta.get('format')!r})")
+                data = {k: z[k] for k in z.files if k != "__meta__"}
+        except (OSError, KeyError, json.JSONDecodeError, EOFError) as exc:
+            raise ValueError(f"{path}: cannot read a mas-envs rollout ({exc})") from exc
+        signals = {k[8:]: data.pop(k) for k in list(data) if k.startswith("signal__")}
+        estimates = {k[10:]: data.pop(k) for k in list(data) if k.startswith("estimate__")}
+        return cls(scenario=meta["scenario"], policy=meta["policy"], signals=signals, estimates=estimates, **data)
+
+
+def rollout(
+    policy: Any,
+    scenario: str | Scenario,
+    seeds: list[int] | int = 10,
+    record_estimates: bool = True,
+    progress: Any = None,
+    **gains: Any,
+) -> Rollout:
+    """Run ``policy`` on ``scenario`` for ``seeds`` (a list, or K meaning 0…K-1).
+
+    ``policy`` is a controller name (``controllers.make``; ``gains`` passed on), a policy
+    object with ``act_batch(obs (E, N, D)) -> (E, N)`` and ``reset()`` (analytic controllers,
+    :func:`training.load_policy`), or a callable ``(scenario, n_envs) -> policy``.
+    ``progress`` is an optional callable ``progress(n_steps_done)``.
+    """
+    sc = make_scenario(scenario)
+    seed_list = list(range(seeds)) if isinstance(seeds, (int, np.integer)) else [int(s) for s in seeds]
+    if not seed_list:
+        raise ValueError("seeds must name at least one seed")
+    n_env, N, m, T = len(seed_list), sc.n_agents, sc.order, sc.max_steps
+    core = BatchedCore(sc, n_env)
+    pol = _build_policy(policy, core, **gains)
+    name = getattr(pol, "name", type(pol).__name__)
+    obs = core.reset(seeds=seed_list)
+    if hasattr(pol, "reset"):
+        pol.reset()
+    t = np.arange(T + 1) * sc.control_dt
+    state = np.full((n_env, N, m, T + 1), np.nan)
+    x_meas = np.full((n_env, N, m, T + 1), np.nan)
+    u_cmd = np.zeros((n_env, N, T))
+    u_app = np.zeros((n_env, N, T))
+    reward = np.zeros((n_env, N, T))
+    sig = {k: np.zeros((n_env, N, T)) for k in SIGNALS}
+    gamma = np.zeros((n_env, N, m, T + 1))
+    estimates: dict[str, np.ndarray] = {}
+    lay = core.layout
+    state[..., 0] = core.x
+    x_meas[..., 0] = obs[..., lay["x_measured"]]
+    gamma[..., 0] = core.measured()[1]
+    alive = np.ones(n_env, bool)
+    div_step = np.full(n_env, -1)
+    for k in range(T):
+        # actions pass through float32 exactly as on the env's Box(-1, 1, (1,), float32), so
+        # seed s here reproduces a step-by-step ParallelEnv run reset with seed s bit for bit
+        a = np.asarray(pol.act_batch(obs), dtype=np.float32).astype(float).reshape(n_env, N)
+        res = core.step(a * sc.u_max)
+        obs = res.obs
+        u_cmd[..., k] = res.u_commanded
+        u_app[..., k] = res.u_applied
+        reward[..., k] = res.reward
+        for name_, col in SIGNALS.items():
+            sig[name_][..., k] = res.signals[..., col]
+        if record_estimates:
+            for key, val in getattr(pol, "estimates", {}).items():
+                if key not in estimates:
+                    estimates[key] = np.full(val.shape + (T,), np.nan)
+                estimates[key][..., k] = val
+        newly = res.diverged & alive
+        div_step[newly] = k + 1
+        alive &= ~res.diverged
+        # a seed that diverged in this step keeps its (out-of-bounds) state; later ones NaN
+        keep = alive | newly
+        state[keep, ..., k + 1] = res.state[keep]
+        x_meas[alive, ..., k + 1] = obs[alive][..., lay["x_measured"]]
+        gamma[..., k + 1] = res.gamma
+        if progress is not None:
+            progress(k + 1)
+        if not alive.any():
+            break
+    y_r = sc.reference.derivatives(t, m)[:, 0]
+    error = state[:, :, 0] - y_r
+    sig["sensor_gain"] = gamma
+    return Rollout(
+        scenario=sc.to_dict(), policy=name, seeds=np.array(seed_list), t=t, y_r=y_r, state=state,
+        error=error, x_measured=x_meas, u_commanded=u_cmd, u_applied=u_app, signals=sig,
+        estimates=estimates, diverged=~alive, diverged_step=div_step, reward=reward,
+    )  # fmt: skip
+
+
+def _build_policy(policy: Any, core: BatchedCore, **gains: Any) -> Any:
+    if isinstance(policy, str):
+        import controllers
+
+        return controllers.make(policy, core, n_envs=core.n_envs, **gains)
+    if gains:
+        raise ValueError("gains can only be given with a controller name")
+    if hasattr(policy, "act_batch"):
+        if hasattr(policy, "bind"):
+            policy.bind(core)
+        return policy
+    if callable(policy):
+        return policy(core.scenario, core.n_envs)
+    raise TypeError(f"policy must be a controller name, a policy object or a factory, got {policy!r}")
