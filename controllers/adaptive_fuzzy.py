@@ -96,13 +96,17 @@ class AdaptiveFuzzyController(Policy):
     def __init__(self, layout, scenario, n_envs: int = 1, **gains):
         from mas_envs.config._data import from_data
 
-        self.gains = gains if isinstance(gains, AdaptiveFuzzyGains) else from_data(
-            AdaptiveFuzzyGains, gains, "gains"
+        self.gains = (
+            gains
+            if isinstance(gains, AdaptiveFuzzyGains)
+            else from_data(AdaptiveFuzzyGains, gains, "gains")
         )
         g = self.gains
         m = scenario.order
         self.graph_mode = scenario.graph.mode == "graph"
-        self.bases = [FuzzyBasis(g.centres, g.mf_sigma, n_inputs=k, layout="grid") for k in range(1, m + 1)]
+        self.bases = [
+            FuzzyBasis(g.centres, g.mf_sigma, n_inputs=k, layout="grid") for k in range(1, m + 1)
+        ]
         self._alpha_gain = 1.0 - math.exp(-scenario.control_dt / g.tau)
         self._nussbaum = get_nussbaum(g.nussbaum) if g.nussbaum else None
         self._kappa_bound = g.kappa_bound or (self._nussbaum.kappa_bound if self._nussbaum else 0.0)
@@ -139,7 +143,9 @@ class AdaptiveFuzzyController(Policy):
             return robust + ref[..., 1] - x1_fhat, np.ones_like(z1)
         a = self.obs_field(obs, "neighbour_weights")  # (E, N, N)
         b = self.obs_field(obs, "leader_weight")[..., 0]
-        neigh = self.obs_field(obs, "neighbour_states").reshape(obs.shape[0], self.n_agents, self.n_agents, self.m)
+        neigh = self.obs_field(obs, "neighbour_states").reshape(
+            obs.shape[0], self.n_agents, self.n_agents, self.m
+        )
         d = a.sum(-1) + b
         coupling = (a * neigh[..., 1]).sum(-1) + b * ref[..., 1]  # eq. (3.4)
         return (robust + coupling) / d - x1_fhat, d
@@ -162,7 +168,11 @@ class AdaptiveFuzzyController(Policy):
             z[..., k] = x[..., k] - r_prev
             coupling = (d_i if k == 1 else 1.0) * z[..., k - 1]
             alpha = (
-                -g.c * z[..., k] - g.c_f * sig(z[..., k], g.p) - coupling - f_hat[..., k] + r_dot[..., k - 1]
+                -g.c * z[..., k]
+                - g.c_f * sig(z[..., k], g.p)
+                - coupling
+                - f_hat[..., k]
+                + r_dot[..., k - 1]
             )
         zm = z[..., m - 1]
         v = alpha - (self.zeta_hat if g.compensate_faults else 0.0)
@@ -229,5 +239,7 @@ class ConventionalController(AdaptiveFuzzyController):
     def __init__(self, layout, scenario, n_envs: int = 1, **gains):
         gains.setdefault("compensate_faults", False)
         if gains.get("compensate_faults") or gains.get("nussbaum"):
-            raise ValueError("conventional has fault compensation and the Nussbaum gain off by definition")
+            raise ValueError(
+                "conventional has fault compensation and the Nussbaum gain off by definition"
+            )
         super().__init__(layout, scenario, n_envs, **gains)

@@ -40,7 +40,9 @@ class PDController(Policy):
         if self.scenario.graph.mode == "graph":
             a = self.obs_field(obs, "neighbour_weights")
             b = self.obs_field(obs, "leader_weight")[..., 0]
-            neigh = self.obs_field(obs, "neighbour_states").reshape(*x.shape[:2], self.n_agents, self.m)
+            neigh = self.obs_field(obs, "neighbour_states").reshape(
+                *x.shape[:2], self.n_agents, self.m
+            )
             e_dot = (a.sum(-1) + b) * x[..., 1] - (a * neigh[..., 1]).sum(-1) - b * ref[..., 1]
             ff = np.where(b > 0, ref[..., self.m], 0.0)
         else:

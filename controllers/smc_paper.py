@@ -56,7 +56,9 @@ class SMCPaperController(Policy):
                 f"order {scenario.order}, mode {scenario.graph.mode!r}"
             )
         self.gains = from_data(SMCPaperGains, gains, "gains")
-        self.basis = FuzzyBasis(self.gains.centres, self.gains.mf_sigma, n_inputs=2, layout="diagonal")
+        self.basis = FuzzyBasis(
+            self.gains.centres, self.gains.mf_sigma, n_inputs=2, layout="diagonal"
+        )
         super().__init__(layout, scenario, n_envs)
 
     def _alloc(self, n_envs: int) -> None:
@@ -85,11 +87,16 @@ class SMCPaperController(Policy):
         phi = self.basis(x)
         f1, f2 = (self.H1 * phi).sum(-1), (self.H2 * phi).sum(-1)
         u = (
-            -f2 - g.lam * (f1 + x[..., 1] - ref[..., 1]) + ref[..., 2] - self.zeta_hat
+            -f2
+            - g.lam * (f1 + x[..., 1] - ref[..., 1])
+            + ref[..., 2]
+            - self.zeta_hat
             - g.k * s / (1.0 + np.abs(s))
         ) / self.rho_hat  # (5.6)
         u = np.clip(u, -self.u_max, self.u_max)
-        self.rho_hat = np.clip(self.rho_hat + dt * g.gamma_rho * s * u, g.rho_min, g.rho_max)  # (5.7)
+        self.rho_hat = np.clip(
+            self.rho_hat + dt * g.gamma_rho * s * u, g.rho_min, g.rho_max
+        )  # (5.7)
         self.zeta_hat = self.zeta_hat + dt * g.gamma_zeta * s
         self.H2 += dt * g.gamma_H * s[..., None] * phi
         self.H1 += dt * g.gamma_H * g.lam * s[..., None] * phi

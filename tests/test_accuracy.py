@@ -82,9 +82,7 @@ def core_step_from(core: BatchedCore, states: np.ndarray, steps: np.ndarray, u: 
 
 def random_cases(n_env, seed, step_choices):
     rng = np.random.default_rng(seed)
-    states = np.stack(
-        [rng.uniform([-1.5, -1.5], [1.5, 1.5], size=(N, 2)) for _ in range(n_env)]
-    )
+    states = np.stack([rng.uniform([-1.5, -1.5], [1.5, 1.5], size=(N, 2)) for _ in range(n_env)])
     steps = rng.choice(step_choices, size=n_env)
     u = rng.uniform(-50.0, 50.0, size=(n_env, N))
     return states, steps, u
@@ -120,7 +118,10 @@ def test_one_step_paper_fault_attack_matches_scipy(n_env):
 
 def test_one_step_matches_scipy_at_large_state_and_paper_setting():
     """Near the divergence threshold and with the paper's own Δ = h = 0.001."""
-    for sc in (make_scenario("paper-fault-attack"), make_scenario("paper-fault-attack", control_dt=0.001)):
+    for sc in (
+        make_scenario("paper-fault-attack"),
+        make_scenario("paper-fault-attack", control_dt=0.001),
+    ):
         core = BatchedCore(sc, 3)
         states = np.array(
             [
@@ -238,7 +239,9 @@ def feedback(x, yr):
 
 
 def leader(t):
-    return np.array([0.5 * math.cos(0.5 * t), -0.25 * math.sin(0.5 * t), -0.125 * math.cos(0.5 * t)])
+    return np.array(
+        [0.5 * math.cos(0.5 * t), -0.25 * math.sin(0.5 * t), -0.125 * math.cos(0.5 * t)]
+    )
 
 
 def test_closed_loop_20s_matches_scipy():
@@ -271,7 +274,12 @@ def test_closed_loop_20s_matches_scipy():
 REFERENCES = [
     {"kind": "cosine"},
     {"kind": "cosine", "amplitude": 1.3, "freq": 2.1, "phase": 0.4, "offset": -0.2},
-    {"kind": "sines", "amplitudes": [0.5, 0.2, 0.1], "freqs": [0.5, 1.3, 3.0], "phases": [0.0, 1.0, -2.0]},
+    {
+        "kind": "sines",
+        "amplitudes": [0.5, 0.2, 0.1],
+        "freqs": [0.5, 1.3, 3.0],
+        "phases": [0.0, 1.0, -2.0],
+    },
     {"kind": "step", "amplitude": 0.7, "offset": 0.1, "step_time": 2.0},
     {"kind": "constant", "offset": 0.35},
 ]
@@ -305,9 +313,7 @@ def test_reference_values_are_the_documented_formulas():
     sines = make_scenario("paper-nominal", reference=REFERENCES[2]).reference.derivatives(t, 1)
     a, f, p = np.array([0.5, 0.2, 0.1]), np.array([0.5, 1.3, 3.0]), np.array([0.0, 1.0, -2.0])
     np.testing.assert_allclose(sines[:, 0], (a * np.sin(f * t[:, None] + p)).sum(1), atol=1e-13)
-    np.testing.assert_allclose(
-        sines[:, 1], (a * f * np.cos(f * t[:, None] + p)).sum(1), atol=1e-13
-    )
+    np.testing.assert_allclose(sines[:, 1], (a * f * np.cos(f * t[:, None] + p)).sum(1), atol=1e-13)
 
     step = make_scenario("paper-nominal", reference=REFERENCES[3]).reference.derivatives(t, 2)
     np.testing.assert_allclose(step[:, 0], np.where(t >= 2.0, 0.8, 0.1), atol=1e-15)

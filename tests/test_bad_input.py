@@ -178,7 +178,9 @@ def test_out_of_range_finite_action_is_clipped_not_rejected():
 GYM_BAD = [
     pytest.param(np.zeros(3, np.float32), ValueError, r"shape \(3,\).*expected \(4,\)", id="short"),
     pytest.param(np.zeros((2, 4), np.float32), ValueError, r"shape \(2, 4\)", id="2d"),
-    pytest.param(np.array([0.1, np.nan, 0.0, 0.0], np.float32), ValueError, r"NaN or inf.*\[1\]", id="nan"),
+    pytest.param(
+        np.array([0.1, np.nan, 0.0, 0.0], np.float32), ValueError, r"NaN or inf.*\[1\]", id="nan"
+    ),
     pytest.param(np.array([0.1, 0.0, 0.0, -np.inf]), ValueError, r"NaN or inf.*\[3\]", id="inf"),
     pytest.param("left", TypeError, r"numeric", id="non-numeric"),
 ]

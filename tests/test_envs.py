@@ -25,7 +25,9 @@ def const_actions(env, value):
 
 
 def leader(t):
-    return np.array([0.5 * math.cos(0.5 * t), -0.25 * math.sin(0.5 * t), -0.125 * math.cos(0.5 * t)])
+    return np.array(
+        [0.5 * math.cos(0.5 * t), -0.25 * math.sin(0.5 * t), -0.125 * math.cos(0.5 * t)]
+    )
 
 
 def pd_actions(env, obs, kp=5.0, kd=3.0):
@@ -61,7 +63,7 @@ def test_gymnasium_and_sb3_env_checkers(name):
     env = gymnasium.make("mas_envs/LeaderFollower-v0", scenario=name)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # unbounded Box warnings are expected
-        check_env(env.unwrapped, skip_render_check=True)
+        check_env(env.unwrapped)
         sb3_check_env(env.unwrapped, warn=True)
     env.close()
 
@@ -84,8 +86,9 @@ def test_gymnasium_make_after_import():
     np.testing.assert_array_equal(obs2, np.concatenate([pobs[a] for a in AGENTS]))
     assert r == pytest.approx(np.mean(list(prew.values())), rel=1e-12)
     # overrides pass through gymnasium.make
-    env = gymnasium.make("mas_envs/LeaderFollower-v0", scenario="paper-nominal", n_agents=2,
-                         random_init=True)  # fmt: skip
+    env = gymnasium.make(
+        "mas_envs/LeaderFollower-v0", scenario="paper-nominal", n_agents=2, random_init=True
+    )
     assert env.action_space.shape == (2,)
 
 
@@ -159,7 +162,9 @@ def test_reset_observation_meaning_paper_nominal():
         np.testing.assert_array_equal(infos[a]["state"], PAPER_X0[i])
         assert infos[a]["tracking_error"] == pytest.approx(PAPER_X0[i, 0] - 0.5)
     # after a step: time, u_prev and error follow
-    obs, *_ , infos = env.step({a: np.array([0.1 * (k + 1)], np.float32) for k, a in enumerate(AGENTS)})
+    obs, *_, infos = env.step(
+        {a: np.array([0.1 * (k + 1)], np.float32) for k, a in enumerate(AGENTS)}
+    )
     for k, a in enumerate(AGENTS):
         o = obs[a]
         assert o[lay["time"]][0] == pytest.approx(0.01, abs=1e-8)
@@ -447,7 +452,8 @@ def test_render_rgb_array():
     env.close()
     with pytest.raises(ValueError, match="render_mode"):
         parallel_env("paper-nominal", render_mode="human")
-    assert parallel_env("paper-nominal").render() is None
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert parallel_env("paper-nominal").render() is None
 
 
 def test_gym_render_rgb_array():

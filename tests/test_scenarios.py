@@ -226,7 +226,9 @@ def test_sim_dt_must_divide_control_dt():
 
 
 def test_gain_fault_value_must_be_positive():
-    with pytest.raises(ScenarioError, match=r"faults\.gain\[0\].*loss value = 0\.0.*\(0\.0, 1\.0\]"):
+    with pytest.raises(
+        ScenarioError, match=r"faults\.gain\[0\].*loss value = 0\.0.*\(0\.0, 1\.0\]"
+    ):
         make_scenario("paper-nominal", **{"faults.gain": [{"kind": "loss", "value": 0}]})
     with pytest.raises(ScenarioError, match=r"loss value = -0\.2"):
         make_scenario("paper-nominal", **{"faults.gain": [{"kind": "loss", "value": -0.2}]})
@@ -263,9 +265,7 @@ def test_graph_without_spanning_tree_names_unreachable_followers():
     with pytest.raises(ScenarioError, match=r"follower_1, follower_2, follower_3, follower_4"):
         make_scenario("paper-nominal", **{"graph.pinning": [0, 0, 0, 0]})
     # the same graph with follower 3 pinned is fine
-    sc = make_scenario(
-        "paper-nominal", **{"graph.adjacency": adj, "graph.pinning": [1, 0, 1, 0]}
-    )
+    sc = make_scenario("paper-nominal", **{"graph.adjacency": adj, "graph.pinning": [1, 0, 1, 0]})
     assert sc.graph.matrices(4)[1].tolist() == [1, 0, 1, 0]
 
 

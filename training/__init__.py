@@ -1,0 +1,13 @@
+"""Training and evaluation: rollout, metrics, comparison, plots, RL training (SB3)."""
+
+from __future__ import annotations
+
+
+def load_policy(path, **kwargs):
+    """Load a trained run (directory or ``model.zip``) as a policy; see :mod:`training.policy`."""
+    from training.policy import load_policy as _load
+
+    return _load(path, **kwargs)
+
+
+__all__ = ["load_policy"]

@@ -76,7 +76,9 @@ class Rollout:
         }  # fmt: skip
         arrays.update({f"signal__{k}": v for k, v in self.signals.items()})
         arrays.update({f"estimate__{k}": v for k, v in self.estimates.items()})
-        meta = json.dumps({"format": "mas-envs-rollout/1", "scenario": self.scenario, "policy": self.policy})
+        meta = json.dumps(
+            {"format": "mas-envs-rollout/1", "scenario": self.scenario, "policy": self.policy}
+        )
         tmp = path.with_name(path.name + ".tmp.npz")
         np.savez_compressed(tmp, __meta__=np.array(meta), **arrays)
         tmp.replace(path)  # atomic: an interrupted save never leaves a half-written run
@@ -88,13 +90,21 @@ class Rollout:
             with np.load(path, allow_pickle=False) as z:
                 meta = json.loads(str(z["__meta__"]))
                 if meta.get("format") != "mas-envs-rollout/1":
-                    raise ValueError(f"{path}: not a mas-envs rollout (format {meta.get('format')!r})")
+                    raise ValueError(
+                        f"{path}: not a mas-envs rollout (format {meta.get('format')!r})"
+                    )
                 data = {k: z[k] for k in z.files if k != "__meta__"}
         except (OSError, KeyError, json.JSONDecodeError, EOFError) as exc:
             raise ValueError(f"{path}: cannot read a mas-envs rollout ({exc})") from exc
         signals = {k[8:]: data.pop(k) for k in list(data) if k.startswith("signal__")}
         estimates = {k[10:]: data.pop(k) for k in list(data) if k.startswith("estimate__")}
-        return cls(scenario=meta["scenario"], policy=meta["policy"], signals=signals, estimates=estimates, **data)
+        return cls(
+            scenario=meta["scenario"],
+            policy=meta["policy"],
+            signals=signals,
+            estimates=estimates,
+            **data,
+        )
 
 
 def rollout(
@@ -113,7 +123,9 @@ def rollout(
     ``progress`` is an optional callable ``progress(n_steps_done)``.
     """
     sc = make_scenario(scenario)
-    seed_list = list(range(seeds)) if isinstance(seeds, (int, np.integer)) else [int(s) for s in seeds]
+    seed_list = (
+        list(range(seeds)) if isinstance(seeds, (int, np.integer)) else [int(s) for s in seeds]
+    )
     if not seed_list:
         raise ValueError("seeds must name at least one seed")
     n_env, N, m, T = len(seed_list), sc.n_agents, sc.order, sc.max_steps
@@ -189,4 +201,6 @@ def _build_policy(policy: Any, core: BatchedCore, **gains: Any) -> Any:
         return policy
     if callable(policy):
         return policy(core.scenario, core.n_envs)
-    raise TypeError(f"policy must be a controller name, a policy object or a factory, got {policy!r}")
+    raise TypeError(
+        f"policy must be a controller name, a policy object or a factory, got {policy!r}"
+    )

@@ -1,0 +1,173 @@
+"""Environment throughput in agent-steps per second.
+
+An agent-step is one follower's one control step (for MPE2: one agent's one cycle).
+
+Measured:
+
+* ``parallel_env``: the PettingZoo ParallelEnv on ``paper-fault-attack`` stepped with
+  pre-generated action dicts (reset when the episode ends, reset time included);
+* ``batched``: :class:`mas_envs.BatchedCore` at E in {1, 64, 1024, 4096} envs at the default
+  accuracy (RK4, 10 substeps per control step), pre-generated ``u`` arrays, done envs reset
+  with a masked reset (included in the time);
+* ``mpe2``: ``mpe2.simple_spread_v4.parallel_env(N=3, continuous_actions=True)`` with
+  pre-generated sampled actions, the same loop as ``parallel_env`` (skipped when mpe2 does
+  not import).
+
+Targets: ParallelEnv >= 5x mpe2, batched >= 5e6 agent-steps/s at E = 4096.
+
+Usage: ``python benchmarks/env_throughput.py [--quick] [--json PATH]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+BATCH_SIZES = (1, 64, 1024, 4096)
+TARGET_PARALLEL_VS_MPE2 = 5.0
+TARGET_BATCHED_4096 = 5e6
+
+
+def bench_parallel_env(steps: int, scenario: str = "paper-fault-attack") -> float:
+    import mas_envs
+
+    env = mas_envs.parallel_env(scenario)
+    env.reset(seed=0)
+    agents = list(env.possible_agents)
+    rng = np.random.default_rng(0)
+    raw = rng.uniform(-1.0, 1.0, size=(steps + 1, len(agents), 1)).astype(np.float32)
+    actions = [{a: raw[k, i] for i, a in enumerate(agents)} for k in range(steps + 1)]
+    env.step(actions[0])  # warm-up
+    done_steps = 0
+    t0 = time.perf_counter()
+    for k in range(1, steps + 1):
+        env.step(actions[k])
+        done_steps += 1
+        if not env.agents:
+            env.reset()
+    dt = time.perf_counter() - t0
+    return done_steps * len(agents) / dt
+
+
+def bench_mpe2(steps: int) -> float | None:
+    try:
+        from mpe2 import simple_spread_v4
+    except Exception:  # noqa: BLE001 - any import failure means "not available"
+        return None
+    env = simple_spread_v4.parallel_env(N=3, continuous_actions=True, max_cycles=10**9)
+    env.reset(seed=0)
+    agents = list(env.agents)
+    for i, a in enumerate(agents):
+        env.action_space(a).seed(i)
+    actions = [{a: env.action_space(a).sample() for a in agents} for _ in range(steps + 1)]
+    env.step(actions[0])  # warm-up
+    t0 = time.perf_counter()
+    for k in range(1, steps + 1):
+        env.step(actions[k])
+        if not env.agents:
+            env.reset()
+    dt = time.perf_counter() - t0
+    env.close()
+    return steps * len(agents) / dt
+
+
+def bench_batched(n_envs: int, min_seconds: float, scenario: str = "paper-fault-attack"):
+    """Returns (agent-steps/s, steps, resets)."""
+    import mas_envs
+
+    sc = mas_envs.make_scenario(scenario)
+    core = mas_envs.BatchedCore(sc, n_envs)
+    core.reset(seeds=0)
+    rng = np.random.default_rng(n_envs)
+    n_pre = 16
+    us = rng.uniform(-sc.u_max, sc.u_max, size=(n_pre, n_envs, sc.n_agents))
+    for k in range(3):  # warm-up (compilation, threads)
+        core.step(us[k])
+    t0 = time.perf_counter()
+    core.step(us[3])
+    one = max(time.perf_counter() - t0, 1e-6)
+    n_steps = max(20, int(min_seconds / one))
+    resets = 0
+    t0 = time.perf_counter()
+    for k in range(n_steps):
+        res = core.step(us[k % n_pre])
+        done = res.terminated | res.truncated
+        if done.any():
+            resets += int(done.sum())
+            core.reset(mask=done)
+    dt = time.perf_counter() - t0
+    return n_steps * n_envs * sc.n_agents / dt, n_steps, resets
+
+
+def main(argv: list[str] | None = None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="fewer steps (smoke run)")
+    p.add_argument("--json", metavar="PATH", help="write the results as JSON")
+    p.add_argument("--steps", type=int, default=None, help="ParallelEnv / mpe2 steps")
+    p.add_argument("--seconds", type=float, default=None, help="min time per batched size")
+    args = p.parse_args(argv)
+    steps = args.steps or (300 if args.quick else 2000)
+    seconds = args.seconds or (0.3 if args.quick else 2.0)
+
+    import numba
+
+    import mas_envs  # noqa: F401 - compile / load the kernels before timing
+
+    par = bench_parallel_env(steps)
+    mpe = bench_mpe2(steps)
+    batched, detail = {}, {}
+    for e in BATCH_SIZES:
+        rate, n, resets = bench_batched(e, seconds)
+        batched[str(e)] = rate
+        detail[e] = (n, resets)
+
+    rows = [("mas_envs ParallelEnv (paper-fault-attack)", par, "")]
+    if mpe is not None:
+        rows.append(("mpe2 simple_spread_v4 (N=3, continuous)", mpe, ""))
+    for e in BATCH_SIZES:
+        n, resets = detail[e]
+        rows.append((f"BatchedCore E={e} ({n} steps, {resets} env resets)", batched[str(e)], ""))
+
+    print(
+        f"# env throughput, agent-steps/s  (cpus={os.cpu_count()}, "
+        f"numba threads={numba.get_num_threads()}, python {platform.python_version()}, "
+        f"{'quick' if args.quick else 'full'} run)"
+    )
+    width = max(len(r[0]) for r in rows)
+    print(f"{'what':<{width}}  {'agent-steps/s':>14}")
+    print("-" * (width + 16))
+    for name, rate, _ in rows:
+        print(f"{name:<{width}}  {rate:>14,.0f}")
+    print()
+    print("targets:")
+    if mpe is not None:
+        ratio = par / mpe
+        ok = ratio >= TARGET_PARALLEL_VS_MPE2
+        print(
+            f"  ParallelEnv >= {TARGET_PARALLEL_VS_MPE2:.0f}x mpe2: {ratio:.2f}x  "
+            f"-> {'MET' if ok else 'NOT MET'}"
+        )
+    else:
+        print("  ParallelEnv >= 5x mpe2: mpe2 not importable -> not measured")
+    b = batched["4096"]
+    ok = b >= TARGET_BATCHED_4096
+    print(
+        f"  batched >= {TARGET_BATCHED_4096:.0e} at E=4096: {b:.3e}  "
+        f"-> {'MET' if ok else 'NOT MET'}"
+    )
+
+    result = {"parallel_env": par, "batched": batched, "mpe2": mpe}
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(result, fh, indent=2)
+        print(f"wrote {args.json}")
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,110 @@
+"""The ``mas-envs`` command line: a thin layer over importable functions.
+
+mas-envs simulate --scenario NAME [--policy zero|random|CONTROLLER] [--seed K] --out DIR
+mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--policy PATH ...] [--out DIR]
+mas-envs train --algo ppo|sac|td3 --scenario S --timesteps N ... --out DIR
+mas-envs list
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    from training.simulate import simulate
+
+    paths = simulate(args.scenario, args.policy, args.seed, args.out)
+    print(f"wrote trajectory {paths['trajectory']} and plot {paths['plot']}")
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from training.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
+
+    scenarios = args.scenario or list(DEFAULT_SCENARIOS)
+    ctls = (
+        [c for c in args.controllers.split(",") if c]
+        if args.controllers is not None
+        else list(DEFAULT_CONTROLLERS)
+    )
+    overrides = {"random_init": True} if args.random_init else None
+    compare(scenarios, ctls, args.seeds, args.out, policies=args.policy or (), figures=not args.no_figures,
+            progress=not args.no_progress, overrides=overrides)  # fmt: skip
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from training.train import train_from_args
+
+    return train_from_args(args)
+
+
+def _list(args: argparse.Namespace) -> int:
+    import controllers
+    import mas_envs
+
+    print("scenarios:  ", ", ".join(mas_envs.list_scenarios()))
+    print("controllers:", ", ".join(controllers.list_controllers()))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="mas-envs", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command")
+
+    s = sub.add_parser("simulate", help="run one episode and save the trajectory and a plot")
+    s.add_argument("--scenario", default="paper-fault-attack")
+    s.add_argument("--policy", default="zero", help="zero, random or a controller name")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", default="results/simulate")
+    s.set_defaults(func=_simulate)
+
+    c = sub.add_parser(
+        "compare", help="compare policies on scenarios (default: the paper's comparison)"
+    )
+    c.add_argument(
+        "--scenario",
+        action="append",
+        help="repeatable (default: paper-nominal, paper-fault-attack)",
+    )
+    c.add_argument(
+        "--controllers", default=None, help="comma-separated (default: all analytic controllers)"
+    )
+    c.add_argument("--seeds", type=int, default=10, help="seeds 0..K-1 (default 10)")
+    c.add_argument(
+        "--policy", action="append", help="a trained run directory or model.zip (repeatable)"
+    )
+    c.add_argument("--out", default="results/compare")
+    c.add_argument("--random-init", action="store_true", help="random initial states per seed")
+    c.add_argument("--no-figures", action="store_true")
+    c.add_argument("--no-progress", action="store_true")
+    c.set_defaults(func=_compare)
+
+    t = sub.add_parser("train", help="train an RL agent with Stable-Baselines3")
+    from training.train import add_train_arguments
+
+    add_train_arguments(t)
+    t.set_defaults(func=_train)
+
+    ls = sub.add_parser("list", help="list scenarios and controllers")
+    ls.set_defaults(func=_list)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:  # `mas-envs` alone: the paper's comparison
+        args = parser.parse_args(["compare", *(argv or [])])
+    try:
+        return args.func(args)
+    except (ValueError, KeyError, TypeError, FileNotFoundError) as exc:
+        print(f"mas-envs {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,232 @@
+"""``mas-envs compare``: every policy on every scenario, same seeds, same metrics (MODEL.md §7).
+
+Writes ``results.json``, ``results.csv``, ``results.md`` (the paper's Table 2 form, with the
+paper's own figures as a separate, labelled reference row), the paper's figures (PNG) and the
+recorded runs (``runs/<scenario>__<policy>.npz``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mas_envs import make_scenario
+from training.rollout import Rollout, rollout
+
+DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
+DEFAULT_CONTROLLERS = (
+    "adaptive-fuzzy",
+    "adaptive-fuzzy-nussbaum",
+    "smc-paper",
+    "conventional",
+    "pd",
+    "zero",
+)
+#: team metrics reported (MODEL.md §7): results key -> compute_all key
+METRICS = {
+    "settling_time": "team_settling_time",
+    "steady_state_error": "team_steady_state_error",
+    "control_effort": "team_control_effort",
+    "control_effort_applied": "team_control_effort_applied",
+    "iae": "team_iae",
+    "itae": "team_itae",
+    "rmse": "team_rmse",
+    "max_u": "team_max_u",
+    "disagreement": "disagreement",
+    "diverged": "diverged",
+}
+#: the paper's Table 2 (fault + attack), as printed — a reference, never a result
+PAPER_TABLE2 = {
+    "proposed (paper)": {"settling_time": 6.2, "steady_state_error": 0.078, "control_effort": 12.5},
+    "Li & Wang 2020 (paper)": {
+        "settling_time": 10.0,
+        "steady_state_error": 0.120,
+        "control_effort": 18.7,
+    },
+}
+
+
+def summarise(values: np.ndarray) -> dict[str, Any]:
+    """``{"mean", "std", "per_seed"}``; non-finite values are written as the strings
+    ``"inf"`` / ``"nan"`` (strict JSON); a mean over seeds with any ``inf`` is ``"inf"``."""
+    v = np.asarray(values, dtype=float).reshape(-1)
+    with np.errstate(invalid="ignore"):
+        mean = float(np.mean(v))
+        std = float(np.std(v)) if np.all(np.isfinite(v)) else math.inf
+    return {"mean": _num(mean), "std": _num(std), "per_seed": [_num(x) for x in v]}
+
+
+def _num(x: float) -> float | str:
+    return (
+        float(x) if math.isfinite(x) else ("nan" if math.isnan(x) else ("inf" if x > 0 else "-inf"))
+    )
+
+
+def compare(
+    scenarios: Sequence[str] = DEFAULT_SCENARIOS,
+    controllers: Sequence[str] = DEFAULT_CONTROLLERS,
+    seeds: int = 10,
+    out_dir: str | Path = "results/compare",
+    policies: Sequence[str | Path] = (),
+    figures: bool = True,
+    progress: bool = True,
+    overrides: dict[str, Any] | None = None,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Run the comparison and write its files; returns the ``results.json`` content."""
+    import controllers as ctl
+
+    out = Path(out_dir)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    for name in controllers:
+        if name not in ctl.CONTROLLERS:
+            ctl.make(name, None)  # raises the did-you-mean error before any work
+    learned = _load_policies(policies)
+    built = {s: make_scenario(s, **(overrides or {})) for s in scenarios}
+    jobs = [(s, c) for s in scenarios for c in controllers] + [
+        (s, p) for s in scenarios for p in learned
+    ]
+    total = sum(built[s].max_steps for s, _ in jobs)
+    bar = _progress_bar(total, progress)
+    results: dict[str, Any] = {"seeds": list(range(seeds)), "scenarios": {}}
+    runs: dict[str, dict[str, Rollout]] = {}
+    try:
+        for scen, pol in jobs:
+            sc = built[scen]
+            entry = results["scenarios"].setdefault(
+                scen, {"description": sc.description, "controllers": {}}
+            )
+            policy = learned.get(pol, pol)
+            try:
+                run = rollout(
+                    policy, sc, seeds, progress=(lambda k, b=bar: b.update(1)) if bar else None
+                )
+            except ValueError as exc:  # e.g. smc-paper on a graph-mode scenario
+                entry["controllers"][pol] = {"skipped": str(exc)}
+                log(f"skip {pol} on {scen}: {exc}")
+                if bar:
+                    bar.update(sc.max_steps)
+                continue
+            if bar and run.diverged.all():
+                bar.update(sc.max_steps - int(run.diverged_step.max()))
+            run.save(out / "runs" / f"{scen}__{_safe(pol)}.npz")
+            runs.setdefault(scen, {})[pol] = run
+            m = run.metrics()
+            entry["controllers"][pol] = {k: summarise(m[v]) for k, v in METRICS.items()}
+    finally:
+        if bar:
+            bar.close()
+    _write_json(out / "results.json", results)
+    _write_csv(out / "results.csv", results)
+    (out / "results.md").write_text(markdown_table(results))
+    if figures:
+        from training.plots import paper_figures
+
+        results["figures"] = [str(p.relative_to(out)) for p in paper_figures(runs, out / "figures")]
+        _write_json(out / "results.json", results)
+    log(f"wrote {out / 'results.json'}, results.csv, results.md, figures/ and runs/ in {out}")
+    return results
+
+
+def _load_policies(paths: Sequence[str | Path]) -> dict[str, Any]:
+    if not paths:
+        return {}
+    from training.policy import load_policy
+
+    out = {}
+    for p in paths:
+        pol = load_policy(p)
+        out[pol.name] = pol
+    return out
+
+
+def _progress_bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, unit="step", desc="compare", smoothing=0.05)
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
+
+
+def _write_json(path: Path, data: dict) -> None:
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(data, indent=2, allow_nan=False))
+    tmp.replace(path)
+
+
+def _write_csv(path: Path, results: dict) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        seeds = results["seeds"]
+        w.writerow(
+            ["scenario", "controller", "metric", "mean", "std"] + [f"seed_{s}" for s in seeds]
+        )
+        for scen, entry in results["scenarios"].items():
+            for ctl_name, metrics in entry["controllers"].items():
+                for metric, s in metrics.items():
+                    if metric == "skipped":
+                        continue
+                    w.writerow([scen, ctl_name, metric, s["mean"], s["std"], *s["per_seed"]])
+
+
+def _fmt(s: dict, digits: int) -> str:
+    mean, std = s["mean"], s["std"]
+    if isinstance(mean, str):
+        finite = [v for v in s["per_seed"] if not isinstance(v, str)]
+        return f"{mean} ({len(finite)}/{len(s['per_seed'])} finite)"
+    return f"{mean:.{digits}f} ± {std:.{digits}f}"
+
+
+def markdown_table(results: dict) -> str:
+    """The paper's Table 2 layout: method × (settling time, steady-state error, control effort)."""
+    n = len(results["seeds"])
+    lines = [
+        "# Comparison (measured)",
+        "",
+        f"Mean ± std over {n} seeds (seeds {results['seeds'][0]}…{results['seeds'][-1]}). Team "
+        "figures (MODEL.md §7): settling time ST = max_i ST_i (δ = 0.1, `inf` = never settles), "
+        "steady-state error SSE = max_i max_{t∈[10,20]} |e_i|, control effort "
+        "CE = mean_i sqrt(∫u_i² dt) of the commanded input.",
+        "",
+    ]
+    for scen, entry in results["scenarios"].items():
+        lines += [f"## {scen}", "", entry.get("description", ""), ""]
+        lines += [
+            "| Method | Settling time (s) | Steady-state error | Control effort | diverged |",
+            "|---|---|---|---|---|",
+        ]
+        for name, m in entry["controllers"].items():
+            if "skipped" in m:
+                lines.append(f"| {name} | skipped: {m['skipped']} | | | |")
+                continue
+            div = sum(1 for v in m["diverged"]["per_seed"] if v)
+            lines.append(
+                f"| {name} | {_fmt(m['settling_time'], 2)} | {_fmt(m['steady_state_error'], 3)} | "
+                f"{_fmt(m['control_effort'], 1)} | {div}/{n} |"
+            )
+        if scen == "paper-fault-attack":
+            lines += [
+                "| *reference, not measured:* | | | | |",
+                *(
+                    f"| *{k}* | *{v['settling_time']}* | *{v['steady_state_error']}* | *{v['control_effort']}* | |"
+                    for k, v in PAPER_TABLE2.items()
+                ),
+            ]
+        lines.append("")
+    lines += [
+        "The italic rows are the paper's own Table 2 (fault + attack) under its unstated definitions; "
+        "they are printed for reference and were not produced by this code. `conventional` is a "
+        'labelled stand-in for the paper\'s unspecified "Li & Wang (2020)" method.',
+        "",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,155 @@
+"""The typed training configuration (CleanRL-style ``Args``), loadable from YAML.
+
+Unknown keys are rejected with a "did you mean" hint; every value is range-checked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from mas_envs.config._data import ScenarioError, check_choice, check_range, from_data, to_data
+
+
+def _algos() -> dict[str, Any]:
+    from stable_baselines3 import PPO, SAC, TD3
+
+    return {"ppo": PPO, "sac": SAC, "td3": TD3}
+
+
+class _LazyAlgos(dict):
+    def __missing__(self, key: str) -> Any:
+        algos = _algos()
+        if key not in algos:
+            raise KeyError(f"unknown algo {key!r}; allowed: ppo, sac, td3")
+        self.update(algos)
+        return algos[key]
+
+
+ALGOS = _LazyAlgos()
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Hyper-parameters of ``mas-envs train`` (defaults work on this problem; see
+    docs/experiments.md).
+
+    General:
+        algo: ``ppo``, ``sac`` or ``td3``.
+        scenario: training scenario (preset name or YAML path).
+        timesteps: total environment steps (one per slot per step: an agent-step in shared mode).
+        n_envs: batched envs E (shared mode: E·N slots; central mode: E Gymnasium envs).
+        seed: seeds the policy, the envs (env e gets seed + e) and evaluation.
+        mode: ``shared`` (one policy for every follower, parameter sharing, decentralised
+            execution on the native VecEnv) or ``central`` (one policy acting for all
+            followers on the Gymnasium view).
+        residual: None or an analytic controller name; the action becomes
+            ``clip(a_ctl + residual_scale·a_rl, -1, 1)``.
+        residual_scale: scaling of the RL correction (in normalised action units).
+        net_arch: hidden layer sizes of policy and value networks.
+        normalize_obs, normalize_reward: VecNormalize switches.
+        device: torch device (``cpu``).
+    PPO: learning_rate, n_steps (rollout length per slot), batch_size, n_epochs, gamma,
+        gae_lambda, ent_coef, clip_range.
+    SAC / TD3: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
+        gradient_steps, tau, gamma, action_noise (TD3 Gaussian σ).
+    Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` for
+        ``eval_seeds`` seeds; the MODEL.md §7 metrics go to TensorBoard under ``eval/``.
+    Checkpoints: every ``checkpoint_freq`` steps to ``DIR/checkpoints``.
+    """
+
+    algo: str = "ppo"
+    scenario: str = "randomized"
+    timesteps: int = 1_000_000
+    n_envs: int = 32
+    seed: int = 0
+    mode: str = "shared"
+    residual: str | None = None
+    residual_scale: float = 0.2
+    net_arch: tuple[int, ...] = (64, 64)
+    normalize_obs: bool = True
+    normalize_reward: bool = True
+    device: str = "cpu"
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    batch_size: int = 2048
+    n_steps: int = 128
+    n_epochs: int = 5
+    gae_lambda: float = 0.95
+    ent_coef: float = 0.0
+    clip_range: float = 0.2
+    buffer_size: int = 300_000
+    learning_starts: int = 10_000
+    train_freq: int = 1
+    gradient_steps: int = 4
+    tau: float = 0.005
+    action_noise: float = 0.1
+    eval_freq: int = 100_000
+    eval_seeds: int = 4
+    eval_scenario: str = "paper-fault-attack"
+    checkpoint_freq: int = 250_000
+
+    def __post_init__(self) -> None:
+        check_choice("algo", self.algo, ("ppo", "sac", "td3"))
+        check_choice("mode", self.mode, ("shared", "central"))
+        for name in ("timesteps", "n_envs", "batch_size", "n_steps", "n_epochs", "buffer_size",
+                     "train_freq", "gradient_steps", "eval_freq", "eval_seeds", "checkpoint_freq"):  # fmt: skip
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ScenarioError(f"{name} = {value!r} is not allowed; allowed: an integer >= 1")
+        check_range("learning_starts", self.learning_starts, 0)
+        check_range("learning_rate", self.learning_rate, 0.0, low_open=True)
+        check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
+        check_range("gae_lambda", self.gae_lambda, 0.0, 1.0)
+        check_range("clip_range", self.clip_range, 0.0, low_open=True)
+        check_range("ent_coef", self.ent_coef, 0.0)
+        check_range("tau", self.tau, 0.0, 1.0, low_open=True)
+        check_range("action_noise", self.action_noise, 0.0)
+        check_range("residual_scale", self.residual_scale, 0.0, 2.0, low_open=True)
+        if not self.net_arch or any(n < 1 for n in self.net_arch):
+            raise ScenarioError(
+                f"net_arch = {self.net_arch} is not allowed; allowed: positive layer sizes"
+            )
+        if self.residual is not None:
+            import controllers
+
+            if self.residual not in controllers.CONTROLLERS:
+                controllers.make(self.residual, None)  # raises the did-you-mean error
+        import mas_envs
+
+        mas_envs.make_scenario(self.scenario)  # a bad scenario fails here, before training
+        mas_envs.make_scenario(self.eval_scenario)
+
+    def obs_size(self, obs_dim: int, n_agents: int) -> int:
+        """Size of the policy's observation for this mode."""
+        return obs_dim if self.mode == "shared" else obs_dim * n_agents
+
+    # ------------------------------------------------------------------ io
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> TrainConfig:
+        return from_data(cls, data, "")
+
+    def to_dict(self) -> dict[str, Any]:
+        return to_data(self)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> TrainConfig:
+        import yaml
+
+        try:
+            data = yaml.safe_load(Path(path).read_text())
+        except yaml.YAMLError as exc:
+            raise ValueError(f"{path} is not valid YAML: {exc}") from exc
+        if not isinstance(data, dict):
+            raise ValueError(f"{path} must hold a mapping of training settings")
+        return cls.from_dict(data)
+
+    def to_yaml(self, path: str | Path) -> None:
+        import yaml
+
+        Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
+
+    def updated(self, **changes: Any) -> TrainConfig:
+        data = {**self.to_dict(), **{k: v for k, v in changes.items() if v is not None}}
+        return replace(self.from_dict(data))

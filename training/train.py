@@ -1,0 +1,256 @@
+"""``mas-envs train``: Stable-Baselines3 training on the environment, read top to bottom.
+
+1. the configuration (:class:`~training.config.TrainConfig`; ``--config`` YAML overrides,
+   command-line flags override both), written to ``DIR/config.yaml`` before anything runs;
+2. the vectorised env: the native :class:`~mas_envs.sb3_vec_env.MultiAgentVecEnv` (shared
+   mode) or a DummyVecEnv of the Gymnasium view (central mode), under VecMonitor and
+   VecNormalize;
+3. the SB3 model (PPO / SAC / TD3), TensorBoard logging in ``DIR/tb``;
+4. callbacks: checkpoints, and an evaluation that runs the current policy through the same
+   :func:`~training.rollout.rollout` as the analytic controllers and logs the MODEL.md §7
+   metrics under ``eval/``;
+5. ``DIR/model.zip``, ``DIR/vecnormalize.pkl`` (SB3's, for resuming), ``DIR/normalize.npz``
+   (plain arrays, for :func:`training.load_policy`) and ``DIR/meta.json``.
+
+``--resume DIR`` continues a run from its files up to ``--timesteps`` in total.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from training.config import ALGOS, TrainConfig
+
+
+# ---------------------------------------------------------------------------------- envs
+def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None):
+    """The (unnormalised) VecEnv for ``cfg``, seeded."""
+    n_envs = n_envs or cfg.n_envs
+    if cfg.mode == "shared":
+        from mas_envs.sb3_vec_env import MultiAgentVecEnv
+
+        venv = MultiAgentVecEnv(
+            cfg.scenario, n_envs=n_envs, residual=cfg.residual, residual_scale=cfg.residual_scale
+        )
+    else:
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        from training.residual import make_central_env
+
+        venv = DummyVecEnv([lambda: make_central_env(cfg) for _ in range(n_envs)])
+    venv.seed(cfg.seed if seed is None else seed)
+    return venv
+
+
+def _wrap(cfg: TrainConfig, venv, stats: Path | None = None):
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    venv = VecMonitor(venv)
+    if stats is not None and stats.exists():
+        return VecNormalize.load(str(stats), venv)
+    return VecNormalize(
+        venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, gamma=cfg.gamma
+    )
+
+
+def build_model(cfg: TrainConfig, venv, tb_dir: Path | None):
+    algo = ALGOS[cfg.algo]
+    common = dict(policy="MlpPolicy", env=venv, learning_rate=cfg.learning_rate, gamma=cfg.gamma, seed=cfg.seed,
+                  device=cfg.device, verbose=0, tensorboard_log=str(tb_dir) if tb_dir else None)  # fmt: skip
+    if cfg.algo == "ppo":
+        return algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+                    gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
+                    policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
+    kwargs: dict[str, Any] = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
+                                  batch_size=cfg.batch_size, train_freq=cfg.train_freq,
+                                  gradient_steps=cfg.gradient_steps, tau=cfg.tau,
+                                  policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
+    if cfg.algo == "td3":
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        dim = venv.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), cfg.action_noise * np.ones(dim))
+    return algo(**common, **kwargs)
+
+
+# ---------------------------------------------------------------------------------- saving
+def save_run(out: Path, cfg: TrainConfig, model, venv) -> None:
+    """Write model.zip, vecnormalize.pkl, normalize.npz and meta.json (atomically each)."""
+    import mas_envs
+
+    core_sc = mas_envs.make_scenario(cfg.scenario)
+    core = mas_envs.BatchedCore(core_sc, 1)
+    model.save(out / "model.tmp.zip")
+    (out / "model.tmp.zip").replace(out / "model.zip")
+    venv.save(str(out / "vecnormalize.pkl"))
+    norm_file = out / "normalize.npz"
+    if cfg.normalize_obs:
+        rms = venv.obs_rms
+        np.savez(out / "normalize.tmp.npz", mean=rms.mean, var=rms.var, epsilon=np.array(venv.epsilon),
+                 clip_obs=np.array(venv.clip_obs))  # fmt: skip
+        (out / "normalize.tmp.npz").replace(norm_file)
+    elif norm_file.exists():
+        norm_file.unlink()
+    import gymnasium
+    import stable_baselines3
+    import torch
+
+    meta = {
+        "format": "mas-envs-run/1",
+        "observation_layout": {k: [v.start, v.stop] for k, v in core.layout.items()},
+        "obs_dim": core.obs_dim,
+        "n_agents": core_sc.n_agents,
+        "num_timesteps": int(model.num_timesteps),
+        "versions": {
+            "mas_envs": mas_envs.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+            "gymnasium": gymnasium.__version__,
+            "numpy": np.__version__,
+        },  # fmt: skip
+    }
+    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+
+
+# ---------------------------------------------------------------------------------- callbacks
+def _callbacks(cfg: TrainConfig, out: Path, venv):
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+
+    class MetricsEval(BaseCallback):
+        """Every ``eval_freq`` steps: the current policy through :func:`rollout`, §7 metrics
+        logged under ``eval/`` (and appended to ``DIR/eval.jsonl``)."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.next_eval = cfg.eval_freq
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                self.next_eval += cfg.eval_freq
+                record = evaluate(cfg, self.model, venv)
+                for key, value in record.items():
+                    if key != "timesteps":
+                        self.logger.record(f"eval/{key}", value)
+                with (out / "eval.jsonl").open("a") as f:
+                    f.write(json.dumps({"timesteps": int(self.num_timesteps), **record}) + "\n")
+            return True
+
+    every = max(cfg.checkpoint_freq // venv.num_envs, 1)
+    ckpt = CheckpointCallback(
+        every, str(out / "checkpoints"), name_prefix=cfg.algo, save_vecnormalize=True
+    )
+    return CallbackList([ckpt, MetricsEval()])
+
+
+def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
+    """Deterministic rollout of ``model`` on ``cfg.eval_scenario`` for ``cfg.eval_seeds`` seeds."""
+    import mas_envs
+    from training.policy import LearnedPolicy
+    from training.rollout import rollout
+
+    core = mas_envs.BatchedCore(mas_envs.make_scenario(cfg.scenario), 1)
+    rms = venv.obs_rms
+    norm = (
+        {"mean": rms.mean, "var": rms.var, "epsilon": venv.epsilon, "clip_obs": venv.clip_obs}
+        if cfg.normalize_obs
+        else None
+    )
+    pol = LearnedPolicy(model, cfg, norm, core.layout, core.scenario, name=cfg.algo)
+    run = rollout(
+        pol, cfg.eval_scenario, list(range(1000, 1000 + cfg.eval_seeds)), record_estimates=False
+    )
+    m = run.metrics()
+    finite = lambda v: float(np.mean(np.where(np.isfinite(v), v, 20.0)))  # noqa: E731 - inf -> T
+    return {
+        "settling_time": finite(m["team_settling_time"]),
+        "steady_state_error": finite(m["team_steady_state_error"]),
+        "control_effort": finite(m["team_control_effort"]),
+        "iae": finite(m["team_iae"]),
+        "diverged": float(np.mean(m["diverged"])),
+        "mean_return": float(run.reward.sum(axis=-1).mean()),
+    }
+
+
+# ---------------------------------------------------------------------------------- train
+def train(
+    cfg: TrainConfig, out: str | Path, resume: bool = False, progress_bar: bool = True
+) -> Path:
+    """Train per ``cfg`` into ``out`` (or continue the run there when ``resume``)."""
+    out = Path(out)
+    if resume:
+        model_file = out / "model.zip"
+        if not model_file.exists():
+            raise FileNotFoundError(f"cannot resume: {model_file} does not exist")
+    elif (out / "model.zip").exists():
+        raise FileExistsError(
+            f"{out} already holds a trained run; use --resume {out} or another --out"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    cfg.to_yaml(out / "config.yaml")
+    venv = _wrap(cfg, make_vec_env(cfg), out / "vecnormalize.pkl" if resume else None)
+    if resume:
+        model = ALGOS[cfg.algo].load(
+            out / "model.zip", env=venv, device=cfg.device, tensorboard_log=str(out / "tb")
+        )
+    else:
+        model = build_model(cfg, venv, out / "tb")
+    remaining = cfg.timesteps - int(model.num_timesteps)
+    if remaining <= 0:
+        print(
+            f"{out}: already trained for {model.num_timesteps} >= {cfg.timesteps} steps; nothing to do"
+        )
+        return out
+    t0 = time.perf_counter()
+    run_name = f"{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
+    model.learn(remaining, callback=_callbacks(cfg, out, venv), progress_bar=progress_bar,
+                tb_log_name=run_name, reset_num_timesteps=not resume)  # fmt: skip
+    wall = time.perf_counter() - t0
+    save_run(out, cfg, model, venv)
+    with (out / "train_log.jsonl").open("a") as f:
+        f.write(
+            json.dumps({"timesteps": int(model.num_timesteps), "wall_s": wall, "resumed": resume})
+            + "\n"
+        )
+    print(
+        f"trained {cfg.algo} for {model.num_timesteps} steps in {wall:.0f} s; wrote {out / 'model.zip'}"
+    )
+    return out
+
+
+# ---------------------------------------------------------------------------------- CLI
+def add_train_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--algo", choices=["ppo", "sac", "td3"])
+    p.add_argument("--scenario")
+    p.add_argument("--timesteps", type=int)
+    p.add_argument("--n-envs", type=int, dest="n_envs")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--mode", choices=["shared", "central"])
+    p.add_argument("--residual", help="analytic controller to correct, e.g. adaptive-fuzzy")
+    p.add_argument("--residual-scale", type=float, dest="residual_scale")
+    p.add_argument("--config", help="YAML file of TrainConfig fields (unknown keys rejected)")
+    p.add_argument("--out", help="run directory (default runs/<scenario>__<algo>__<seed>__<time>)")
+    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
+    p.add_argument("--no-progress", action="store_true")
+
+
+def train_from_args(args: argparse.Namespace) -> int:
+    flags = {k: getattr(args, k) for k in ("algo", "scenario", "timesteps", "n_envs", "seed", "mode",
+                                           "residual", "residual_scale")}  # fmt: skip
+    if args.resume:
+        cfg = TrainConfig.from_yaml(Path(args.resume) / "config.yaml").updated(**flags)
+        train(cfg, args.resume, resume=True, progress_bar=not args.no_progress)
+        return 0
+    cfg = TrainConfig.from_yaml(args.config) if args.config else TrainConfig()
+    cfg = cfg.updated(**flags)
+    out = (
+        args.out
+        or f"runs/{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
+    )
+    train(cfg, out, progress_bar=not args.no_progress)
+    return 0
