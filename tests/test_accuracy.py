@@ -154,14 +154,6 @@ def test_one_step_severe_fault_matches_scipy():
         assert res.signals[e, 0, 1] == zeta_severe(t0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "BUG (mas_envs/core/kernel.py _env_step/_rho/_zeta): fault windows are evaluated at the "
-        "RK4 stage time, so the last stage of a step that ENDS exactly at an onset (t = 5.0) "
-        "already sees the post-onset fault; error ≈ h/6·|Δρ·u| (4e-3 for u = 40)."
-    ),
-)
 def test_step_ending_exactly_at_onset_matches_scipy():
     sc = make_scenario("severe-fault")
     steps = np.array([499, 799])  # [4.99, 5.00] and [7.99, 8.00]: entirely before the onsets

@@ -206,11 +206,6 @@ def test_deception_window_paper_fault_attack():
     assert max_dev > 1e-3  # the attack is visible
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="MODEL.md §4 says Γ is active for 10 <= t <= 18 (closed); the windows are "
-    "half-open [onset, end), so at t = 18.0 exactly no deception is applied",
-)
 def test_deception_active_at_t_equal_18():
     env = parallel_env("paper-fault-attack", control_dt=0.1)
     env.reset(seed=0)

@@ -40,6 +40,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -121,7 +122,12 @@ def plot_membership(path: str | Path, centres=PAPER_CENTRES, sigma: float = PAPE
     mu = gaussian_membership(v, centres, sigma)
     fig, (ax,) = _figure()
     for j in range(mu.shape[1]):
-        ax.plot(v, mu[:, j], color=f"C{j % 10}", label=rf"$\mu_{{{j + 1}}}$ (c={centres[j]:g})")
+        ax.plot(
+            v,
+            mu[:, j],
+            color=colormaps["tab20"](j % 20),
+            label=rf"$\mu_{{{j + 1}}}$ (c={centres[j]:g})",
+        )
     ax.set_xlabel("input v (state units)")
     ax.set_title(f"Gaussian membership functions: {len(centres)} sets, σ = {sigma:g}")
     ax.legend(fontsize=7, ncols=2, loc="upper left", bbox_to_anchor=(1.0, 1.0))
@@ -138,7 +144,7 @@ def plot_tracking(controllers: dict[str, Rollout], scenario: str, path: str | Pa
         _followers(ax, run.t, run.output[0], label=r"$y_i$, follower")
         ax.set_title(f"{scenario} — {name}" + (" (diverged)" if run.diverged[0] else ""))
         ax.set_xlabel(TIME)
-        _finish(ax, "output y (state units)")
+        _finish(ax, "output y (state units)", legend=ax is axes[0])
     fig.suptitle(f"Leader vs follower outputs, {scenario}, seed {run.seeds[0]}")
     return _save(fig, path)
 
@@ -179,7 +185,7 @@ def plot_deception(run: Rollout, scenario: str, path: str | Path) -> Path:
                 label=f"follower {i + 1}")  # fmt: skip
     wins = ", ".join(f"{lo:g}–{hi:g} s" for lo, hi in _attack_windows(run)) or "none in range"
     ax.set_xlabel(TIME)
-    ax.set_title(f"Sensor deception Γ_i(t) on x_i1 — {scenario} (window {wins})")
+    ax.set_title(rf"Sensor deception $\Gamma_i(t)$ on $x_{{i1}}$ — {scenario} (window {wins})")
     _finish(ax, r"deception gain $\Gamma_i(t)$ (–)")
     return _save(fig, path)
 
@@ -208,8 +214,8 @@ def plot_fuzzy_approximation(run: Rollout, k: int, scenario: str, controller: st
         _finish(ax, f"$f_{{i{k}}}$ (state-{k} rate units)")
     fig.suptitle(
         f"Fuzzy approximation of $f_{{i{k}}}$ — {scenario}, {controller}, seed {run.seeds[0]}\n"
-        r"$\hat f$ is evaluated at the measured state $\bar x$, the true $f$ at the true state: "
-        "a mismatch during the deception window is expected",
+        r"$\hat f$ is evaluated at the measured state $\bar x$, the true $f$ at the true state $x$, "
+        "so they differ in the shaded deception window even for a perfect approximator",
         fontsize=10,
     )  # fmt: skip
     return _save(fig, path)
@@ -229,7 +235,7 @@ def plot_surfaces(afz: Rollout | None, smc: Rollout | None, scenario: str, path,
         ax.axhline(0.0, color="k", lw=0.6)
         _followers(ax, run.t[:-1], data)
         ax.set_title(f"{sym} — {ctrl}")
-        _finish(ax, f"{sym} (state units)")
+        _finish(ax, f"{sym} (state units)", legend=ax is axes[0])
     axes[-1].set_xlabel(TIME)
     fig.suptitle(f"Error surfaces — {scenario}, seed {panels[0][0].seeds[0]}")
     return _save(fig, path)
@@ -285,7 +291,8 @@ def plot_metrics_summary(runs: dict[str, dict[str, Rollout]], path, t_ss: float 
                 if n_inf:
                     ax.bar(x, top, width, color="white", edgecolor=col, hatch="///", lw=1.2)
                     txt = inf_label + (f" ({n_inf}/{v.size})" if v.size > 1 else "")
-                    ax.text(x, 0.5 * top, txt, rotation=90, ha="center", va="center", fontsize=7)
+                    ax.text(x, 0.5 * top, txt, rotation=90, ha="center", va="center", fontsize=7,
+                            bbox={"facecolor": "white", "edgecolor": "none", "pad": 1.5})  # fmt: skip
                 elif fin.size:
                     err = fin.std() if fin.size > 1 else None
                     ax.bar(x, fin.mean(), width, yerr=err, color=col, capsize=3)
@@ -348,10 +355,10 @@ def paper_figures(runs: dict[str, dict[str, Rollout]], out_dir: str | Path) -> l
         title = f"— {FAULT_ATTACK}, {c}, seed {run.seeds[0]}"
         if "gain_fault" in run.signals:
             written.append(plot_signal(run, "gain_fault", r"gain fault $\rho_i(x_i, t)$ (–)",
-                                       f"Actuator gain fault ρ_i {title}", out / "fig07_gain_fault.png"))  # fmt: skip
+                                       rf"Actuator gain fault $\rho_i$ {title}", out / "fig07_gain_fault.png"))  # fmt: skip
         if "bias_fault" in run.signals:
             written.append(plot_signal(run, "bias_fault", r"bias fault $\zeta_i(t)$ (input units)",
-                                       f"Actuator bias fault ζ_i {title}", out / "fig08_bias_fault.png"))  # fmt: skip
+                                       rf"Actuator bias fault $\zeta_i$ {title}", out / "fig08_bias_fault.png"))  # fmt: skip
         if "sensor_gain" in run.signals:
             written.append(plot_deception(run, FAULT_ATTACK, out / "fig09_deception.png"))
     cf = _default(ctrls, need="f_hat")

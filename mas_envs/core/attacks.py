@@ -254,7 +254,7 @@ def _sensor_kernel(rows, t, m, gamma, inj):
                 inj[e, i, k] = 0.0
             for q in range(n_terms):
                 r = rows[e, i, q]
-                if not (r[7] <= t[e] < r[8]):
+                if not (r[7] <= t[e] <= r[8]):  # closed window: paper's 10 <= t <= 18
                     continue
                 val = r[5]
                 if r[1] != 0.0:

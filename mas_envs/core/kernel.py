@@ -9,6 +9,9 @@ Implements the signal path of MODEL.md §2, steps 4-6, per follower i and subste
 with the commanded ``u_i`` held over the control step (zero-order hold) and ρ, ζ, d, Ω, w
 evaluated at every RK4 stage (or Euler substep). The term encodings are documented in
 :mod:`mas_envs.core.plant`, :mod:`mas_envs.core.faults` and :mod:`mas_envs.core.attacks`.
+Windows (fault / attack onset and end times) are tested at the midpoint of each substep, so
+a step that ends exactly at an onset is integrated entirely with the pre-onset value (the
+right-hand side jumps there; an onset inside a substep is resolved to the nearer side).
 The followers are independent given ``u`` (the coupling is only through the controller), so the
 loop runs in parallel over envs.
 """
@@ -57,11 +60,11 @@ def _f(codes, params, dist, i, k, x, t):
 
 
 @nb.njit(inline="always", **_JIT)
-def _rho(gain, e, i, x1, t):
+def _rho(gain, e, i, x1, t, tw):
     """ρ_i(x, t): product of the windowed gain terms (eq. 2.4, MODEL.md §3)."""
     r = 1.0
     for q in range(gain.shape[2]):
-        if gain[e, i, q, 7] <= t < gain[e, i, q, 8]:
+        if gain[e, i, q, 7] <= tw < gain[e, i, q, 8]:
             v = gain[e, i, q, 0] + gain[e, i, q, 5] * (t - gain[e, i, q, 7])
             amp = gain[e, i, q, 1]
             if amp != 0.0:
@@ -71,11 +74,11 @@ def _rho(gain, e, i, x1, t):
 
 
 @nb.njit(inline="always", **_JIT)
-def _zeta(bias, e, i, t):
+def _zeta(bias, e, i, t, tw):
     """ζ_i(t): sum of the windowed bias terms."""
     z = 0.0
     for q in range(bias.shape[2]):
-        if bias[e, i, q, 4] <= t < bias[e, i, q, 5]:
+        if bias[e, i, q, 4] <= tw < bias[e, i, q, 5]:
             z += bias[e, i, q, 0]
             amp = bias[e, i, q, 1]
             if amp != 0.0:
@@ -84,27 +87,27 @@ def _zeta(bias, e, i, t):
 
 
 @nb.njit(inline="always", **_JIT)
-def _channel(chgain, inj, e, i, x1, t):
+def _channel(chgain, inj, e, i, x1, t, tw):
     """(d_i(t), Ω_i(x, t)) of the control-channel deception (eq. 2.3)."""
     d = 1.0
     for q in range(chgain.shape[2]):
-        inside = chgain[e, i, q, 2] <= t < chgain[e, i, q, 3]
+        inside = chgain[e, i, q, 2] <= tw < chgain[e, i, q, 3]
         d *= chgain[e, i, q, 1] if inside else chgain[e, i, q, 0]
     om = 0.0
     for q in range(inj.shape[2]):
         amp = inj[e, i, q, 0]
-        if inj[e, i, q, 4] <= t < inj[e, i, q, 5] and amp != 0.0:
+        if inj[e, i, q, 4] <= tw < inj[e, i, q, 5] and amp != 0.0:
             om += amp * math.sin(inj[e, i, q, 1] * t + inj[e, i, q, 2] * x1 + inj[e, i, q, 3])
     return d, om
 
 
 @nb.njit(inline="always", **_JIT)
-def _deriv(x, out, u, t, e, i, codes, params, dist, gain, bias, chgain, inj):
+def _deriv(x, out, u, t, tw, e, i, codes, params, dist, gain, bias, chgain, inj):
     m = x.shape[0]
     for k in range(m - 1):
         out[k] = x[k + 1] + _f(codes, params, dist, i, k, x, t)
-    d, om = _channel(chgain, inj, e, i, x[0], t)
-    u_app = _rho(gain, e, i, x[0], t) * (d * u + om) + _zeta(bias, e, i, t)
+    d, om = _channel(chgain, inj, e, i, x[0], t, tw)
+    u_app = _rho(gain, e, i, x[0], t, tw) * (d * u + om) + _zeta(bias, e, i, t, tw)
     out[m - 1] = _f(codes, params, dist, i, m - 1, x, t) + u_app
 
 
@@ -123,9 +126,10 @@ def _env_step(
             xs[j] = x[e, i, j]
         ui = u[e, i]
         t = t0[e]
-        d, om = _channel(chgain, inj, e, i, xs[0], t)
-        rho = _rho(gain, e, i, xs[0], t)
-        zeta = _zeta(bias, e, i, t)
+        tw = t + 0.5 * h  # window tests at the first substep's midpoint (see _WINDOW note)
+        d, om = _channel(chgain, inj, e, i, xs[0], t, tw)
+        rho = _rho(gain, e, i, xs[0], t, tw)
+        zeta = _zeta(bias, e, i, t, tw)
         out_sig[e, i, 0] = rho
         out_sig[e, i, 1] = zeta
         out_sig[e, i, 2] = d
@@ -134,6 +138,7 @@ def _env_step(
         if active[e]:
             for s in range(n_sub):
                 ts = t0[e] + s * h
+                tw = ts + 0.5 * h
                 if rk4:
                     # classical RK4: stages at ts, ts + h/2, ts + h/2, ts + h
                     for j in range(m):
@@ -141,7 +146,7 @@ def _env_step(
                         tmp[j] = xs[j]
                     for stage in range(4):
                         tc = ts + h * _C[stage]
-                        _deriv(tmp, kk, ui, tc, e, i, codes, params, dist, gain, bias, chgain, inj)
+                        _deriv(tmp, kk, ui, tc, tw, e, i, codes, params, dist, gain, bias, chgain, inj)
                         for j in range(m):
                             acc[j] += _W[stage] * kk[j]
                             if stage < 3:
@@ -149,7 +154,7 @@ def _env_step(
                     for j in range(m):
                         xs[j] += h / 6.0 * acc[j]
                 else:
-                    _deriv(xs, kk, ui, ts, e, i, codes, params, dist, gain, bias, chgain, inj)
+                    _deriv(xs, kk, ui, ts, tw, e, i, codes, params, dist, gain, bias, chgain, inj)
                     for j in range(m):
                         xs[j] += h * kk[j]
         for j in range(m):
