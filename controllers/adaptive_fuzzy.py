@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers import _kernels as _k
 from controllers.base import Policy
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import clip_kappa, get_nussbaum
@@ -82,13 +83,13 @@ class AdaptiveFuzzyGains:
             get_nussbaum(self.nussbaum)
 
 
-def sig(z: np.ndarray, p: float) -> np.ndarray:
-    """``sig(z)^p = sign(z)·|z|^p``."""
-    return np.sign(z) * np.abs(z) ** p
-
-
 class AdaptiveFuzzyController(Policy):
-    """The paper's controller (``adaptive-fuzzy``); see the module docstring."""
+    """The paper's controller (``adaptive-fuzzy``); see the module docstring.
+
+    The per-step law runs in one compiled kernel (:mod:`controllers._kernels`) over every
+    (env, follower), updating ``H`` (a list of ``(E, N, rules_k)`` views into one buffer),
+    ``rho_hat``, ``zeta_hat``, ``kappa``, ``r``, ``z``, ``f_hat`` and ``u_last`` in place.
+    """
 
     name = "adaptive-fuzzy"
     gains_class = AdaptiveFuzzyGains
@@ -110,11 +111,40 @@ class AdaptiveFuzzyController(Policy):
         self._alpha_gain = 1.0 - math.exp(-scenario.control_dt / g.tau)
         self._nussbaum = get_nussbaum(g.nussbaum) if g.nussbaum else None
         self._kappa_bound = g.kappa_bound or (self._nussbaum.kappa_bound if self._nussbaum else 0.0)
+        if self._nussbaum is not None:
+            clip_kappa(0.0, self._kappa_bound)  # a bad bound fails here, not at the first step
+        # with a Nussbaum gain N(κ) absorbs the whole unknown coefficient d·ρ, so ρ̂ stays 1
+        estimate_rho = g.compensate_faults and self._nussbaum is None
+        b0 = self.bases[0]  # every grid basis shares the per-input sets, width and clip range
+        self._basis_args = (
+            np.array(b0.centres, dtype=np.float64), float(b0._basis_sigma), *map(float, b0._clip)
+        )
+        self._offsets = np.cumsum([0] + [b.n_rules for b in self.bases]).astype(np.int64)
+        self._prm = np.array(
+            [g.c, g.c_f, g.p, g.tau, self._alpha_gain, g.gamma_H, g.gamma_rho, g.gamma_zeta,
+             g.sigma_H, g.sigma_rho, g.sigma_zeta, g.gamma_kappa, g.rho_min, g.rho_max,
+             scenario.control_dt, scenario.u_max, self._kappa_bound],
+            dtype=np.float64,
+        )  # fmt: skip
+        self._flags = (
+            _k.AF_GRAPH * self.graph_mode
+            + _k.AF_COMPENSATE * bool(g.compensate_faults)
+            + _k.AF_EST_RHO * bool(estimate_rho)
+            + _k.AF_NUSSBAUM * (self._nussbaum is not None)
+            + _k.AF_KAPPA_NORM * bool(g.kappa_normalised)
+        )
         super().__init__(layout, scenario, n_envs)
+        lay = self.layout
+        self._ox, self._oref = lay["x_measured"].start, lay["ref"].start
+        self._oerr = lay["error_measured"].start
 
     def _alloc(self, n_envs: int) -> None:
         N, m = self.n_agents, self.m
-        self.H = [np.zeros((n_envs, N, b.n_rules)) for b in self.bases]
+        self._H_flat = np.zeros((n_envs, N, int(self._offsets[-1])))
+        self._H_views = [
+            self._H_flat[..., self._offsets[k] : self._offsets[k + 1]] for k in range(m)
+        ]
+        self.H = list(self._H_views)
         self.rho_hat = np.ones((n_envs, N))
         self.zeta_hat = np.zeros((n_envs, N))
         self.kappa = np.zeros((n_envs, N))
@@ -122,8 +152,10 @@ class AdaptiveFuzzyController(Policy):
         self.z = np.zeros((n_envs, N, m))
         self.f_hat = np.zeros((n_envs, N, m))
         self.u_last = np.zeros((n_envs, N))
+        self._unused = np.zeros((n_envs, N))  # kernel inputs a mode does not read
 
     def _reset_state(self, mask: np.ndarray) -> None:
+        self._sync_H()
         for H in self.H:
             H[mask] = 0.0
         self.rho_hat[mask] = 1.0
@@ -134,75 +166,53 @@ class AdaptiveFuzzyController(Policy):
         self.f_hat[mask] = 0.0
         self.u_last[mask] = 0.0
 
+    def _sync_H(self) -> None:
+        """Keep ``self.H`` the kernel's buffer if a caller replaced one of its arrays."""
+        H, views = self.H, self._H_views
+        if len(H) == len(views) and all(a is b for a, b in zip(H, views)):
+            return
+        for k, view in enumerate(views):
+            view[...] = H[k]
+        self.H = list(views)
+
     # ------------------------------------------------------------------ law
-    def _first_alpha(self, obs, z1, x1_fhat):
-        g = self.gains
+    def _graph_terms(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Graph mode, eq. (3.4): ``Σ_j a_ij x̄_j2 + b_i ẏ_r`` and ``d_i = Σ_j a_ij + b_i``
+        ``(E, N)`` from what follower i received."""
         ref = self.obs_field(obs, "ref")
-        robust = -g.c * z1 - g.c_f * sig(z1, g.p)
-        if not self.graph_mode:
-            return robust + ref[..., 1] - x1_fhat, np.ones_like(z1)
         a = self.obs_field(obs, "neighbour_weights")  # (E, N, N)
         b = self.obs_field(obs, "leader_weight")[..., 0]
         neigh = self.obs_field(obs, "neighbour_states").reshape(
             obs.shape[0], self.n_agents, self.n_agents, self.m
         )
         d = a.sum(-1) + b
-        coupling = (a * neigh[..., 1]).sum(-1) + b * ref[..., 1]  # eq. (3.4)
-        return (robust + coupling) / d - x1_fhat, d
+        return (a * neigh[..., 1]).sum(-1) + b * ref[..., 1], d
+
+    def _step(self, obs: np.ndarray) -> np.ndarray:
+        """Advance the law one step; normalised actions ``u_last / u_max`` ``(E, N)``."""
+        obs = np.ascontiguousarray(obs, dtype=np.float64)
+        self._sync_H()
+        coup, d = self._graph_terms(obs) if self.graph_mode else (self._unused, self._unused)
+        nuss = self._unused if self._nussbaum is None else self._nussbaum(self.kappa)
+        act = np.empty(obs.shape[:2])
+        fn = (
+            _k.adaptive_fuzzy_step_parallel
+            if obs.shape[0] >= _k.PARALLEL_MIN_ENVS
+            else _k.adaptive_fuzzy_step_serial
+        )
+        fn(
+            obs, self._ox, self._oref, self._oerr, self._fresh, coup, d, nuss, *self._basis_args,
+            self._offsets, self._prm, self._flags, self._H_flat, self.rho_hat, self.zeta_hat,
+            self.kappa, self.r, self.z, self.f_hat, self.u_last, act,
+        )  # fmt: skip
+        return act
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        return self._step(obs)
 
     def _control(self, obs: np.ndarray) -> np.ndarray:
-        g, m, dt = self.gains, self.m, self.dt
-        x = self.obs_field(obs, "x_measured")  # (E, N, m)
-        fresh = self._fresh
-        phis = [self.bases[k](x[..., : k + 1]) for k in range(m)]
-        f_hat = np.stack([(self.H[k] * phis[k]).sum(-1) for k in range(m)], axis=-1)
-        z = np.empty_like(x)
-        z[..., 0] = self.obs_field(obs, "error_measured")[..., 0]
-        alpha, d_i = self._first_alpha(obs, z[..., 0], f_hat[..., 0])
-        r_dot = np.zeros_like(self.r)
-        r_new = self.r.copy()
-        for k in range(1, m):  # steps 2..m: z_k, then α_k (k < m) or v (k = m)
-            r_prev = np.where(fresh[:, None], alpha, self.r[..., k - 1])  # r(0) = α(0)
-            r_dot[..., k - 1] = (alpha - r_prev) / g.tau
-            r_new[..., k - 1] = r_prev + self._alpha_gain * (alpha - r_prev)
-            z[..., k] = x[..., k] - r_prev
-            coupling = (d_i if k == 1 else 1.0) * z[..., k - 1]
-            alpha = (
-                -g.c * z[..., k]
-                - g.c_f * sig(z[..., k], g.p)
-                - coupling
-                - f_hat[..., k]
-                + r_dot[..., k - 1]
-            )
-        zm = z[..., m - 1]
-        v = alpha - (self.zeta_hat if g.compensate_faults else 0.0)
-        # with a Nussbaum gain N(κ) absorbs the whole unknown coefficient d·ρ, so ρ̂ stays 1
-        estimate_rho = g.compensate_faults and self._nussbaum is None
-        rho = self.rho_hat if estimate_rho else 1.0
-        if self._nussbaum is not None:
-            u = self._nussbaum(self.kappa) * v / rho
-            drive = zm * v
-            if g.kappa_normalised:  # bounded adaptation rate |κ̇| < γ_κ (MODEL.md silent; docs)
-                drive = drive / (1.0 + np.abs(drive))
-            self.kappa = clip_kappa(self.kappa + dt * g.gamma_kappa * drive, self._kappa_bound)
-        else:
-            u = v / rho
-        u_sat = np.clip(u, -self.u_max, self.u_max)
-        # adaptive laws, Euler step of length Δ (σ-modification)
-        for k in range(m):
-            w = (d_i if (k == 0 and self.graph_mode) else 1.0) * z[..., k]
-            self.H[k] += dt * (g.gamma_H * w[..., None] * phis[k] - g.sigma_H * self.H[k])
-        if estimate_rho:
-            self.rho_hat = np.clip(
-                self.rho_hat + dt * (g.gamma_rho * zm * u_sat - g.sigma_rho * (self.rho_hat - 1.0)),
-                g.rho_min,
-                g.rho_max,
-            )
-        if g.compensate_faults:
-            self.zeta_hat = self.zeta_hat + dt * (g.gamma_zeta * zm - g.sigma_zeta * self.zeta_hat)
-        self.r = r_new
-        self.z, self.f_hat, self.u_last = z, f_hat, u_sat
-        return u_sat
+        self._step(obs)
+        return self.u_last.copy()
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:

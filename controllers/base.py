@@ -60,27 +60,33 @@ class Policy:
 
     # -------------------------------------------------------------- helpers
     def obs_field(self, obs: np.ndarray, name: str) -> np.ndarray:
-        """``obs[..., layout[name]]`` as float64."""
-        return field(obs, self.layout, name).astype(np.float64)
+        """``obs[..., layout[name]]`` as float64 (a fresh array unless ``obs`` is float64)."""
+        return field(obs, self.layout, name).astype(np.float64, copy=False)
 
     def _control(self, obs: np.ndarray) -> np.ndarray:
         """Commanded inputs ``u`` ``(E, N)`` in physical units from ``obs`` ``(E, N, D)``."""
         raise NotImplementedError
 
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        """Normalised actions ``clip(u / u_max, -1, 1)`` ``(E, N)`` from ``obs`` (controllers
+        with a compiled law override this to skip the physical-unit round trip)."""
+        return np.clip(self._control(obs) / self.u_max, -1.0, 1.0)
+
     # -------------------------------------------------------------- call forms
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         """``(E, N, D)`` observations -> ``(E, N)`` normalised actions."""
         obs = np.asarray(obs)
-        if obs.ndim != 3 or obs.shape[1:] != (self.n_agents, self.obs_dim):
+        shape = obs.shape
+        if len(shape) != 3 or shape[1] != self.n_agents or shape[2] != self.obs_dim:
             raise ValueError(
                 f"{self.name}: observations have shape {obs.shape}; expected "
                 f"(n_envs, {self.n_agents}, {self.obs_dim})"
             )
-        if obs.shape[0] != self.n_envs:
-            self._resize(obs.shape[0])
-        u = self._control(obs)
+        if shape[0] != self.n_envs:
+            self._resize(shape[0])
+        a = self._act(obs)
         self._fresh[:] = False
-        return np.clip(u / self.u_max, -1.0, 1.0)
+        return a
 
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         """ParallelEnv form: ``{agent: obs}`` for every follower -> ``{agent: action (1,)}``."""

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers import _kernels as _k
 from controllers.base import Policy
 from controllers.fuzzy import FuzzyBasis
 from mas_envs.config._data import check_range, from_data
@@ -56,10 +57,19 @@ class SMCPaperController(Policy):
                 f"order {scenario.order}, mode {scenario.graph.mode!r}"
             )
         self.gains = from_data(SMCPaperGains, gains, "gains")
-        self.basis = FuzzyBasis(
-            self.gains.centres, self.gains.mf_sigma, n_inputs=2, layout="diagonal"
+        g = self.gains
+        self.basis = FuzzyBasis(g.centres, g.mf_sigma, n_inputs=2, layout="diagonal")
+        b = self.basis  # the diagonal basis is the 1-D basis at mean(x̄), width σ/√2
+        self._basis_args = (
+            np.array(b.centres, dtype=np.float64), float(b._basis_sigma), *map(float, b._clip)
         )
+        self._prm = np.array(
+            [g.lam, g.k, g.gamma_rho, g.gamma_zeta, g.gamma_H, g.rho_min, g.rho_max,
+             scenario.control_dt, scenario.u_max],
+            dtype=np.float64,
+        )  # fmt: skip
         super().__init__(layout, scenario, n_envs)
+        self._ox, self._oref = self.layout["x_measured"].start, self.layout["ref"].start
 
     def _alloc(self, n_envs: int) -> None:
         N, L = self.n_agents, self.basis.n_rules
@@ -69,6 +79,7 @@ class SMCPaperController(Policy):
         self.zeta_hat = np.zeros((n_envs, N))
         self.s = np.zeros((n_envs, N))
         self.f_hat = np.zeros((n_envs, N, 2))
+        self.u_last = np.zeros((n_envs, N))
 
     def _reset_state(self, mask: np.ndarray) -> None:
         self.H1[mask] = 0.0
@@ -77,31 +88,30 @@ class SMCPaperController(Policy):
         self.zeta_hat[mask] = 0.0
         self.s[mask] = 0.0
         self.f_hat[mask] = 0.0
+        self.u_last[mask] = 0.0
+
+    def _step(self, obs: np.ndarray) -> np.ndarray:
+        """Advance the law one step (compiled, :mod:`controllers._kernels`, state updated in
+        place); normalised actions ``u / u_max`` ``(E, N)``."""
+        obs = np.ascontiguousarray(obs, dtype=np.float64)
+        act = np.empty(obs.shape[:2])
+        fn = (
+            _k.smc_paper_step_parallel
+            if obs.shape[0] >= _k.PARALLEL_MIN_ENVS
+            else _k.smc_paper_step_serial
+        )
+        fn(
+            obs, self._ox, self._oref, *self._basis_args, self._prm, self.H1, self.H2,
+            self.rho_hat, self.zeta_hat, self.s, self.f_hat, self.u_last, act,
+        )  # fmt: skip
+        return act
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        return self._step(obs)
 
     def _control(self, obs: np.ndarray) -> np.ndarray:
-        g, dt = self.gains, self.dt
-        x = self.obs_field(obs, "x_measured")
-        ref = self.obs_field(obs, "ref")
-        e = x[..., 0] - ref[..., 0]
-        s = x[..., 1] - ref[..., 1] + g.lam * e  # (5.5)
-        phi = self.basis(x)
-        f1, f2 = (self.H1 * phi).sum(-1), (self.H2 * phi).sum(-1)
-        u = (
-            -f2
-            - g.lam * (f1 + x[..., 1] - ref[..., 1])
-            + ref[..., 2]
-            - self.zeta_hat
-            - g.k * s / (1.0 + np.abs(s))
-        ) / self.rho_hat  # (5.6)
-        u = np.clip(u, -self.u_max, self.u_max)
-        self.rho_hat = np.clip(
-            self.rho_hat + dt * g.gamma_rho * s * u, g.rho_min, g.rho_max
-        )  # (5.7)
-        self.zeta_hat = self.zeta_hat + dt * g.gamma_zeta * s
-        self.H2 += dt * g.gamma_H * s[..., None] * phi
-        self.H1 += dt * g.gamma_H * g.lam * s[..., None] * phi
-        self.s, self.f_hat = s, np.stack([f1, f2], axis=-1)
-        return u
+        self._step(obs)
+        return self.u_last.copy()
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:

@@ -91,6 +91,9 @@ class MultiAgentVecEnv(VecEnv):
         a = self._actions
         if self.residual is not None:
             a = np.clip(self.residual.act_batch(self._obs) + self.residual_scale * a, -1.0, 1.0)
+            # the combined action passes through float32 like every action on the float32 Box
+            # (and like training.rollout), so a zero correction reproduces the controller's run
+            a = a.astype(np.float32).astype(np.float64)
         res = self.core.step(a * self.scenario.u_max)
         done_env = res.terminated | res.truncated
         obs = res.obs

@@ -48,6 +48,9 @@ class TrainConfig:
             ``clip(a_ctl + residual_scale·a_rl, -1, 1)``.
         residual_scale: scaling of the RL correction (in normalised action units).
         net_arch: hidden layer sizes of policy and value networks.
+        log_std_init: initial log std of the Gaussian policy (PPO, SAC); -2 gives σ ≈ 0.14 in
+            normalised units, i.e. about 7 in u (u_max = 50): exploration that does not
+            throw the plant out of its ±20 box at once.
         normalize_obs, normalize_reward: VecNormalize switches.
         device: torch device (``cpu``).
     PPO: learning_rate, n_steps (rollout length per slot), batch_size, n_epochs, gamma,
@@ -57,6 +60,8 @@ class TrainConfig:
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` for
         ``eval_seeds`` seeds; the MODEL.md §7 metrics go to TensorBoard under ``eval/``.
     Checkpoints: every ``checkpoint_freq`` steps to ``DIR/checkpoints``.
+    time_budget_s: stop training (and save) after this much wall time, whatever ``timesteps``
+        says — for experiments with a CPU-time budget.
     """
 
     algo: str = "ppo"
@@ -68,6 +73,7 @@ class TrainConfig:
     residual: str | None = None
     residual_scale: float = 0.2
     net_arch: tuple[int, ...] = (64, 64)
+    log_std_init: float = -2.0
     normalize_obs: bool = True
     normalize_reward: bool = True
     device: str = "cpu"
@@ -89,6 +95,7 @@ class TrainConfig:
     eval_seeds: int = 4
     eval_scenario: str = "paper-fault-attack"
     checkpoint_freq: int = 250_000
+    time_budget_s: float | None = None
 
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ("ppo", "sac", "td3"))
@@ -107,6 +114,9 @@ class TrainConfig:
         check_range("tau", self.tau, 0.0, 1.0, low_open=True)
         check_range("action_noise", self.action_noise, 0.0)
         check_range("residual_scale", self.residual_scale, 0.0, 2.0, low_open=True)
+        if self.time_budget_s is not None:
+            check_range("time_budget_s", self.time_budget_s, 0.0, low_open=True)
+        check_range("log_std_init", self.log_std_init, -10.0, 2.0)
         if not self.net_arch or any(n < 1 for n in self.net_arch):
             raise ScenarioError(
                 f"net_arch = {self.net_arch} is not allowed; allowed: positive layer sizes"

@@ -10,6 +10,7 @@ and the controller's estimates. :class:`Rollout` saves to and loads from ``.npz`
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -89,13 +90,11 @@ class Rollout:
         try:
             with np.load(path, allow_pickle=False) as z:
                 meta = json.loads(str(z["__meta__"]))
-                if meta.get("format") != "mas-envs-rollout/1":
-                    raise ValueError(
-                        f"{path}: not a mas-envs rollout (format {meta.get('format')!r})"
-                    )
                 data = {k: z[k] for k in z.files if k != "__meta__"}
-        except (OSError, KeyError, json.JSONDecodeError, EOFError) as exc:
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
             raise ValueError(f"{path}: cannot read a mas-envs rollout ({exc})") from exc
+        if meta.get("format") != "mas-envs-rollout/1":
+            raise ValueError(f"{path}: not a mas-envs rollout (format {meta.get('format')!r})")
         signals = {k[8:]: data.pop(k) for k in list(data) if k.startswith("signal__")}
         estimates = {k[10:]: data.pop(k) for k in list(data) if k.startswith("estimate__")}
         return cls(

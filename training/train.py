@@ -66,11 +66,13 @@ def build_model(cfg: TrainConfig, venv, tb_dir: Path | None):
     if cfg.algo == "ppo":
         return algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
-                    policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
+                    policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init})  # fmt: skip
     kwargs: dict[str, Any] = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
                                   batch_size=cfg.batch_size, train_freq=cfg.train_freq,
                                   gradient_steps=cfg.gradient_steps, tau=cfg.tau,
                                   policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
+    if cfg.algo == "sac":
+        kwargs["policy_kwargs"]["log_std_init"] = cfg.log_std_init
     if cfg.algo == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
 
@@ -141,11 +143,20 @@ def _callbacks(cfg: TrainConfig, out: Path, venv):
                     f.write(json.dumps({"timesteps": int(self.num_timesteps), **record}) + "\n")
             return True
 
+    class TimeBudget(BaseCallback):
+        """Stops ``learn`` once ``cfg.time_budget_s`` of wall time has passed."""
+
+        def _on_training_start(self) -> None:
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            return cfg.time_budget_s is None or time.perf_counter() - self.t0 < cfg.time_budget_s
+
     every = max(cfg.checkpoint_freq // venv.num_envs, 1)
     ckpt = CheckpointCallback(
         every, str(out / "checkpoints"), name_prefix=cfg.algo, save_vecnormalize=True
     )
-    return CallbackList([ckpt, MetricsEval()])
+    return CallbackList([ckpt, MetricsEval(), TimeBudget()])
 
 
 def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
