@@ -13,7 +13,7 @@ from gymnasium import spaces
 
 from mas_envs.core.batched import BatchedCore
 from mas_envs.envs.actions import validate_action_array
-from mas_envs.envs.render import TrajectoryRecorder, render_rgb
+from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
 
@@ -52,12 +52,8 @@ class LeaderFollowerEnv(gym.Env):
         render_mode: str | None = None,
         **overrides: Any,
     ):
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(
-                f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'"
-            )
+        self.render_mode = check_render_mode(render_mode)
         self.scenario = make_scenario(scenario, **overrides)
-        self.render_mode = render_mode
         self.core = BatchedCore(self.scenario, 1)
         n, d = self.scenario.n_agents, self.core.obs_dim
         self.observation_layout = dict(self.core.layout)
@@ -115,9 +111,4 @@ class LeaderFollowerEnv(gym.Env):
         )
 
     def render(self):
-        if self.render_mode is None:
-            gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
-            return None
-        return render_rgb(
-            self._recorder, title=f"{self.scenario.name}  t = {self.core.time[0]:.2f} s"
-        )
+        return render_episode(self)

@@ -11,7 +11,7 @@ from pettingzoo import ParallelEnv
 
 from mas_envs.core.batched import BatchedCore, StepResult
 from mas_envs.envs.actions import validate_action_dict
-from mas_envs.envs.render import TrajectoryRecorder, render_rgb
+from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
 
@@ -95,12 +95,8 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         **overrides: Any,
     ):
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(
-                f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'"
-            )
+        self.render_mode = check_render_mode(render_mode)
         self.scenario = make_scenario(scenario, **overrides)
-        self.render_mode = render_mode
         self.core = BatchedCore(self.scenario, 1)
         self.possible_agents = self.scenario.agents
         self.agents: list[str] = []
@@ -221,16 +217,7 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         self._recorder.add(core.time[0], core.reference()[0, 0], core.x[0, :, 0], u)
 
     def render(self):
-        if self.render_mode is None:
-            import gymnasium
-
-            gymnasium.logger.warn(
-                "render() called with render_mode=None; pass render_mode='rgb_array'"
-            )
-            return None
-        return render_rgb(
-            self._recorder, title=f"{self.scenario.name}  t = {self.core.time[0]:.2f} s"
-        )
+        return render_episode(self)
 
     def close(self) -> None:
         pass

@@ -51,3 +51,19 @@ def render_rgb(
     canvas.draw()
     buf = np.asarray(canvas.buffer_rgba())
     return buf[..., :3].copy()
+
+
+def check_render_mode(render_mode: str | None) -> str | None:
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'")
+    return render_mode
+
+
+def render_episode(env) -> np.ndarray | None:
+    """``env.render()`` of the single-env facades: the plot, or a warning without a mode."""
+    if env.render_mode is None:
+        import gymnasium
+
+        gymnasium.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array'")
+        return None
+    return render_rgb(env._recorder, title=f"{env.scenario.name}  t = {env.core.time[0]:.2f} s")
