@@ -18,7 +18,10 @@ Measured per variant: the wall time of ``model.learn(timesteps)`` -> fps (env st
 slot per second, SB3's ``num_timesteps`` convention); the time spent inside the VecEnv
 (``reset`` + ``step_async`` + ``step_wait``, by a timing ``VecEnvWrapper`` directly around the
 env) and its share of the learn time (target <= 10 % on the native VecEnv); the split of the
-learn time into rollout collection and gradient updates.
+learn time into rollout collection and gradient updates, and the collection-only fps
+(timesteps / collection time: env + policy inference, without the gradient updates, which are
+the same work in both variants). Ratios use each variant's fastest repeat; the env share is
+the worst native repeat.
 
 PyTorch runs with ``--torch-threads`` intra-op threads (default 1: on a small CPU box, and
 especially when another job shares it, one thread is several times faster for 64-64 MLPs
@@ -34,6 +37,7 @@ import json
 import os
 import platform
 import time
+import warnings
 from typing import Any
 
 import numpy as np
@@ -106,7 +110,9 @@ def bench(variant: str, scenario: str, n_envs: int, timesteps: int, n_steps: int
     from stable_baselines3.common.utils import set_random_seed
 
     make = make_native if variant == "native" else make_supersuit
-    venv = _timing_wrapper(make(scenario, n_envs, seed))
+    with warnings.catch_warnings():  # SuperSuit's wrapper cannot answer get_attr("render_mode")
+        warnings.filterwarnings("ignore", message="The `render_mode` attribute")
+        venv = _timing_wrapper(make(scenario, n_envs, seed))
     kwargs: dict[str, Any] = {"verbose": 0, "device": "cpu"}
     if n_steps is not None:
         kwargs["n_steps"] = n_steps
@@ -145,6 +151,7 @@ def bench(variant: str, scenario: str, n_envs: int, timesteps: int, n_steps: int
         "env_share": venv.env_time / wall,
         "env_us_per_vec_step": 1e6 * venv.env_time / max(venv.env_calls, 1),
         "collect_s": phases["collect"],
+        "collect_fps": model.num_timesteps / phases["collect"],
         "train_s": phases["train"],
     }
 
@@ -207,23 +214,26 @@ def main(argv: list[str] | None = None) -> int:
           f"{timesteps} timesteps, torch threads {torch.get_num_threads()}, "
           f"load average {load_before}\n")  # fmt: skip
     head = (f"{'variant':<10} {'rep':>3} {'fps':>8} {'learn s':>8} {'env s':>7} {'env share':>9} "
-            f"{'env us/step':>11} {'collect s':>9} {'train s':>8}")  # fmt: skip
+            f"{'env us/step':>11} {'collect s':>9} {'collect fps':>11} {'train s':>8}")  # fmt: skip
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r['variant']:<10} {r['repeat']:>3} {r['fps']:>8.0f} {r['learn_s']:>8.2f} "
               f"{r['env_s']:>7.2f} {100 * r['env_share']:>8.1f}% {r['env_us_per_vec_step']:>11.0f} "
-              f"{r['collect_s']:>9.2f} {r['train_s']:>8.2f}")  # fmt: skip
+              f"{r['collect_s']:>9.2f} {r['collect_fps']:>11.0f} {r['train_s']:>8.2f}")  # fmt: skip
     native = best["native"]
-    ok = native["env_share"] <= TARGET_ENV_SHARE
-    print(f"\nnative env share of PPO wall time: {100 * native['env_share']:.1f} % "
+    share = max(r["env_share"] for r in rows if r["variant"] == "native")  # the worst repeat
+    ok = share <= TARGET_ENV_SHARE
+    print(f"\nnative env share of PPO wall time (worst repeat): {100 * share:.1f} % "
           f"(target <= {100 * TARGET_ENV_SHARE:.0f} %: {'met' if ok else 'NOT met'})")  # fmt: skip
-    summary: dict[str, Any] = {"native_env_share": native["env_share"], "env_share_target_met": ok}
+    summary: dict[str, Any] = {"native_env_share": share, "env_share_target_met": ok}
     if "supersuit" in best:
         ss = best["supersuit"]
         summary["fps_native_over_supersuit"] = native["fps"] / ss["fps"]
         summary["env_time_supersuit_over_native"] = ss["env_s"] / native["env_s"]
-        print(f"native / supersuit fps: {summary['fps_native_over_supersuit']:.2f}x; "
+        summary["collect_fps_native_over_supersuit"] = native["collect_fps"] / ss["collect_fps"]
+        print(f"native / supersuit fps: {summary['fps_native_over_supersuit']:.2f}x (collection "
+              f"only: {summary['collect_fps_native_over_supersuit']:.2f}x); "
               f"env time per vec step: {native['env_us_per_vec_step']:.0f} us vs "
               f"{ss['env_us_per_vec_step']:.0f} us "
               f"({summary['env_time_supersuit_over_native']:.1f}x)")  # fmt: skip

@@ -59,7 +59,6 @@ class MultiAgentVecEnv(VecEnv):
         self._env_seeds: list[int | None] = [None] * n_envs
         self._actions: np.ndarray | None = None
         self._obs: np.ndarray | None = None
-        self._episode_returns = np.zeros(self.num_envs)
 
     # ------------------------------------------------------------------ seeding
     def seed(self, seed: int | None = None) -> list[int | None]:
@@ -69,7 +68,7 @@ class MultiAgentVecEnv(VecEnv):
             self._env_seeds = [None] * self.n_envs_batched
         else:
             self._env_seeds = [int(seed) + e for e in range(self.n_envs_batched)]
-        return list(self._env_seeds)
+        return [s for s in self._env_seeds for _ in range(self.n_agents)]  # one per slot
 
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> np.ndarray:
@@ -134,7 +133,9 @@ class MultiAgentVecEnv(VecEnv):
         setattr(self, attr_name, value)
 
     def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
-        return [getattr(self, method_name)(*args, **kwargs) for _ in self._get_indices(indices)]
+        """The slots share one simulator: the method runs once, its result is repeated."""
+        result = getattr(self, method_name)(*args, **kwargs)
+        return [result for _ in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]

@@ -169,18 +169,22 @@ def test_compare_puts_the_learned_policy_next_to_the_controllers(run, tmp_path):
 def test_resume_continues_to_more_timesteps_with_the_same_config(run, tmp_path):
     resumed = copy_run(run, tmp_path)
     before = json.loads((resumed / "meta.json").read_text())["num_timesteps"]
-    assert main(["train", "--resume", str(resumed), "--timesteps", "4000", "--no-progress"]) == 0
+    argv = ["train", "--resume", str(resumed), "--timesteps", "4500", "--no-progress"]
+    assert main(argv) == 0
     after = json.loads((resumed / "meta.json").read_text())["num_timesteps"]
-    assert before < 4000 <= after < 4000 + 512
+    assert before < 4500 <= after < 4500 + 512
     cfg = TrainConfig.from_yaml(resumed / "config.yaml")
-    assert cfg == TrainConfig.from_yaml(run / "config.yaml").updated(timesteps=4000)
+    assert cfg == TrainConfig.from_yaml(run / "config.yaml").updated(timesteps=4500)
     log = [json.loads(line) for line in (resumed / "train_log.jsonl").read_text().splitlines()]
     assert [entry["resumed"] for entry in log] == [False, True]
     assert log[-1]["timesteps"] == after
+    # the evaluation schedule continues (every 1500 steps), it does not restart at 0
+    steps = [json.loads(line)["timesteps"] for line in (resumed / "eval.jsonl").open()]
+    assert len(steps) == 3 and 4500 <= steps[2] < 4500 + 16, steps
     load_policy(resumed).act_batch(np.zeros((1, 4, 8), np.float32))
     # nothing left to do: a clear message, nothing rewritten
     mtime = (resumed / "model.zip").stat().st_mtime_ns
-    assert main(["train", "--resume", str(resumed), "--timesteps", "4000", "--no-progress"]) == 0
+    assert main(argv) == 0
     assert (resumed / "model.zip").stat().st_mtime_ns == mtime
 
 
@@ -333,10 +337,10 @@ def test_same_seed_gives_identical_runs(tmp_path):
 
     from training.train import build_model, make_vec_env, train
 
-    cfg = short_config()
+    cfg = short_config(eval_freq=512)  # one evaluation, at the end
     dirs = [train(cfg, tmp_path / f"r{k}", progress_bar=False) for k in range(2)]
     evals = [(d / "eval.jsonl").read_text().splitlines() for d in dirs]
-    assert len(evals[0]) == 2
+    assert len(evals[0]) == 1
     assert evals[0] == evals[1]
     params = [load_policy(d).model.policy.state_dict() for d in dirs]
     assert params[0].keys() == params[1].keys()

@@ -101,7 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(["compare", *(argv or [])])
     try:
         return args.func(args)
-    except (ValueError, KeyError, TypeError, FileNotFoundError) as exc:
+    except (ValueError, KeyError, TypeError, FileNotFoundError, FileExistsError) as exc:
         print(f"mas-envs {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

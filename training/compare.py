@@ -142,7 +142,11 @@ def _load_policies(paths: Sequence[str | Path]) -> dict[str, Any]:
     out = {}
     for p in paths:
         pol = load_policy(p)
-        out[pol.name] = pol
+        name, k = pol.name, 2
+        while name in out:  # two runs whose folders share a name
+            name, k = f"{pol.name}#{k}", k + 1
+        pol.name = name
+        out[name] = pol
     return out
 
 

@@ -132,9 +132,13 @@ def _callbacks(cfg: TrainConfig, out: Path, venv):
             super().__init__()
             self.next_eval = cfg.eval_freq
 
+        def _on_training_start(self) -> None:
+            # on --resume num_timesteps does not start at 0: continue the schedule from there
+            self.next_eval = (self.num_timesteps // cfg.eval_freq + 1) * cfg.eval_freq
+
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next_eval:
-                self.next_eval += cfg.eval_freq
+                self.next_eval = (self.num_timesteps // cfg.eval_freq + 1) * cfg.eval_freq
                 record = evaluate(cfg, self.model, venv)
                 for key, value in record.items():
                     if key != "timesteps":
