@@ -172,7 +172,7 @@ def _first_rollout(venv, seed, acts):
 def test_seed_then_reset_replays_and_env_e_is_parallel_env_seeded_s_plus_e():
     venv = MultiAgentVecEnv("randomized", n_envs=E)
     acts = small_actions(40, seed=5, scale=0.5)
-    assert venv.seed(100) == [100, 101]
+    assert venv.seed(100) == [100] * N + [101] * N  # one seed per slot: env e gets 100 + e
     o1, r1 = _first_rollout(venv, 100, acts)
     o2, r2 = _first_rollout(venv, 100, acts)  # same object, re-seeded
     np.testing.assert_array_equal(o1, o2)
