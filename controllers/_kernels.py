@@ -12,7 +12,10 @@ The normalised fuzzy basis is evaluated exactly as :class:`controllers.fuzzy.Fuz
 does (log-memberships, maximum subtracted, clipped input, per-input normalisation, grid
 rules in C order as left-to-right products), and ``Ĥᵀφ`` is summed in numpy's pairwise
 order, so the results agree with the numpy formulation to the last bit except where numpy's
-SIMD ``exp`` / ``pow`` differ from the C library's by one ulp.
+SIMD ``exp`` / ``pow`` differ from the C library's by one ulp (a few percent of calls; the
+estimates then differ by ~1e-16 relative, and the float32 actions and observations of a
+rollout are in practice unchanged). Every (env, follower) is computed alone, so a batch of
+E envs gives bit for bit the results of E single-env runs, serial or parallel.
 """
 
 from __future__ import annotations
@@ -24,17 +27,80 @@ import numpy as np
 
 _JIT = dict(cache=True, nogil=True, error_model="numpy")
 
-#: batches with at least this many envs use the parallel builds
-PARALLEL_MIN_ENVS = 16
+#: batches with at least this many envs use the parallel builds. The law costs ~1-1.5 µs per
+#: follower, so smaller batches cannot amortise a parallel launch: measured on a 2-core box,
+#: the parallel build halves the time at E >= 16 when the cores are free, but under load with
+#: numba's OpenMP layer (workers spin between regions) one launch can wait ~9 ms.
+PARALLEL_MIN_ENVS = 256
 
-# indices into the float parameter vector of the adaptive-fuzzy kernel (see ``af_params``)
+# Adaptive fuzzy: float parameters ``prm`` (AF_*), int parameters ``iprm`` = (offset of
+# x_measured, of ref, of error_measured in the observation, flag bits, m, then the m + 1
+# rule offsets of the bases in the state row), and the per-follower state row (af_columns).
 AF_C, AF_CF, AF_P, AF_TAU, AF_AGAIN, AF_GH, AF_GRHO, AF_GZETA = range(8)
 AF_SH, AF_SRHO, AF_SZETA, AF_GKAPPA, AF_RMIN, AF_RMAX, AF_DT, AF_UMAX, AF_KBOUND = range(8, 17)
-# flag bits of the adaptive-fuzzy kernel
+AF_SIGMA, AF_LO, AF_HI = range(17, 20)  # basis width and input clip range
+AF_N_PRM = 20
 AF_GRAPH, AF_COMPENSATE, AF_EST_RHO, AF_NUSSBAUM, AF_KAPPA_NORM = 1, 2, 4, 8, 16
+# ``aux`` (E, N, 3) inputs computed in numpy: N(κ), Σ_j a_ij x̄_j2 + b_i ẏ_r, d_i
+AUX_NUSS, AUX_COUP, AUX_D = 0, 1, 2
 
-# indices into the float parameter vector of the smc-paper kernel
+# smc-paper: float parameters (SMC_*), ``iprm`` = (offset of x_measured, of ref), state row
 SMC_LAM, SMC_K, SMC_GRHO, SMC_GZETA, SMC_GH, SMC_RMIN, SMC_RMAX, SMC_DT, SMC_UMAX = range(9)
+SMC_SIGMA, SMC_LO, SMC_HI = range(9, 12)
+SMC_N_PRM = 12
+
+
+def _columns(names) -> dict[str, int | slice]:
+    out, start = {}, 0
+    for name, size in names:
+        out[name] = start if size is None else slice(start, start + size)
+        start += 1 if size is None else size
+    return out
+
+
+def af_columns(m: int, n_rules: int) -> dict[str, int | slice]:
+    """Columns of the adaptive-fuzzy state row (``n_rules``: all bases' rules together): an
+    int for a per-follower scalar, a slice for a vector."""
+    names = [("H", n_rules), ("rho_hat", None), ("zeta_hat", None), ("kappa", None),
+             ("r", max(m - 1, 1)), ("z", m), ("f_hat", m), ("u_last", None), ("act", None)]  # fmt: skip
+    return _columns(names)
+
+
+def smc_columns(n_rules: int) -> dict[str, int | slice]:
+    """Columns of the smc-paper state row (int: scalar, slice: vector)."""
+    names = [("H1", n_rules), ("H2", n_rules), ("rho_hat", None), ("zeta_hat", None),
+             ("s", None), ("f_hat", 2), ("u_last", None), ("act", None)]  # fmt: skip
+    return _columns(names)
+
+
+def kernel_obs(obs: np.ndarray) -> np.ndarray:
+    """``obs`` as the compiled laws take it: C-contiguous float32 (the env's own dtype) or
+    float64, without a copy when it already is one."""
+    if obs.dtype != np.float32 and obs.dtype != np.float64:
+        return np.ascontiguousarray(obs, dtype=np.float64)
+    return obs if obs.flags.c_contiguous else np.ascontiguousarray(obs)
+
+
+def check_finite(ok: bool, name: str) -> None:
+    """Raise as the numpy fuzzy basis does when a kernel refused non-finite inputs."""
+    if not ok:
+        raise ValueError(
+            f"{name}: x_measured must be finite (it is the fuzzy basis input, MODEL.md §6.1); "
+            "it contains NaN or +-inf"
+        )
+
+
+def state_property(name: str) -> property:
+    """A controller attribute that is a view of its state rows (``policy._view(name)``);
+    assigning to it writes into the rows."""
+
+    def get(self):
+        return self._view(name)
+
+    def set_(self, value):
+        self._view(name)[...] = value
+
+    return property(get, set_, doc=f"``{name}``: a view of the state rows (written in place)")
 
 
 # ----------------------------------------------------------------------------- fuzzy basis
@@ -45,70 +111,111 @@ def _memberships(v, centres, sigma, lo, hi, out):
     n = centres.shape[0]
     vc = min(max(v, lo), hi)
     top = -np.inf
-    for l in range(n):
-        zl = (vc - centres[l]) / sigma
+    for q in range(n):
+        zl = (vc - centres[q]) / sigma
         lw = zl * zl * -0.5
-        out[l] = lw
+        out[q] = lw
         if lw > top:
             top = lw
     s = 0.0
-    for l in range(n):
-        w = math.exp(out[l] - top)
-        out[l] = w
+    for q in range(n):
+        w = math.exp(out[q] - top)
+        out[q] = w
         s += w
-    for l in range(n):
-        out[l] /= s
+    for q in range(n):
+        out[q] /= s
 
 
 @nb.njit(**_JIT)
 def _outer(prev, n_prev, w, out):
-    """Grid rules of one more input: ``out[j L + l] = prev[j] * w[l]`` (C order)."""
+    """Grid rules of one more input: ``out[j L + q] = prev[j] * w[q]`` (C order)."""
     n = w.shape[0]
     for j in range(n_prev):
         pj = prev[j]
-        for l in range(n):
-            out[j * n + l] = pj * w[l]
+        for q in range(n):
+            out[j * n + q] = pj * w[q]
 
 
 @nb.njit(**_JIT)
-def _dot(h, phi, lo, n):
-    """``sum_j h[lo + j] phi[lo + j]`` over ``n`` terms in numpy's pairwise summation order
-    (8 running sums for up to 128 terms, halving above), i.e. ``(h * phi).sum(-1)``."""
+def _dot_block(h, phi, lo, n):
+    """``sum_j h[lo + j] phi[lo + j]``, ``n <= 128`` terms, in numpy's pairwise order: a
+    plain running sum below 8 terms, else 8 interleaved running sums combined as a tree."""
     if n < 8:
         res = 0.0
         for j in range(n):
             res += h[lo + j] * phi[lo + j]
         return res
-    if n <= 128:
-        r0 = h[lo] * phi[lo]
-        r1 = h[lo + 1] * phi[lo + 1]
-        r2 = h[lo + 2] * phi[lo + 2]
-        r3 = h[lo + 3] * phi[lo + 3]
-        r4 = h[lo + 4] * phi[lo + 4]
-        r5 = h[lo + 5] * phi[lo + 5]
-        r6 = h[lo + 6] * phi[lo + 6]
-        r7 = h[lo + 7] * phi[lo + 7]
-        j = 8
-        stop = n - n % 8
-        while j < stop:
-            q = lo + j
-            r0 += h[q] * phi[q]
-            r1 += h[q + 1] * phi[q + 1]
-            r2 += h[q + 2] * phi[q + 2]
-            r3 += h[q + 3] * phi[q + 3]
-            r4 += h[q + 4] * phi[q + 4]
-            r5 += h[q + 5] * phi[q + 5]
-            r6 += h[q + 6] * phi[q + 6]
-            r7 += h[q + 7] * phi[q + 7]
-            j += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while j < n:
-            res += h[lo + j] * phi[lo + j]
-            j += 1
-        return res
+    r0 = h[lo] * phi[lo]
+    r1 = h[lo + 1] * phi[lo + 1]
+    r2 = h[lo + 2] * phi[lo + 2]
+    r3 = h[lo + 3] * phi[lo + 3]
+    r4 = h[lo + 4] * phi[lo + 4]
+    r5 = h[lo + 5] * phi[lo + 5]
+    r6 = h[lo + 6] * phi[lo + 6]
+    r7 = h[lo + 7] * phi[lo + 7]
+    j = 8
+    stop = n - n % 8
+    while j < stop:
+        q = lo + j
+        r0 += h[q] * phi[q]
+        r1 += h[q + 1] * phi[q + 1]
+        r2 += h[q + 2] * phi[q + 2]
+        r3 += h[q + 3] * phi[q + 3]
+        r4 += h[q + 4] * phi[q + 4]
+        r5 += h[q + 5] * phi[q + 5]
+        r6 += h[q + 6] * phi[q + 6]
+        r7 += h[q + 7] * phi[q + 7]
+        j += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while j < n:
+        res += h[lo + j] * phi[lo + j]
+        j += 1
+    return res
+
+
+@nb.njit(**_JIT)
+def _half(n):
+    """numpy's pairwise split point: about half, a multiple of 8."""
     n2 = n // 2
-    n2 -= n2 % 8
-    return _dot(h, phi, lo, n2) + _dot(h, phi, lo + n2, n - n2)
+    return n2 - n2 % 8
+
+
+@nb.njit(**_JIT)
+def _dot(h, phi, lo, n):
+    """``sum_j h[lo + j] phi[lo + j]`` over ``n`` terms in numpy's pairwise summation order,
+    i.e. ``(h * phi).sum(-1)``: blocks of up to 128 terms (:func:`_dot_block`), above that
+    ``sum(first _half(n)) + sum(rest)``. The split tree is walked with an explicit stack
+    (numba's on-disk cache does not support recursive functions reliably)."""
+    if n <= 128:
+        return _dot_block(h, phi, lo, n)
+    s_lo = np.empty(64, np.int64)
+    s_n = np.empty(64, np.int64)
+    s_stage = np.empty(64, np.int64)  # 1: left half pending, 2: right half pending
+    s_val = np.empty(64)  # the left half's sum, once known
+    s_lo[0], s_n[0] = lo, n
+    sp = 1
+    while True:
+        t = sp - 1
+        if s_n[t] > 128:  # descend into its left half
+            s_stage[t] = 1
+            s_lo[sp], s_n[sp] = s_lo[t], _half(s_n[t])
+            sp += 1
+            continue
+        val = _dot_block(h, phi, s_lo[t], s_n[t])
+        sp -= 1
+        while sp > 0:  # hand the finished sum to its parent
+            p = sp - 1
+            if s_stage[p] == 1:  # left half done: keep it, start the right half
+                s_val[p] = val
+                s_stage[p] = 2
+                n2 = _half(s_n[p])
+                s_lo[sp], s_n[sp] = s_lo[p] + n2, s_n[p] - n2
+                sp += 1
+                break
+            val = s_val[p] + val  # both halves done
+            sp -= 1
+        if sp == 0:
+            return val
 
 
 @nb.njit(**_JIT)
@@ -117,8 +224,8 @@ def _grid_phis(x, m, centres, sigma, lo, hi, w, phi, offsets):
     ``w`` (L,) is scratch. Basis k is basis k-1 times the memberships of input k."""
     n = centres.shape[0]
     _memberships(x[0], centres, sigma, lo, hi, w)
-    for l in range(n):
-        phi[l] = w[l]
+    for q in range(n):
+        phi[q] = w[q]
     for k in range(1, m):
         _memberships(x[k], centres, sigma, lo, hi, w)
         o_prev, o = offsets[k - 1], offsets[k]
@@ -163,14 +270,31 @@ def _sig(z, p):
 
 
 @nb.njit(**_JIT)
-def _af_env(
-    e, obs, ox, oref, oerr, fresh, coup, dgain, nuss, centres, sigma, lo, hi, offsets,
-    prm, flags, H, rho_hat, zeta_hat, kappa, r, z, f_hat, u_last, act,
-):  # fmt: skip
+def _finite(obs, start, n):
+    """Whether ``obs[..., start:start + n]`` is finite everywhere (the fuzzy basis input)."""
+    for e in range(obs.shape[0]):
+        for i in range(obs.shape[1]):
+            for k in range(n):
+                if not math.isfinite(obs[e, i, start + k]):
+                    return False
+    return True
+
+
+@nb.njit(**_JIT)
+def _af_env(e, obs, fresh, S, aux, centres, prm, iprm):
     """One control step of env ``e`` (all its followers); see :func:`adaptive_fuzzy_step_serial`."""
-    n_agents, m = z.shape[1], z.shape[2]
-    c, c_f, p, tau, again = prm[AF_C], prm[AF_CF], prm[AF_P], prm[AF_TAU], prm[AF_AGAIN]
+    n_agents = S.shape[1]
+    ox, oref, oerr, flags, m = iprm[0], iprm[1], iprm[2], iprm[3], iprm[4]
+    offsets = iprm[5 : 6 + m]
+    # state row columns, as af_columns(m, offsets[m])
+    c_rho = offsets[m]
+    c_zeta, c_kappa, c_r = c_rho + 1, c_rho + 2, c_rho + 3
+    c_z = c_r + max(m - 1, 1)
+    c_f = c_z + m
+    c_u = c_f + m
+    c, c_f_gain, p, tau, again = prm[AF_C], prm[AF_CF], prm[AF_P], prm[AF_TAU], prm[AF_AGAIN]
     dt, u_max = prm[AF_DT], prm[AF_UMAX]
+    sigma, lo, hi = prm[AF_SIGMA], prm[AF_LO], prm[AF_HI]
     graph = (flags & AF_GRAPH) != 0
     compensate = (flags & AF_COMPENSATE) != 0
     est_rho = (flags & AF_EST_RHO) != 0
@@ -179,47 +303,47 @@ def _af_env(
     w = np.empty(centres.shape[0])
     phi = np.empty(offsets[m])
     for i in range(n_agents):
+        row = S[e, i]  # H | ρ̂ ζ̂ κ | r | z | f̂ | u act
         for k in range(m):
-            x[k] = obs[e, i, ox + k]
+            x[k] = obs[e, i, ox + k]  # widened to float64 on store
         _grid_phis(x, m, centres, sigma, lo, hi, w, phi, offsets)
-        h = H[e, i]
         for k in range(m):
-            f_hat[e, i, k] = _dot(h, phi, offsets[k], offsets[k + 1] - offsets[k])
+            row[c_f + k] = _dot(row, phi, offsets[k], offsets[k + 1] - offsets[k])
         # step 1: z_1 = e (global) or ε (graph), α_1 (eq. 3.4 in graph mode)
-        z0 = obs[e, i, oerr]
+        z0 = np.float64(obs[e, i, oerr])  # float() would keep float32
         zz[0] = z0
-        robust = -c * z0 - c_f * _sig(z0, p)
+        robust = -c * z0 - c_f_gain * _sig(z0, p)
         if graph:
-            d = dgain[e, i]
-            alpha = (robust + coup[e, i]) / d - f_hat[e, i, 0]
+            d = aux[e, i, AUX_D]
+            alpha = (robust + aux[e, i, AUX_COUP]) / d - row[c_f]
         else:
             d = 1.0
-            alpha = robust + obs[e, i, oref + 1] - f_hat[e, i, 0]
+            alpha = robust + np.float64(obs[e, i, oref + 1]) - row[c_f]
         # steps 2..m: filter α_{k-1} (r(0) = α(0)), z_k, then α_k (k < m) or v (k = m)
         for k in range(1, m):
-            r_prev = alpha if fresh[e] else r[e, i, k - 1]
+            r_prev = alpha if fresh[e] else row[c_r + k - 1]
             r_dot = (alpha - r_prev) / tau
-            r[e, i, k - 1] = r_prev + again * (alpha - r_prev)
+            row[c_r + k - 1] = r_prev + again * (alpha - r_prev)
             zk = x[k] - r_prev
             zz[k] = zk
             coupling = (d if k == 1 else 1.0) * zz[k - 1]
-            alpha = -c * zk - c_f * _sig(zk, p) - coupling - f_hat[e, i, k] + r_dot
+            alpha = -c * zk - c_f_gain * _sig(zk, p) - coupling - row[c_f + k] + r_dot
         zm = zz[m - 1]
-        v = alpha - zeta_hat[e, i] if compensate else alpha
-        rho = rho_hat[e, i] if est_rho else 1.0
+        v = alpha - row[c_zeta] if compensate else alpha
+        rho = row[c_rho] if est_rho else 1.0
         if (flags & AF_NUSSBAUM) != 0:
             # N(κ) absorbs the whole unknown coefficient d·ρ, so ρ̂ stays 1 (eq. 3.35)
-            u = nuss[e, i] * v / rho
+            u = aux[e, i, AUX_NUSS] * v / rho
             drive = zm * v
             if (flags & AF_KAPPA_NORM) != 0:  # bounded adaptation rate |κ̇| < γ_κ
                 drive = drive / (1.0 + abs(drive))
-            kap = kappa[e, i] + dt * prm[AF_GKAPPA] * drive
+            kap = row[c_kappa] + dt * prm[AF_GKAPPA] * drive
             kb = prm[AF_KBOUND]
             if kap < -kb:
                 kap = -kb
             elif kap > kb:
                 kap = kb
-            kappa[e, i] = kap
+            row[c_kappa] = kap
         else:
             u = v / rho
         if u < -u_max:
@@ -231,104 +355,111 @@ def _af_env(
         for k in range(m):
             wk = g_h * ((d * zz[0]) if k == 0 else zz[k])
             for j in range(offsets[k], offsets[k + 1]):
-                h[j] = h[j] + dt * (wk * phi[j] - s_h * h[j])
+                row[j] = row[j] + dt * (wk * phi[j] - s_h * row[j])
         if est_rho:
-            rh = rho_hat[e, i]
+            rh = row[c_rho]
             rh = rh + dt * (prm[AF_GRHO] * zm * u - prm[AF_SRHO] * (rh - 1.0))
-            rho_hat[e, i] = min(max(rh, prm[AF_RMIN]), prm[AF_RMAX]) if rh == rh else rh
+            row[c_rho] = min(max(rh, prm[AF_RMIN]), prm[AF_RMAX]) if rh == rh else rh
         if compensate:
-            zh = zeta_hat[e, i]
-            zeta_hat[e, i] = zh + dt * (prm[AF_GZETA] * zm - prm[AF_SZETA] * zh)
+            zh = row[c_zeta]
+            row[c_zeta] = zh + dt * (prm[AF_GZETA] * zm - prm[AF_SZETA] * zh)
         for k in range(m):
-            z[e, i, k] = zz[k]
-        u_last[e, i] = u
+            row[c_z + k] = zz[k]
+        row[c_u] = u
         a = u / u_max
-        act[e, i] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+        row[c_u + 1] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
 
 
 @nb.njit(**_JIT)
-def adaptive_fuzzy_step_serial(
-    obs, ox, oref, oerr, fresh, coup, dgain, nuss, centres, sigma, lo, hi, offsets,
-    prm, flags, H, rho_hat, zeta_hat, kappa, r, z, f_hat, u_last, act,
-):  # fmt: skip
+def adaptive_fuzzy_step_serial(obs, fresh, S, aux, centres, prm, iprm):
     """One step of the adaptive fuzzy law for every (env, follower), state updated in place.
 
-    ``obs`` ``(E, N, D)`` float64 with ``x_measured`` at ``ox``, ``ref`` at ``oref`` and
-    ``error_measured`` at ``oerr``; ``fresh`` ``(E,)`` envs on their first step; graph mode:
-    ``coup`` = Σ_j a_ij x̄_j2 + b_i ẏ_r and ``dgain`` = d_i ``(E, N)``; ``nuss`` = N(κ)
-    ``(E, N)`` at the current κ (Nussbaum gain only); ``centres``/``sigma``/``lo``/``hi``:
-    the bases' sets, width and clip range; ``offsets`` ``(m+1,)``: where basis k's rules
-    start in ``H`` ``(E, N, Σ rules)``; ``prm``/``flags``: gains (``AF_*``). Writes ``z``,
-    ``f_hat`` ``(E, N, m)``, the saturated command ``u_last`` and ``act = u_last / u_max``.
+    ``obs`` ``(E, N, D)`` (float32 or float64); ``fresh`` ``(E,)`` envs on their first step;
+    ``S`` ``(E, N, W)`` the state rows (:func:`af_columns`: Ĥ of every basis, ρ̂, ζ̂, κ,
+    r, z, f̂, the saturated command ``u_last`` and the action ``u_last / u_max``);
+    ``aux`` ``(E, N, 3)``: N(κ) at the current κ (Nussbaum gain only) and the graph-mode
+    terms Σ_j a_ij x̄_j2 + b_i ẏ_r and d_i; ``centres`` the fuzzy sets of every input;
+    ``prm`` / ``iprm`` the gains and layout (``AF_*``). Returns False, changing nothing,
+    when a measured state is NaN or inf.
     """
-    for e in range(obs.shape[0]):
-        _af_env(
-            e, obs, ox, oref, oerr, fresh, coup, dgain, nuss, centres, sigma, lo, hi, offsets,
-            prm, flags, H, rho_hat, zeta_hat, kappa, r, z, f_hat, u_last, act,
-        )  # fmt: skip
+    if not _finite(obs, iprm[0], iprm[4]):
+        return False
+    for e in range(S.shape[0]):
+        _af_env(e, obs, fresh, S, aux, centres, prm, iprm)
+    return True
 
 
 @nb.njit(parallel=True, **_JIT)
-def adaptive_fuzzy_step_parallel(
-    obs, ox, oref, oerr, fresh, coup, dgain, nuss, centres, sigma, lo, hi, offsets,
-    prm, flags, H, rho_hat, zeta_hat, kappa, r, z, f_hat, u_last, act,
-):  # fmt: skip
+def adaptive_fuzzy_step_parallel(obs, fresh, S, aux, centres, prm, iprm):
     """:func:`adaptive_fuzzy_step_serial` with the envs spread over threads."""
-    for e in nb.prange(obs.shape[0]):
-        _af_env(
-            e, obs, ox, oref, oerr, fresh, coup, dgain, nuss, centres, sigma, lo, hi, offsets,
-            prm, flags, H, rho_hat, zeta_hat, kappa, r, z, f_hat, u_last, act,
-        )  # fmt: skip
+    if not _finite(obs, iprm[0], iprm[4]):
+        return False
+    for e in nb.prange(S.shape[0]):
+        _af_env(e, obs, fresh, S, aux, centres, prm, iprm)
+    return True
 
 
 # ----------------------------------------------------------------------------- smc-paper
 @nb.njit(**_JIT)
-def _smc_env(e, obs, ox, oref, centres, sigma, lo, hi, prm, H1, H2, rho_hat, zeta_hat, s_out, f_hat, u_out, act):  # fmt: skip
+def _smc_env(e, obs, S, centres, prm, iprm):
     """One control step of env ``e``; see :func:`smc_paper_step_serial`."""
-    n_agents, L = H1.shape[1], H1.shape[2]
+    n_agents, L = S.shape[1], centres.shape[0]
+    ox, oref = iprm[0], iprm[1]
+    c_rho = 2 * L  # state row columns, as smc_columns(L)
+    c_zeta, c_s, c_f, c_u = c_rho + 1, c_rho + 2, c_rho + 3, c_rho + 5
     lam, k_s, dt, u_max = prm[SMC_LAM], prm[SMC_K], prm[SMC_DT], prm[SMC_UMAX]
-    phi = np.empty(L)
+    phi = np.empty(2 * L)  # the same φ for both estimates, at the offsets of Ĥ_1 and Ĥ_2
     for i in range(n_agents):
-        x1, x2 = obs[e, i, ox], obs[e, i, ox + 1]
-        y, y_d, y_dd = obs[e, i, oref], obs[e, i, oref + 1], obs[e, i, oref + 2]
+        row = S[e, i]  # Ĥ_1 | Ĥ_2 | ρ̂ ζ̂ s | f̂_1 f̂_2 | u act
+        x1, x2 = np.float64(obs[e, i, ox]), np.float64(obs[e, i, ox + 1])  # float() keeps f32
+        y, y_d = np.float64(obs[e, i, oref]), np.float64(obs[e, i, oref + 1])
+        y_dd = np.float64(obs[e, i, oref + 2])
         s = x2 - y_d + lam * (x1 - y)  # (5.5)
         # the paper's diagonal rule list = the 1-D basis at mean(x̄) (controllers.fuzzy)
-        _memberships(x1 / 2 + x2 / 2, centres, sigma, lo, hi, phi)
-        f1 = _dot(H1[e, i], phi, 0, L)
-        f2 = _dot(H2[e, i], phi, 0, L)
-        u = (-f2 - lam * (f1 + x2 - y_d) + y_dd - zeta_hat[e, i] - k_s * s / (1.0 + abs(s)))
-        u = u / rho_hat[e, i]  # (5.6)
+        _memberships(x1 / 2 + x2 / 2, centres, prm[SMC_SIGMA], prm[SMC_LO], prm[SMC_HI], phi)
+        for j in range(L):
+            phi[L + j] = phi[j]
+        f1 = _dot(row, phi, 0, L)
+        f2 = _dot(row, phi, L, L)
+        u = -f2 - lam * (f1 + x2 - y_d) + y_dd - row[c_zeta] - k_s * s / (1.0 + abs(s))
+        u = u / row[c_rho]  # (5.6)
         if u < -u_max:
             u = -u_max
         elif u > u_max:
             u = u_max
-        rh = rho_hat[e, i] + dt * prm[SMC_GRHO] * s * u  # (5.7), projected
-        rho_hat[e, i] = min(max(rh, prm[SMC_RMIN]), prm[SMC_RMAX]) if rh == rh else rh
-        zeta_hat[e, i] = zeta_hat[e, i] + dt * prm[SMC_GZETA] * s
-        g2 = dt * prm[SMC_GH] * s
+        rh = row[c_rho] + dt * prm[SMC_GRHO] * s * u  # (5.7), projected
+        row[c_rho] = min(max(rh, prm[SMC_RMIN]), prm[SMC_RMAX]) if rh == rh else rh
+        row[c_zeta] = row[c_zeta] + dt * prm[SMC_GZETA] * s
         g1 = dt * prm[SMC_GH] * lam * s
+        g2 = dt * prm[SMC_GH] * s
         for j in range(L):
-            H2[e, i, j] = H2[e, i, j] + g2 * phi[j]
-            H1[e, i, j] = H1[e, i, j] + g1 * phi[j]
-        s_out[e, i] = s
-        f_hat[e, i, 0] = f1
-        f_hat[e, i, 1] = f2
-        u_out[e, i] = u
+            row[j] = row[j] + g1 * phi[j]
+            row[L + j] = row[L + j] + g2 * phi[j]
+        row[c_s] = s
+        row[c_f] = f1
+        row[c_f + 1] = f2
+        row[c_u] = u
         a = u / u_max
-        act[e, i] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+        row[c_u + 1] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
 
 
 @nb.njit(**_JIT)
-def smc_paper_step_serial(obs, ox, oref, centres, sigma, lo, hi, prm, H1, H2, rho_hat, zeta_hat, s_out, f_hat, u_out, act):  # fmt: skip
-    """One step of eq. (5.5)–(5.7) for every (env, follower), state updated in place;
-    ``prm``: gains (``SMC_*``), the diagonal basis' centres, width and clip range as for
-    :func:`adaptive_fuzzy_step_serial`."""
-    for e in range(obs.shape[0]):
-        _smc_env(e, obs, ox, oref, centres, sigma, lo, hi, prm, H1, H2, rho_hat, zeta_hat, s_out, f_hat, u_out, act)  # fmt: skip
+def smc_paper_step_serial(obs, S, centres, prm, iprm):
+    """One step of eq. (5.5)–(5.7) for every (env, follower), state rows ``S`` ``(E, N, W)``
+    (:func:`smc_columns`) updated in place; ``prm`` / ``iprm``: gains and layout (``SMC_*``).
+    Returns False, changing nothing, when a measured state is NaN or inf."""
+    if not _finite(obs, iprm[0], 2):
+        return False
+    for e in range(S.shape[0]):
+        _smc_env(e, obs, S, centres, prm, iprm)
+    return True
 
 
 @nb.njit(parallel=True, **_JIT)
-def smc_paper_step_parallel(obs, ox, oref, centres, sigma, lo, hi, prm, H1, H2, rho_hat, zeta_hat, s_out, f_hat, u_out, act):  # fmt: skip
+def smc_paper_step_parallel(obs, S, centres, prm, iprm):
     """:func:`smc_paper_step_serial` with the envs spread over threads."""
-    for e in nb.prange(obs.shape[0]):
-        _smc_env(e, obs, ox, oref, centres, sigma, lo, hi, prm, H1, H2, rho_hat, zeta_hat, s_out, f_hat, u_out, act)  # fmt: skip
+    if not _finite(obs, iprm[0], 2):
+        return False
+    for e in nb.prange(S.shape[0]):
+        _smc_env(e, obs, S, centres, prm, iprm)
+    return True

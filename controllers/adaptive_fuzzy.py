@@ -116,99 +116,119 @@ class AdaptiveFuzzyController(Policy):
         # with a Nussbaum gain N(κ) absorbs the whole unknown coefficient d·ρ, so ρ̂ stays 1
         estimate_rho = g.compensate_faults and self._nussbaum is None
         b0 = self.bases[0]  # every grid basis shares the per-input sets, width and clip range
-        self._basis_args = (
-            np.array(b0.centres, dtype=np.float64), float(b0._basis_sigma), *map(float, b0._clip)
-        )
-        self._offsets = np.cumsum([0] + [b.n_rules for b in self.bases]).astype(np.int64)
+        self._centres = np.array(b0.centres, dtype=np.float64)
         self._prm = np.array(
             [g.c, g.c_f, g.p, g.tau, self._alpha_gain, g.gamma_H, g.gamma_rho, g.gamma_zeta,
              g.sigma_H, g.sigma_rho, g.sigma_zeta, g.gamma_kappa, g.rho_min, g.rho_max,
-             scenario.control_dt, scenario.u_max, self._kappa_bound],
+             scenario.control_dt, scenario.u_max, self._kappa_bound, b0._basis_sigma, *b0._clip],
             dtype=np.float64,
         )  # fmt: skip
-        self._flags = (
+        assert self._prm.shape == (_k.AF_N_PRM,)
+        flags = (
             _k.AF_GRAPH * self.graph_mode
             + _k.AF_COMPENSATE * bool(g.compensate_faults)
             + _k.AF_EST_RHO * bool(estimate_rho)
             + _k.AF_NUSSBAUM * (self._nussbaum is not None)
             + _k.AF_KAPPA_NORM * bool(g.kappa_normalised)
         )
+        offsets = np.cumsum([0] + [b.n_rules for b in self.bases])
+        self._cols = _k.af_columns(m, int(offsets[-1]))
+        self._h_slices = [slice(int(offsets[k]), int(offsets[k + 1])) for k in range(m)]
+        lay = layout
+        self._iprm = np.array(
+            [lay["x_measured"].start, lay["ref"].start, lay["error_measured"].start, flags, m,
+             *offsets],
+            dtype=np.int64,
+        )  # fmt: skip
         super().__init__(layout, scenario, n_envs)
-        lay = self.layout
-        self._ox, self._oref = lay["x_measured"].start, lay["ref"].start
-        self._oerr = lay["error_measured"].start
 
+    # ------------------------------------------------------------------ state
+    # Every per-follower quantity lives in one row of ``_S`` (E, N, W) (columns:
+    # ``_kernels.af_columns``); the public arrays are views of it.
     def _alloc(self, n_envs: int) -> None:
-        N, m = self.n_agents, self.m
-        self._H_flat = np.zeros((n_envs, N, int(self._offsets[-1])))
-        self._H_views = [
-            self._H_flat[..., self._offsets[k] : self._offsets[k + 1]] for k in range(m)
-        ]
+        self._S = np.zeros((n_envs, self.n_agents, self._cols["act"] + 1))
+        self._S[..., self._cols["rho_hat"]] = 1.0
+        self._aux = np.zeros((n_envs, self.n_agents, 3))
+        self._H_views = tuple(self._S[..., sl] for sl in self._h_slices)
         self.H = list(self._H_views)
-        self.rho_hat = np.ones((n_envs, N))
-        self.zeta_hat = np.zeros((n_envs, N))
-        self.kappa = np.zeros((n_envs, N))
-        self.r = np.zeros((n_envs, N, max(m - 1, 1)))  # filtered virtual controls r_1..r_{m-1}
-        self.z = np.zeros((n_envs, N, m))
-        self.f_hat = np.zeros((n_envs, N, m))
-        self.u_last = np.zeros((n_envs, N))
-        self._unused = np.zeros((n_envs, N))  # kernel inputs a mode does not read
 
     def _reset_state(self, mask: np.ndarray) -> None:
         self._sync_H()
-        for H in self.H:
-            H[mask] = 0.0
-        self.rho_hat[mask] = 1.0
-        self.zeta_hat[mask] = 0.0
-        self.kappa[mask] = 0.0
-        self.r[mask] = 0.0
-        self.z[mask] = 0.0
-        self.f_hat[mask] = 0.0
-        self.u_last[mask] = 0.0
+        self._S[mask] = 0.0
+        self._S[mask, :, self._cols["rho_hat"]] = 1.0
 
     def _sync_H(self) -> None:
         """Keep ``self.H`` the kernel's buffer if a caller replaced one of its arrays."""
         H, views = self.H, self._H_views
-        if len(H) == len(views) and all(a is b for a, b in zip(H, views)):
-            return
-        for k, view in enumerate(views):
-            view[...] = H[k]
-        self.H = list(views)
+        ok = len(H) == len(views)
+        if ok:
+            for a, b in zip(H, views):
+                if a is not b:
+                    ok = False
+                    break
+        if not ok:
+            for k, view in enumerate(views):
+                view[...] = H[k]
+            self.H = list(views)
+
+    def _view(self, name: str) -> np.ndarray:
+        return self._S[..., self._cols[name]]
+
+    def __getstate__(self) -> dict:  # copies / pickles rebuild the views of their own rows
+        self._sync_H()
+        state = dict(self.__dict__)
+        del state["H"], state["_H_views"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._H_views = tuple(self._S[..., sl] for sl in self._h_slices)
+        self.H = list(self._H_views)
+
+    rho_hat = _k.state_property("rho_hat")
+    zeta_hat = _k.state_property("zeta_hat")
+    kappa = _k.state_property("kappa")
+    #: filtered virtual controls r_1..r_{m-1} (E, N, max(m - 1, 1))
+    r = _k.state_property("r")
+    z = _k.state_property("z")
+    f_hat = _k.state_property("f_hat")
+    #: the saturated command of the last call [physical units] (E, N)
+    u_last = _k.state_property("u_last")
 
     # ------------------------------------------------------------------ law
-    def _graph_terms(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Graph mode, eq. (3.4): ``Σ_j a_ij x̄_j2 + b_i ẏ_r`` and ``d_i = Σ_j a_ij + b_i``
-        ``(E, N)`` from what follower i received."""
+    def _graph_terms(self, obs: np.ndarray) -> None:
+        """Graph mode, eq. (3.4), into ``_aux``: ``Σ_j a_ij x̄_j2 + b_i ẏ_r`` and
+        ``d_i = Σ_j a_ij + b_i`` from what follower i received."""
         ref = self.obs_field(obs, "ref")
         a = self.obs_field(obs, "neighbour_weights")  # (E, N, N)
         b = self.obs_field(obs, "leader_weight")[..., 0]
         neigh = self.obs_field(obs, "neighbour_states").reshape(
             obs.shape[0], self.n_agents, self.n_agents, self.m
         )
-        d = a.sum(-1) + b
-        return (a * neigh[..., 1]).sum(-1) + b * ref[..., 1], d
+        self._aux[..., _k.AUX_COUP] = (a * neigh[..., 1]).sum(-1) + b * ref[..., 1]
+        self._aux[..., _k.AUX_D] = a.sum(-1) + b
 
-    def _step(self, obs: np.ndarray) -> np.ndarray:
-        """Advance the law one step; normalised actions ``u_last / u_max`` ``(E, N)``."""
-        obs = np.ascontiguousarray(obs, dtype=np.float64)
+    def _step(self, obs: np.ndarray) -> None:
+        """Advance the law one step (state and ``u_last`` updated in place)."""
+        obs = _k.kernel_obs(obs)
         self._sync_H()
-        coup, d = self._graph_terms(obs) if self.graph_mode else (self._unused, self._unused)
-        nuss = self._unused if self._nussbaum is None else self._nussbaum(self.kappa)
-        act = np.empty(obs.shape[:2])
+        if self.graph_mode:
+            self._graph_terms(obs)
+        if self._nussbaum is not None:
+            self._aux[..., _k.AUX_NUSS] = self._nussbaum(self.kappa)
         fn = (
             _k.adaptive_fuzzy_step_parallel
             if obs.shape[0] >= _k.PARALLEL_MIN_ENVS
             else _k.adaptive_fuzzy_step_serial
         )
-        fn(
-            obs, self._ox, self._oref, self._oerr, self._fresh, coup, d, nuss, *self._basis_args,
-            self._offsets, self._prm, self._flags, self._H_flat, self.rho_hat, self.zeta_hat,
-            self.kappa, self.r, self.z, self.f_hat, self.u_last, act,
-        )  # fmt: skip
-        return act
+        _k.check_finite(
+            fn(obs, self._fresh, self._S, self._aux, self._centres, self._prm, self._iprm),
+            self.name,
+        )
 
     def _act(self, obs: np.ndarray) -> np.ndarray:
-        return self._step(obs)
+        self._step(obs)
+        return self._S[..., self._cols["act"]].copy()
 
     def _control(self, obs: np.ndarray) -> np.ndarray:
         self._step(obs)

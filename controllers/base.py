@@ -85,7 +85,7 @@ class Policy:
         if shape[0] != self.n_envs:
             self._resize(shape[0])
         a = self._act(obs)
-        self._fresh[:] = False
+        self._fresh.fill(False)
         return a
 
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

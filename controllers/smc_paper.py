@@ -60,54 +60,53 @@ class SMCPaperController(Policy):
         g = self.gains
         self.basis = FuzzyBasis(g.centres, g.mf_sigma, n_inputs=2, layout="diagonal")
         b = self.basis  # the diagonal basis is the 1-D basis at mean(x̄), width σ/√2
-        self._basis_args = (
-            np.array(b.centres, dtype=np.float64), float(b._basis_sigma), *map(float, b._clip)
-        )
+        self._centres = np.array(b.centres, dtype=np.float64)
         self._prm = np.array(
             [g.lam, g.k, g.gamma_rho, g.gamma_zeta, g.gamma_H, g.rho_min, g.rho_max,
-             scenario.control_dt, scenario.u_max],
+             scenario.control_dt, scenario.u_max, b._basis_sigma, *b._clip],
             dtype=np.float64,
         )  # fmt: skip
+        assert self._prm.shape == (_k.SMC_N_PRM,)
+        self._cols = _k.smc_columns(b.n_rules)
+        self._iprm = np.array([layout["x_measured"].start, layout["ref"].start], dtype=np.int64)
         super().__init__(layout, scenario, n_envs)
-        self._ox, self._oref = self.layout["x_measured"].start, self.layout["ref"].start
 
+    # Every per-follower quantity lives in one row of ``_S`` (E, N, W) (columns:
+    # ``_kernels.smc_columns``); the public arrays are views of it.
     def _alloc(self, n_envs: int) -> None:
-        N, L = self.n_agents, self.basis.n_rules
-        self.H1 = np.zeros((n_envs, N, L))
-        self.H2 = np.zeros((n_envs, N, L))
-        self.rho_hat = np.ones((n_envs, N))
-        self.zeta_hat = np.zeros((n_envs, N))
-        self.s = np.zeros((n_envs, N))
-        self.f_hat = np.zeros((n_envs, N, 2))
-        self.u_last = np.zeros((n_envs, N))
+        self._S = np.zeros((n_envs, self.n_agents, self._cols["act"] + 1))
+        self._S[..., self._cols["rho_hat"]] = 1.0
 
     def _reset_state(self, mask: np.ndarray) -> None:
-        self.H1[mask] = 0.0
-        self.H2[mask] = 0.0
-        self.rho_hat[mask] = 1.0
-        self.zeta_hat[mask] = 0.0
-        self.s[mask] = 0.0
-        self.f_hat[mask] = 0.0
-        self.u_last[mask] = 0.0
+        self._S[mask] = 0.0
+        self._S[mask, :, self._cols["rho_hat"]] = 1.0
 
-    def _step(self, obs: np.ndarray) -> np.ndarray:
+    def _view(self, name: str) -> np.ndarray:
+        return self._S[..., self._cols[name]]
+
+    H1 = _k.state_property("H1")
+    H2 = _k.state_property("H2")
+    rho_hat = _k.state_property("rho_hat")
+    zeta_hat = _k.state_property("zeta_hat")
+    s = _k.state_property("s")
+    f_hat = _k.state_property("f_hat")
+    #: the saturated command of the last call [physical units] (E, N)
+    u_last = _k.state_property("u_last")
+
+    def _step(self, obs: np.ndarray) -> None:
         """Advance the law one step (compiled, :mod:`controllers._kernels`, state updated in
-        place); normalised actions ``u / u_max`` ``(E, N)``."""
-        obs = np.ascontiguousarray(obs, dtype=np.float64)
-        act = np.empty(obs.shape[:2])
+        place)."""
+        obs = _k.kernel_obs(obs)
         fn = (
             _k.smc_paper_step_parallel
             if obs.shape[0] >= _k.PARALLEL_MIN_ENVS
             else _k.smc_paper_step_serial
         )
-        fn(
-            obs, self._ox, self._oref, *self._basis_args, self._prm, self.H1, self.H2,
-            self.rho_hat, self.zeta_hat, self.s, self.f_hat, self.u_last, act,
-        )  # fmt: skip
-        return act
+        _k.check_finite(fn(obs, self._S, self._centres, self._prm, self._iprm), self.name)
 
     def _act(self, obs: np.ndarray) -> np.ndarray:
-        return self._step(obs)
+        self._step(obs)
+        return self._S[..., self._cols["act"]].copy()
 
     def _control(self, obs: np.ndarray) -> np.ndarray:
         self._step(obs)

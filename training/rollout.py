@@ -149,34 +149,78 @@ def rollout(
     gamma[..., 0] = core.measured()[1]
     alive = np.ones(n_env, bool)
     div_step = np.full(n_env, -1)
+    # Per-step records go to small time-major buffers (contiguous writes) that are flushed
+    # into the (..., T) arrays every ``chunk`` steps: the same values, without a strided
+    # scatter over the whole batch at every step.
+    chunk = max(1, min(T, 64))
+    xs = lay["x_measured"]
+    sig_names = list(SIGNALS)
+    sig_cols = [SIGNALS[n] for n in sig_names]
+    if sig_cols == list(range(sig_cols[0], sig_cols[0] + len(sig_cols))):
+        sig_cols = slice(sig_cols[0], sig_cols[0] + len(sig_cols))
+    b_state = np.empty((chunk, n_env, N, m))
+    b_xmeas = np.empty((chunk, n_env, N, m))
+    b_gamma = np.empty((chunk, n_env, N, m))
+    b_step = np.empty((chunk, 3, n_env, N))  # u_commanded, u_applied, reward
+    b_sig = np.empty((chunk, n_env, N, len(sig_names)))
+    b_est: dict[str, np.ndarray] = {}
+
+    def flush(k0: int, k1: int) -> None:  # steps k0 .. k1-1 are in the buffers' rows 0 .. n-1
+        n = k1 - k0
+        if n <= 0:
+            return
+        state[..., k0 + 1 : k1 + 1] = np.moveaxis(b_state[:n], 0, -1)
+        x_meas[..., k0 + 1 : k1 + 1] = np.moveaxis(b_xmeas[:n], 0, -1)
+        gamma[..., k0 + 1 : k1 + 1] = np.moveaxis(b_gamma[:n], 0, -1)
+        for j, out in enumerate((u_cmd, u_app, reward)):
+            out[..., k0:k1] = np.moveaxis(b_step[:n, j], 0, -1)
+        for j, n_ in enumerate(sig_names):
+            sig[n_][..., k0:k1] = np.moveaxis(b_sig[:n, ..., j], 0, -1)
+        for key, buf in b_est.items():
+            estimates[key][..., k0:k1] = np.moveaxis(buf[:n], 0, -1)
+            buf.fill(np.nan)
+
+    k0 = 0
     for k in range(T):
         # actions pass through float32 exactly as on the env's Box(-1, 1, (1,), float32), so
         # seed s here reproduces a step-by-step ParallelEnv run reset with seed s bit for bit
         a = np.asarray(pol.act_batch(obs), dtype=np.float32).astype(float).reshape(n_env, N)
         res = core.step(a * sc.u_max)
         obs = res.obs
-        u_cmd[..., k] = res.u_commanded
-        u_app[..., k] = res.u_applied
-        reward[..., k] = res.reward
-        for name_, col in SIGNALS.items():
-            sig[name_][..., k] = res.signals[..., col]
+        j = k - k0
+        row = b_step[j]
+        row[0] = res.u_commanded
+        row[1] = res.u_applied
+        row[2] = res.reward
+        b_sig[j] = res.signals[..., sig_cols]
         if record_estimates:
             for key, val in getattr(pol, "estimates", {}).items():
                 if key not in estimates:
                     estimates[key] = np.full(val.shape + (T,), np.nan)
-                estimates[key][..., k] = val
-        newly = res.diverged & alive
-        div_step[newly] = k + 1
-        alive &= ~res.diverged
-        # a seed that diverged in this step keeps its (out-of-bounds) state; later ones NaN
-        keep = alive | newly
-        state[keep, ..., k + 1] = res.state[keep]
-        x_meas[alive, ..., k + 1] = obs[alive][..., lay["x_measured"]]
-        gamma[..., k + 1] = res.gamma
+                    b_est[key] = np.full((chunk,) + val.shape, np.nan)
+                b_est[key][j] = val
+        b_gamma[j] = res.gamma
+        if not res.diverged.any():  # the common case: every seed alive (divergence sticks)
+            b_state[j] = res.state
+            b_xmeas[j] = obs[..., xs]
+        else:
+            newly = res.diverged & alive
+            div_step[newly] = k + 1
+            alive &= ~res.diverged
+            # a seed that diverged in this step keeps its (out-of-bounds) state; later ones NaN
+            keep = alive | newly
+            b_state[j] = np.nan
+            b_state[j][keep] = res.state[keep]
+            b_xmeas[j] = np.nan
+            b_xmeas[j][alive] = obs[alive][..., xs]
         if progress is not None:
             progress(k + 1)
+        if j + 1 == chunk:
+            flush(k0, k + 1)
+            k0 = k + 1
         if not alive.any():
             break
+    flush(k0, k + 1 if T else 0)
     y_r = sc.reference.derivatives(t, m)[:, 0]
     error = state[:, :, 0] - y_r
     sig["sensor_gain"] = gamma

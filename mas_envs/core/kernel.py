@@ -146,7 +146,9 @@ def _env_step(
                         tmp[j] = xs[j]
                     for stage in range(4):
                         tc = ts + h * _C[stage]
-                        _deriv(tmp, kk, ui, tc, tw, e, i, codes, params, dist, gain, bias, chgain, inj)
+                        _deriv(
+                            tmp, kk, ui, tc, tw, e, i, codes, params, dist, gain, bias, chgain, inj
+                        )
                         for j in range(m):
                             acc[j] += _W[stage] * kk[j]
                             if stage < 3:

@@ -55,7 +55,9 @@ def render_rgb(
 
 def check_render_mode(render_mode: str | None) -> str | None:
     if render_mode not in (None, "rgb_array"):
-        raise ValueError(f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'")
+        raise ValueError(
+            f"render_mode = {render_mode!r} is not supported; allowed: None, 'rgb_array'"
+        )
     return render_mode
 
 
