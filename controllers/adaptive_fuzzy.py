@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers import _kernels as _k
-from controllers.base import Policy
+from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import clip_kappa, get_nussbaum
 from mas_envs.config._data import ScenarioError, check_range
@@ -83,7 +83,7 @@ class AdaptiveFuzzyGains:
             get_nussbaum(self.nussbaum)
 
 
-class AdaptiveFuzzyController(Policy):
+class AdaptiveFuzzyController(StateRowPolicy):
     """The paper's controller (``adaptive-fuzzy``); see the module docstring.
 
     The per-step law runs in one compiled kernel (:mod:`controllers._kernels`) over every
@@ -146,16 +146,14 @@ class AdaptiveFuzzyController(Policy):
     # Every per-follower quantity lives in one row of ``_S`` (E, N, W) (columns:
     # ``_kernels.af_columns``); the public arrays are views of it.
     def _alloc(self, n_envs: int) -> None:
-        self._S = np.zeros((n_envs, self.n_agents, self._cols["act"] + 1))
-        self._S[..., self._cols["rho_hat"]] = 1.0
+        super()._alloc(n_envs)
         self._aux = np.zeros((n_envs, self.n_agents, 3))
         self._H_views = tuple(self._S[..., sl] for sl in self._h_slices)
         self.H = list(self._H_views)
 
     def _reset_state(self, mask: np.ndarray) -> None:
         self._sync_H()
-        self._S[mask] = 0.0
-        self._S[mask, :, self._cols["rho_hat"]] = 1.0
+        super()._reset_state(mask)
 
     def _sync_H(self) -> None:
         """Keep ``self.H`` the kernel's buffer if a caller replaced one of its arrays."""
@@ -170,9 +168,6 @@ class AdaptiveFuzzyController(Policy):
             for k, view in enumerate(views):
                 view[...] = H[k]
             self.H = list(views)
-
-    def _view(self, name: str) -> np.ndarray:
-        return self._S[..., self._cols[name]]
 
     def __getstate__(self) -> dict:  # copies / pickles rebuild the views of their own rows
         self._sync_H()
@@ -225,14 +220,6 @@ class AdaptiveFuzzyController(Policy):
             fn(obs, self._fresh, self._S, self._aux, self._centres, self._prm, self._iprm),
             self.name,
         )
-
-    def _act(self, obs: np.ndarray) -> np.ndarray:
-        self._step(obs)
-        return self._S[..., self._cols["act"]].copy()
-
-    def _control(self, obs: np.ndarray) -> np.ndarray:
-        self._step(obs)
-        return self.u_last.copy()
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:

@@ -142,6 +142,37 @@ class Policy:
         return {}
 
 
+class StateRowPolicy(Policy):
+    """A compiled controller whose per-follower state lives in one row of ``_S`` (E, N, W);
+    ``_cols`` maps names to columns (``"act"`` last: the normalised action), the public arrays
+    are views of it (:func:`controllers._kernels.state_property`) and ``_step(obs)`` advances
+    the law in place. ``rho_hat`` starts (and resets) at 1."""
+
+    _cols: dict
+
+    def _alloc(self, n_envs: int) -> None:
+        self._S = np.zeros((n_envs, self.n_agents, self._cols["act"] + 1))
+        self._S[..., self._cols["rho_hat"]] = 1.0
+
+    def _reset_state(self, mask: np.ndarray) -> None:
+        self._S[mask] = 0.0
+        self._S[mask, :, self._cols["rho_hat"]] = 1.0
+
+    def _view(self, name: str) -> np.ndarray:
+        return self._S[..., self._cols[name]]
+
+    def _step(self, obs: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        self._step(obs)
+        return self._S[..., self._cols["act"]].copy()
+
+    def _control(self, obs: np.ndarray) -> np.ndarray:
+        self._step(obs)
+        return self.u_last.copy()
+
+
 def make_from_env(cls, env: Any, n_envs: int | None = None, **gains: Any):
     """Build policy class ``cls`` for ``env`` (ParallelEnv, Gymnasium env, BatchedCore or a
     wrapper of one) reading its layout and scenario."""

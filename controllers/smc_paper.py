@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers import _kernels as _k
-from controllers.base import Policy
+from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
 from mas_envs.config._data import check_range, from_data
 
@@ -45,7 +45,7 @@ class SMCPaperGains:
         check_range("rho_max", self.rho_max, self.rho_min, low_open=True)
 
 
-class SMCPaperController(Policy):
+class SMCPaperController(StateRowPolicy):
     """``smc-paper``: eq. (5.5)–(5.7) as printed (see the module docstring)."""
 
     name = "smc-paper"
@@ -73,17 +73,6 @@ class SMCPaperController(Policy):
 
     # Every per-follower quantity lives in one row of ``_S`` (E, N, W) (columns:
     # ``_kernels.smc_columns``); the public arrays are views of it.
-    def _alloc(self, n_envs: int) -> None:
-        self._S = np.zeros((n_envs, self.n_agents, self._cols["act"] + 1))
-        self._S[..., self._cols["rho_hat"]] = 1.0
-
-    def _reset_state(self, mask: np.ndarray) -> None:
-        self._S[mask] = 0.0
-        self._S[mask, :, self._cols["rho_hat"]] = 1.0
-
-    def _view(self, name: str) -> np.ndarray:
-        return self._S[..., self._cols[name]]
-
     H1 = _k.state_property("H1")
     H2 = _k.state_property("H2")
     rho_hat = _k.state_property("rho_hat")
@@ -103,14 +92,6 @@ class SMCPaperController(Policy):
             else _k.smc_paper_step_serial
         )
         _k.check_finite(fn(obs, self._S, self._centres, self._prm, self._iprm), self.name)
-
-    def _act(self, obs: np.ndarray) -> np.ndarray:
-        self._step(obs)
-        return self._S[..., self._cols["act"]].copy()
-
-    def _control(self, obs: np.ndarray) -> np.ndarray:
-        self._step(obs)
-        return self.u_last.copy()
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:
