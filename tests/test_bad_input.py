@@ -10,6 +10,7 @@ import pytest
 
 import mas_envs
 from mas_envs import BatchedCore, make_scenario, parallel_env
+from tests.helpers import assert_same_snapshot
 
 AGENTS = [f"follower_{i}" for i in range(1, 5)]
 
@@ -32,21 +33,6 @@ def assert_same_step(out1, out2):
         assert inf1[a].keys() == inf2[a].keys()
         for k in inf1[a]:
             np.testing.assert_array_equal(inf1[a][k], inf2[a][k], err_msg=f"{a} {k}")
-
-
-def assert_same_snapshot(s1, s2):
-    assert s1.keys() == s2.keys()
-    for k in s1:
-        if k == "rngs":
-            assert [g.bit_generator.state for g in s1[k]] == [g.bit_generator.state for g in s2[k]]
-        elif k == "network":
-            for nk, v in s1[k].items():
-                if isinstance(v, np.ndarray):
-                    np.testing.assert_array_equal(v, s2[k][nk], err_msg=nk)
-                else:
-                    assert v == s2[k][nk], nk
-        else:
-            np.testing.assert_array_equal(s1[k], s2[k], err_msg=k)
 
 
 BAD_ACTIONS = [

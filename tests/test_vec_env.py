@@ -17,6 +17,7 @@ from stable_baselines3.common.vec_env.util import obs_space_info  # noqa: E402
 import mas_envs  # noqa: E402
 from mas_envs import BatchedCore, make_scenario, parallel_env  # noqa: E402
 from mas_envs.sb3_vec_env import MultiAgentVecEnv  # noqa: E402
+from tests.helpers import assert_same_snapshot
 
 E, N, D = 2, 4, 8  # envs, followers, observation size (global mode, m = 2)
 SLOTS = E * N
@@ -39,21 +40,6 @@ def small_actions(steps, seed=0, scale=0.05, slots=SLOTS):
     """Actions that keep the plant well inside its box (no divergence) for a whole episode."""
     rng = np.random.default_rng(seed)
     return rng.uniform(-scale, scale, size=(steps, slots, 1)).astype(np.float32)
-
-
-def assert_same_snapshot(s1, s2):
-    assert s1.keys() == s2.keys()
-    for k in s1:
-        if k == "rngs":
-            assert [g.bit_generator.state for g in s1[k]] == [g.bit_generator.state for g in s2[k]]
-        elif k == "network":
-            for nk, v in s1[k].items():
-                if isinstance(v, np.ndarray):
-                    np.testing.assert_array_equal(v, s2[k][nk], err_msg=nk)
-                else:
-                    assert v == s2[k][nk], nk
-        else:
-            np.testing.assert_array_equal(s1[k], s2[k], err_msg=k)
 
 
 # ------------------------------------------------------------------------------ the contract

@@ -135,92 +135,61 @@ def rollout(
     if hasattr(pol, "reset"):
         pol.reset()
     t = np.arange(T + 1) * sc.control_dt
-    state = np.full((n_env, N, m, T + 1), np.nan)
-    x_meas = np.full((n_env, N, m, T + 1), np.nan)
-    u_cmd = np.zeros((n_env, N, T))
-    u_app = np.zeros((n_env, N, T))
-    reward = np.zeros((n_env, N, T))
-    sig = {k: np.zeros((n_env, N, T)) for k in SIGNALS}
-    gamma = np.zeros((n_env, N, m, T + 1))
-    estimates: dict[str, np.ndarray] = {}
     lay = core.layout
-    state[..., 0] = core.x
-    x_meas[..., 0] = obs[..., lay["x_measured"]]
-    gamma[..., 0] = core.measured()[1]
+    xs = lay["x_measured"]
+    # per-step records, time-major (contiguous appends), stacked once at the end
+    rec: dict[str, list[np.ndarray]] = {
+        k: [] for k in ("state", "x_meas", "gamma", "u_cmd", "u_app", "reward", "sig")
+    }
+    est_rec: dict[str, list[np.ndarray]] = {}
+    rec["state"].append(core.x.copy())
+    rec["x_meas"].append(obs[..., xs].astype(float))
+    rec["gamma"].append(core.measured()[1])
+    sig_cols = list(SIGNALS.values())
     alive = np.ones(n_env, bool)
     div_step = np.full(n_env, -1)
-    # Per-step records go to small time-major buffers (contiguous writes) that are flushed
-    # into the (..., T) arrays every ``chunk`` steps: the same values, without a strided
-    # scatter over the whole batch at every step.
-    chunk = max(1, min(T, 64))
-    xs = lay["x_measured"]
-    sig_names = list(SIGNALS)
-    sig_cols = [SIGNALS[n] for n in sig_names]
-    if sig_cols == list(range(sig_cols[0], sig_cols[0] + len(sig_cols))):
-        sig_cols = slice(sig_cols[0], sig_cols[0] + len(sig_cols))
-    b_state = np.empty((chunk, n_env, N, m))
-    b_xmeas = np.empty((chunk, n_env, N, m))
-    b_gamma = np.empty((chunk, n_env, N, m))
-    b_step = np.empty((chunk, 3, n_env, N))  # u_commanded, u_applied, reward
-    b_sig = np.empty((chunk, n_env, N, len(sig_names)))
-    b_est: dict[str, np.ndarray] = {}
-
-    def flush(k0: int, k1: int) -> None:  # steps k0 .. k1-1 are in the buffers' rows 0 .. n-1
-        n = k1 - k0
-        if n <= 0:
-            return
-        state[..., k0 + 1 : k1 + 1] = np.moveaxis(b_state[:n], 0, -1)
-        x_meas[..., k0 + 1 : k1 + 1] = np.moveaxis(b_xmeas[:n], 0, -1)
-        gamma[..., k0 + 1 : k1 + 1] = np.moveaxis(b_gamma[:n], 0, -1)
-        for j, out in enumerate((u_cmd, u_app, reward)):
-            out[..., k0:k1] = np.moveaxis(b_step[:n, j], 0, -1)
-        for j, n_ in enumerate(sig_names):
-            sig[n_][..., k0:k1] = np.moveaxis(b_sig[:n, ..., j], 0, -1)
-        for key, buf in b_est.items():
-            estimates[key][..., k0:k1] = np.moveaxis(buf[:n], 0, -1)
-            buf.fill(np.nan)
-
-    k0 = 0
     for k in range(T):
         # actions pass through float32 exactly as on the env's Box(-1, 1, (1,), float32), so
         # seed s here reproduces a step-by-step ParallelEnv run reset with seed s bit for bit
         a = np.asarray(pol.act_batch(obs), dtype=np.float32).astype(float).reshape(n_env, N)
         res = core.step(a * sc.u_max)
         obs = res.obs
-        j = k - k0
-        row = b_step[j]
-        row[0] = res.u_commanded
-        row[1] = res.u_applied
-        row[2] = res.reward
-        b_sig[j] = res.signals[..., sig_cols]
+        rec["u_cmd"].append(res.u_commanded)
+        rec["u_app"].append(res.u_applied)
+        rec["reward"].append(res.reward)
+        rec["sig"].append(res.signals[..., sig_cols])
+        rec["gamma"].append(res.gamma)
         if record_estimates:
             for key, val in getattr(pol, "estimates", {}).items():
-                if key not in estimates:
-                    estimates[key] = np.full(val.shape + (T,), np.nan)
-                    b_est[key] = np.full((chunk,) + val.shape, np.nan)
-                b_est[key][j] = val
-        b_gamma[j] = res.gamma
-        if not res.diverged.any():  # the common case: every seed alive (divergence sticks)
-            b_state[j] = res.state
-            b_xmeas[j] = obs[..., xs]
-        else:
+                est_rec.setdefault(key, []).append(val)
+        x_step, xm_step = res.state, obs[..., xs].astype(float)
+        if res.diverged.any():
             newly = res.diverged & alive
             div_step[newly] = k + 1
             alive &= ~res.diverged
             # a seed that diverged in this step keeps its (out-of-bounds) state; later ones NaN
-            keep = alive | newly
-            b_state[j] = np.nan
-            b_state[j][keep] = res.state[keep]
-            b_xmeas[j] = np.nan
-            b_xmeas[j][alive] = obs[alive][..., xs]
+            x_step = np.where((alive | newly)[:, None, None], x_step, np.nan)
+            xm_step = np.where(alive[:, None, None], xm_step, np.nan)
+        rec["state"].append(x_step)
+        rec["x_meas"].append(xm_step)
         if progress is not None:
             progress(k + 1)
-        if j + 1 == chunk:
-            flush(k0, k + 1)
-            k0 = k + 1
         if not alive.any():
             break
-    flush(k0, k + 1 if T else 0)
+
+    def stacked(items: list[np.ndarray], length: int, fill: float) -> np.ndarray:
+        """Time axis last, padded with ``fill`` when every seed diverged early."""
+        out = np.full(items[0].shape + (length,), fill)
+        out[..., : len(items)] = np.stack(items, axis=-1)
+        return out
+
+    state = stacked(rec["state"], T + 1, np.nan)
+    x_meas = stacked(rec["x_meas"], T + 1, np.nan)
+    gamma = stacked(rec["gamma"], T + 1, 0.0)
+    u_cmd, u_app, reward = (stacked(rec[k], T, 0.0) for k in ("u_cmd", "u_app", "reward"))
+    sig_all = stacked(rec["sig"], T, 0.0)  # (S, N, n_signals, T)
+    sig = {name: sig_all[:, :, j] for j, name in enumerate(SIGNALS)}
+    estimates = {key: stacked(vals, T, np.nan) for key, vals in est_rec.items()}
     y_r = sc.reference.derivatives(t, m)[:, 0]
     error = state[:, :, 0] - y_r
     sig["sensor_gain"] = gamma
