@@ -34,14 +34,19 @@ def list_controllers() -> list[str]:
     return list(CONTROLLERS)
 
 
-def make(name: str, env: Any, n_envs: int | None = None, **gains: Any) -> Policy:
-    """Controller ``name`` for ``env`` with ``gains`` overriding its defaults."""
+def make(
+    name: str, env: Any, n_envs: int | None = None, decision_interval: int = 1, **gains: Any
+) -> Policy:
+    """Controller ``name`` for ``env`` with ``gains`` overriding its defaults; with
+    ``decision_interval`` k it is asked every k control steps (see :class:`Policy`)."""
     if name not in CONTROLLERS:
         raise ValueError(
             f"unknown controller {name!r}{did_you_mean(str(name), list(CONTROLLERS))}; "
             f"allowed: {', '.join(CONTROLLERS)}"
         )
-    return make_from_env(CONTROLLERS[name], env, n_envs=n_envs, **gains)
+    return make_from_env(
+        CONTROLLERS[name], env, n_envs=n_envs, decision_interval=decision_interval, **gains
+    )
 
 
 __all__ = [

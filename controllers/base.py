@@ -24,9 +24,14 @@ from mas_envs.core.observation import field
 
 
 class Policy:
-    """Base class. Subclasses implement :meth:`_control` (and :meth:`_reset_state`)."""
+    """Base class. Subclasses implement :meth:`_control` (and :meth:`_reset_state`).
+
+    ``decision_interval`` k: the policy is asked every k control steps and its action is held
+    in between; ``dt`` (the step of its adaptive laws and filters) is then ``k·control_dt``.
+    """
 
     name = "policy"
+    decision_interval = 1
 
     def __init__(self, layout: dict[str, slice], scenario: Any, n_envs: int = 1):
         self.layout = dict(layout)
@@ -173,9 +178,28 @@ class StateRowPolicy(Policy):
         return self.u_last.copy()
 
 
-def make_from_env(cls, env: Any, n_envs: int | None = None, **gains: Any):
+class DecisionRate:
+    """A scenario seen by a policy that decides every ``k`` control steps: every attribute is
+    the scenario's, except ``control_dt``, which is ``k·control_dt`` (the policy's own step)."""
+
+    def __init__(self, scenario: Any, k: int):
+        self.scenario = scenario
+        self.decision_interval = k
+        self.control_dt = scenario.control_dt * k
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.scenario, name)
+
+
+def make_from_env(
+    cls, env: Any, n_envs: int | None = None, decision_interval: int = 1, **gains: Any
+):
     """Build policy class ``cls`` for ``env`` (ParallelEnv, Gymnasium env, BatchedCore or a
-    wrapper of one) reading its layout and scenario."""
+    wrapper of one) reading its layout and scenario; ``decision_interval`` k makes it a policy
+    that is asked every k control steps (its laws step by ``k·control_dt``)."""
+    from mas_envs.config._data import check_decision_interval
+
+    k = check_decision_interval(decision_interval)
     target = getattr(env, "unwrapped", env)
     layout = getattr(target, "observation_layout", None) or getattr(target, "layout", None)
     if layout is None and hasattr(target, "core"):
@@ -188,4 +212,8 @@ def make_from_env(cls, env: Any, n_envs: int | None = None, **gains: Any):
         )
     if n_envs is None:
         n_envs = getattr(target, "n_envs", 1)
-    return cls(layout, scenario, n_envs=n_envs, **gains)
+    if k == 1:
+        return cls(layout, scenario, n_envs=n_envs, **gains)
+    pol = cls(layout, DecisionRate(scenario, k), n_envs=n_envs, **gains)
+    pol.decision_interval = k
+    return pol

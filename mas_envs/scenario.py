@@ -28,6 +28,7 @@ from mas_envs.core.faults import FaultConfig
 from mas_envs.core.graph import GraphConfig
 from mas_envs.core.plant import PlantConfig
 from mas_envs.core.reference import ReferenceConfig
+from mas_envs.core.observation import observation_layout, observation_size
 
 PAPER_INITIAL_STATE = ((0.8, 0.0), (-0.6, 0.0), (0.3, 0.0), (-1.0, 0.0))
 
@@ -56,10 +57,14 @@ class InitialState:
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Per-follower reward, each control step (all terms on TRUE signals):
+    """Per-follower reward, each control step (all terms on TRUE signals; docs/model.md §10):
 
-    ``r_i = -Δ·(error_weight·e_i² + effort_weight·(u_i/u_max)² + rate_weight·(Δu_i/u_max)²)
-    - divergence_penalty·[diverged]``  with ``e_i = y_i - y_r``.
+    ``c_i = error_weight·min(e_i², error_cap²) + effort_weight·(u_i/u_max)²
+    + rate_weight·(Δu_i/u_max)²`` with ``e_i = y_i - y_r``, ``r_i = -Δ·c_i``; in the step an
+    env diverges each follower also gets ``-(divergence_penalty + Δ·n_left·c_max)``, where
+    ``n_left`` is the number of steps the episode had left and ``c_max`` the largest possible
+    ``c_i`` (``error_weight·error_cap² + effort_weight + 4·rate_weight``): diverging costs at
+    least as much as any policy's rest of the episode, so crashing never pays.
     In ``shared`` mode each follower gets ``(1 - team_weight)·r_i + team_weight·mean_j r_j``.
     """
 
@@ -68,10 +73,12 @@ class RewardConfig:
     rate_weight: float = 0.0
     divergence_penalty: float = 10.0
     team_weight: float = 0.0
+    error_cap: float = 5.0
 
     def __post_init__(self) -> None:
         for name in ("error_weight", "effort_weight", "rate_weight", "divergence_penalty"):
             check_range(f"reward {name}", getattr(self, name), 0.0)
+        check_range("reward error_cap", self.error_cap, 0.0, low_open=True)
         check_range("reward team_weight", self.team_weight, 0.0, 1.0)
 
 
@@ -179,6 +186,16 @@ class Scenario:
     @property
     def max_steps(self) -> int:
         return int(round(self.duration / self.control_dt))
+
+    @property
+    def observation_layout(self) -> dict[str, slice]:
+        """Per-follower observation layout (name -> slice), without building a simulator."""
+        return observation_layout(self.n_agents, self.order, self.graph.mode)
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of one follower's observation vector."""
+        return observation_size(self.observation_layout)
 
     @property
     def agents(self) -> list[str]:

@@ -83,7 +83,7 @@ def test_train_writes_a_complete_run(run):
     assert cfg == expected
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg
     meta = json.loads((run / "meta.json").read_text())
-    assert meta["format"] == "mas-envs-run/1"
+    assert meta["format"] == "mas-envs-run/2"
     assert meta["obs_dim"] == 8 and meta["n_agents"] == 4
     assert 3000 <= meta["num_timesteps"] < 3000 + 512  # whole PPO rollouts
     assert meta["observation_layout"]["x_measured"] == [1, 3]
@@ -289,7 +289,7 @@ def test_load_policy_rejects_a_meta_json_of_another_layout(run, tmp_path, how):
         match = r"trained on observations .*error_local"
     else:
         meta["format"] = "mas-envs-run/0"
-        match = r"meta\.json.*unknown run format"
+        match = r"meta\.json: run format 'mas-envs-run/0' is not 'mas-envs-run/2'.*another version"
     (bad / "meta.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match=match):
         load_policy(bad)

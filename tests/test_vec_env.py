@@ -1,4 +1,4 @@
-"""The native SB3 VecEnv (:class:`mas_envs.sb3_vec_env.MultiAgentVecEnv`) against SB3's VecEnv
+"""The native SB3 VecEnv (:class:`mas_envs.envs.vec_env.MultiAgentVecEnv`) against SB3's VecEnv
 contract, the batched core and the ParallelEnv; SB3 wrappers, callbacks and algorithms on it;
 the SuperSuit path (with its documented defects) and the centralised Gymnasium view."""
 
@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env.util import obs_space_info  # noqa: E402
 
 import mas_envs  # noqa: E402
 from mas_envs import BatchedCore, make_scenario, parallel_env  # noqa: E402
-from mas_envs.sb3_vec_env import MultiAgentVecEnv  # noqa: E402
+from mas_envs.envs.vec_env import MultiAgentVecEnv  # noqa: E402
 from tests.helpers import assert_same_snapshot
 
 E, N, D = 2, 4, 8  # envs, followers, observation size (global mode, m = 2)
@@ -313,12 +313,12 @@ def test_residual_mode_with_zero_correction_reproduces_the_analytic_rollout():
     from training.rollout import rollout
 
     sc = make_scenario("paper-fault-attack", duration=3.0)  # 300 control steps
-    venv = MultiAgentVecEnv(sc, n_envs=E, residual="adaptive-fuzzy", residual_scale=0.2)
+    venv = _residual_venv(sc)
     recorded = []
     step = venv.core.step
 
-    def spy(u):
-        res = step(u)
+    def spy(u, advance=None):
+        res = step(u, advance)
         recorded.append(res.u_commanded.copy())
         return res
 
@@ -335,7 +335,7 @@ def test_residual_mode_with_zero_correction_reproduces_the_analytic_rollout():
     assert np.abs(ref.u_commanded).max() > 1.0  # the controller does act
     np.testing.assert_allclose(u_vec, ref.u_commanded, rtol=0, atol=1e-6)
     # a correction changes the commanded input by at most residual_scale·u_max
-    venv2 = MultiAgentVecEnv(sc, n_envs=E, residual="adaptive-fuzzy", residual_scale=0.2)
+    venv2 = _residual_venv(sc)
     venv2.seed(7)
     venv2.reset()
     venv2.step(np.ones((SLOTS, 1), np.float32))
@@ -343,13 +343,22 @@ def test_residual_mode_with_zero_correction_reproduces_the_analytic_rollout():
     assert np.all(delta >= -1e-5) and np.all(delta <= 0.2 * sc.u_max + 1e-5) and np.any(delta > 1.0)
 
 
+def _residual_venv(sc, scale=0.2, controller="adaptive-fuzzy"):
+    from training.residual import ResidualPolicy
+
+    venv = MultiAgentVecEnv(sc, n_envs=E)
+    venv.action_transform = ResidualPolicy.make(controller, venv.core, scale, n_envs=E)
+    return venv
+
+
 def test_residual_mode_rejects_bad_arguments():
+    sc = make_scenario("paper-fault-attack")
     with pytest.raises(ValueError, match="residual_scale"):
-        MultiAgentVecEnv(
-            "paper-fault-attack", n_envs=1, residual="adaptive-fuzzy", residual_scale=0.0
-        )
+        _residual_venv(sc, scale=0.0)
     with pytest.raises(ValueError, match="did you mean 'adaptive-fuzzy'"):
-        MultiAgentVecEnv("paper-fault-attack", n_envs=1, residual="adaptive-fuzy")
+        _residual_venv(sc, controller="adaptive-fuzy")
+    with pytest.raises(TypeError, match="action_transform must have compose"):
+        MultiAgentVecEnv(sc, n_envs=1, action_transform=object())
 
 
 # ------------------------------------------------------------------------------ SuperSuit

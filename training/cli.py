@@ -32,7 +32,8 @@ def _compare(args: argparse.Namespace) -> int:
     )
     overrides = {"random_init": True} if args.random_init else None
     compare(scenarios, ctls, args.seeds, args.out, policies=args.policy or (), figures=not args.no_figures,
-            progress=not args.no_progress, overrides=overrides)  # fmt: skip
+            progress=not args.no_progress, overrides=overrides,
+            decision_interval=args.decision_interval)  # fmt: skip
     return 0
 
 
@@ -79,6 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--out", default="results/compare")
     c.add_argument("--random-init", action="store_true", help="random initial states per seed")
+    c.add_argument(
+        "--decision-interval", type=int, default=None, metavar="K",
+        help="analytic controllers decide every K control steps (learned runs: their own rate)",
+    )  # fmt: skip
     c.add_argument("--no-figures", action="store_true")
     c.add_argument("--no-progress", action="store_true")
     c.set_defaults(func=_compare)

@@ -78,9 +78,18 @@ def compare(
     progress: bool = True,
     overrides: dict[str, Any] | None = None,
     log: Callable[[str], None] = print,
+    decision_interval: int | None = None,
 ) -> dict[str, Any]:
-    """Run the comparison and write its files; returns the ``results.json`` content."""
+    """Run the comparison and write its files; returns the ``results.json`` content.
+
+    ``decision_interval`` k runs every analytic controller deciding every k control steps
+    (action held in between) for a comparison at a learned policy's rate; learned policies
+    always run at the rate they were trained at (a different k is an error).
+    """
     import controllers as ctl
+    from mas_envs.config._data import check_decision_interval
+
+    k_ctl = 1 if decision_interval is None else check_decision_interval(decision_interval)
 
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
@@ -88,25 +97,37 @@ def compare(
         if name not in ctl.CONTROLLERS:
             ctl.make(name, None)  # raises the did-you-mean error before any work
     learned = _load_policies(policies)
+    for name, pol in learned.items():
+        if decision_interval is not None and pol.decision_interval != k_ctl:
+            raise ValueError(
+                f"policy {name} was trained deciding every {pol.decision_interval} control steps; "
+                f"--decision-interval {k_ctl} would evaluate it at another rate"
+            )
+    rates = {c: k_ctl for c in controllers} | {p: q.decision_interval for p, q in learned.items()}
     built = {s: make_scenario(s, **(overrides or {})) for s in scenarios}
     jobs = [(s, c) for s in scenarios for c in controllers] + [
         (s, p) for s in scenarios for p in learned
     ]
     total = sum(built[s].max_steps for s, _ in jobs)
     bar = _progress_bar(total, progress)
-    results: dict[str, Any] = {"seeds": list(range(seeds)), "scenarios": {}}
+    results: dict[str, Any] = {
+        "seeds": list(range(seeds)),
+        "decision_interval": rates,  # control steps per decision, per policy
+        "scenarios": {},
+    }
     runs: dict[str, dict[str, Rollout]] = {}
     try:
         for scen, pol in jobs:
             sc = built[scen]
             entry = results["scenarios"].setdefault(
-                scen, {"description": sc.description, "controllers": {}}
+                scen, {"description": sc.description, "control_dt": sc.control_dt, "controllers": {}}
             )
             policy = learned.get(pol, pol)
             try:
                 run = rollout(
-                    policy, sc, seeds, progress=(lambda k, b=bar: b.update(1)) if bar else None
-                )
+                    policy, sc, seeds, progress=(lambda k, b=bar: b.update(1)) if bar else None,
+                    decision_interval=rates[pol],
+                )  # fmt: skip
             except ValueError as exc:  # e.g. smc-paper on a graph-mode scenario
                 entry["controllers"][pol] = {"skipped": str(exc)}
                 log(f"skip {pol} on {scen}: {exc}")
@@ -203,26 +224,30 @@ def markdown_table(results: dict) -> str:
         "CE = mean_i sqrt(∫u_i² dt) of the commanded input.",
         "",
     ]
+    rates = results.get("decision_interval", {})
     for scen, entry in results["scenarios"].items():
+        dt = entry.get("control_dt", 0.01)
         lines += [f"## {scen}", "", entry.get("description", ""), ""]
         lines += [
-            "| Method | Settling time (s) | Steady-state error | Control effort | diverged |",
-            "|---|---|---|---|---|",
+            "| Method | decides every | Settling time (s) | Steady-state error | Control effort | diverged |",
+            "|---|---|---|---|---|---|",
         ]
         for name, m in entry["controllers"].items():
+            k = rates.get(name, 1)
+            every = f"{k * dt:g} s ({k} step{'s' if k > 1 else ''})"
             if "skipped" in m:
-                lines.append(f"| {name} | skipped: {m['skipped']} | | | |")
+                lines.append(f"| {name} | {every} | skipped: {m['skipped']} | | | |")
                 continue
             div = sum(1 for v in m["diverged"]["per_seed"] if v)
             lines.append(
-                f"| {name} | {_fmt(m['settling_time'], 2)} | {_fmt(m['steady_state_error'], 3)} | "
-                f"{_fmt(m['control_effort'], 1)} | {div}/{n} |"
+                f"| {name} | {every} | {_fmt(m['settling_time'], 2)} | "
+                f"{_fmt(m['steady_state_error'], 3)} | {_fmt(m['control_effort'], 1)} | {div}/{n} |"
             )
         if scen == "paper-fault-attack":
             lines += [
-                "| *reference, not measured:* | | | | |",
+                "| *reference, not measured:* | | | | | |",
                 *(
-                    f"| *{k}* | *{v['settling_time']}* | *{v['steady_state_error']}* | *{v['control_effort']}* | |"
+                    f"| *{k}* | | *{v['settling_time']}* | *{v['steady_state_error']}* | *{v['control_effort']}* | |"
                     for k, v in PAPER_TABLE2.items()
                 ),
             ]

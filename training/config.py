@@ -9,7 +9,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from mas_envs.config._data import ScenarioError, check_choice, check_range, from_data, to_data
+from mas_envs.config._data import (
+    ScenarioError,
+    check_choice,
+    check_decision_interval,
+    check_range,
+    from_data,
+    to_data,
+)
 
 
 def _algos() -> dict[str, Any]:
@@ -47,6 +54,12 @@ class TrainConfig:
         residual: None or an analytic controller name; the action becomes
             ``clip(a_ctl + residual_scale·a_rl, -1, 1)``.
         residual_scale: scaling of the RL correction (in normalised action units).
+        decision_interval: control steps per decision k (the action is held for k·control_dt,
+            rewards summed). Default 10 — one decision per 0.1 s: with k = 1 a single action
+            barely changes the return and plain PPO/SAC do not learn (docs/experiments.md).
+        frame_stack: number of recent decisions' observations the policy sees (each holds the
+            previous action), 1 = the current one only; > 1 gives the policy a memory, e.g.
+            to identify an unknown or switching control direction.
         net_arch: hidden layer sizes of policy and value networks.
         log_std_init: initial log std of the Gaussian policy (PPO, SAC); -2 gives σ ≈ 0.14 in
             normalised units, i.e. about 7 in u (u_max = 50): exploration that does not
@@ -72,6 +85,8 @@ class TrainConfig:
     mode: str = "shared"
     residual: str | None = None
     residual_scale: float = 0.2
+    decision_interval: int = 10
+    frame_stack: int = 1
     net_arch: tuple[int, ...] = (64, 64)
     log_std_init: float = -2.0
     normalize_obs: bool = True
@@ -100,7 +115,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ("ppo", "sac", "td3"))
         check_choice("mode", self.mode, ("shared", "central"))
-        for name in ("timesteps", "n_envs", "batch_size", "n_steps", "n_epochs", "buffer_size",
+        check_decision_interval(self.decision_interval)
+        for name in ("frame_stack", "timesteps", "n_envs", "batch_size", "n_steps", "n_epochs", "buffer_size",
                      "train_freq", "gradient_steps", "eval_freq", "eval_seeds", "checkpoint_freq"):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -132,8 +148,8 @@ class TrainConfig:
         mas_envs.make_scenario(self.eval_scenario)
 
     def obs_size(self, obs_dim: int, n_agents: int) -> int:
-        """Size of the policy's observation for this mode."""
-        return obs_dim if self.mode == "shared" else obs_dim * n_agents
+        """Size of the policy's observation for this mode (and frame stack)."""
+        return (obs_dim if self.mode == "shared" else obs_dim * n_agents) * self.frame_stack
 
     # ------------------------------------------------------------------ io
     @classmethod

@@ -4,7 +4,12 @@ sits in the same rollouts, tables and figures as ``adaptive-fuzzy``.
 
 A run directory holds ``config.yaml`` (the exact :class:`~training.config.TrainConfig`),
 ``model.zip`` (SB3), ``normalize.npz`` (observation normalisation statistics) and
-``meta.json`` (observation layout, package versions).
+``meta.json`` (observation layout, control step, decision interval, package versions).
+
+A learned policy decides every ``decision_interval`` control steps, as in training:
+:func:`training.rollout.rollout` asks it only then and holds its action in between; with
+``frame_stack`` > 1 it keeps the last observations it was given, exactly as SB3's
+``VecFrameStack`` did in training (zeros before the episode's first one).
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ class LearnedPolicy(Policy):
         self.config = config
         self.norm = norm
         self.trained_layout = layout
+        self.trained_control_dt = float(scenario.control_dt)
+        self.decision_interval = int(config.decision_interval)
         self.name = name
         self._residual = None
         super().__init__(layout, scenario, 1)
@@ -46,6 +53,12 @@ class LearnedPolicy(Policy):
         target = getattr(env, "unwrapped", env)
         layout = getattr(target, "observation_layout", None) or getattr(target, "layout", None)
         scenario = target.scenario
+        if not np.isclose(scenario.control_dt, self.trained_control_dt, rtol=1e-9, atol=0):
+            raise ValueError(
+                f"policy {self.name!r} was trained with control_dt = {self.trained_control_dt} s "
+                f"(one decision every {self.decision_interval} steps); scenario "
+                f"{scenario.name!r} has control_dt = {scenario.control_dt} s"
+            )
         if layout != self.trained_layout or scenario.n_agents != self.scenario.n_agents:
             raise ValueError(
                 f"policy {self.name!r} was trained on observations {list(self.trained_layout)} "
@@ -55,19 +68,39 @@ class LearnedPolicy(Policy):
         n_envs = getattr(target, "n_envs", 1)
         Policy.__init__(self, layout, scenario, n_envs)
         if self.config.residual:
-            import controllers
+            from training.residual import ResidualPolicy
 
-            self._residual = controllers.make(self.config.residual, target, n_envs=n_envs)
+            self._residual = ResidualPolicy.make(
+                self.config.residual, target, self.config.residual_scale, n_envs=n_envs,
+                decision_interval=self.decision_interval,
+            )  # fmt: skip
         return self
+
+    def _alloc(self, n_envs: int) -> None:
+        width = self.obs_dim * (1 if self.config.mode == "shared" else self.n_agents)
+        rows = n_envs * (self.n_agents if self.config.mode == "shared" else 1)
+        self._stack = np.zeros((rows, self.config.frame_stack * width), np.float32)
 
     def _resize(self, n_envs: int) -> None:
         super()._resize(n_envs)
-        if getattr(self, "_residual", None) is not None and self._residual.n_envs != n_envs:
-            self._residual._resize(n_envs)
+        base = getattr(getattr(self, "_residual", None), "base", None)
+        if base is not None and base.n_envs != n_envs:
+            base._resize(n_envs)
 
     def _reset_state(self, mask: np.ndarray) -> None:
+        rows = np.repeat(mask, self.n_agents) if self.config.mode == "shared" else mask
+        self._stack[rows] = 0.0
         if self._residual is not None:
             self._residual.reset(mask)
+
+    def _stacked(self, flat: np.ndarray) -> np.ndarray:
+        """The newest observation appended to the last ``frame_stack - 1`` (VecFrameStack)."""
+        if self.config.frame_stack == 1:
+            return flat
+        width = flat.shape[1]
+        self._stack[:, :-width] = self._stack[:, width:]
+        self._stack[:, -width:] = flat
+        return self._stack.copy()
 
     # ------------------------------------------------------------------ acting
     def _normalise(self, obs: np.ndarray) -> np.ndarray:
@@ -91,16 +124,16 @@ class LearnedPolicy(Policy):
             if self.config.mode == "shared"
             else obs.reshape(E, -1)
         )
-        a, _ = self.model.predict(self._normalise(flat), deterministic=True)
+        a, _ = self.model.predict(self._normalise(self._stacked(flat)), deterministic=True)
         a = np.clip(np.asarray(a, dtype=float).reshape(E, self.n_agents), -1.0, 1.0)
         if self._residual is not None:
-            a = np.clip(self._residual.act_batch(obs) + self.config.residual_scale * a, -1.0, 1.0)
+            a = self._residual.compose(obs, a)
         self._fresh[:] = False
         return a
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:
-        return self._residual.estimates if self._residual is not None else {}
+        return self._residual.base.estimates if self._residual is not None else {}
 
 
 def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> LearnedPolicy:
@@ -125,8 +158,18 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
         meta = json.loads((run / "meta.json").read_text())
     except json.JSONDecodeError as exc:
         raise ValueError(f"{run / 'meta.json'} is corrupt: {exc}") from exc
-    if meta.get("format") != "mas-envs-run/1":
-        raise ValueError(f"{run / 'meta.json'}: unknown run format {meta.get('format')!r}")
+    from training.train import RUN_FORMAT
+
+    if meta.get("format") != RUN_FORMAT:
+        raise ValueError(
+            f"{run / 'meta.json'}: run format {meta.get('format')!r} is not {RUN_FORMAT!r} — the "
+            "run was written by another version of mas-envs; retrain it with this one"
+        )
+    if meta.get("decision_interval") != config.decision_interval:
+        raise ValueError(
+            f"{run}: meta.json says decision_interval {meta.get('decision_interval')!r} but "
+            f"config.yaml says {config.decision_interval}; the files come from different runs"
+        )
     layout = {k: slice(*v) for k, v in meta["observation_layout"].items()}
     if not zipfile.is_zipfile(model_file):
         raise ValueError(
@@ -157,6 +200,11 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
     pol = LearnedPolicy(
         model, config, norm, layout, train_scenario, name=f"{config.algo}:{run.name}"
     )
+    if not np.isclose(train_scenario.control_dt, meta.get("control_dt", np.nan), rtol=1e-9):
+        raise ValueError(
+            f"{run / 'meta.json'}: control_dt {meta.get('control_dt')!r} differs from its training "
+            f"scenario's ({train_scenario.control_dt}); the files come from different runs"
+        )
     core = mas_envs.BatchedCore(
         mas_envs.make_scenario(scenario) if scenario is not None else train_scenario, 1
     )

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs import BatchedCore, Scenario, make_scenario
+from mas_envs.config._data import check_decision_interval
 
 #: recorded fault / attack signals over each step: name -> column of StepResult.signals
 SIGNALS = {"gain_fault": 0, "bias_fault": 1, "channel_gain": 2, "channel_injection": 3}
@@ -112,6 +113,7 @@ def rollout(
     seeds: list[int] | int = 10,
     record_estimates: bool = True,
     progress: Any = None,
+    decision_interval: int | None = None,
     **gains: Any,
 ) -> Rollout:
     """Run ``policy`` on ``scenario`` for ``seeds`` (a list, or K meaning 0…K-1).
@@ -120,8 +122,16 @@ def rollout(
     object with ``act_batch(obs (E, N, D)) -> (E, N)`` and ``reset()`` (analytic controllers,
     :func:`training.load_policy`), or a callable ``(scenario, n_envs) -> policy``.
     ``progress`` is an optional callable ``progress(n_steps_done)``.
+
+    ``decision_interval`` k: the policy is asked every k control steps and its action held in
+    between (as a view built with ``decision_interval=k`` does); default: the policy's own
+    (``policy.decision_interval``, 1 for analytic controllers). A controller named by string
+    is built for that rate; a policy object must already decide at it. Everything is still
+    recorded at every control step, so the metrics are on the same grid for every rate.
     """
     sc = make_scenario(scenario)
+    if decision_interval is not None:
+        decision_interval = check_decision_interval(decision_interval)
     seed_list = (
         list(range(seeds)) if isinstance(seeds, (int, np.integer)) else [int(s) for s in seeds]
     )
@@ -129,7 +139,13 @@ def rollout(
         raise ValueError("seeds must name at least one seed")
     n_env, N, m, T = len(seed_list), sc.n_agents, sc.order, sc.max_steps
     core = BatchedCore(sc, n_env)
-    pol = _build_policy(policy, core, **gains)
+    pol = _build_policy(policy, core, decision_interval, **gains)
+    k_hold = int(getattr(pol, "decision_interval", 1))
+    if decision_interval is not None and k_hold != decision_interval:
+        raise ValueError(
+            f"policy {getattr(pol, 'name', pol)!r} decides every {k_hold} control steps; "
+            f"decision_interval = {decision_interval} would evaluate it at another rate"
+        )
     name = getattr(pol, "name", type(pol).__name__)
     obs = core.reset(seeds=seed_list)
     if hasattr(pol, "reset"):
@@ -151,7 +167,8 @@ def rollout(
     for k in range(T):
         # actions pass through float32 exactly as on the env's Box(-1, 1, (1,), float32), so
         # seed s here reproduces a step-by-step ParallelEnv run reset with seed s bit for bit
-        a = np.asarray(pol.act_batch(obs), dtype=np.float32).astype(float).reshape(n_env, N)
+        if k % k_hold == 0:  # a decision; held for k_hold control steps
+            a = np.asarray(pol.act_batch(obs), dtype=np.float32).astype(float).reshape(n_env, N)
         res = core.step(a * sc.u_max)
         obs = res.obs
         rec["u_cmd"].append(res.u_commanded)
@@ -200,11 +217,13 @@ def rollout(
     )  # fmt: skip
 
 
-def _build_policy(policy: Any, core: BatchedCore, **gains: Any) -> Any:
+def _build_policy(policy: Any, core: BatchedCore, decision_interval: int | None, **gains: Any):
     if isinstance(policy, str):
         import controllers
 
-        return controllers.make(policy, core, n_envs=core.n_envs, **gains)
+        return controllers.make(
+            policy, core, n_envs=core.n_envs, decision_interval=decision_interval or 1, **gains
+        )
     if gains:
         raise ValueError("gains can only be given with a controller name")
     if hasattr(policy, "act_batch"):

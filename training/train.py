@@ -2,7 +2,7 @@
 
 1. the configuration (:class:`~training.config.TrainConfig`; ``--config`` YAML overrides,
    command-line flags override both), written to ``DIR/config.yaml`` before anything runs;
-2. the vectorised env: the native :class:`~mas_envs.sb3_vec_env.MultiAgentVecEnv` (shared
+2. the vectorised env: the native :class:`~mas_envs.envs.vec_env.MultiAgentVecEnv` (shared
    mode) or a DummyVecEnv of the Gymnasium view (central mode), under VecMonitor and
    VecNormalize;
 3. the SB3 model (PPO / SAC / TD3), TensorBoard logging in ``DIR/tb``;
@@ -27,17 +27,24 @@ import numpy as np
 
 from training.config import ALGOS, TrainConfig
 
+#: the run directory format written by :func:`save_run` (read by training.load_policy)
+RUN_FORMAT = "mas-envs-run/2"
+
 
 # ---------------------------------------------------------------------------------- envs
 def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None):
     """The (unnormalised) VecEnv for ``cfg``, seeded."""
     n_envs = n_envs or cfg.n_envs
     if cfg.mode == "shared":
-        from mas_envs.sb3_vec_env import MultiAgentVecEnv
+        from mas_envs.envs.vec_env import MultiAgentVecEnv
+        from training.residual import ResidualPolicy
 
-        venv = MultiAgentVecEnv(
-            cfg.scenario, n_envs=n_envs, residual=cfg.residual, residual_scale=cfg.residual_scale
-        )
+        venv = MultiAgentVecEnv(cfg.scenario, n_envs=n_envs, decision_interval=cfg.decision_interval)
+        if cfg.residual:
+            venv.action_transform = ResidualPolicy.make(
+                cfg.residual, venv.core, cfg.residual_scale, n_envs=n_envs,
+                decision_interval=cfg.decision_interval,
+            )  # fmt: skip
     else:
         from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -45,6 +52,10 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
 
         venv = DummyVecEnv([lambda: make_central_env(cfg) for _ in range(n_envs)])
     venv.seed(cfg.seed if seed is None else seed)
+    if cfg.frame_stack > 1:
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        venv = VecFrameStack(venv, cfg.frame_stack)
     return venv
 
 
@@ -87,7 +98,6 @@ def save_run(out: Path, cfg: TrainConfig, model, venv) -> None:
     import mas_envs
 
     core_sc = mas_envs.make_scenario(cfg.scenario)
-    core = mas_envs.BatchedCore(core_sc, 1)
     model.save(out / "model.tmp.zip")
     (out / "model.tmp.zip").replace(out / "model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
@@ -104,10 +114,13 @@ def save_run(out: Path, cfg: TrainConfig, model, venv) -> None:
     import torch
 
     meta = {
-        "format": "mas-envs-run/1",
-        "observation_layout": {k: [v.start, v.stop] for k, v in core.layout.items()},
-        "obs_dim": core.obs_dim,
+        "format": RUN_FORMAT,
+        "observation_layout": {k: [v.start, v.stop] for k, v in core_sc.observation_layout.items()},
+        "obs_dim": core_sc.obs_dim,
         "n_agents": core_sc.n_agents,
+        "control_dt": core_sc.control_dt,
+        "decision_interval": cfg.decision_interval,
+        "frame_stack": cfg.frame_stack,
         "num_timesteps": int(model.num_timesteps),
         "versions": {
             "mas_envs": mas_envs.__version__,
@@ -169,14 +182,14 @@ def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
     from training.policy import LearnedPolicy
     from training.rollout import rollout
 
-    core = mas_envs.BatchedCore(mas_envs.make_scenario(cfg.scenario), 1)
+    train_sc = mas_envs.make_scenario(cfg.scenario)
     rms = venv.obs_rms
     norm = (
         {"mean": rms.mean, "var": rms.var, "epsilon": venv.epsilon, "clip_obs": venv.clip_obs}
         if cfg.normalize_obs
         else None
     )
-    pol = LearnedPolicy(model, cfg, norm, core.layout, core.scenario, name=cfg.algo)
+    pol = LearnedPolicy(model, cfg, norm, train_sc.observation_layout, train_sc, name=cfg.algo)
     run = rollout(
         pol, cfg.eval_scenario, list(range(1000, 1000 + cfg.eval_seeds)), record_estimates=False
     )
@@ -248,6 +261,10 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=["shared", "central"])
     p.add_argument("--residual", help="analytic controller to correct, e.g. adaptive-fuzzy")
     p.add_argument("--residual-scale", type=float, dest="residual_scale")
+    p.add_argument("--decision-interval", type=int, dest="decision_interval",
+                   help="control steps per decision (default 10: one decision per 0.1 s)")
+    p.add_argument("--frame-stack", type=int, dest="frame_stack",
+                   help="recent decisions the policy sees (memory; default 1)")
     p.add_argument("--config", help="YAML file of TrainConfig fields (unknown keys rejected)")
     p.add_argument("--out", help="run directory (default runs/<scenario>__<algo>__<seed>__<time>)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
@@ -256,7 +273,8 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
 
 def train_from_args(args: argparse.Namespace) -> int:
     flags = {k: getattr(args, k) for k in ("algo", "scenario", "timesteps", "n_envs", "seed", "mode",
-                                           "residual", "residual_scale")}  # fmt: skip
+                                           "residual", "residual_scale", "decision_interval",
+                                           "frame_stack")}  # fmt: skip
     if args.resume:
         cfg = TrainConfig.from_yaml(Path(args.resume) / "config.yaml").updated(**flags)
         train(cfg, args.resume, resume=True, progress_bar=not args.no_progress)

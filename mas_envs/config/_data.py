@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import operator
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -38,6 +39,18 @@ def unknown_key_error(where: str, key: str, allowed: Sequence[str]) -> ScenarioE
 
 
 # --------------------------------------------------------------------------- checks
+def check_decision_interval(value: object, name: str = "decision_interval") -> int:
+    """``value`` as an int ``k >= 1`` (control steps per decision), or a ``ScenarioError``."""
+    allowed = "allowed: an integer >= 1 (control steps per decision)"
+    try:
+        k = operator.index(value)  # ints and numpy integers; not floats, bools are refused below
+    except TypeError:
+        k = None
+    if k is None or isinstance(value, bool) or k < 1:
+        raise ScenarioError(f"{name} = {value!r} is not allowed; {allowed}")
+    return k
+
+
 def check_finite(name: str, value: float) -> None:
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")

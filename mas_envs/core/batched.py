@@ -31,6 +31,9 @@ from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
 
 _OBS_CLIP = 1e6  # observations stay finite even after divergence
+#: StepResult fields that a held step takes from each env's last step
+_HELD_FIELDS = ("obs", "terminated", "truncated", "diverged", "time", "state", "tracking_error",
+                "u_commanded", "u_applied", "signals", "gamma", "injection")  # fmt: skip
 
 
 @dataclass
@@ -57,6 +60,8 @@ class StepResult:
     signals: np.ndarray
     gamma: np.ndarray
     injection: np.ndarray
+    #: control steps each env advanced in this call (1, or up to k for :meth:`step_held`)
+    steps_taken: np.ndarray | None = None
 
 
 class BatchedCore:
@@ -152,40 +157,70 @@ class BatchedCore:
         return obs
 
     # ------------------------------------------------------------------ step
-    def step(self, u: np.ndarray) -> StepResult:
+    def step(self, u: np.ndarray, advance: np.ndarray | None = None) -> StepResult:
         """Advance every env by one control step under commanded inputs ``u`` ``(E, N)``.
 
-        ``u`` is clipped to ``[-u_max, u_max]`` (actuator limit, MODEL.md §2 step 3). Envs that
-        diverged are frozen until reset.
+        ``u`` is clipped to ``[-u_max, u_max]`` (actuator limit, docs/model.md §2 step 3). Envs
+        that diverged are frozen until reset; so are the envs where ``advance`` (``(E,)``
+        bool, default all) is False (their rows of the result repeat their current state).
         """
         if self._needs_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
         sc = self.scenario
         u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
+        live = self._active if advance is None else self._active & advance
         t0 = self.steps * sc.control_dt
         x_new = np.empty_like(self.x)
         sig = np.empty((self.n_envs, self.n_agents, 5))
         kernel.control_step(
             self.x, u, t0, sc.sim_dt, sc.substeps, sc.integrator == "rk4",
             self.codes, self.params, self.dist, self.gain, self.bias, self.chgain, self.inj,
-            self._active, x_new, sig,
+            live, x_new, sig,
         )  # fmt: skip
         self.x = x_new
-        self.steps += self._active
+        self.steps += live
         t = self.steps * sc.control_dt
         ref = sc.reference.derivatives(t, self.m)
-        e_true, r, new_div = step_reward(sc, x_new, ref[:, 0], u, self.u_prev, self._active)
+        e_true, r, new_div = step_reward(sc, x_new, ref[:, 0], u, self.u_prev, live, self.steps)
         self.diverged |= new_div
         self._active = ~self.diverged
-        self.u_prev = u / sc.u_max
+        if advance is None:
+            self.u_prev = u / sc.u_max
+        else:
+            self.u_prev = np.where(advance[:, None], u / sc.u_max, self.u_prev)
         obs, gamma, inj = self._observe(t, ref)
         truncated = (self.steps >= sc.max_steps) & ~self.diverged
         return StepResult(
             obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
             diverged=self.diverged.copy(), time=t, state=x_new,
             tracking_error=e_true, u_commanded=u, u_applied=sig[..., 4].copy(), signals=sig,
-            gamma=gamma, injection=inj,
+            gamma=gamma, injection=inj, steps_taken=live.astype(np.int64),
         )  # fmt: skip
+
+    def step_held(self, u: np.ndarray, k: int = 1) -> StepResult:
+        """Hold ``u`` for ``k`` control steps (one decision per ``k·control_dt``).
+
+        The reward is summed over the steps each env took. An env that terminates or
+        truncates inside the hold stops there (its rows of the result are those of its last
+        step, ``steps_taken`` says how many it took); the other envs finish their hold.
+        ``k = 1`` is exactly :meth:`step`.
+        """
+        res = self.step(u)
+        if k == 1:
+            return res
+        reward = res.reward.copy()
+        running = ~(res.terminated | res.truncated)
+        for _ in range(k - 1):
+            if not running.any():
+                break
+            nxt = self.step(u, advance=running)
+            for name in _HELD_FIELDS:
+                getattr(res, name)[running] = getattr(nxt, name)[running]
+            reward[running] += nxt.reward[running]
+            res.steps_taken[running] += 1
+            running &= ~(nxt.terminated | nxt.truncated)
+        res.reward = reward
+        return res
 
     # ------------------------------------------------------------------ observation
     def reference(self, t: np.ndarray | None = None) -> np.ndarray:

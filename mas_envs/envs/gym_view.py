@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from mas_envs.config._data import check_decision_interval
 from mas_envs.core.batched import BatchedCore
 from mas_envs.envs.actions import validate_action_array
 from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
@@ -34,6 +35,10 @@ class LeaderFollowerEnv(gym.Env):
     ## Rewards
     The mean over followers of the per-follower rewards (see the parallel env).
 
+    ## Decision interval
+    ``decision_interval=k`` (default 1, also ``gymnasium.make(..., decision_interval=k)``):
+    one ``step()`` holds the action for ``k`` control steps and returns the summed reward.
+
     ## Episode end
     ``terminated`` on divergence (any |x| > x_limit or non-finite), ``truncated`` at
     ``duration``. ``info`` holds arrays over followers: ``time``, ``state`` (N, m),
@@ -50,9 +55,11 @@ class LeaderFollowerEnv(gym.Env):
         self,
         scenario: str | Scenario = "paper-fault-attack",
         render_mode: str | None = None,
+        decision_interval: int = 1,
         **overrides: Any,
     ):
         self.render_mode = check_render_mode(render_mode)
+        self.decision_interval = check_decision_interval(decision_interval)
         self.scenario = make_scenario(scenario, **overrides)
         self.core = BatchedCore(self.scenario, 1)
         n, d = self.scenario.n_agents, self.core.obs_dim
@@ -83,7 +90,7 @@ class LeaderFollowerEnv(gym.Env):
         if not self._ready:
             raise RuntimeError("step() called before reset(); call env.reset() first")
         a = validate_action_array(action, (self.scenario.n_agents,))
-        res = self.core.step(a[None] * self.scenario.u_max)
+        res = self.core.step_held(a[None] * self.scenario.u_max, self.decision_interval)
         sig = res.signals[0]
         info = {
             "time": float(res.time[0]),

@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from mas_envs.config._data import check_decision_interval
 from mas_envs.core.batched import BatchedCore, StepResult
 from mas_envs.envs.actions import validate_action_dict
 from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
@@ -62,6 +63,11 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     uniform x_1 ∈ [-1, 1], x_2 ∈ [-0.5, 0.5]. Random fault/attack parameters (``randomize``)
     are drawn at reset from the seeded generator.
 
+    ## Decision interval
+    ``decision_interval=k`` (default 1): one ``step()`` holds the actions for ``k`` control
+    steps (one decision per ``k·control_dt``) and returns the rewards summed over them; an
+    episode that ends inside the hold ends there. ``info`` describes the last control step.
+
     ## Episode end
     Truncation at ``duration`` (default 20 s = 2000 steps). Termination of every agent when
     any state leaves ``[-x_limit, x_limit]`` (default 20) or is not finite
@@ -75,7 +81,8 @@ class LeaderFollowerParallelEnv(ParallelEnv):
 
     ## Arguments
     ``scenario``: a preset name (``mas_envs.list_scenarios()``), a YAML path or a
-    :class:`~mas_envs.Scenario`; ``render_mode``: ``None`` or ``"rgb_array"``; ``**overrides``:
+    :class:`~mas_envs.Scenario`; ``render_mode``: ``None`` or ``"rgb_array"``;
+    ``decision_interval``: control steps per ``step()`` (integer >= 1); ``**overrides``:
     scenario fields (``make_scenario``).
 
     ## Version history
@@ -93,9 +100,11 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         self,
         scenario: str | Scenario = "paper-fault-attack",
         render_mode: str | None = None,
+        decision_interval: int = 1,
         **overrides: Any,
     ):
         self.render_mode = check_render_mode(render_mode)
+        self.decision_interval = check_decision_interval(decision_interval)
         self.scenario = make_scenario(scenario, **overrides)
         self.core = BatchedCore(self.scenario, 1)
         self.possible_agents = self.scenario.agents
@@ -143,7 +152,7 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("the episode is over (no live agents); call env.reset()")
         a = validate_action_dict(actions, self.agents)
-        res = self.core.step((a * self.scenario.u_max)[None, :])
+        res = self.core.step_held((a * self.scenario.u_max)[None, :], self.decision_interval)
         self._last = res
         done_all = bool(res.terminated[0] or res.truncated[0])
         agents = self.agents
@@ -226,7 +235,10 @@ class LeaderFollowerParallelEnv(ParallelEnv):
 def parallel_env(
     scenario: str | Scenario = "paper-fault-attack",
     render_mode: str | None = None,
+    decision_interval: int = 1,
     **overrides: Any,
 ) -> LeaderFollowerParallelEnv:
     """The PettingZoo parallel env (see :class:`LeaderFollowerParallelEnv`)."""
-    return LeaderFollowerParallelEnv(scenario, render_mode=render_mode, **overrides)
+    return LeaderFollowerParallelEnv(
+        scenario, render_mode=render_mode, decision_interval=decision_interval, **overrides
+    )

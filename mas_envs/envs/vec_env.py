@@ -6,9 +6,15 @@ observation (decentralised execution). When env ``e`` ends (time limit or diverg
 N slots are done together, their ``infos`` carry ``terminal_observation`` and
 ``TimeLimit.truncated`` (True only on the time limit), and env ``e`` is reset on the spot.
 
-Optional residual mode: ``residual="adaptive-fuzzy"`` runs that analytic controller inside
-the VecEnv and applies ``a = clip(a_ctl + residual_scale·a_rl, -1, 1)``, so the RL policy
-learns a correction to the analytic law; the controller sees the same observations.
+``decision_interval=k`` holds each action for ``k`` control steps and returns the summed
+reward (:meth:`BatchedCore.step_held`); an env that ends inside its hold is reset after the
+others finish theirs, so it never cuts their holds short.
+
+Optional ``action_transform``: an object with ``compose(obs (E, N, D), a (E, N)) -> a``
+and ``reset(mask=None)`` that turns the agent's action into the applied one — e.g.
+:class:`training.residual.ResidualPolicy` (``clip(a_ctl + scale·a_rl, -1, 1)``, the RL
+policy learns a correction to an analytic law). The env package knows nothing of
+controllers; the transform is built by whoever trains.
 
 SB3 is imported here only (lazily, not by ``import mas_envs``).
 """
@@ -21,6 +27,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from mas_envs.config._data import check_decision_interval
 from mas_envs.core.batched import BatchedCore
 from mas_envs.envs.actions import validate_action_array
 from mas_envs.presets import make_scenario
@@ -33,10 +40,11 @@ class MultiAgentVecEnv(VecEnv):
         self,
         scenario: Any = "paper-fault-attack",
         n_envs: int = 8,
-        residual: str | None = None,
-        residual_scale: float = 0.2,
+        decision_interval: int = 1,
+        action_transform: Any = None,
         **overrides: Any,
     ):
+        self.decision_interval = check_decision_interval(decision_interval)
         self.scenario = make_scenario(scenario, **overrides)
         self.core = BatchedCore(self.scenario, n_envs)
         self.n_envs_batched = n_envs
@@ -46,16 +54,14 @@ class MultiAgentVecEnv(VecEnv):
         act_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.render_mode = None
         super().__init__(n_envs * self.n_agents, obs_space, act_space)
-        self.residual_scale = float(residual_scale)
-        self.residual = None
-        if residual is not None:
-            import controllers
-
-            if not 0 < self.residual_scale <= 2:
-                raise ValueError(
-                    f"residual_scale = {residual_scale} is not allowed; allowed: (0, 2]"
-                )
-            self.residual = controllers.make(residual, self.core, n_envs=n_envs)
+        if action_transform is not None and not (
+            hasattr(action_transform, "compose") and hasattr(action_transform, "reset")
+        ):
+            raise TypeError(
+                "action_transform must have compose(obs, actions) and reset(mask) methods, "
+                f"got {type(action_transform).__name__}"
+            )
+        self.action_transform = action_transform
         self._env_seeds: list[int | None] = [None] * n_envs
         self._actions: np.ndarray | None = None
         self._obs: np.ndarray | None = None
@@ -74,8 +80,8 @@ class MultiAgentVecEnv(VecEnv):
     def reset(self) -> np.ndarray:
         obs = self.core.reset(seeds=self._env_seeds)
         self._env_seeds = [None] * self.n_envs_batched
-        if self.residual is not None:
-            self.residual.reset()
+        if self.action_transform is not None:
+            self.action_transform.reset()
         self._obs = obs
         self.reset_infos = [{} for _ in range(self.num_envs)]
         return self._flat(obs)
@@ -88,12 +94,9 @@ class MultiAgentVecEnv(VecEnv):
         if self._actions is None or self._obs is None:
             raise RuntimeError("step_wait() without reset() and step_async()")
         a = self._actions
-        if self.residual is not None:
-            a = np.clip(self.residual.act_batch(self._obs) + self.residual_scale * a, -1.0, 1.0)
-            # the combined action passes through float32 like every action on the float32 Box
-            # (and like training.rollout), so a zero correction reproduces the controller's run
-            a = a.astype(np.float32).astype(np.float64)
-        res = self.core.step(a * self.scenario.u_max)
+        if self.action_transform is not None:
+            a = self.action_transform.compose(self._obs, a)
+        res = self.core.step_held(a * self.scenario.u_max, self.decision_interval)
         done_env = res.terminated | res.truncated
         obs = res.obs
         rewards = res.reward.reshape(-1).astype(np.float32)
@@ -113,8 +116,8 @@ class MultiAgentVecEnv(VecEnv):
             new_obs = self.core.reset(mask=done_env)
             obs = obs.copy()
             obs[done_env] = new_obs[done_env]
-            if self.residual is not None:
-                self.residual.reset(done_env)
+            if self.action_transform is not None:
+                self.action_transform.reset(done_env)
         self._obs = obs
         self._actions = None
         return self._flat(obs), rewards, dones, infos
