@@ -11,6 +11,7 @@ from mas_envs.core.attacks import (
     ChannelGain,
     DoSAttack,
     MultiplicativeDeception,
+    RandomDirection,
     SignSwitch,
 )
 from mas_envs.core.faults import (
@@ -119,6 +120,21 @@ def _randomized() -> Scenario:
     )
 
 
+def _randomized_direction() -> Scenario:
+    base = _randomized()
+    return Scenario(
+        name="randomized-direction",
+        description=(
+            "For training direction-aware policies: `randomized`, plus a control direction "
+            "d_i = ±1 drawn per episode and follower (reversed with probability 0.5) that flips "
+            "sign once, with probability 0.5, at a time drawn in [5, 15] s."
+        ),
+        random_init=True,
+        faults=base.faults,
+        attacks=AttackConfig(sensor=base.attacks.sensor, channel=(RandomDirection(),)),
+    )
+
+
 PRESETS: dict[str, Callable[[], Scenario]] = {
     "paper-nominal": _paper_nominal,
     "paper-fault-attack": _paper_fault_attack,
@@ -127,6 +143,7 @@ PRESETS: dict[str, Callable[[], Scenario]] = {
     "direction-switch": _direction_switch,
     "dos": _dos,
     "randomized": _randomized,
+    "randomized-direction": _randomized_direction,
 }
 
 

@@ -16,6 +16,21 @@ PRESETS = mas_envs.list_scenarios()
 
 
 # --------------------------------------------------------------------------- presets
+def test_random_direction_draws_signs_and_switch_times_per_episode():
+    core = mas_envs.BatchedCore(make_scenario("randomized-direction"), 200)
+    core.reset(seeds=0)
+    rows = core.chgain[:, :, 0]  # (E, N, [before, after, when, end])
+    before, after, when = rows[..., 0], rows[..., 1], rows[..., 2]
+    assert set(np.unique(before)) == {-1.0, 1.0} and set(np.unique(after)) == {-1.0, 1.0}
+    assert 0.4 < (before < 0).mean() < 0.6 and 0.4 < (before != after).mean() < 0.6
+    assert when.min() >= 5.0 and when.max() <= 15.0
+    first = rows.copy()
+    core.reset(seeds=0)
+    np.testing.assert_array_equal(core.chgain[:, :, 0], first)  # seeded
+    core.reset(seeds=1)
+    assert not np.array_equal(core.chgain[:, :, 0], first)
+
+
 def test_list_scenarios_names_the_model_presets_in_order():
     assert PRESETS == [
         "paper-nominal",
@@ -25,6 +40,7 @@ def test_list_scenarios_names_the_model_presets_in_order():
         "direction-switch",
         "dos",
         "randomized",
+        "randomized-direction",
     ]
 
 

@@ -339,8 +339,10 @@ def test_same_seed_gives_identical_runs(tmp_path):
 
     cfg = short_config(eval_freq=512)  # one evaluation, at the end
     dirs = [train(cfg, tmp_path / f"r{k}", progress_bar=False) for k in range(2)]
-    evals = [(d / "eval.jsonl").read_text().splitlines() for d in dirs]
+    evals = [[json.loads(line) for line in (d / "eval.jsonl").read_text().splitlines()] for d in dirs]
     assert len(evals[0]) == 1
+    for e in evals:
+        assert e[0].pop("wall_s") > 0  # wall time differs run to run; the rest is exact
     assert evals[0] == evals[1]
     params = [load_policy(d).model.policy.state_dict() for d in dirs]
     assert params[0].keys() == params[1].keys()
@@ -356,3 +358,55 @@ def test_same_seed_gives_identical_runs(tmp_path):
     other = build_model(cfg.updated(seed=6), make_vec_env(cfg), None).policy.state_dict()
     assert any(not torch.equal(params[0][k], init[k]) for k in init)
     assert any(not torch.equal(other[k], init[k]) for k in init)
+
+
+# ------------------------------------------------------------------------------ decision interval
+def _replay_in_training_env(run_dir: Path, seed: int) -> np.ndarray:
+    """Step the env exactly as training built it (VecEnv, frame stack, saved VecNormalize)
+    with the saved model; return follower 1's x_1 after every decision."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from training.train import make_vec_env
+
+    cfg = TrainConfig.from_yaml(run_dir / "config.yaml")
+    venv = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), make_vec_env(cfg, 1, seed))
+    venv.training, venv.norm_reward = False, False
+    model = load_policy(run_dir).model
+    obs, xs, done = venv.reset(), [], False
+    core = venv.unwrapped.core
+    while not done:
+        a, _ = model.predict(obs, deterministic=True)
+        obs, _, dones, _ = venv.step(a)
+        done = bool(dones[0])
+        xs.append(core.x[0, 0, 0] if not done else np.nan)
+    return np.array(xs[:-1])
+
+
+@pytest.mark.parametrize("stack", [1, 3])
+def test_evaluation_replays_the_held_actions_of_training(tmp_path, stack):
+    """rollout(load_policy(run)) asks the policy every decision_interval steps and holds its
+    action (with the frame stack of training): the trajectory of the training env itself."""
+    cfg = write_config(tmp_path / "q.yaml", **QUICK, decision_interval=5, frame_stack=stack)
+    out = tmp_path / f"run{stack}"
+    assert main(train_argv(out, cfg, 1000)) == 0
+    pol = load_policy(out)
+    assert pol.decision_interval == 5 and pol.config.frame_stack == stack
+    run = rollout(pol, SCENARIO, [11])
+    x_train = _replay_in_training_env(out, 11)
+    x_eval = run.state[0, 0, 0, 5::5][: len(x_train)]
+    assert len(x_train) > 100
+    np.testing.assert_allclose(x_eval, x_train, rtol=0, atol=1e-6)
+    u = run.u_commanded[0, 0]
+    np.testing.assert_array_equal(u[:100].reshape(20, 5), np.repeat(u[:100:5, None], 5, axis=1))
+
+
+def test_a_run_is_not_evaluated_at_another_rate_or_time_step(run, tmp_path, capsys):
+    from mas_envs import make_scenario
+
+    with pytest.raises(ValueError, match=r"trained with control_dt = 0.01 s.*control_dt = 0.02"):
+        load_policy(run, scenario=make_scenario(SCENARIO, control_dt=0.02))
+    argv = ["compare", "--scenario", SCENARIO, "--controllers", "pd", "--seeds", "1",
+            "--policy", str(run), "--decision-interval", "5", "--out", str(tmp_path / "c")]  # fmt: skip
+    assert main(argv) == 2
+    assert "trained deciding every 10 control steps; --decision-interval 5" in capsys.readouterr().err
+    assert not (tmp_path / "c" / "results.json").exists()

@@ -36,6 +36,16 @@ class _LazyAlgos(dict):
 
 ALGOS = _LazyAlgos()
 
+#: per-algorithm defaults of the fields left as ``None`` (measured: docs/experiments.md)
+ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
+    "ppo": {"timesteps": 2_000_000, "n_envs": 32, "batch_size": 2048, "normalize_reward": False,
+            "learning_starts": 0, "eval_freq": 200_000},
+    "sac": {"timesteps": 300_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 5_000, "eval_freq": 50_000},
+    "td3": {"timesteps": 300_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 5_000, "eval_freq": 50_000},
+}  # fmt: skip
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -70,8 +80,12 @@ class TrainConfig:
         gae_lambda, ent_coef, clip_range.
     SAC / TD3: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
         gradient_steps, tau, gamma, action_noise (TD3 Gaussian σ).
-    Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` for
-        ``eval_seeds`` seeds; the MODEL.md §7 metrics go to TensorBoard under ``eval/``.
+    Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
+        initial states when ``eval_random_init``) for ``eval_seeds`` seeds (1000, 1001, …);
+        the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,
+        to ``DIR/eval.jsonl`` (learning curves).
+    Fields left ``None`` (timesteps, n_envs, batch_size, normalize_reward, learning_starts,
+    eval_freq) take the algorithm's defaults, :data:`ALGO_DEFAULTS`.
     Checkpoints: every ``checkpoint_freq`` steps to ``DIR/checkpoints``.
     time_budget_s: stop training (and save) after this much wall time, whatever ``timesteps``
         says — for experiments with a CPU-time budget.
@@ -79,8 +93,8 @@ class TrainConfig:
 
     algo: str = "ppo"
     scenario: str = "randomized"
-    timesteps: int = 1_000_000
-    n_envs: int = 32
+    timesteps: int | None = None
+    n_envs: int | None = None
     seed: int = 0
     mode: str = "shared"
     residual: str | None = None
@@ -90,31 +104,35 @@ class TrainConfig:
     net_arch: tuple[int, ...] = (64, 64)
     log_std_init: float = -2.0
     normalize_obs: bool = True
-    normalize_reward: bool = True
+    normalize_reward: bool | None = None
     device: str = "cpu"
     learning_rate: float = 3e-4
     gamma: float = 0.99
-    batch_size: int = 2048
+    batch_size: int | None = None
     n_steps: int = 128
-    n_epochs: int = 5
+    n_epochs: int = 10
     gae_lambda: float = 0.95
     ent_coef: float = 0.0
     clip_range: float = 0.2
     buffer_size: int = 300_000
-    learning_starts: int = 10_000
+    learning_starts: int | None = None
     train_freq: int = 1
     gradient_steps: int = 4
     tau: float = 0.005
     action_noise: float = 0.1
-    eval_freq: int = 100_000
+    eval_freq: int | None = None
     eval_seeds: int = 4
     eval_scenario: str = "paper-fault-attack"
+    eval_random_init: bool = True
     checkpoint_freq: int = 250_000
     time_budget_s: float | None = None
 
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ("ppo", "sac", "td3"))
         check_choice("mode", self.mode, ("shared", "central"))
+        for name, value in ALGO_DEFAULTS[self.algo].items():  # fields left None: per algo
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
         check_decision_interval(self.decision_interval)
         for name in ("frame_stack", "timesteps", "n_envs", "batch_size", "n_steps", "n_epochs", "buffer_size",
                      "train_freq", "gradient_steps", "eval_freq", "eval_seeds", "checkpoint_freq"):  # fmt: skip
@@ -161,15 +179,22 @@ class TrainConfig:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> TrainConfig:
+        return cls.from_dict(cls.yaml_data(path))
+
+    @staticmethod
+    def yaml_data(path: str | Path) -> dict[str, Any]:
+        """The mapping in a YAML config file (not yet validated)."""
         import yaml
 
         try:
             data = yaml.safe_load(Path(path).read_text())
+        except FileNotFoundError as exc:
+            raise FileNotFoundError(f"config file {path} does not exist") from exc
         except yaml.YAMLError as exc:
             raise ValueError(f"{path} is not valid YAML: {exc}") from exc
         if not isinstance(data, dict):
             raise ValueError(f"{path} must hold a mapping of training settings")
-        return cls.from_dict(data)
+        return data
 
     def to_yaml(self, path: str | Path) -> None:
         import yaml
@@ -177,5 +202,13 @@ class TrainConfig:
         Path(path).write_text(yaml.safe_dump(self.to_dict(), sort_keys=False))
 
     def updated(self, **changes: Any) -> TrainConfig:
-        data = {**self.to_dict(), **{k: v for k, v in changes.items() if v is not None}}
-        return replace(self.from_dict(data))
+        """A copy with ``changes`` (``None`` values ignored). Changing ``algo`` resets the
+        per-algorithm defaults that this config did not set explicitly."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        data = self.to_dict()
+        new_algo = changes.get("algo", self.algo)
+        if new_algo != self.algo:
+            for name, value in ALGO_DEFAULTS[self.algo].items():
+                if data.get(name) == value:
+                    data.pop(name)
+        return replace(self.from_dict({**data, **changes}))

@@ -134,7 +134,7 @@ def save_run(out: Path, cfg: TrainConfig, model, venv) -> None:
 
 
 # ---------------------------------------------------------------------------------- callbacks
-def _callbacks(cfg: TrainConfig, out: Path, venv):
+def _callbacks(cfg: TrainConfig, out: Path, venv, wall_offset: float = 0.0):
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
     class MetricsEval(BaseCallback):
@@ -148,6 +148,7 @@ def _callbacks(cfg: TrainConfig, out: Path, venv):
         def _on_training_start(self) -> None:
             # on --resume num_timesteps does not start at 0: continue the schedule from there
             self.next_eval = (self.num_timesteps // cfg.eval_freq + 1) * cfg.eval_freq
+            self.t0 = time.perf_counter() - wall_offset
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next_eval:
@@ -156,8 +157,10 @@ def _callbacks(cfg: TrainConfig, out: Path, venv):
                 for key, value in record.items():
                     if key != "timesteps":
                         self.logger.record(f"eval/{key}", value)
+                wall = time.perf_counter() - self.t0  # training wall time, evaluations included
+                line = {"timesteps": int(self.num_timesteps), "wall_s": round(wall, 2), **record}
                 with (out / "eval.jsonl").open("a") as f:
-                    f.write(json.dumps({"timesteps": int(self.num_timesteps), **record}) + "\n")
+                    f.write(json.dumps(line) + "\n")
             return True
 
     class TimeBudget(BaseCallback):
@@ -190,9 +193,10 @@ def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
         else None
     )
     pol = LearnedPolicy(model, cfg, norm, train_sc.observation_layout, train_sc, name=cfg.algo)
-    run = rollout(
-        pol, cfg.eval_scenario, list(range(1000, 1000 + cfg.eval_seeds)), record_estimates=False
-    )
+    eval_sc = mas_envs.make_scenario(cfg.eval_scenario)
+    if cfg.eval_random_init:
+        eval_sc = eval_sc.replace(random_init=True)
+    run = rollout(pol, eval_sc, list(range(1000, 1000 + cfg.eval_seeds)), record_estimates=False)
     m = run.metrics()
     finite = lambda v: float(np.mean(np.where(np.isfinite(v), v, 20.0)))  # noqa: E731 - inf -> T
     return {
@@ -236,7 +240,8 @@ def train(
         return out
     t0 = time.perf_counter()
     run_name = f"{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
-    model.learn(remaining, callback=_callbacks(cfg, out, venv), progress_bar=progress_bar,
+    model.learn(remaining, callback=_callbacks(cfg, out, venv, _wall_so_far(out) if resume else 0.0),
+                progress_bar=progress_bar,
                 tb_log_name=run_name, reset_num_timesteps=not resume)  # fmt: skip
     wall = time.perf_counter() - t0
     save_run(out, cfg, model, venv)
@@ -249,6 +254,14 @@ def train(
         f"trained {cfg.algo} for {model.num_timesteps} steps in {wall:.0f} s; wrote {out / 'model.zip'}"
     )
     return out
+
+
+def _wall_so_far(out: Path) -> float:
+    """Training wall time of the earlier sessions of a resumed run (``train_log.jsonl``)."""
+    log = out / "train_log.jsonl"
+    if not log.exists():
+        return 0.0
+    return sum(json.loads(line).get("wall_s", 0.0) for line in log.read_text().splitlines() if line)
 
 
 # ---------------------------------------------------------------------------------- CLI
@@ -279,8 +292,8 @@ def train_from_args(args: argparse.Namespace) -> int:
         cfg = TrainConfig.from_yaml(Path(args.resume) / "config.yaml").updated(**flags)
         train(cfg, args.resume, resume=True, progress_bar=not args.no_progress)
         return 0
-    cfg = TrainConfig.from_yaml(args.config) if args.config else TrainConfig()
-    cfg = cfg.updated(**flags)
+    data = TrainConfig.yaml_data(args.config) if args.config else {}
+    cfg = TrainConfig.from_dict({**data, **{k: v for k, v in flags.items() if v is not None}})
     out = (
         args.out
         or f"runs/{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"

@@ -149,6 +149,39 @@ class SignSwitch(ChannelAttack):
         return np.stack([v["before"], v["after"], v["onset"], v["end"]], axis=1)
 
 
+@register(ChannelAttack, "random-direction")
+@dataclass(frozen=True)
+class RandomDirection(ChannelAttack):
+    """Unknown and switching control direction, drawn per episode and follower (for training
+    direction-aware policies): d_i starts at -1 with probability ``reversed_probability``
+    (else +1) and, with probability ``switch_probability``, flips sign once at a time drawn
+    uniformly in ``[onset, latest]``."""
+
+    generic: ClassVar[tuple[str, ...]] = CHANNEL_GAIN_GENERIC
+    reversed_probability: float = 0.5
+    switch_probability: float = 0.5
+    onset: float = 5.0
+    latest: float = 15.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("reversed_probability", "switch_probability"):
+            check_range(f"random-direction {name}", getattr(self, name), 0.0, 1.0)
+        check_range("random-direction latest", self.latest, self.onset)
+
+    def is_random(self) -> bool:
+        return True
+
+    def draw(self, n_env: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        start = np.where(rng.random(n_env) < self.reversed_probability, -1.0, 1.0)
+        flip = rng.random(n_env) < self.switch_probability
+        when = rng.uniform(self.onset, self.latest, size=n_env)
+        return {"before": start, "after": np.where(flip, -start, start), "when": when}
+
+    def rows(self, v, agent):
+        return np.stack([v["before"], v["after"], v["when"], np.full_like(v["when"], np.inf)], 1)
+
+
 @register(ChannelAttack, "injection")
 @dataclass(frozen=True)
 class BoundedInjection(ChannelAttack):

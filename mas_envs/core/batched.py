@@ -88,7 +88,7 @@ class BatchedCore:
             ("chgain", channel_gains, CHANNEL_GAIN_NEUTRAL),
             ("inj", injections, INJECTION_NEUTRAL),
         )
-        self._randomised = any(c.randomize for _, items, _ in self._components for c in items)
+        self._randomised = any(c.is_random() for _, items, _ in self._components for c in items)
         for name, items, neutral in self._components:
             # placeholder rows; randomised components are redrawn per env at reset
             rows = compile_terms(items, len(neutral), 1, N, np.random.default_rng(0), neutral)
@@ -139,7 +139,7 @@ class BatchedCore:
                 self.x[e] = self._x0
             if self._randomised:
                 for name, items, neutral in self._components:
-                    if any(c.randomize for c in items):
+                    if any(c.is_random() for c in items):
                         getattr(self, name)[e] = compile_terms(
                             items, len(neutral), 1, self.n_agents, rng, neutral
                         )[0]

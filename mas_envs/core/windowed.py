@@ -59,6 +59,10 @@ class Windowed:
             for value in (low, high):
                 dataclasses.replace(self, **{name: value, "randomize": {}})
 
+    def is_random(self) -> bool:
+        """Whether :meth:`draw` must be redrawn per episode (from the env's generator)."""
+        return bool(self.randomize)
+
     @classmethod
     def numeric_fields(cls) -> list[str]:
         return [
@@ -106,7 +110,7 @@ def compile_terms(
     per_agent: list[list[np.ndarray]] = [[] for _ in range(n_agents)]
     for item in items:
         for a in item.applies_to(n_agents):
-            if item.randomize and rng is None:
+            if item.is_random() and rng is None:
                 raise ValueError("a randomised component needs a generator")
             values = item.draw(n_env, rng)  # type: ignore[arg-type]
             per_agent[a - 1].append(item.rows(values, a))
