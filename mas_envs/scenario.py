@@ -26,9 +26,9 @@ from mas_envs.config._data import (
 from mas_envs.core.attacks import AttackConfig
 from mas_envs.core.faults import FaultConfig
 from mas_envs.core.graph import GraphConfig
+from mas_envs.core.observation import observation_layout, observation_size
 from mas_envs.core.plant import PlantConfig
 from mas_envs.core.reference import ReferenceConfig
-from mas_envs.core.observation import observation_layout, observation_size
 
 PAPER_INITIAL_STATE = ((0.8, 0.0), (-0.6, 0.0), (0.3, 0.0), (-1.0, 0.0))
 

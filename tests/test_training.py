@@ -339,7 +339,9 @@ def test_same_seed_gives_identical_runs(tmp_path):
 
     cfg = short_config(eval_freq=512)  # one evaluation, at the end
     dirs = [train(cfg, tmp_path / f"r{k}", progress_bar=False) for k in range(2)]
-    evals = [[json.loads(line) for line in (d / "eval.jsonl").read_text().splitlines()] for d in dirs]
+    evals = [
+        [json.loads(line) for line in (d / "eval.jsonl").read_text().splitlines()] for d in dirs
+    ]
     assert len(evals[0]) == 1
     for e in evals:
         assert e[0].pop("wall_s") > 0  # wall time differs run to run; the rest is exact
@@ -408,5 +410,7 @@ def test_a_run_is_not_evaluated_at_another_rate_or_time_step(run, tmp_path, caps
     argv = ["compare", "--scenario", SCENARIO, "--controllers", "pd", "--seeds", "1",
             "--policy", str(run), "--decision-interval", "5", "--out", str(tmp_path / "c")]  # fmt: skip
     assert main(argv) == 2
-    assert "trained deciding every 10 control steps; --decision-interval 5" in capsys.readouterr().err
+    assert (
+        "trained deciding every 10 control steps; --decision-interval 5" in capsys.readouterr().err
+    )
     assert not (tmp_path / "c" / "results.json").exists()

@@ -120,7 +120,8 @@ def compare(
         for scen, pol in jobs:
             sc = built[scen]
             entry = results["scenarios"].setdefault(
-                scen, {"description": sc.description, "control_dt": sc.control_dt, "controllers": {}}
+                scen,
+                {"description": sc.description, "control_dt": sc.control_dt, "controllers": {}},
             )
             policy = learned.get(pol, pol)
             try:

@@ -39,7 +39,9 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
         from mas_envs.envs.vec_env import MultiAgentVecEnv
         from training.residual import ResidualPolicy
 
-        venv = MultiAgentVecEnv(cfg.scenario, n_envs=n_envs, decision_interval=cfg.decision_interval)
+        venv = MultiAgentVecEnv(
+            cfg.scenario, n_envs=n_envs, decision_interval=cfg.decision_interval
+        )
         if cfg.residual:
             venv.action_transform = ResidualPolicy.make(
                 cfg.residual, venv.core, cfg.residual_scale, n_envs=n_envs,
@@ -274,10 +276,18 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=["shared", "central"])
     p.add_argument("--residual", help="analytic controller to correct, e.g. adaptive-fuzzy")
     p.add_argument("--residual-scale", type=float, dest="residual_scale")
-    p.add_argument("--decision-interval", type=int, dest="decision_interval",
-                   help="control steps per decision (default 10: one decision per 0.1 s)")
-    p.add_argument("--frame-stack", type=int, dest="frame_stack",
-                   help="recent decisions the policy sees (memory; default 1)")
+    p.add_argument(
+        "--decision-interval",
+        type=int,
+        dest="decision_interval",
+        help="control steps per decision (default 10: one decision per 0.1 s)",
+    )
+    p.add_argument(
+        "--frame-stack",
+        type=int,
+        dest="frame_stack",
+        help="recent decisions the policy sees (memory; default 1)",
+    )
     p.add_argument("--config", help="YAML file of TrainConfig fields (unknown keys rejected)")
     p.add_argument("--out", help="run directory (default runs/<scenario>__<algo>__<seed>__<time>)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
