@@ -14,6 +14,12 @@ the same number of slots (one slot = one follower acting under the shared policy
   ``seed=None`` after a manual ``set_random_seed`` and the envs are seeded by
   ``venv.venv.reset(seed=...)``.
 
+* ``defaults``: the project's own training set-up, ``TrainConfig()`` as ``mas-envs train
+  --algo ppo`` builds it (``training.train.make_vec_env`` → VecMonitor → VecNormalize,
+  ``build_model``): 32 envs × 4 followers, one decision per 10 control steps, the project's
+  PPO hyper-parameters. Its fps are *decisions* per second (target >= 5,000) and its env share
+  counts the 10 control steps of every decision (target <= 10 %).
+
 Measured per variant: the wall time of ``model.learn(timesteps)`` -> fps (env steps of one
 slot per second, SB3's ``num_timesteps`` convention); the time spent inside the VecEnv
 (``reset`` + ``step_async`` + ``step_wait``, by a timing ``VecEnvWrapper`` directly around the
@@ -104,23 +110,18 @@ def make_supersuit(scenario: str, n_envs: int, seed: int):
     return venv
 
 
-def bench(variant: str, scenario: str, n_envs: int, timesteps: int, n_steps: int | None,
-          seed: int) -> dict[str, Any]:  # fmt: skip
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.utils import set_random_seed
+def bench_defaults(timesteps: int, seed: int) -> dict[str, Any]:
+    """PPO exactly as ``mas-envs train --algo ppo`` builds it (no evaluation callbacks)."""
+    from training.config import TrainConfig
+    from training.train import _wrap, build_model, make_vec_env
 
-    make = make_native if variant == "native" else make_supersuit
-    with warnings.catch_warnings():  # SuperSuit's wrapper cannot answer get_attr("render_mode")
-        warnings.filterwarnings("ignore", message="The `render_mode` attribute")
-        venv = _timing_wrapper(make(scenario, n_envs, seed))
-    kwargs: dict[str, Any] = {"verbose": 0, "device": "cpu"}
-    if n_steps is not None:
-        kwargs["n_steps"] = n_steps
-    if variant == "native":
-        kwargs["seed"] = seed
-    else:
-        set_random_seed(seed)  # PPO(seed=...) would call the broken SuperSuit seed()
-    model = PPO("MlpPolicy", venv, **kwargs)
+    cfg = TrainConfig(seed=seed)
+    timed = _timing_wrapper(make_vec_env(cfg))
+    model = build_model(cfg, _wrap(cfg, timed), None)
+    return _timed_learn("defaults", model, timed, timesteps)
+
+
+def _timed_learn(variant: str, model, venv, timesteps: int) -> dict[str, Any]:
     phases = {"collect": 0.0, "train": 0.0}
 
     def timed(name, fn):
@@ -156,6 +157,26 @@ def bench(variant: str, scenario: str, n_envs: int, timesteps: int, n_steps: int
     }
 
 
+def bench(variant: str, scenario: str, n_envs: int, timesteps: int, n_steps: int | None,
+          seed: int) -> dict[str, Any]:  # fmt: skip
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.utils import set_random_seed
+
+    make = make_native if variant == "native" else make_supersuit
+    with warnings.catch_warnings():  # SuperSuit's wrapper cannot answer get_attr("render_mode")
+        warnings.filterwarnings("ignore", message="The `render_mode` attribute")
+        venv = _timing_wrapper(make(scenario, n_envs, seed))
+    kwargs: dict[str, Any] = {"verbose": 0, "device": "cpu"}
+    if n_steps is not None:
+        kwargs["n_steps"] = n_steps
+    if variant == "native":
+        kwargs["seed"] = seed
+    else:
+        set_random_seed(seed)  # PPO(seed=...) would call the broken SuperSuit seed()
+    model = PPO("MlpPolicy", venv, **kwargs)
+    return _timed_learn(variant, model, venv, timesteps)
+
+
 def load_average() -> list[float] | None:
     try:
         return [round(x, 2) for x in os.getloadavg()]
@@ -174,6 +195,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--torch-threads", type=int, default=1, help="0 = PyTorch default")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--skip-supersuit", action="store_true")
+    p.add_argument(
+        "--defaults-timesteps",
+        type=int,
+        default=200_000,
+        help="decisions of the `defaults` variant (0 skips it)",
+    )
     p.add_argument("--json", help="write the results to this JSON file")
     args = p.parse_args(argv)
     import stable_baselines3
@@ -205,6 +232,12 @@ def main(argv: list[str] | None = None) -> int:
             row = bench(v, args.scenario, args.n_envs, timesteps, n_steps, args.seed)
             row["repeat"] = rep
             rows.append(row)
+        if args.defaults_timesteps > 0:
+            row = bench_defaults(args.defaults_timesteps, args.seed)
+            row["repeat"] = rep
+            rows.append(row)
+    if args.defaults_timesteps > 0:
+        variants.append("defaults")
     best = {
         v: max((r for r in rows if r["variant"] == v), key=lambda r: r["fps"]) for v in variants
     }
@@ -227,6 +260,13 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nnative env share of PPO wall time (worst repeat): {100 * share:.1f} % "
           f"(target <= {100 * TARGET_ENV_SHARE:.0f} %: {'met' if ok else 'NOT met'})")  # fmt: skip
     summary: dict[str, Any] = {"native_env_share": share, "env_share_target_met": ok}
+    if "defaults" in best:
+        d = best["defaults"]
+        d_share = max(r["env_share"] for r in rows if r["variant"] == "defaults")
+        summary |= {"defaults_decisions_per_s": d["fps"], "defaults_env_share": d_share,
+                    "defaults_targets_met": d["fps"] >= 5000 and d_share <= TARGET_ENV_SHARE}  # fmt: skip
+        print(f"project defaults (PPO, k = 10): {d['fps']:,.0f} decisions/s (target >= 5,000), env "
+              f"share {100 * d_share:.1f} % (target <= 10 %)")  # fmt: skip
     if "supersuit" in best:
         ss = best["supersuit"]
         summary["fps_native_over_supersuit"] = native["fps"] / ss["fps"]

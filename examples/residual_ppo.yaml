@@ -1,14 +1,9 @@
-# Residual PPO: a learned correction added to adaptive-fuzzy (docs/experiments.md)
+# Residual PPO: a learned correction (at most ±0.2·u_max) added to adaptive-fuzzy
+# (docs/experiments.md). adaptive-fuzzy is unstable when held for 10 steps (its filters and
+# gains assume a fast loop), so the residual decides every 5 control steps (0.05 s).
 algo: ppo
 scenario: randomized
 residual: adaptive-fuzzy
 residual_scale: 0.2
-n_envs: 32
-normalize_reward: true
-learning_rate: 0.0003
-n_steps: 128
-batch_size: 2048
-n_epochs: 5
-eval_freq: 250000
-checkpoint_freq: 1000000
-time_budget_s: 840
+decision_interval: 5
+timesteps: 2000000

@@ -1,0 +1,240 @@
+"""The learned-vs-analytic report: aggregates over training seeds with the interquartile mean
+and stratified-bootstrap confidence intervals (Agarwal et al. 2021, the method of ``rliable``),
+learning curves and training cost, from training runs and one ``mas-envs compare`` output.
+
+    python -m training.report --runs runs/experiment --compare results/experiment \\
+        --out docs/figures/experiment
+
+Runs are directories ``<method>-s<seed>`` (``ppo-s0``, ``residual-ppo-s3``, …); the compare
+output must hold them as policies. Per method and scenario the score matrix is
+``(training seeds × evaluation seeds)``; the IQM is the mean of its middle 50 % of entries and
+the CI resamples training seeds with replacement independently for every evaluation seed
+(stratified bootstrap). An analytic controller has one "run" (it is deterministic), so its CI
+resamples evaluation seeds instead — the spread there is over initial states only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+_RUN = re.compile(r"^(?P<method>.+)-s(?P<seed>\d+)$")
+
+
+# ---------------------------------------------------------------------------------- statistics
+def iqm(scores: np.ndarray) -> float:
+    """Interquartile mean: the mean of the middle 50 % of all entries (25 % trimmed each side,
+    as ``scipy.stats.trim_mean(x, 0.25)``). ``inf`` entries are sorted last, so a method that
+    diverges in fewer than a quarter of the episodes still gets a finite IQM."""
+    x = np.sort(np.asarray(scores, float).reshape(-1))
+    n = len(x)
+    cut = int(0.25 * n)
+    middle = x[cut : n - cut]
+    with np.errstate(invalid="ignore"):
+        return float(np.mean(middle))
+
+
+def stratified_bootstrap_ci(
+    scores: np.ndarray, reps: int = 2000, level: float = 0.95, seed: int = 0
+) -> tuple[float, float]:
+    """Percentile CI of :func:`iqm` for a ``(runs, tasks)`` matrix: each replicate resamples the
+    runs with replacement independently in every task (column). With one run the tasks are
+    resampled instead (plain bootstrap over evaluation seeds)."""
+    s = np.asarray(scores, float)
+    if s.ndim != 2:
+        raise ValueError(f"scores must be (runs, tasks), got shape {s.shape}")
+    rng = np.random.default_rng(seed)
+    n_runs, n_tasks = s.shape
+    stats = np.empty(reps)
+    for r in range(reps):
+        if n_runs > 1:
+            idx = rng.integers(0, n_runs, size=(n_runs, n_tasks))
+            sample = np.take_along_axis(s, idx, axis=0)
+        else:
+            sample = s[:, rng.integers(0, n_tasks, size=n_tasks)]
+        stats[r] = iqm(sample)
+    with np.errstate(invalid="ignore"):
+        lo, hi = np.percentile(stats, [50 * (1 - level), 50 * (1 + level)])
+    return float(lo), float(hi)
+
+
+# ---------------------------------------------------------------------------------- inputs
+def _strict(obj: Any) -> Any:
+    """Non-finite floats as the strings "inf" / "nan" (strict JSON, as compare writes)."""
+    if isinstance(obj, dict):
+        return {k: _strict(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_strict(v) for v in obj]
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return "nan" if np.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    return obj
+
+
+def score_matrices(results: dict, metric: str) -> dict[str, dict[str, np.ndarray]]:
+    """``{scenario: {method: (runs, eval seeds)}}`` from a compare ``results.json``; learned
+    policies named ``algo:<method>-s<seed>`` are grouped by method."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for scen, entry in results["scenarios"].items():
+        rows: dict[str, list[list[float]]] = {}
+        for name, m in entry["controllers"].items():
+            if "skipped" in m:
+                continue
+            run = name.split(":", 1)[1] if ":" in name else None
+            match = _RUN.match(run) if run else None
+            method = match["method"] if match else name
+            rows.setdefault(method, []).append([float(v) for v in m[metric]["per_seed"]])
+        out[scen] = {k: np.array(v) for k, v in rows.items()}
+    return out
+
+
+def load_curves(runs_dir: Path) -> dict[str, list[dict[str, np.ndarray]]]:
+    """``{method: [per run {"timesteps", "wall_s", "sse"}]}`` from each run's ``eval.jsonl``."""
+    curves: dict[str, list[dict[str, np.ndarray]]] = {}
+    for run in sorted(p for p in runs_dir.iterdir() if p.is_dir()):
+        match = _RUN.match(run.name)
+        log = run / "eval.jsonl"
+        if not match or not log.exists():
+            continue
+        recs = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        curves.setdefault(match["method"], []).append(
+            {k: np.array([r[src] for r in recs], float) for k, src in
+             (("timesteps", "timesteps"), ("wall_s", "wall_s"), ("sse", "steady_state_error"))}
+        )  # fmt: skip
+    return curves
+
+
+def training_cost(runs_dir: Path) -> dict[str, dict[str, float]]:
+    """Per method: mean wall time (s) and decisions (SB3 timesteps) per run, and decisions/s."""
+    cost: dict[str, list[tuple[float, float]]] = {}
+    for run in sorted(p for p in runs_dir.iterdir() if p.is_dir()):
+        match = _RUN.match(run.name)
+        log = run / "train_log.jsonl"
+        if not match or not log.exists():
+            continue
+        lines = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        wall = sum(r["wall_s"] for r in lines)
+        cost.setdefault(match["method"], []).append((wall, lines[-1]["timesteps"]))
+    return {
+        m: {
+            "runs": len(v),
+            "wall_s": float(np.mean([w for w, _ in v])),
+            "timesteps": float(np.mean([t for _, t in v])),
+            "decisions_per_s": float(np.mean([t / w for w, t in v])),
+        }
+        for m, v in cost.items()
+    }
+
+
+# ---------------------------------------------------------------------------------- outputs
+def aggregate(results: dict, metrics=("steady_state_error", "settling_time", "control_effort")):
+    """``{scenario: {method: {metric: {"iqm", "ci", "runs", "diverged"}}}}``."""
+    table: dict[str, dict[str, dict[str, Any]]] = {}
+    div = score_matrices(results, "diverged")
+    for metric in metrics:
+        for scen, methods in score_matrices(results, metric).items():
+            for method, s in methods.items():
+                lo, hi = stratified_bootstrap_ci(s)
+                cell = table.setdefault(scen, {}).setdefault(method, {"runs": s.shape[0]})
+                cell[metric] = {"iqm": iqm(s), "ci": [lo, hi]}
+                cell["diverged"] = float(np.mean(div[scen][method]))
+    return table
+
+
+def _fmt(cell: dict, digits: int) -> str:
+    v, (lo, hi) = cell["iqm"], cell["ci"]
+    if not np.isfinite(v):
+        return "inf"
+    hi_s = "inf" if not np.isfinite(hi) else f"{hi:.{digits}f}"
+    return f"{v:.{digits}f} [{lo:.{digits}f}, {hi_s}]"
+
+
+def markdown(table: dict, cost: dict) -> str:
+    lines = [
+        "IQM [95 % stratified-bootstrap CI] over training seeds × evaluation seeds 0–9 (random "
+        "initial states); analytic controllers: one deterministic run, CI over evaluation seeds.",
+        "",
+    ]
+    for scen, methods in table.items():
+        lines += [f"### {scen}", "", "| method | runs | SSE | settling time (s) | control effort "
+                  "| diverged |", "|---|---|---|---|---|---|"]  # fmt: skip
+        for method, c in sorted(methods.items(), key=lambda kv: kv[1]["steady_state_error"]["iqm"]):
+            lines.append(
+                f"| {method} | {c['runs']} | {_fmt(c['steady_state_error'], 3)} | "
+                f"{_fmt(c['settling_time'], 2)} | {_fmt(c['control_effort'], 1)} | "
+                f"{100 * c['diverged']:.0f} % |"
+            )
+        lines.append("")
+    if cost:
+        lines += ["### training cost (this machine)", "",
+                  "| method | runs | wall time per run (s) | decisions per run | decisions/s |",
+                  "|---|---|---|---|---|"]  # fmt: skip
+        for m, c in cost.items():
+            lines.append(
+                f"| {m} | {c['runs']} | {c['wall_s']:.0f} | {c['timesteps']:,.0f} | "
+                f"{c['decisions_per_s']:,.0f} |"
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def plot_curves(curves: dict, out: Path) -> list[Path]:
+    """Evaluation SSE against steps and against wall time: mean over training seeds with a
+    95 % bootstrap band, one PNG each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for x_key, label in (("timesteps", "decisions (SB3 timesteps)"), ("wall_s", "wall time (s)")):
+        fig, ax = plt.subplots(figsize=(7, 4.2))
+        for method, runs in curves.items():
+            top = min(r[x_key][-1] for r in runs)
+            grid = np.linspace(min(r[x_key][0] for r in runs), top, 50)
+            ys = np.array([np.interp(grid, r[x_key], r["sse"]) for r in runs])
+            mean = ys.mean(axis=0)
+            rng = np.random.default_rng(0)
+            boots = np.array(
+                [ys[rng.integers(0, len(ys), len(ys))].mean(axis=0) for _ in range(1000)]
+            )
+            lo, hi = np.percentile(boots, [2.5, 97.5], axis=0)
+            ax.plot(grid, mean, label=f"{method} ({len(runs)} seeds)")
+            ax.fill_between(grid, lo, hi, alpha=0.2)
+        ax.set_yscale("log")
+        ax.set_xlabel(label)
+        ax.set_ylabel("evaluation SSE (4 seeds, training eval scenario)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = out / f"learning_curve_{x_key}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--runs", required=True, type=Path, help="folder of <method>-s<seed> runs")
+    p.add_argument("--compare", required=True, type=Path, help="mas-envs compare output folder")
+    p.add_argument("--out", required=True, type=Path)
+    args = p.parse_args(argv)
+    results = json.loads((args.compare / "results.json").read_text())
+    args.out.mkdir(parents=True, exist_ok=True)
+    table = aggregate(results)
+    cost = training_cost(args.runs)
+    payload = _strict({"table": table, "cost": cost})
+    (args.out / "aggregate.json").write_text(json.dumps(payload, indent=2, allow_nan=False))
+    (args.out / "aggregate.md").write_text(markdown(table, cost))
+    plot_curves(load_curves(args.runs), args.out)
+    print(f"wrote {args.out / 'aggregate.md'}, aggregate.json and learning curves")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
