@@ -252,13 +252,21 @@ def test_configuration_errors_are_clear_and_come_before_training(
 @pytest.mark.parametrize(
     ("keep", "match"),
     [
-        pytest.param(0.5, r"model\.zip could not be loaded as a PPO model", id="half"),
-        pytest.param(100, r"model\.zip is not a valid SB3 model .*truncated", id="100-bytes"),
-        pytest.param(0, r"model\.zip is not a valid SB3 model", id="empty"),
+        pytest.param(
+            0.5,
+            r"model\.zip (is a damaged zip|is a zip archive but not a Stable-Baselines3|is not a Stable-Baselines3 model: not a zip archive)",
+            id="half",
+        ),
+        pytest.param(
+            100,
+            r"model\.zip is not a Stable-Baselines3 model: not a zip archive .*truncated",
+            id="100-bytes",
+        ),
+        pytest.param(0, r"model\.zip is not a Stable-Baselines3 model", id="empty"),
     ],
 )
 def test_load_policy_errors_name_the_file(run, tmp_path, keep, match):
-    with pytest.raises(FileNotFoundError, match=r"nowhere/model\.zip does not exist"):
+    with pytest.raises(FileNotFoundError, match=r"policy .*nowhere does not exist"):
         load_policy(tmp_path / "nowhere")
     bad = copy_run(run, tmp_path)
     data = (bad / "model.zip").read_bytes()
@@ -414,3 +422,41 @@ def test_a_run_is_not_evaluated_at_another_rate_or_time_step(run, tmp_path, caps
         "trained deciding every 10 control steps; --decision-interval 5" in capsys.readouterr().err
     )
     assert not (tmp_path / "c" / "results.json").exists()
+
+
+def test_load_errors_say_what_is_wrong_with_which_file(run, tmp_path):
+    import zipfile
+
+    text = tmp_path / "notes.zip"
+    text.write_text("not a model")
+    with pytest.raises(ValueError, match=r"notes\.zip is not a Stable-Baselines3 model: not a zip"):
+        load_policy(text)
+    other = tmp_path / "other.zip"
+    with zipfile.ZipFile(other, "w") as z:
+        z.writestr("readme.txt", "a zip, but no model")
+    with pytest.raises(
+        ValueError,
+        match=r"other\.zip is a zip archive but not a Stable-Baselines3 model \(no data / policy\.pth",
+    ):
+        load_policy(other)
+    lone = tmp_path / "lone" / "model.zip"
+    lone.parent.mkdir()
+    shutil.copy(run / "model.zip", lone)
+    with pytest.raises(
+        FileNotFoundError,
+        match=r"lone/model\.zip is an SB3 model, but config\.yaml is missing beside it",
+    ):
+        load_policy(lone)
+    empty = tmp_path / "empty-run"
+    empty.mkdir()
+    with pytest.raises(FileNotFoundError, match=r"empty-run holds no model\.zip"):
+        load_policy(empty)
+    # a run whose meta.json and config.yaml disagree on the decision interval
+    mixed = copy_run(run, tmp_path / "mixed")
+    meta = json.loads((mixed / "meta.json").read_text())
+    meta["decision_interval"] = 3
+    (mixed / "meta.json").write_text(json.dumps(meta))
+    with pytest.raises(
+        ValueError, match=r"meta\.json says decision_interval 3 but config\.yaml says 10"
+    ):
+        load_policy(mixed)

@@ -104,10 +104,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:  # `mas-envs` alone: the paper's comparison
         args = parser.parse_args(["compare", *(argv or [])])
+    from training.outputs import interrupts
+
     try:
-        return args.func(args)
+        with interrupts():  # SIGTERM like Ctrl-C: clean up, keep earlier outputs
+            return args.func(args)
+    except KeyboardInterrupt as exc:
+        how = str(exc) or "SIGINT"
+        print(
+            f"mas-envs {args.command}: interrupted ({how}); nothing was overwritten",
+            file=sys.stderr,
+        )
+        return 130
     except (ValueError, KeyError, TypeError, FileNotFoundError, FileExistsError) as exc:
-        print(f"mas-envs {args.command}: error: {exc}", file=sys.stderr)
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"mas-envs {args.command}: error: {msg}", file=sys.stderr)
         return 2
 
 

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs import make_scenario
+from training.outputs import atomic_dir, check_out_dir
 from training.rollout import Rollout, rollout
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
@@ -91,11 +92,20 @@ def compare(
 
     k_ctl = 1 if decision_interval is None else check_decision_interval(decision_interval)
 
-    out = Path(out_dir)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
+    # ---- validate everything before computing or writing anything
+    out = check_out_dir(out_dir)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise ValueError(
+            f"seeds = {seeds!r} is not allowed; allowed: an integer >= 1 (seeds 0..K-1)"
+        )
+    if not scenarios:
+        raise ValueError("no scenario to compare on; give at least one --scenario")
+    if not controllers and not policies:
+        raise ValueError("nothing to compare: give --controllers and/or --policy")
     for name in controllers:
         if name not in ctl.CONTROLLERS:
             ctl.make(name, None)  # raises the did-you-mean error before any work
+    built = {s: make_scenario(s, **(overrides or {})) for s in scenarios}
     learned = _load_policies(policies)
     for name, pol in learned.items():
         if decision_interval is not None and pol.decision_interval != k_ctl:
@@ -104,17 +114,36 @@ def compare(
                 f"--decision-interval {k_ctl} would evaluate it at another rate"
             )
     rates = {c: k_ctl for c in controllers} | {p: q.decision_interval for p, q in learned.items()}
-    built = {s: make_scenario(s, **(overrides or {})) for s in scenarios}
     jobs = [(s, c) for s in scenarios for c in controllers] + [
         (s, p) for s in scenarios for p in learned
     ]
-    total = sum(built[s].max_steps for s, _ in jobs)
-    bar = _progress_bar(total, progress)
     results: dict[str, Any] = {
         "seeds": list(range(seeds)),
         "decision_interval": rates,  # control steps per decision, per policy
         "scenarios": {},
     }
+    # ---- run, into a temporary directory that replaces `out` only when complete
+    done: list[tuple[str, str]] = []
+    try:
+        with atomic_dir(out) as tmp:
+            (tmp / "runs").mkdir()
+            _run_jobs(jobs, built, learned, rates, seeds, tmp, results, progress, log, figures,
+                      done)  # fmt: skip
+    except KeyboardInterrupt:
+        missing = [f"{p} on {s}" for s, p in jobs if (s, p) not in done]
+        log(
+            f"compare interrupted after {len(done)} of {len(jobs)} runs; not finished: "
+            f"{', '.join(missing[:6])}{' …' if len(missing) > 6 else ''}. {out} was left unchanged."
+        )
+        raise
+    log(f"wrote {out / 'results.json'}, results.csv, results.md, figures/ and runs/ in {out}")
+    return results
+
+
+def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, log, figures,
+              done) -> None:  # fmt: skip
+    total = sum(built[s].max_steps for s, _ in jobs)
+    bar = _progress_bar(total, progress)
     runs: dict[str, dict[str, Rollout]] = {}
     try:
         for scen, pol in jobs:
@@ -134,6 +163,7 @@ def compare(
                 log(f"skip {pol} on {scen}: {exc}")
                 if bar:
                     bar.update(sc.max_steps)
+                done.append((scen, pol))
                 continue
             if bar and run.diverged.all():
                 bar.update(sc.max_steps - int(run.diverged_step.max()))
@@ -141,6 +171,7 @@ def compare(
             runs.setdefault(scen, {})[pol] = run
             m = run.metrics()
             entry["controllers"][pol] = {k: summarise(m[v]) for k, v in METRICS.items()}
+            done.append((scen, pol))
     finally:
         if bar:
             bar.close()
@@ -152,8 +183,6 @@ def compare(
 
         results["figures"] = [str(p.relative_to(out)) for p in paper_figures(runs, out / "figures")]
         _write_json(out / "results.json", results)
-    log(f"wrote {out / 'results.json'}, results.csv, results.md, figures/ and runs/ in {out}")
-    return results
 
 
 def _load_policies(paths: Sequence[str | Path]) -> dict[str, Any]:

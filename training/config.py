@@ -79,7 +79,9 @@ class TrainConfig:
     PPO: learning_rate, n_steps (rollout length per slot), batch_size, n_epochs, gamma,
         gae_lambda, ent_coef, clip_range.
     SAC / TD3: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
-        gradient_steps, tau, gamma, action_noise (TD3 Gaussian σ).
+        gradient_steps, tau, gamma, action_noise (TD3 Gaussian σ), init_ent_coef (SAC's
+        automatically tuned entropy coefficient starts here; SB3's default 1.0 makes the
+        entropy bonus dwarf a tracking reward of ~0.1 per decision, and the policy saturates).
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
         initial states when ``eval_random_init``) for ``eval_seeds`` seeds (1000, 1001, …);
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,
@@ -120,6 +122,7 @@ class TrainConfig:
     gradient_steps: int = 4
     tau: float = 0.005
     action_noise: float = 0.1
+    init_ent_coef: float = 0.01
     eval_freq: int | None = None
     eval_seeds: int = 4
     eval_scenario: str = "paper-fault-attack"
@@ -147,6 +150,7 @@ class TrainConfig:
         check_range("ent_coef", self.ent_coef, 0.0)
         check_range("tau", self.tau, 0.0, 1.0, low_open=True)
         check_range("action_noise", self.action_noise, 0.0)
+        check_range("init_ent_coef", self.init_ent_coef, 0.0, low_open=True)
         check_range("residual_scale", self.residual_scale, 0.0, 2.0, low_open=True)
         if self.time_budget_s is not None:
             check_range("time_budget_s", self.time_budget_s, 0.0, low_open=True)

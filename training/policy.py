@@ -136,6 +136,29 @@ class LearnedPolicy(Policy):
         return self._residual.base.estimates if self._residual is not None else {}
 
 
+def _check_sb3_archive(model_file: Path) -> None:
+    """A clear error unless ``model_file`` is a complete SB3 archive (``data`` + ``policy.pth``)."""
+    if not zipfile.is_zipfile(model_file):
+        raise ValueError(
+            f"{model_file} is not a Stable-Baselines3 model: not a zip archive (a truncated or "
+            "corrupt download, or another kind of file)"
+        )
+    try:
+        with zipfile.ZipFile(model_file) as z:
+            names = set(z.namelist())
+            bad = z.testzip()
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ValueError(f"{model_file} is a damaged zip archive ({exc})") from exc
+    if bad is not None:
+        raise ValueError(f"{model_file} is a damaged zip archive (entry {bad!r} fails its CRC)")
+    missing = [n for n in ("data", "policy.pth") if n not in names]
+    if missing:
+        raise ValueError(
+            f"{model_file} is a zip archive but not a Stable-Baselines3 model (no "
+            f"{' / '.join(missing)} entry)"
+        )
+
+
 def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> LearnedPolicy:
     """Load a training run directory (or its ``model.zip``) as a policy.
 
@@ -146,14 +169,26 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
     import mas_envs
 
     path = Path(path)
-    run = path.parent if path.suffix == ".zip" else path
-    model_file = path if path.suffix == ".zip" else run / "model.zip"
-    for f in (model_file, run / "config.yaml", run / "meta.json"):
+    if not path.exists():
+        raise FileNotFoundError(f"policy {path} does not exist")
+    run = path if path.is_dir() else path.parent
+    model_file = run / "model.zip" if path.is_dir() else path
+    if path.is_dir() and not model_file.exists():
+        raise FileNotFoundError(
+            f"{run} holds no model.zip: not a mas-envs training run (or one that never saved; "
+            "an interrupted or killed run can be continued with `mas-envs train --resume`)"
+        )
+    _check_sb3_archive(model_file)
+    for f in (run / "config.yaml", run / "meta.json"):
         if not f.exists():
             raise FileNotFoundError(
-                f"{f} does not exist: {run} is not a complete mas-envs training run"
+                f"{model_file} is an SB3 model, but {f.name} is missing beside it: mas-envs needs "
+                f"the whole run directory that `mas-envs train` wrote ({run})"
             )
-    config = TrainConfig.from_yaml(run / "config.yaml")
+    try:
+        config = TrainConfig.from_yaml(run / "config.yaml")
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{run / 'config.yaml'}: {exc}") from exc
     try:
         meta = json.loads((run / "meta.json").read_text())
     except json.JSONDecodeError as exc:
@@ -171,10 +206,6 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
             f"config.yaml says {config.decision_interval}; the files come from different runs"
         )
     layout = {k: slice(*v) for k, v in meta["observation_layout"].items()}
-    if not zipfile.is_zipfile(model_file):
-        raise ValueError(
-            f"{model_file} is not a valid SB3 model (not a zip archive; corrupt or truncated?)"
-        )
     algo = ALGOS[config.algo]
     try:
         model = algo.load(model_file, device=device)

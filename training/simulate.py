@@ -17,7 +17,16 @@ def simulate(
 ) -> dict[str, Path]:
     """Run ``policy`` (``zero``, ``random`` or any controller name) step by step on the
     ParallelEnv; write ``trajectory.npz`` (t, true states, errors, commanded/applied inputs,
-    fault signals, rewards) and ``trajectory.png``. Returns the paths."""
+    fault signals, rewards) and ``trajectory.png`` (the directory is replaced only once both
+    are written). Returns the paths."""
+    import controllers
+    from training.outputs import atomic_dir, check_out_dir
+
+    out = check_out_dir(out_dir)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed = {seed!r} is not allowed; allowed: an integer >= 0")
+    if policy not in ("zero", "random") and policy not in controllers.CONTROLLERS:
+        controllers.make(policy, None)  # the did-you-mean error, before anything runs
     env = mas_envs.parallel_env(scenario, render_mode="rgb_array")
     obs, infos = env.reset(seed=seed)
     agents = env.possible_agents
@@ -26,8 +35,6 @@ def simulate(
             env.action_space(a).seed(seed + i)
         act = lambda o: {a: env.action_space(a).sample() for a in env.agents}  # noqa: E731
     else:
-        import controllers
-
         ctl = controllers.make(policy, env)
         act = ctl.act
     rec = {
@@ -53,15 +60,12 @@ def simulate(
         for key in ("tracking_error", "u_commanded", "u_applied", "gain_fault", "bias_fault"):
             rec[key].append([infos[a][key] for a in agents])
         rec["reward"].append([rew[a] for a in agents])
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     arrays = {k: np.asarray(v) for k, v in rec.items()}
     arrays["diverged"] = np.array(bool(infos[agents[0]]["diverged"]))
-    npz = out / "trajectory.npz"
-    np.savez_compressed(npz, **arrays)
-    png = out / "trajectory.png"
     import matplotlib.image
 
-    matplotlib.image.imsave(png, env.render())
+    with atomic_dir(out) as tmp:
+        np.savez_compressed(tmp / "trajectory.npz", **arrays)
+        matplotlib.image.imsave(tmp / "trajectory.png", env.render())
     env.close()
-    return {"trajectory": npz, "plot": png}
+    return {"trajectory": out / "trajectory.npz", "plot": out / "trajectory.png"}

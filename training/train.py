@@ -18,7 +18,9 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -26,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from training.config import ALGOS, TrainConfig
+from training.outputs import atomic_write, check_out_dir
 
 #: the run directory format written by :func:`save_run` (read by training.load_policy)
 RUN_FORMAT = "mas-envs-run/2"
@@ -86,6 +89,7 @@ def build_model(cfg: TrainConfig, venv, tb_dir: Path | None):
                                   policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
     if cfg.algo == "sac":
         kwargs["policy_kwargs"]["log_std_init"] = cfg.log_std_init
+        kwargs["ent_coef"] = f"auto_{cfg.init_ent_coef}"
     if cfg.algo == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
 
@@ -95,20 +99,20 @@ def build_model(cfg: TrainConfig, venv, tb_dir: Path | None):
 
 
 # ---------------------------------------------------------------------------------- saving
-def save_run(out: Path, cfg: TrainConfig, model, venv) -> None:
-    """Write model.zip, vecnormalize.pkl, normalize.npz and meta.json (atomically each)."""
+def save_run(out: Path, cfg: TrainConfig, model, venv, stopped: str | None = None) -> None:
+    """Write model.zip, vecnormalize.pkl, normalize.npz and meta.json, each atomically
+    (meta.json last). ``stopped`` says why training ended early (``"SIGINT"``, ``"SIGTERM"``,
+    ``"time budget"``); meta.json records it with the step."""
     import mas_envs
 
     core_sc = mas_envs.make_scenario(cfg.scenario)
-    model.save(out / "model.tmp.zip")
-    (out / "model.tmp.zip").replace(out / "model.zip")
-    venv.save(str(out / "vecnormalize.pkl"))
+    atomic_write(out / "model.zip", lambda p: model.save(p))
+    atomic_write(out / "vecnormalize.pkl", lambda p: venv.save(str(p)))
     norm_file = out / "normalize.npz"
     if cfg.normalize_obs:
         rms = venv.obs_rms
-        np.savez(out / "normalize.tmp.npz", mean=rms.mean, var=rms.var, epsilon=np.array(venv.epsilon),
-                 clip_obs=np.array(venv.clip_obs))  # fmt: skip
-        (out / "normalize.tmp.npz").replace(norm_file)
+        atomic_write(norm_file, lambda p: np.savez(p, mean=rms.mean, var=rms.var,
+                     epsilon=np.array(venv.epsilon), clip_obs=np.array(venv.clip_obs)))  # fmt: skip
     elif norm_file.exists():
         norm_file.unlink()
     import gymnasium
@@ -124,6 +128,11 @@ def save_run(out: Path, cfg: TrainConfig, model, venv) -> None:
         "decision_interval": cfg.decision_interval,
         "frame_stack": cfg.frame_stack,
         "num_timesteps": int(model.num_timesteps),
+        "complete": stopped is None or stopped == "time budget",
+        "interrupted": None
+        if stopped in (None, "time budget")
+        else {"signal": stopped, "num_timesteps": int(model.num_timesteps)},
+        "stopped_by": stopped,
         "versions": {
             "mas_envs": mas_envs.__version__,
             "stable_baselines3": stable_baselines3.__version__,
@@ -132,12 +141,62 @@ def save_run(out: Path, cfg: TrainConfig, model, venv) -> None:
             "numpy": np.__version__,
         },  # fmt: skip
     }
-    (out / "meta.json").write_text(json.dumps(meta, indent=2))
+    atomic_write(out / "meta.json", lambda p: p.write_text(json.dumps(meta, indent=2)))
+
+
+# ---------------------------------------------------------------------------------- checkpoints
+def save_checkpoint(out: Path, cfg: TrainConfig, model, venv) -> Path:
+    """``checkpoints/<algo>_<N>_steps.zip`` and ``<algo>_vecnormalize_<N>_steps.pkl`` (SB3's names), each written
+    atomically, then the marker ``ckpt_<N>.json`` (also atomic): a checkpoint is complete
+    exactly when its marker exists, so a kill during a write never leaves one that
+    ``--resume`` would load."""
+    d = out / "checkpoints"
+    d.mkdir(exist_ok=True)
+    n = int(model.num_timesteps)
+    model_file = atomic_write(d / f"{cfg.algo}_{n}_steps.zip", lambda p: model.save(p))
+    stats = atomic_write(d / f"{cfg.algo}_vecnormalize_{n}_steps.pkl", lambda p: venv.save(str(p)))
+    marker = {"num_timesteps": n, "model": model_file.name, "vecnormalize": stats.name}
+    return atomic_write(d / f"ckpt_{n}.json", lambda p: p.write_text(json.dumps(marker)))
+
+
+def resume_point(out: Path) -> tuple[int, Path, Path]:
+    """``(num_timesteps, model, vecnormalize)`` to continue from: the newer of the run's own
+    files (``model.zip``, written at the end or on an interrupt) and its newest complete
+    checkpoint (after a hard kill)."""
+    import zipfile
+
+    candidates = []
+    meta_file, final = out / "meta.json", out / "model.zip"
+    if final.exists() and meta_file.exists() and (out / "vecnormalize.pkl").exists():
+        try:
+            meta = json.loads(meta_file.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"cannot resume: {meta_file} is corrupt ({exc})") from exc
+        if meta.get("format") != RUN_FORMAT:
+            raise ValueError(
+                f"cannot resume: {meta_file} has run format {meta.get('format')!r}, not "
+                f"{RUN_FORMAT!r} (written by another version of mas-envs)"
+            )
+        candidates.append((int(meta["num_timesteps"]), final, out / "vecnormalize.pkl"))
+    for marker in (out / "checkpoints").glob("ckpt_*.json"):
+        try:
+            m = json.loads(marker.read_text())
+            model_file, stats = marker.parent / m["model"], marker.parent / m["vecnormalize"]
+        except (json.JSONDecodeError, KeyError, TypeError):
+            continue  # not a complete marker
+        if model_file.exists() and stats.exists() and zipfile.is_zipfile(model_file):
+            candidates.append((int(m["num_timesteps"]), model_file, stats))
+    if not candidates:
+        raise FileNotFoundError(
+            f"cannot resume: {out} holds neither a saved model (model.zip + meta.json) nor a "
+            "complete checkpoint (checkpoints/ckpt_*.json)"
+        )
+    return max(candidates, key=lambda c: c[0])
 
 
 # ---------------------------------------------------------------------------------- callbacks
-def _callbacks(cfg: TrainConfig, out: Path, venv, wall_offset: float = 0.0):
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+def _callbacks(cfg: TrainConfig, out: Path, venv, stop: dict, wall_offset: float = 0.0):
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
     class MetricsEval(BaseCallback):
         """Every ``eval_freq`` steps: the current policy through :func:`rollout`, §7 metrics
@@ -172,13 +231,30 @@ def _callbacks(cfg: TrainConfig, out: Path, venv, wall_offset: float = 0.0):
             self.t0 = time.perf_counter()
 
         def _on_step(self) -> bool:
-            return cfg.time_budget_s is None or time.perf_counter() - self.t0 < cfg.time_budget_s
+            if cfg.time_budget_s is None or time.perf_counter() - self.t0 < cfg.time_budget_s:
+                return True
+            stop.setdefault("budget", True)
+            return False
 
-    every = max(cfg.checkpoint_freq // venv.num_envs, 1)
-    ckpt = CheckpointCallback(
-        every, str(out / "checkpoints"), name_prefix=cfg.algo, save_vecnormalize=True
-    )
-    return CallbackList([ckpt, MetricsEval(), TimeBudget()])
+    class Checkpoints(BaseCallback):
+        """Every ``checkpoint_freq`` steps: :func:`save_checkpoint`."""
+
+        def _on_training_start(self) -> None:
+            self.next = (self.num_timesteps // cfg.checkpoint_freq + 1) * cfg.checkpoint_freq
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next:
+                self.next = (self.num_timesteps // cfg.checkpoint_freq + 1) * cfg.checkpoint_freq
+                save_checkpoint(out, cfg, self.model, venv)
+            return True
+
+    class StopOnSignal(BaseCallback):
+        """Ends ``learn`` at the next step once SIGINT or SIGTERM arrived."""
+
+        def _on_step(self) -> bool:
+            return stop.get("signal") is None
+
+    return CallbackList([Checkpoints(), MetricsEval(), TimeBudget(), StopOnSignal()])
 
 
 def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
@@ -215,23 +291,29 @@ def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
 def train(
     cfg: TrainConfig, out: str | Path, resume: bool = False, progress_bar: bool = True
 ) -> Path:
-    """Train per ``cfg`` into ``out`` (or continue the run there when ``resume``)."""
-    out = Path(out)
-    if resume:
-        model_file = out / "model.zip"
-        if not model_file.exists():
-            raise FileNotFoundError(f"cannot resume: {model_file} does not exist")
-    elif (out / "model.zip").exists():
+    """Train per ``cfg`` into ``out`` (or continue the run there when ``resume``).
+
+    SIGINT or SIGTERM during training stops it at the next step and saves the model,
+    normalisation statistics, config and ``meta.json`` (``interrupted``: the signal and step);
+    ``--resume`` continues from there, or from the newest complete checkpoint after a hard
+    kill. A second signal acts at once. Returns ``out``; ``train.last_stop`` holds the signal
+    name when one ended the run.
+    """
+    out = check_out_dir(out, "--resume" if resume else "--out")
+    start = resume_point(out) if resume else None
+    if not resume and (out / "model.zip").exists():
         raise FileExistsError(
             f"{out} already holds a trained run; use --resume {out} or another --out"
         )
+    train.last_stop = None
     out.mkdir(parents=True, exist_ok=True)
-    cfg.to_yaml(out / "config.yaml")
-    venv = _wrap(cfg, make_vec_env(cfg), out / "vecnormalize.pkl" if resume else None)
-    if resume:
+    atomic_write(out / "config.yaml", cfg.to_yaml)
+    venv = _wrap(cfg, make_vec_env(cfg), start[2] if start else None)
+    if start:
         model = ALGOS[cfg.algo].load(
-            out / "model.zip", env=venv, device=cfg.device, tensorboard_log=str(out / "tb")
+            start[1], env=venv, device=cfg.device, tensorboard_log=str(out / "tb")
         )
+        _drop_evaluations_after(out, int(model.num_timesteps))
     else:
         model = build_model(cfg, venv, out / "tb")
     remaining = cfg.timesteps - int(model.num_timesteps)
@@ -242,20 +324,63 @@ def train(
         return out
     t0 = time.perf_counter()
     run_name = f"{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
-    model.learn(remaining, callback=_callbacks(cfg, out, venv, _wall_so_far(out) if resume else 0.0),
-                progress_bar=progress_bar,
-                tb_log_name=run_name, reset_num_timesteps=not resume)  # fmt: skip
+    stop: dict[str, Any] = {}
+    callbacks = _callbacks(cfg, out, venv, stop, _wall_so_far(out) if resume else 0.0)
+    with _stop_on_signals(stop):
+        model.learn(remaining, callback=callbacks, progress_bar=progress_bar,
+                    tb_log_name=run_name, reset_num_timesteps=not resume)  # fmt: skip
     wall = time.perf_counter() - t0
-    save_run(out, cfg, model, venv)
+    sig = stop.get("signal")
+    save_run(out, cfg, model, venv, stopped=sig or ("time budget" if stop.get("budget") else None))
+    line = {"timesteps": int(model.num_timesteps), "wall_s": wall, "resumed": resume,
+            "from_timesteps": start[0] if start else 0, "stopped_by": sig}  # fmt: skip
     with (out / "train_log.jsonl").open("a") as f:
-        f.write(
-            json.dumps({"timesteps": int(model.num_timesteps), "wall_s": wall, "resumed": resume})
-            + "\n"
-        )
-    print(
-        f"trained {cfg.algo} for {model.num_timesteps} steps in {wall:.0f} s; wrote {out / 'model.zip'}"
-    )
+        f.write(json.dumps(line) + "\n")
+    if sig:
+        train.last_stop = sig
+        print(f"interrupted by {sig} at step {model.num_timesteps}: saved model.zip, normalisation "
+              f"statistics, config.yaml and meta.json in {out}; continue with "
+              f"`mas-envs train --resume {out}`")  # fmt: skip
+    else:
+        print(f"trained {cfg.algo} for {model.num_timesteps} steps in {wall:.0f} s; wrote "
+              f"{out / 'model.zip'}")  # fmt: skip
     return out
+
+
+train.last_stop = None
+
+
+@contextlib.contextmanager
+def _stop_on_signals(stop: dict):
+    """SIGINT / SIGTERM set ``stop["signal"]`` (training then ends at its next step and is
+    saved); the handler then steps aside so a second signal acts as usual."""
+    previous = {}
+
+    def handler(signum, frame):
+        stop["signal"] = signal.Signals(signum).name
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+    try:
+        for s in (signal.SIGINT, signal.SIGTERM):
+            previous[s] = signal.signal(s, handler)
+    except ValueError:  # not in the main thread: no signal handling
+        pass
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _drop_evaluations_after(out: Path, step: int) -> None:
+    """Resuming from a checkpoint: the evaluations logged after it belong to the lost work."""
+    log = out / "eval.jsonl"
+    if log.exists():
+        lines = [ln for ln in log.read_text().splitlines() if ln.strip()]
+        kept = [ln for ln in lines if json.loads(ln)["timesteps"] <= step]
+        if len(kept) != len(lines):
+            atomic_write(log, lambda p: p.write_text("".join(k + "\n" for k in kept)))
 
 
 def _wall_so_far(out: Path) -> float:
@@ -299,9 +424,18 @@ def train_from_args(args: argparse.Namespace) -> int:
                                            "residual", "residual_scale", "decision_interval",
                                            "frame_stack")}  # fmt: skip
     if args.resume:
-        cfg = TrainConfig.from_yaml(Path(args.resume) / "config.yaml").updated(**flags)
-        train(cfg, args.resume, resume=True, progress_bar=not args.no_progress)
-        return 0
+        if args.config or args.out:
+            raise ValueError("--resume DIR continues the run in DIR with its own config.yaml; "
+                             "--config and --out cannot be combined with it")  # fmt: skip
+        run = Path(args.resume)
+        if not (run / "config.yaml").exists():
+            raise FileNotFoundError(
+                f"cannot resume: {run / 'config.yaml'} does not exist ({run} is not a run "
+                "directory written by `mas-envs train`)"
+            )
+        cfg = TrainConfig.from_yaml(run / "config.yaml").updated(**flags)
+        train(cfg, run, resume=True, progress_bar=not args.no_progress)
+        return _exit_status(train.last_stop)
     data = TrainConfig.yaml_data(args.config) if args.config else {}
     cfg = TrainConfig.from_dict({**data, **{k: v for k, v in flags.items() if v is not None}})
     out = (
@@ -309,4 +443,9 @@ def train_from_args(args: argparse.Namespace) -> int:
         or f"runs/{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
     )
     train(cfg, out, progress_bar=not args.no_progress)
-    return 0
+    return _exit_status(train.last_stop)
+
+
+def _exit_status(stopped_by: str | None) -> int:
+    """0, or the shell's 128 + signal number when a signal ended training (after saving)."""
+    return 0 if stopped_by is None else 128 + int(getattr(signal, stopped_by))
