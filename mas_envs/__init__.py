@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from mas_envs.config._data import ScenarioError
+from mas_envs.config._data import ScenarioError, ScenarioTypeError
 from mas_envs.core.batched import BatchedCore, StepResult
 from mas_envs.envs.gym_view import LeaderFollowerEnv
 from mas_envs.envs.parallel import LeaderFollowerParallelEnv, parallel_env
@@ -36,6 +36,7 @@ __all__ = [
     "LeaderFollowerParallelEnv",
     "Scenario",
     "ScenarioError",
+    "ScenarioTypeError",
     "StepResult",
     "list_scenarios",
     "make_scenario",

@@ -25,6 +25,10 @@ class ScenarioError(ValueError):
     """A scenario value is invalid; the message names the field, the value and what is allowed."""
 
 
+class ScenarioTypeError(ScenarioError, TypeError):
+    """A scenario value has the wrong type (a config error, and a ``TypeError``)."""
+
+
 def did_you_mean(word: str, options: Sequence[str]) -> str:
     """Return ``"; did you mean 'x'?"`` for the closest option, or ``""``."""
     close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
@@ -53,7 +57,7 @@ def check_decision_interval(value: object, name: str = "decision_interval") -> i
 
 def check_finite(name: str, value: float) -> None:
     if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+        raise ScenarioTypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     if not math.isfinite(value):
         raise ScenarioError(f"{name} = {value!r} is not allowed: it must be finite")
 
@@ -70,7 +74,7 @@ def check_range(
 ) -> None:
     """Raise a ``ScenarioError`` unless ``low <= value <= high`` (or open bounds)."""
     if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise TypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+        raise ScenarioTypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     if math.isnan(value) or (not allow_inf and math.isinf(value)):
         raise ScenarioError(f"{name} = {value!r} is not allowed: it must be finite")
     bad_low = value <= low if low_open else value < low
@@ -129,12 +133,12 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
         return value
     if origin is dict:
         if not isinstance(value, Mapping):
-            raise TypeError(f"{path} must be a mapping, got {value!r}")
+            raise ScenarioTypeError(f"{path} must be a mapping, got {value!r}")
         kt, vt = args
         return {_convert(kt, k, path): _convert(vt, v, f"{path}.{k}") for k, v in value.items()}
     if origin is tuple:
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-            raise TypeError(f"{path} must be a list, got {value!r}")
+            raise ScenarioTypeError(f"{path} must be a list, got {value!r}")
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
@@ -153,21 +157,21 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
                     return float(value)  # YAML writes ".inf" but users write "inf"
                 except ValueError:
                     pass
-            raise TypeError(f"{path} must be a number, got {value!r}")
+            raise ScenarioTypeError(f"{path} must be a number, got {value!r}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             if isinstance(value, float) and value.is_integer():
                 return int(value)
-            raise TypeError(f"{path} must be an integer, got {value!r}")
+            raise ScenarioTypeError(f"{path} must be an integer, got {value!r}")
         return value
     if tp is bool:
         if not isinstance(value, bool):
-            raise TypeError(f"{path} must be true or false, got {value!r}")
+            raise ScenarioTypeError(f"{path} must be true or false, got {value!r}")
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise TypeError(f"{path} must be a string, got {value!r}")
+            raise ScenarioTypeError(f"{path} must be a string, got {value!r}")
         return value
     return value
 
@@ -177,7 +181,7 @@ def build_kind(base: type, value: Any, path: str) -> Any:
     if isinstance(value, base):
         return value
     if not isinstance(value, Mapping):
-        raise TypeError(f"{path} must be a mapping with a 'kind' key, got {value!r}")
+        raise ScenarioTypeError(f"{path} must be a mapping with a 'kind' key, got {value!r}")
     kinds = registry(base)
     if "kind" not in value:
         raise ScenarioError(f"{path} needs a 'kind'; allowed: {', '.join(sorted(kinds))}")
@@ -196,7 +200,7 @@ def from_data(cls: type[T], data: Mapping[str, Any] | None, path: str = "") -> T
     if data is None:
         data = {}
     if not isinstance(data, Mapping):
-        raise TypeError(f"{path or cls.__name__} must be a mapping, got {data!r}")
+        raise ScenarioTypeError(f"{path or cls.__name__} must be a mapping, got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     kwargs = {}

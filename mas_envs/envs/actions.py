@@ -26,10 +26,7 @@ def validate_action_dict(actions: object, agents: Sequence[str]) -> np.ndarray:
     out = np.empty(len(agents))
     for i, agent in enumerate(agents):
         a = actions[agent]
-        try:
-            arr = np.asarray(a, dtype=float)
-        except (TypeError, ValueError):
-            raise TypeError(f"action of {agent} must be numeric, got {a!r}") from None
+        arr = _numeric(a, f"action of {agent}")
         if arr.size != 1 or arr.ndim > 1:
             raise ValueError(
                 f"action of {agent} has shape {arr.shape}; expected (1,) (Box(-1, 1, (1,)))"
@@ -43,10 +40,7 @@ def validate_action_array(
     action: object, shape: tuple[int, ...], what: str = "action"
 ) -> np.ndarray:
     """Array action of exactly ``shape`` (or one that squeezes to it) -> float array, clipped."""
-    try:
-        arr = np.asarray(action, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"{what} must be numeric, got {type(action).__name__}") from None
+    arr = _numeric(action, what)
     if arr.shape != shape:
         if arr.size == int(np.prod(shape)) and arr.squeeze().shape == tuple(
             s for s in shape if s != 1
@@ -58,6 +52,16 @@ def validate_action_array(
         bad = np.argwhere(~np.isfinite(arr)).tolist()
         raise ValueError(f"{what} contains NaN or inf at index {bad}; actions must be finite")
     return np.clip(arr, -1.0, 1.0)
+
+
+def _numeric(value: object, what: str) -> np.ndarray:
+    """``value`` as a float array if it is a real number or an array of them (bool, int,
+    float); strings, ``None``, complex and object arrays raise ``TypeError``."""
+    raw = np.asarray(value) if not isinstance(value, (str, bytes)) else None
+    if raw is None or raw.dtype.kind not in "biuf":
+        kind = type(value).__name__ if raw is None else f"{type(value).__name__} of {raw.dtype}"
+        raise TypeError(f"{what} must be numeric (real numbers), got {kind}: {value!r}")
+    return raw.astype(float)
 
 
 def check_finite_actions(values: np.ndarray, names: list[str]) -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import numpy as np
@@ -122,11 +121,11 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         self._reset_done = False
 
     # ------------------------------------------------------------------ spaces
-    @functools.cache  # noqa: B019 - same object every call (PettingZoo rule)
+    # the same object on every call (PettingZoo's rule) comes from the dicts built once in
+    # __init__; no functools.cache, which would keep every env ever built alive
     def observation_space(self, agent: str) -> spaces.Box:
         return self._space(self._obs_space, agent)
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Box:
         return self._space(self._act_space, agent)
 
