@@ -1,5 +1,6 @@
-"""Dependency direction (STYLE.md): mas_envs imports no SB3/torch/controllers/training;
-controllers imports no torch/training; only training imports torch."""
+"""Dependency direction (docs/design-choices.md, "Layout"): mas_envs imports no
+SB3/torch/controllers/training; controllers imports no torch/training; only training imports
+torch. Checked at import time and, for lazy imports too, in the source."""
 
 from __future__ import annotations
 
@@ -24,3 +25,24 @@ def test_import_does_not_pull(module, forbidden):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "", f"importing {module} pulled in {out.stdout.strip()}"
+
+
+@pytest.mark.parametrize(
+    "package, forbidden",
+    [("mas_envs", ("controllers", "training")), ("controllers", ("training",))],
+)
+def test_no_source_file_imports_upwards(package, forbidden):
+    """Not even a lazy import inside a function: the arrows only point down."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / package
+    for path in root.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            for name in names:
+                assert name.split(".")[0] not in forbidden, f"{path}: imports {name}"

@@ -184,21 +184,24 @@ def test_unseeded_reset_continues_the_generator(name):
 
 
 def test_parallel_kernel_build_matches_serial():
-    """E >= 16 runs the threaded kernel; every env must equal its own E = 1 run bit for bit."""
+    """Two blocks or more run the threaded kernel (envs vectorised in blocks); an env at the
+    start, inside, at the edge of a block or in the partial last block equals its own E = 1 run
+    bit for bit."""
     from mas_envs.core import kernel
 
     sc = make_scenario("randomized")
-    n = max(16, kernel.PARALLEL_MIN_ENVS)
+    n = 2 * kernel.BLOCK + 3
     seeds = list(range(500, 500 + n))
     big = BatchedCore(sc, n)
     big.reset(seeds=seeds)
-    smalls = [BatchedCore(sc, 1) for _ in seeds]
-    for c, s in zip(smalls, seeds):
-        c.reset(seeds=[s])
-    u = np.random.default_rng(0).uniform(-50, 50, size=(50, n, 4))
-    for k in range(50):
+    picked = [0, 1, 7, kernel.BLOCK - 1, kernel.BLOCK, 2 * kernel.BLOCK, n - 1]
+    smalls = {e: BatchedCore(sc, 1) for e in picked}
+    for e, c in smalls.items():
+        c.reset(seeds=[seeds[e]])
+    u = np.random.default_rng(0).uniform(-50, 50, size=(30, n, 4))
+    for k in range(30):
         res = big.step(u[k])
-        for e, c in enumerate(smalls):
+        for e, c in smalls.items():
             r1 = c.step(u[k, e : e + 1])
             np.testing.assert_array_equal(res.state[e], r1.state[0])
             np.testing.assert_array_equal(res.obs[e], r1.obs[0])

@@ -104,6 +104,7 @@ class BatchedCore:
         self._active = np.ones(E, bool)
         self._needs_reset = True
         self._sig = np.zeros((E, N, 5))
+        self._kparams: kernel.KernelParams | None = None  # rebuilt after rows change
         kernel.warm_up()
 
     # ------------------------------------------------------------------ time
@@ -144,6 +145,8 @@ class BatchedCore:
                             items, len(neutral), 1, self.n_agents, rng, neutral
                         )[0]
             self.network.draw(int(e), sc.duration, rng)
+        if self._randomised:
+            self._kparams = None
         self._needs_reset = False
         sel = np.zeros(self.n_envs, bool)
         sel[idx] = True
@@ -170,13 +173,23 @@ class BatchedCore:
         u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
         live = self._active if advance is None else self._active & advance
         t0 = self.steps * sc.control_dt
-        x_new = np.empty_like(self.x)
-        sig = np.empty((self.n_envs, self.n_agents, 5))
-        kernel.control_step(
-            self.x, u, t0, sc.sim_dt, sc.substeps, sc.integrator == "rk4",
-            self.codes, self.params, self.dist, self.gain, self.bias, self.chgain, self.inj,
-            live, x_new, sig,
+        if self._kparams is None:
+            self._kparams = kernel.make_params(
+                self.codes,
+                self.params,
+                self.dist,
+                self.gain,
+                self.bias,
+                self.chgain,
+                self.inj,
+                t_max=sc.duration + sc.control_dt,
+            )
+        xs, sigs = kernel.control_step(
+            np.ascontiguousarray(self.x.transpose(1, 2, 0)), np.ascontiguousarray(u.T), t0,
+            sc.sim_dt, sc.substeps, sc.integrator == "rk4", self._kparams, live,
         )  # fmt: skip
+        x_new = xs.transpose(2, 0, 1).copy()
+        sig = sigs.transpose(2, 0, 1).copy()
         self.x = x_new
         self.steps += live
         t = self.steps * sc.control_dt
@@ -279,3 +292,4 @@ class BatchedCore:
             setattr(self, k, copy.deepcopy(snap[k]))
         self.rngs = copy.deepcopy(snap["rngs"])
         self.network.__dict__.update(copy.deepcopy(snap["network"]))
+        self._kparams = None

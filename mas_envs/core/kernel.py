@@ -1,242 +1,312 @@
 """The integration kernel: one control step for every (env, follower), compiled with numba.
 
-Implements the signal path of MODEL.md §2, steps 4-6, per follower i and substep:
+Implements the signal path of docs/model.md §2, steps 4-6, per follower i and substep:
 
     ũ_i     = d_i(t)·u_i + Ω_i(x_i, t)                   control-channel deception, eq. (2.3)
     u_i^app = ρ_i(x_i, t)·ũ_i + ζ_i(t)                  actuator fault, eq. (2.4)
     ẋ_ik    = x_i,k+1 + f_ik(x_i) + w_ik(t)  (k < m),   ẋ_im = f_im(x_i) + u_i^app + w_im(t)   eq. (2.1)
 
 with the commanded ``u_i`` held over the control step (zero-order hold) and ρ, ζ, d, Ω, w
-evaluated at every RK4 stage (or Euler substep). The term encodings are documented in
-:mod:`mas_envs.core.plant`, :mod:`mas_envs.core.faults` and :mod:`mas_envs.core.attacks`.
-Windows (fault / attack onset and end times) are tested at the midpoint of each substep, so
-a step that ends exactly at an onset is integrated entirely with the pre-onset value (the
-right-hand side jumps there; an onset inside a substep is resolved to the nearer side).
-The followers are independent given ``u`` (the coupling is only through the controller), so the
-loop runs in parallel over envs.
+evaluated at every RK4 stage (or Euler substep). Windows (fault / attack onset and end) follow
+the one rule of :func:`mas_envs.core.windowed.in_window`, tested at the midpoint of each substep.
+
+Layout (structure of arrays, env axis last and innermost): states ``(N, m, E)``, per-env
+parameter rows ``(N, K, width, E)``. Every loop over envs is branch-free — the term kind, the
+number of terms and the stage are loop-invariant, window tests are selects and sin/cos are
+:mod:`mas_envs.core.fastmath` — so LLVM vectorises it. Envs are processed in blocks of
+``BLOCK`` (cache-sized), spread over threads for large batches. A substep whose state arguments
+leave the fast sin/cos range (only a state that has already diverged by orders of magnitude)
+falls back to libm for its block.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb
 import numpy as np
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
-_C = np.array([0.0, 0.5, 0.5, 1.0])  # stage times (fraction of h)
-_A = np.array([0.5, 0.5, 1.0])  # next stage's offset along the current slope
-_W = np.array([1.0, 2.0, 2.0, 1.0])  # weights (/6)
+from mas_envs.core.fastmath import FAST_RANGE, cos_checked, fcos, fsin, sin_checked
+from mas_envs.core.jit import JIT, dispatch
+
+#: envs per block (scratch arrays of a block stay in L1/L2)
+BLOCK = 256
+_C = (0.0, 0.5, 0.5, 1.0)  # RK4 stage times (fraction of h)
+_A = (0.5, 0.5, 1.0)  # next stage's offset along the current slope (fraction of h)
+_W = (1.0, 2.0, 2.0, 1.0)  # RK4 weights (/6)
 
 
-@nb.njit(inline="always", **_JIT)
-def _f(codes, params, dist, i, k, x, t):
-    """f_ik(x) + w_ik(t) for follower i, state k (0-based)."""
-    s = 0.0
-    for q in range(codes.shape[2]):
-        c = codes[i, k, q]
+class KernelParams(NamedTuple):
+    """Everything the kernel reads besides the state and the inputs, built once per core and
+    refreshed (``BatchedCore._refresh_params``) after a reset redraws per-env rows.
+
+    ``codes`` ``(N, m, Q)`` int term kinds and ``terms`` ``(N, m, Q, 3)`` = (coef, freq, input)
+    (per follower, shared by the envs: :mod:`mas_envs.core.plant`); ``dist`` ``(N, m, Qd, 3)``
+    disturbances (amplitude, freq, phase); per-env rows, env last: ``gain`` ``(N, Kg, 9, E)``,
+    ``bias`` ``(N, Kb, 6, E)``, ``chgain`` ``(N, Kc, 4, E)``, ``inj`` ``(N, Ki, 6, E)``
+    (:mod:`mas_envs.core.faults`, :mod:`mas_envs.core.attacks`); ``x_scale`` the largest
+    coefficient multiplying a state inside a sin/cos (for the fast-range test);
+    ``time_exact`` True when a time argument (``freq·t + phase`` up to the episode's end) can
+    leave the fast sin/cos range, which forces libm everywhere.
+    """
+
+    codes: np.ndarray
+    terms: np.ndarray
+    dist: np.ndarray
+    gain: np.ndarray
+    bias: np.ndarray
+    chgain: np.ndarray
+    inj: np.ndarray
+    x_scale: float
+    time_exact: bool
+
+
+def env_last(rows: np.ndarray) -> np.ndarray:
+    """``(E, N, K, W)`` per-env rows as the kernel's ``(N, K, W, E)`` (C-contiguous)."""
+    return np.ascontiguousarray(np.moveaxis(rows, 0, -1))
+
+
+def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> KernelParams:
+    """:class:`KernelParams` from the core's arrays (per-env rows given env first); ``t_max``
+    the latest time the kernel will see (the episode's end)."""
+    t_args = [(dist[..., 1], dist[..., 2]), (gain[..., 3], gain[..., 4]),
+              (bias[..., 2], bias[..., 3]), (inj[..., 1], inj[..., 3])]  # fmt: skip
+    reach = max((float(np.max(np.abs(f) * t_max + np.abs(ph), initial=0.0)) for f, ph in t_args))
+    trig = np.isin(codes, (1, 2, 4, 6))
+    x_scale = float(np.max(np.abs(terms[..., 1]) * trig, initial=1.0))
+    x_scale = max(x_scale, float(np.max(np.abs(gain[..., 2]), initial=0.0)))
+    x_scale = max(x_scale, float(np.max(np.abs(inj[..., 2]), initial=0.0)), 1.0)
+    return KernelParams(
+        np.ascontiguousarray(codes, np.int64), np.ascontiguousarray(terms, np.float64),
+        np.ascontiguousarray(dist, np.float64), env_last(gain), env_last(bias),
+        env_last(chgain), env_last(inj), x_scale, not reach <= FAST_RANGE,
+    )  # fmt: skip
+
+
+# ------------------------------------------------------------------------------ right-hand side
+@nb.njit(**JIT)
+def _sin(a, exact):
+    return sin_checked(a) if exact else fsin(a)
+
+
+@nb.njit(**JIT)
+def _cos(a, exact):
+    return cos_checked(a) if exact else fcos(a)
+
+
+@nb.njit(**JIT)
+def _plant_terms(p, i, k, xs, tc, e0, n, out, exact):  # noqa: ARG001 - e0: same signature
+    """``out[:n] += f_ik(x) + w_ik(t)`` for the block's envs (one pass per term)."""
+    for q in range(p.codes.shape[2]):
+        c = p.codes[i, k, q]
         if c == 0:
             continue
-        coef = params[i, k, q, 0]
-        fr = params[i, k, q, 1]
-        xj = x[int(params[i, k, q, 2])]
+        coef = p.terms[i, k, q, 0]
+        fr = p.terms[i, k, q, 1]
+        j = int(p.terms[i, k, q, 2])
         if c == 1:
-            s += coef * xj * math.sin(fr * xj)
+            for e in range(n):
+                xj = xs[j, e]
+                out[e] += coef * xj * _sin(fr * xj, exact)
         elif c == 2:
-            s += coef * xj * math.cos(fr * xj)
+            for e in range(n):
+                xj = xs[j, e]
+                out[e] += coef * xj * _cos(fr * xj, exact)
         elif c == 3:
-            s += coef * xj
+            for e in range(n):
+                out[e] += coef * xs[j, e]
         elif c == 4:
-            s += coef * math.sin(fr * xj)
+            for e in range(n):
+                out[e] += coef * _sin(fr * xs[j, e], exact)
         elif c == 5:
-            s += coef * xj * xj * xj
+            for e in range(n):
+                xj = xs[j, e]
+                out[e] += coef * xj * xj * xj
         elif c == 6:
-            s += coef * math.tanh(fr * xj)
-    for q in range(dist.shape[2]):
-        a = dist[i, k, q, 0]
+            for e in range(n):
+                out[e] += coef * math.tanh(fr * xs[j, e])
+    for q in range(p.dist.shape[2]):
+        a = p.dist[i, k, q, 0]
         if a != 0.0:
-            s += a * math.sin(dist[i, k, q, 1] * t + dist[i, k, q, 2])
-    return s
+            w, ph = p.dist[i, k, q, 1], p.dist[i, k, q, 2]
+            for e in range(n):
+                out[e] += a * _sin(w * tc[e] + ph, exact)
 
 
-@nb.njit(inline="always", **_JIT)
-def _rho(gain, e, i, x1, t, tw):
-    """ρ_i(x, t): product of the windowed gain terms (eq. 2.4, MODEL.md §3)."""
-    r = 1.0
-    for q in range(gain.shape[2]):
-        if gain[e, i, q, 7] <= tw < gain[e, i, q, 8]:
-            v = gain[e, i, q, 0] + gain[e, i, q, 5] * (t - gain[e, i, q, 7])
-            amp = gain[e, i, q, 1]
-            if amp != 0.0:
-                v += amp * math.sin(gain[e, i, q, 2] * x1 + gain[e, i, q, 3] * t + gain[e, i, q, 4])
-            r *= max(gain[e, i, q, 6], v)
-    return r
+@nb.njit(**JIT)
+def _actuator(p, i, x1, tc, tw, e0, n, rho, zeta, d, om, exact):
+    """ρ_i, ζ_i (eq. 2.4) and d_i, Ω_i (eq. 2.3) of the block's envs at stage time ``tc``
+    (windows tested at ``tw``), into ``rho``, ``zeta``, ``d``, ``om``."""
+    g, b, cg, inj = p.gain, p.bias, p.chgain, p.inj
+    for e in range(n):
+        rho[e] = 1.0
+        zeta[e] = 0.0
+        d[e] = 1.0
+        om[e] = 0.0
+    for q in range(g.shape[1]):
+        for e in range(n):
+            ee = e0 + e
+            t = tc[e]
+            v = g[i, q, 0, ee] + g[i, q, 5, ee] * (t - g[i, q, 7, ee])
+            v += g[i, q, 1, ee] * _sin(
+                g[i, q, 2, ee] * x1[e] + g[i, q, 3, ee] * t + g[i, q, 4, ee], exact
+            )
+            v = max(g[i, q, 6, ee], v)
+            inside = (g[i, q, 7, ee] <= tw[e]) & (tw[e] < g[i, q, 8, ee])
+            rho[e] *= v if inside else 1.0
+    for q in range(b.shape[1]):
+        for e in range(n):
+            ee = e0 + e
+            z = b[i, q, 1, ee] * _cos(b[i, q, 2, ee] * tc[e] + b[i, q, 3, ee], exact)
+            inside = (b[i, q, 4, ee] <= tw[e]) & (tw[e] < b[i, q, 5, ee])
+            zeta[e] += b[i, q, 0, ee] if inside else 0.0
+            zeta[e] += z if inside else 0.0
+    for q in range(cg.shape[1]):
+        for e in range(n):
+            ee = e0 + e
+            inside = (cg[i, q, 2, ee] <= tw[e]) & (tw[e] < cg[i, q, 3, ee])
+            d[e] *= cg[i, q, 1, ee] if inside else cg[i, q, 0, ee]
+    for q in range(inj.shape[1]):
+        for e in range(n):
+            ee = e0 + e
+            arg = inj[i, q, 1, ee] * tc[e] + inj[i, q, 2, ee] * x1[e] + inj[i, q, 3, ee]
+            w = inj[i, q, 0, ee] * _sin(arg, exact)
+            inside = (inj[i, q, 4, ee] <= tw[e]) & (tw[e] < inj[i, q, 5, ee])
+            om[e] += w if inside else 0.0
 
 
-@nb.njit(inline="always", **_JIT)
-def _zeta(bias, e, i, t, tw):
-    """ζ_i(t): sum of the windowed bias terms."""
-    z = 0.0
-    for q in range(bias.shape[2]):
-        if bias[e, i, q, 4] <= tw < bias[e, i, q, 5]:
-            z += bias[e, i, q, 0]
-            amp = bias[e, i, q, 1]
-            if amp != 0.0:
-                z += amp * math.cos(bias[e, i, q, 2] * t + bias[e, i, q, 3])
-    return z
+@nb.njit(**JIT)
+def _deriv(p, i, xs, tc, tw, e0, n, u, kk, sc, exact):
+    """``kk[k, :n]`` = ẋ_ik for the block (eq. 2.1 with the actuator path of eq. 2.3-2.4);
+    ``sc`` ``(5, n)`` scratch receives (ρ, ζ, d, Ω) and the plant terms."""
+    m = xs.shape[0]
+    fs = sc[4]
+    for k in range(m):
+        for e in range(n):
+            fs[e] = 0.0
+        _plant_terms(p, i, k, xs, tc, e0, n, fs, exact)
+        if k < m - 1:
+            for e in range(n):
+                kk[k, e] = xs[k + 1, e] + fs[e]
+        else:
+            for e in range(n):
+                kk[k, e] = fs[e]
+    _actuator(p, i, xs[0], tc, tw, e0, n, sc[0], sc[1], sc[2], sc[3], exact)
+    for e in range(n):
+        kk[m - 1, e] += sc[0, e] * (sc[2, e] * u[e] + sc[3, e]) + sc[1, e]
 
 
-@nb.njit(inline="always", **_JIT)
-def _channel(chgain, inj, e, i, x1, t, tw):
-    """(d_i(t), Ω_i(x, t)) of the control-channel deception (eq. 2.3)."""
-    d = 1.0
-    for q in range(chgain.shape[2]):
-        inside = chgain[e, i, q, 2] <= tw < chgain[e, i, q, 3]
-        d *= chgain[e, i, q, 1] if inside else chgain[e, i, q, 0]
-    om = 0.0
-    for q in range(inj.shape[2]):
-        amp = inj[e, i, q, 0]
-        if inj[e, i, q, 4] <= tw < inj[e, i, q, 5] and amp != 0.0:
-            om += amp * math.sin(inj[e, i, q, 1] * t + inj[e, i, q, 2] * x1 + inj[e, i, q, 3])
-    return d, om
-
-
-@nb.njit(inline="always", **_JIT)
-def _deriv(x, out, u, t, tw, e, i, codes, params, dist, gain, bias, chgain, inj):
-    m = x.shape[0]
-    for k in range(m - 1):
-        out[k] = x[k + 1] + _f(codes, params, dist, i, k, x, t)
-    d, om = _channel(chgain, inj, e, i, x[0], t, tw)
-    u_app = _rho(gain, e, i, x[0], t, tw) * (d * u + om) + _zeta(bias, e, i, t, tw)
-    out[m - 1] = _f(codes, params, dist, i, m - 1, x, t) + u_app
-
-
-@nb.njit(**_JIT)
-def _env_step(
-    e, x, u, t0, h, n_sub, rk4, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
-):
-    """One control step of env ``e`` (all its followers); see :func:`control_step`."""
-    n_agents, m = x.shape[1], x.shape[2]
-    kk = np.empty(m)
-    acc = np.empty(m)
-    tmp = np.empty(m)
-    xs = np.empty(m)
+# ------------------------------------------------------------------------------ one block
+@nb.njit(**JIT)
+def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exact):
+    n_agents, m = x.shape[0], x.shape[1]
+    n = e1 - e0
+    xs = np.empty((m, n))
+    tmp = np.empty((m, n))
+    acc = np.empty((m, n))
+    kk = np.empty((m, n))
+    sc = np.empty((5, n))
+    ub = np.empty(n)
+    tc = np.empty(n)
+    tw = np.empty(n)
+    limit = FAST_RANGE / p.x_scale
     for i in range(n_agents):
-        for j in range(m):
-            xs[j] = x[e, i, j]
-        ui = u[e, i]
-        t = t0[e]
-        tw = t + 0.5 * h  # window tests at the first substep's midpoint (see _WINDOW note)
-        d, om = _channel(chgain, inj, e, i, xs[0], t, tw)
-        rho = _rho(gain, e, i, xs[0], t, tw)
-        zeta = _zeta(bias, e, i, t, tw)
-        out_sig[e, i, 0] = rho
-        out_sig[e, i, 1] = zeta
-        out_sig[e, i, 2] = d
-        out_sig[e, i, 3] = om
-        out_sig[e, i, 4] = rho * (d * ui + om) + zeta
-        if active[e]:
-            for s in range(n_sub):
-                ts = t0[e] + s * h
-                tw = ts + 0.5 * h
-                if rk4:
-                    # classical RK4: stages at ts, ts + h/2, ts + h/2, ts + h
-                    for j in range(m):
-                        acc[j] = 0.0
-                        tmp[j] = xs[j]
-                    for stage in range(4):
-                        tc = ts + h * _C[stage]
-                        _deriv(
-                            tmp, kk, ui, tc, tw, e, i, codes, params, dist, gain, bias, chgain, inj
-                        )
-                        for j in range(m):
-                            acc[j] += _W[stage] * kk[j]
-                            if stage < 3:
-                                tmp[j] = xs[j] + h * _A[stage] * kk[j]
-                    for j in range(m):
-                        xs[j] += h / 6.0 * acc[j]
-                else:
-                    _deriv(xs, kk, ui, ts, tw, e, i, codes, params, dist, gain, bias, chgain, inj)
-                    for j in range(m):
-                        xs[j] += h * kk[j]
-        for j in range(m):
-            out_x[e, i, j] = xs[j]
+        for k in range(m):
+            for e in range(n):
+                xs[k, e] = x[i, k, e0 + e]
+        for e in range(n):
+            ub[e] = u[i, e0 + e]
+        for s in range(n_sub):
+            for e in range(n):
+                tw[e] = (t0[e0 + e] + s * h) + 0.5 * h
+            big = 0.0
+            for k in range(m):
+                for e in range(n):
+                    big = max(big, abs(xs[k, e]))
+            exact = time_exact or not (big <= limit)  # NaN: exact too
+            if rk4:
+                for k in range(m):
+                    for e in range(n):
+                        acc[k, e] = 0.0
+                        tmp[k, e] = xs[k, e]
+                for stage in range(4):
+                    for e in range(n):
+                        tc[e] = (t0[e0 + e] + s * h) + h * _C[stage]
+                    _deriv(p, i, tmp, tc, tw, e0, n, ub, kk, sc, exact)
+                    if s == 0 and stage == 0:
+                        _signals(out_sig, i, e0, n, sc, ub)
+                    nxt = h * _A[stage] if stage < 3 else 0.0
+                    w = _W[stage]
+                    for k in range(m):
+                        for e in range(n):
+                            acc[k, e] += w * kk[k, e]
+                            tmp[k, e] = xs[k, e] + nxt * kk[k, e]
+                for k in range(m):
+                    for e in range(n):
+                        xs[k, e] += h / 6.0 * acc[k, e]
+            else:
+                for e in range(n):
+                    tc[e] = t0[e0 + e] + s * h
+                _deriv(p, i, xs, tc, tw, e0, n, ub, kk, sc, exact)
+                if s == 0:
+                    _signals(out_sig, i, e0, n, sc, ub)
+                for k in range(m):
+                    for e in range(n):
+                        xs[k, e] += h * kk[k, e]
+        for k in range(m):
+            for e in range(n):
+                ee = e0 + e
+                out_x[i, k, ee] = xs[k, e] if active[ee] else x[i, k, ee]
 
 
-@nb.njit(**_JIT)
-def control_step_serial(
-    x, u, t0, h, n_sub, rk4, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
-):
-    """Advance ``x`` ``(E, N, m)`` by ``n_sub`` substeps of length ``h`` under commanded ``u``
-    ``(E, N)`` from times ``t0`` ``(E,)``; envs with ``active[e] == False`` are copied.
-
-    ``out_sig`` ``(E, N, 5)`` receives (ρ, ζ, d, Ω, u_applied) at the start of the step.
-    """
-    for e in range(x.shape[0]):
-        _env_step(
-            e,
-            x,
-            u,
-            t0,
-            h,
-            n_sub,
-            rk4,
-            codes,
-            params,
-            dist,
-            gain,
-            bias,
-            chgain,
-            inj,
-            active,
-            out_x,
-            out_sig,
-        )
+@nb.njit(**JIT)
+def _signals(out_sig, i, e0, n, sc, ub):
+    """(ρ, ζ, d, Ω, u_applied) at the start of the step (first stage of the first substep)."""
+    for e in range(n):
+        ee = e0 + e
+        out_sig[i, 0, ee] = sc[0, e]
+        out_sig[i, 1, ee] = sc[1, e]
+        out_sig[i, 2, ee] = sc[2, e]
+        out_sig[i, 3, ee] = sc[3, e]
+        out_sig[i, 4, ee] = sc[0, e] * (sc[2, e] * ub[e] + sc[3, e]) + sc[1, e]
 
 
-@nb.njit(parallel=True, **_JIT)
-def control_step_parallel(
-    x, u, t0, h, n_sub, rk4, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
-):
-    """:func:`control_step_serial` with the envs spread over threads."""
-    for e in nb.prange(x.shape[0]):
-        _env_step(
-            e,
-            x,
-            u,
-            t0,
-            h,
-            n_sub,
-            rk4,
-            codes,
-            params,
-            dist,
-            gain,
-            bias,
-            chgain,
-            inj,
-            active,
-            out_x,
-            out_sig,
-        )
+# ------------------------------------------------------------------------------ entry points
+@nb.njit(**JIT)
+def _serial(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, time_exact):
+    n_env = x.shape[2]
+    for b in range((n_env + BLOCK - 1) // BLOCK):
+        e0 = b * BLOCK
+        _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, min(e0 + BLOCK, n_env),
+               time_exact)  # fmt: skip
 
 
-PARALLEL_MIN_ENVS = 16
+@nb.njit(parallel=True, **JIT)
+def _parallel(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, time_exact):
+    n_env = x.shape[2]
+    for b in nb.prange((n_env + BLOCK - 1) // BLOCK):
+        e0 = b * BLOCK
+        _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, min(e0 + BLOCK, n_env),
+               time_exact)  # fmt: skip
 
 
-def control_step(x, *args):
-    """Dispatch to the serial or the parallel build by batch size."""
-    fn = control_step_parallel if x.shape[0] >= PARALLEL_MIN_ENVS else control_step_serial
-    fn(x, *args)
+def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
+    """Advance ``x`` ``(N, m, E)`` by ``n_sub`` substeps of length ``h`` under commanded ``u``
+    ``(N, E)`` from times ``t0`` ``(E,)``; envs with ``active[e] == False`` are copied.
+    Returns ``(x_new (N, m, E), signals (N, 5, E))``, the signals being (ρ, ζ, d, Ω, u_applied)
+    at the start of the step."""
+    out_x = np.empty_like(x)
+    out_sig = np.empty((x.shape[0], 5, x.shape[2]))
+    fn = dispatch(_serial, _parallel, x.shape[2] // BLOCK >= 2)
+    fn(x, u, t0, h, n_sub, rk4, params, active, out_x, out_sig, params.time_exact)
+    return out_x, out_sig
 
 
 def warm_up() -> None:
     """Compile the kernel (cached on disk after the first run)."""
     e, n, m = 1, 1, 2
     z = np.zeros
-    control_step(
-        z((e, n, m)), z((e, n)), z(e), 0.001, 1, True,
-        z((n, m, 1), np.int64), z((n, m, 1, 3)), z((n, m, 1, 3)),
-        z((e, n, 1, 9)), z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)),
-        np.ones(e, bool), z((e, n, m)), z((e, n, 5)),
-    )  # fmt: skip
+    p = make_params(z((n, m, 1), np.int64), z((n, m, 1, 3)), z((n, m, 1, 3)), z((e, n, 1, 9)),
+                    z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)))  # fmt: skip
+    control_step(z((n, m, e)), z((n, e)), z(e), 0.001, 1, True, p, np.ones(e, bool))

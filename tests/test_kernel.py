@@ -1,0 +1,71 @@
+"""The vectorised kernel (structure of arrays, fast sin/cos) against the previous scalar kernel
+(tests/reference_kernel.py, libm sin/cos) on every preset, over a block boundary, with the
+Euler integrator and with a state far outside the fast sin/cos range."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import mas_envs
+from mas_envs.core import kernel
+from mas_envs.core.batched import BatchedCore
+from tests import reference_kernel as ref
+
+
+def _both(core: BatchedCore, x, u, t0, active, integrator="rk4"):
+    sc = core.scenario
+    rk4 = integrator == "rk4"
+    E, N, m = x.shape
+    out_ref, sig_ref = np.empty_like(x), np.empty((E, N, 5))
+    ref.control_step_serial(x, u, t0, sc.sim_dt, sc.substeps, rk4, core.codes, core.params,
+                            core.dist, core.gain, core.bias, core.chgain, core.inj, active,
+                            out_ref, sig_ref)  # fmt: skip
+    p = kernel.make_params(core.codes, core.params, core.dist, core.gain, core.bias, core.chgain,
+                           core.inj, sc.duration)  # fmt: skip
+    xs, sig = kernel.control_step(np.ascontiguousarray(x.transpose(1, 2, 0)),
+                                  np.ascontiguousarray(u.T), t0, sc.sim_dt, sc.substeps, rk4, p,
+                                  active)  # fmt: skip
+    return (out_ref, sig_ref), (xs.transpose(2, 0, 1), sig.transpose(2, 0, 1))
+
+
+@pytest.mark.parametrize("preset", mas_envs.list_scenarios())
+@pytest.mark.parametrize("n_env", [3, kernel.BLOCK + 5])  # one partial block; two blocks
+def test_new_kernel_equals_the_reference_kernel(preset, n_env):
+    sc = mas_envs.make_scenario(preset, random_init=True)
+    core = BatchedCore(sc, n_env)
+    core.reset(seeds=7)
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-3, 3, core.x.shape)
+    u = rng.uniform(-50, 50, (n_env, sc.n_agents))
+    t0 = rng.uniform(0, 19.9, n_env).round(2)  # control instants, around every window
+    t0[:2] = (10.0 - sc.control_dt, 10.0)  # a step ending exactly at an onset, one starting there
+    active = rng.random(n_env) < 0.9
+    (x_ref, s_ref), (x_new, s_new) = _both(core, x, u, t0, active)
+    np.testing.assert_allclose(x_new, x_ref, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(s_new, s_ref, rtol=1e-13, atol=1e-14)
+    np.testing.assert_array_equal(x_new[~active], x[~active])  # frozen envs are copied
+
+
+def test_euler_integrator_matches_too():
+    sc = mas_envs.make_scenario("severe-fault", integrator="euler")
+    core = BatchedCore(sc, 4)
+    core.reset(seeds=1)
+    rng = np.random.default_rng(1)
+    x, u = rng.uniform(-2, 2, core.x.shape), rng.uniform(-50, 50, (4, 4))
+    (x_ref, s_ref), (x_new, s_new) = _both(core, x, u, np.full(4, 4.99), np.ones(4, bool))
+    np.testing.assert_allclose(x_new, x_ref, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(s_new, s_ref, rtol=1e-13, atol=1e-14)
+
+
+def test_states_beyond_the_fast_range_fall_back_to_libm():
+    """A diverged state of 1e9 (sin argument 3e9, past FAST_RANGE): that block integrates with
+    libm, so it still equals the reference kernel — and the other envs are unaffected."""
+    sc = mas_envs.make_scenario("paper-fault-attack")
+    core = BatchedCore(sc, 3)
+    core.reset(seeds=0)
+    x = core.x.copy()
+    x[1, 2, 0] = 1e9
+    u = np.zeros((3, 4))
+    (x_ref, _), (x_new, _) = _both(core, x, u, np.zeros(3), np.ones(3, bool))
+    np.testing.assert_allclose(x_new, x_ref, rtol=1e-12)
