@@ -85,116 +85,127 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> Kerne
 
 
 # ------------------------------------------------------------------------------ right-hand side
-@nb.njit(**JIT)
-def _sin(a, exact):
-    return sin_checked(a) if exact else fsin(a)
+def _make_deriv(sin, cos):
+    """The right-hand side compiled with the given sin/cos: :func:`fsin` / :func:`fcos` (the
+    vectorised fast path) or libm-checked (the fallback). Built twice so that neither has a
+    branch on the choice inside its loops."""
 
+    @nb.njit(**JIT)
+    def plant_terms(p, i, k, xs, tc, n, out):
+        """``out[:n] += f_ik(x) + w_ik(t)`` for the block's envs (one pass per term)."""
+        for q in range(p.codes.shape[2]):
+            c = p.codes[i, k, q]
+            if c == 0:
+                continue
+            coef = p.terms[i, k, q, 0]
+            fr = p.terms[i, k, q, 1]
+            j = int(p.terms[i, k, q, 2])
+            xj = xs[j]
+            if c == 1:
+                for e in range(n):
+                    out[e] += coef * xj[e] * sin(fr * xj[e])
+            elif c == 2:
+                for e in range(n):
+                    out[e] += coef * xj[e] * cos(fr * xj[e])
+            elif c == 3:
+                for e in range(n):
+                    out[e] += coef * xj[e]
+            elif c == 4:
+                for e in range(n):
+                    out[e] += coef * sin(fr * xj[e])
+            elif c == 5:
+                for e in range(n):
+                    out[e] += coef * xj[e] * xj[e] * xj[e]
+            elif c == 6:
+                for e in range(n):
+                    out[e] += coef * math.tanh(fr * xj[e])
+        for q in range(p.dist.shape[2]):
+            a = p.dist[i, k, q, 0]
+            if a != 0.0:
+                w, ph = p.dist[i, k, q, 1], p.dist[i, k, q, 2]
+                for e in range(n):
+                    out[e] += a * sin(w * tc[e] + ph)
 
-@nb.njit(**JIT)
-def _cos(a, exact):
-    return cos_checked(a) if exact else fcos(a)
-
-
-@nb.njit(**JIT)
-def _plant_terms(p, i, k, xs, tc, e0, n, out, exact):  # noqa: ARG001 - e0: same signature
-    """``out[:n] += f_ik(x) + w_ik(t)`` for the block's envs (one pass per term)."""
-    for q in range(p.codes.shape[2]):
-        c = p.codes[i, k, q]
-        if c == 0:
-            continue
-        coef = p.terms[i, k, q, 0]
-        fr = p.terms[i, k, q, 1]
-        j = int(p.terms[i, k, q, 2])
-        if c == 1:
-            for e in range(n):
-                xj = xs[j, e]
-                out[e] += coef * xj * _sin(fr * xj, exact)
-        elif c == 2:
-            for e in range(n):
-                xj = xs[j, e]
-                out[e] += coef * xj * _cos(fr * xj, exact)
-        elif c == 3:
-            for e in range(n):
-                out[e] += coef * xs[j, e]
-        elif c == 4:
-            for e in range(n):
-                out[e] += coef * _sin(fr * xs[j, e], exact)
-        elif c == 5:
-            for e in range(n):
-                xj = xs[j, e]
-                out[e] += coef * xj * xj * xj
-        elif c == 6:
-            for e in range(n):
-                out[e] += coef * math.tanh(fr * xs[j, e])
-    for q in range(p.dist.shape[2]):
-        a = p.dist[i, k, q, 0]
-        if a != 0.0:
-            w, ph = p.dist[i, k, q, 1], p.dist[i, k, q, 2]
-            for e in range(n):
-                out[e] += a * _sin(w * tc[e] + ph, exact)
-
-
-@nb.njit(**JIT)
-def _actuator(p, i, x1, tc, tw, e0, n, rho, zeta, d, om, exact):
-    """ρ_i, ζ_i (eq. 2.4) and d_i, Ω_i (eq. 2.3) of the block's envs at stage time ``tc``
-    (windows tested at ``tw``), into ``rho``, ``zeta``, ``d``, ``om``."""
-    g, b, cg, inj = p.gain, p.bias, p.chgain, p.inj
-    for e in range(n):
-        rho[e] = 1.0
-        zeta[e] = 0.0
-        d[e] = 1.0
-        om[e] = 0.0
-    for q in range(g.shape[1]):
+    @nb.njit(**JIT)
+    def actuator(p, i, x1, tc, tw, e0, n, rho, zeta, d, om):
+        """ρ_i, ζ_i (eq. 2.4) and d_i, Ω_i (eq. 2.3) of the block's envs at stage time ``tc``
+        (windows tested at ``tw``)."""
         for e in range(n):
-            ee = e0 + e
-            t = tc[e]
-            v = g[i, q, 0, ee] + g[i, q, 5, ee] * (t - g[i, q, 7, ee])
-            v += g[i, q, 1, ee] * _sin(
-                g[i, q, 2, ee] * x1[e] + g[i, q, 3, ee] * t + g[i, q, 4, ee], exact
+            rho[e] = 1.0
+            zeta[e] = 0.0
+            d[e] = 1.0
+            om[e] = 0.0
+        for q in range(p.gain.shape[1]):
+            g = p.gain[i, q]  # (9, E) rows
+            base, amp, wx, wt, ph, rate, floor, on, off = (
+                g[0],
+                g[1],
+                g[2],
+                g[3],
+                g[4],
+                g[5],
+                g[6],
+                g[7],
+                g[8],
             )
-            v = max(g[i, q, 6, ee], v)
-            inside = (g[i, q, 7, ee] <= tw[e]) & (tw[e] < g[i, q, 8, ee])
-            rho[e] *= v if inside else 1.0
-    for q in range(b.shape[1]):
+            for e in range(n):
+                ee = e0 + e
+                t = tc[e]
+                v = base[ee] + rate[ee] * (t - on[ee])
+                v += amp[ee] * sin(wx[ee] * x1[e] + wt[ee] * t + ph[ee])
+                v = max(floor[ee], v)
+                inside = (on[ee] <= tw[e]) & (tw[e] < off[ee])
+                rho[e] *= v if inside else 1.0
+        for q in range(p.bias.shape[1]):
+            b = p.bias[i, q]
+            off0, amp, w, ph, on, off = b[0], b[1], b[2], b[3], b[4], b[5]
+            for e in range(n):
+                ee = e0 + e
+                z = amp[ee] * cos(w[ee] * tc[e] + ph[ee])
+                inside = (on[ee] <= tw[e]) & (tw[e] < off[ee])
+                zeta[e] += off0[ee] if inside else 0.0
+                zeta[e] += z if inside else 0.0
+        for q in range(p.chgain.shape[1]):
+            cg = p.chgain[i, q]
+            out_v, in_v, on, off = cg[0], cg[1], cg[2], cg[3]
+            for e in range(n):
+                ee = e0 + e
+                inside = (on[ee] <= tw[e]) & (tw[e] < off[ee])
+                d[e] *= in_v[ee] if inside else out_v[ee]
+        for q in range(p.inj.shape[1]):
+            ij = p.inj[i, q]
+            amp, fr, cx, ph, on, off = ij[0], ij[1], ij[2], ij[3], ij[4], ij[5]
+            for e in range(n):
+                ee = e0 + e
+                w = amp[ee] * sin(fr[ee] * tc[e] + cx[ee] * x1[e] + ph[ee])
+                inside = (on[ee] <= tw[e]) & (tw[e] < off[ee])
+                om[e] += w if inside else 0.0
+
+    @nb.njit(**JIT)
+    def deriv(p, i, xs, tc, tw, e0, n, u, kk, sc):
+        """``kk[k, :n]`` = ẋ_ik for the block (eq. 2.1 with the actuator path of eq.
+        2.3-2.4); ``sc`` ``(5, n)`` scratch receives (ρ, ζ, d, Ω) and the plant terms."""
+        m = xs.shape[0]
+        fs = sc[4]
+        for k in range(m):
+            for e in range(n):
+                fs[e] = 0.0
+            plant_terms(p, i, k, xs, tc, n, fs)
+            if k < m - 1:
+                for e in range(n):
+                    kk[k, e] = xs[k + 1, e] + fs[e]
+            else:
+                for e in range(n):
+                    kk[k, e] = fs[e]
+        actuator(p, i, xs[0], tc, tw, e0, n, sc[0], sc[1], sc[2], sc[3])
         for e in range(n):
-            ee = e0 + e
-            z = b[i, q, 1, ee] * _cos(b[i, q, 2, ee] * tc[e] + b[i, q, 3, ee], exact)
-            inside = (b[i, q, 4, ee] <= tw[e]) & (tw[e] < b[i, q, 5, ee])
-            zeta[e] += b[i, q, 0, ee] if inside else 0.0
-            zeta[e] += z if inside else 0.0
-    for q in range(cg.shape[1]):
-        for e in range(n):
-            ee = e0 + e
-            inside = (cg[i, q, 2, ee] <= tw[e]) & (tw[e] < cg[i, q, 3, ee])
-            d[e] *= cg[i, q, 1, ee] if inside else cg[i, q, 0, ee]
-    for q in range(inj.shape[1]):
-        for e in range(n):
-            ee = e0 + e
-            arg = inj[i, q, 1, ee] * tc[e] + inj[i, q, 2, ee] * x1[e] + inj[i, q, 3, ee]
-            w = inj[i, q, 0, ee] * _sin(arg, exact)
-            inside = (inj[i, q, 4, ee] <= tw[e]) & (tw[e] < inj[i, q, 5, ee])
-            om[e] += w if inside else 0.0
+            kk[m - 1, e] += sc[0, e] * (sc[2, e] * u[e] + sc[3, e]) + sc[1, e]
+
+    return deriv
 
 
-@nb.njit(**JIT)
-def _deriv(p, i, xs, tc, tw, e0, n, u, kk, sc, exact):
-    """``kk[k, :n]`` = ẋ_ik for the block (eq. 2.1 with the actuator path of eq. 2.3-2.4);
-    ``sc`` ``(5, n)`` scratch receives (ρ, ζ, d, Ω) and the plant terms."""
-    m = xs.shape[0]
-    fs = sc[4]
-    for k in range(m):
-        for e in range(n):
-            fs[e] = 0.0
-        _plant_terms(p, i, k, xs, tc, e0, n, fs, exact)
-        if k < m - 1:
-            for e in range(n):
-                kk[k, e] = xs[k + 1, e] + fs[e]
-        else:
-            for e in range(n):
-                kk[k, e] = fs[e]
-    _actuator(p, i, xs[0], tc, tw, e0, n, sc[0], sc[1], sc[2], sc[3], exact)
-    for e in range(n):
-        kk[m - 1, e] += sc[0, e] * (sc[2, e] * u[e] + sc[3, e]) + sc[1, e]
+_deriv_fast = _make_deriv(fsin, fcos)
+_deriv_exact = _make_deriv(sin_checked, cos_checked)
 
 
 # ------------------------------------------------------------------------------ one block
@@ -233,7 +244,10 @@ def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exac
                 for stage in range(4):
                     for e in range(n):
                         tc[e] = (t0[e0 + e] + s * h) + h * _C[stage]
-                    _deriv(p, i, tmp, tc, tw, e0, n, ub, kk, sc, exact)
+                    if exact:
+                        _deriv_exact(p, i, tmp, tc, tw, e0, n, ub, kk, sc)
+                    else:
+                        _deriv_fast(p, i, tmp, tc, tw, e0, n, ub, kk, sc)
                     if s == 0 and stage == 0:
                         _signals(out_sig, i, e0, n, sc, ub)
                     nxt = h * _A[stage] if stage < 3 else 0.0
@@ -248,7 +262,10 @@ def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exac
             else:
                 for e in range(n):
                     tc[e] = t0[e0 + e] + s * h
-                _deriv(p, i, xs, tc, tw, e0, n, ub, kk, sc, exact)
+                if exact:
+                    _deriv_exact(p, i, xs, tc, tw, e0, n, ub, kk, sc)
+                else:
+                    _deriv_fast(p, i, xs, tc, tw, e0, n, ub, kk, sc)
                 if s == 0:
                     _signals(out_sig, i, e0, n, sc, ub)
                 for k in range(m):
