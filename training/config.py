@@ -40,10 +40,10 @@ ALGOS = _LazyAlgos()
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {"timesteps": 2_000_000, "n_envs": 32, "batch_size": 2048, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 200_000},
-    "sac": {"timesteps": 300_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 5_000, "eval_freq": 50_000},
-    "td3": {"timesteps": 300_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 5_000, "eval_freq": 50_000},
+    "sac": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 0, "eval_freq": 25_000},
+    "td3": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 5_000, "eval_freq": 25_000},
 }  # fmt: skip
 
 
@@ -80,8 +80,8 @@ class TrainConfig:
         gae_lambda, ent_coef, clip_range.
     SAC / TD3: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
         gradient_steps, tau, gamma, action_noise (TD3 Gaussian σ), init_ent_coef (SAC's
-        automatically tuned entropy coefficient starts here; SB3's default 1.0 makes the
-        entropy bonus dwarf a tracking reward of ~0.1 per decision, and the policy saturates).
+        automatically tuned entropy coefficient starts here; SB3's 1.0 — starting at 0.01 was
+        measured worse, docs/experiments.md).
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
         initial states when ``eval_random_init``) for ``eval_seeds`` seeds (1000, 1001, …);
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,
@@ -122,7 +122,7 @@ class TrainConfig:
     gradient_steps: int = 4
     tau: float = 0.005
     action_noise: float = 0.1
-    init_ent_coef: float = 0.01
+    init_ent_coef: float = 1.0
     eval_freq: int | None = None
     eval_seeds: int = 4
     eval_scenario: str = "paper-fault-attack"
