@@ -173,23 +173,7 @@ class BatchedCore:
         u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
         live = self._active if advance is None else self._active & advance
         t0 = self.steps * sc.control_dt
-        if self._kparams is None:
-            self._kparams = kernel.make_params(
-                self.codes,
-                self.params,
-                self.dist,
-                self.gain,
-                self.bias,
-                self.chgain,
-                self.inj,
-                t_max=sc.duration + sc.control_dt,
-            )
-        xs, sigs = kernel.control_step(
-            np.ascontiguousarray(self.x.transpose(1, 2, 0)), np.ascontiguousarray(u.T), t0,
-            sc.sim_dt, sc.substeps, sc.integrator == "rk4", self._kparams, live,
-        )  # fmt: skip
-        x_new = xs.transpose(2, 0, 1).copy()
-        sig = sigs.transpose(2, 0, 1).copy()
+        x_new, sig = self._integrate(u, t0, live)
         self.x = x_new
         self.steps += live
         t = self.steps * sc.control_dt
@@ -234,6 +218,21 @@ class BatchedCore:
             running &= ~(nxt.terminated | nxt.truncated)
         res.reward = reward
         return res
+
+    def _integrate(self, u: np.ndarray, t0: np.ndarray, live: np.ndarray):
+        """``(x_new (E, N, m), signals (E, N, 5))`` after one control step (the kernel; a
+        reference integrator can override this to check the kernel, benchmarks/accuracy.py)."""
+        sc = self.scenario
+        if self._kparams is None:
+            self._kparams = kernel.make_params(
+                self.codes, self.params, self.dist, self.gain, self.bias, self.chgain, self.inj,
+                t_max=sc.duration + sc.control_dt,
+            )  # fmt: skip
+        xs, sigs = kernel.control_step(
+            np.ascontiguousarray(self.x.transpose(1, 2, 0)), np.ascontiguousarray(u.T), t0,
+            sc.sim_dt, sc.substeps, sc.integrator == "rk4", self._kparams, live,
+        )  # fmt: skip
+        return xs.transpose(2, 0, 1).copy(), sigs.transpose(2, 0, 1).copy()
 
     # ------------------------------------------------------------------ observation
     def reference(self, t: np.ndarray | None = None) -> np.ndarray:

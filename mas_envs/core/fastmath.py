@@ -12,8 +12,10 @@ compiles to SIMD code (about 3 ns per element):
 
 Error: at most a few units in the last place against libm for ``|x| <= FAST_RANGE`` (tested in
 ``tests/test_fastmath.py`` against ``math.sin`` / ``math.cos``). Beyond ``FAST_RANGE`` the
-reduction loses accuracy, so the functions fall back to libm there (a branch that the plant's
-arguments — states within ``x_limit``, times within the episode — never take in practice).
+reduction loses accuracy: ``sin_checked`` / ``cos_checked`` fall back to libm there (and for
+NaN / inf). The kernel uses the branch-free versions in its loops and switches a whole block to
+the checked ones when a state argument leaves the range (a state that has already diverged by
+orders of magnitude) or a scenario's time arguments could.
 """
 
 from __future__ import annotations
@@ -73,7 +75,8 @@ def _kcos(r):
 
 @nb.njit(**_JIT)
 def fsin(x):
-    """sin(x) for ``|x| <= FAST_RANGE``, branch-free (vectorisable); NaN for NaN and ±inf."""
+    """sin(x) for ``|x| <= FAST_RANGE``, branch-free (vectorisable); undefined beyond it and
+    for NaN / ±inf (use :func:`sin_checked` there)."""
     r, q = _reduce(x)
     s, c = _ksin(r), _kcos(r)
     v = c if q & 1 else s
@@ -82,7 +85,8 @@ def fsin(x):
 
 @nb.njit(**_JIT)
 def fcos(x):
-    """cos(x) for ``|x| <= FAST_RANGE``, branch-free (vectorisable); NaN for NaN and ±inf."""
+    """cos(x) for ``|x| <= FAST_RANGE``, branch-free (vectorisable); undefined beyond it and
+    for NaN / ±inf (use :func:`cos_checked` there)."""
     r, q = _reduce(x)
     s, c = _ksin(r), _kcos(r)
     v = s if q & 1 else c
