@@ -87,7 +87,7 @@ class ScipyCore(BatchedCore):
                 continue
             shape = self.x[e].shape
 
-            def fun(t, y, e=e):
+            def fun(t, y, e=e, shape=shape):
                 return rhs_numpy(self, e, y.reshape(shape), u[e], t)[0].ravel()
 
             sol = solve_ivp(fun, (t0[e], t0[e] + sc.control_dt), self.x[e].ravel(), **TIGHT)
