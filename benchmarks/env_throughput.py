@@ -13,7 +13,12 @@ Measured:
   pre-generated sampled actions, the same loop as ``parallel_env`` (skipped when mpe2 does
   not import).
 
-Targets: ParallelEnv >= 5x mpe2, batched >= 5e6 agent-steps/s at E = 4096.
+* ``vmas``: VMAS ``simple_spread`` (N = 3, continuous) at E = 4096 on the CPU with 1 and 2
+  torch threads, random actions (``pip install -e ".[bench]"``; skipped with a message when
+  vmas does not import).
+
+Targets: ParallelEnv >= 10x mpe2, batched >= 5e6 agent-steps/s at E = 4096 and >= 1e6 at
+E = 64.
 
 Usage: ``python benchmarks/env_throughput.py [--quick] [--json PATH]``.
 """
@@ -29,8 +34,9 @@ import time
 import numpy as np
 
 BATCH_SIZES = (1, 64, 1024, 4096)
-TARGET_PARALLEL_VS_MPE2 = 5.0
+TARGET_PARALLEL_VS_MPE2 = 10.0
 TARGET_BATCHED_4096 = 5e6
+TARGET_BATCHED_64 = 1e6
 
 
 def bench_parallel_env(steps: int, scenario: str = "paper-fault-attack") -> float:
@@ -74,6 +80,31 @@ def bench_mpe2(steps: int) -> float | None:
     dt = time.perf_counter() - t0
     env.close()
     return steps * len(agents) / dt
+
+
+def bench_vmas(n_envs: int, threads: int, min_seconds: float) -> float | None:
+    """VMAS simple_spread agent-steps/s, or None when vmas is not installed."""
+    try:
+        import torch
+        import vmas
+    except Exception:  # noqa: BLE001 - any import failure means "not available"
+        return None
+    old = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        env = vmas.make_env("simple_spread", num_envs=n_envs, device="cpu", continuous_actions=True,
+                            n_agents=3, seed=0)  # fmt: skip
+        env.reset()
+        acts = [torch.rand(n_envs, 2) * 2 - 1 for _ in env.agents]
+        for _ in range(3):
+            env.step(acts)
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < min_seconds:
+            env.step(acts)
+            n += 1
+        return n * n_envs * len(env.agents) / (time.perf_counter() - t0)
+    finally:
+        torch.set_num_threads(old)
 
 
 def bench_batched(n_envs: int, min_seconds: float, scenario: str = "paper-fault-attack"):
@@ -126,12 +157,18 @@ def main(argv: list[str] | None = None) -> dict:
         batched[str(e)] = rate
         detail[e] = (n, resets)
 
+    vmas_rates = {t: bench_vmas(4096, t, seconds) for t in (1, 2)}
+    if vmas_rates[1] is None:
+        print("vmas not installed (pip install -e '.[bench]'): skipping the VMAS rows")
     rows = [("mas_envs ParallelEnv (paper-fault-attack)", par, "")]
     if mpe is not None:
         rows.append(("mpe2 simple_spread_v4 (N=3, continuous)", mpe, ""))
     for e in BATCH_SIZES:
         n, resets = detail[e]
         rows.append((f"BatchedCore E={e} ({n} steps, {resets} env resets)", batched[str(e)], ""))
+    for t, rate in vmas_rates.items():
+        if rate is not None:
+            rows.append((f"VMAS simple_spread E=4096, {t} torch thread(s)", rate, ""))
 
     print(
         f"# env throughput, agent-steps/s  (cpus={os.cpu_count()}, "
@@ -153,7 +190,7 @@ def main(argv: list[str] | None = None) -> dict:
             f"-> {'MET' if ok else 'NOT MET'}"
         )
     else:
-        print("  ParallelEnv >= 5x mpe2: mpe2 not importable -> not measured")
+        print("  ParallelEnv >= 10x mpe2: mpe2 not importable -> not measured")
     b = batched["4096"]
     ok = b >= TARGET_BATCHED_4096
     print(
@@ -161,7 +198,11 @@ def main(argv: list[str] | None = None) -> dict:
         f"-> {'MET' if ok else 'NOT MET'}"
     )
 
-    result = {"parallel_env": par, "batched": batched, "mpe2": mpe}
+    b64 = batched["64"]
+    print(f"  batched >= {TARGET_BATCHED_64:.0e} at E=64: {b64:.3e}  "
+          f"-> {'MET' if b64 >= TARGET_BATCHED_64 else 'NOT MET'}")  # fmt: skip
+    result = {"parallel_env": par, "batched": batched, "mpe2": mpe,
+              "vmas_simple_spread_4096": {str(t): r for t, r in vmas_rates.items()}}  # fmt: skip
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=2)
