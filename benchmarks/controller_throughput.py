@@ -49,13 +49,13 @@ def _rollout_seconds(policy: str, scenario, seeds) -> float:
 def warm_up(names: list[str]) -> float:
     """Compile (or load from cache) the serial and parallel builds the runs will use."""
     import mas_envs
-    from controllers import _kernels
+    from mas_envs.core import jit
 
     short = mas_envs.make_scenario("paper-fault-attack", duration=0.02)
     t0 = time.perf_counter()
     for name in ["zero", *names]:
         _rollout_seconds(name, short, [0])
-        _rollout_seconds(name, short, max(_kernels.PARALLEL_MIN_ENVS, 16))
+        _rollout_seconds(name, short, max(jit.PARALLEL_MIN_ENVS, 16))
     return time.perf_counter() - t0
 
 
@@ -93,8 +93,7 @@ def _compile_child() -> None:
     import mas_envs  # noqa: F401  (imports the env kernel module)
 
     out["import_s"] = time.perf_counter() - t0
-    from controllers import _kernels
-    from mas_envs.core import kernel
+    from mas_envs.core import jit, kernel
 
     t0 = time.perf_counter()
     kernel.warm_up()
@@ -105,7 +104,7 @@ def _compile_child() -> None:
     obs = core.reset(seeds=[0, 1])
     for name, key in (("adaptive-fuzzy", "adaptive_fuzzy"), ("smc-paper", "smc_paper")):
         for build, threshold in (("serial", 10**9), ("parallel", 1)):
-            _kernels.PARALLEL_MIN_ENVS = threshold
+            jit.PARALLEL_MIN_ENVS = threshold
             ctl = controllers.make(name, core)
             t0 = time.perf_counter()
             ctl.act_batch(obs)

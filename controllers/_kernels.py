@@ -25,13 +25,12 @@ import math
 import numba as nb
 import numpy as np
 
-_JIT = dict(cache=True, nogil=True, error_model="numpy")
+from mas_envs.core.jit import JIT as _JIT  # one set of numba settings for every kernel
+from mas_envs.core.jit import dispatch  # noqa: F401 - the one serial/parallel rule
 
-#: batches with at least this many envs use the parallel builds. The law costs ~1-1.5 µs per
-#: follower, so smaller batches cannot amortise a parallel launch: measured on a 2-core box,
-#: the parallel build halves the time at E >= 16 when the cores are free, but under load with
-#: numba's OpenMP layer (workers spin between regions) one launch can wait ~9 ms.
-PARALLEL_MIN_ENVS = 256
+# The parallel builds run for batches of at least mas_envs.core.jit.PARALLEL_MIN_ENVS envs.
+# The law costs ~1-1.5 µs per follower, so smaller batches cannot amortise a parallel launch
+# (under load with numba's OpenMP layer one launch can wait ~9 ms).
 
 # Adaptive fuzzy: float parameters ``prm`` (AF_*), int parameters ``iprm`` = (offset of
 # x_measured, of ref, of error_measured in the observation, flag bits, m, then the m + 1

@@ -211,10 +211,8 @@ class AdaptiveFuzzyController(StateRowPolicy):
             self._graph_terms(obs)
         if self._nussbaum is not None:
             self._aux[..., _k.AUX_NUSS] = self._nussbaum(self.kappa)
-        fn = (
-            _k.adaptive_fuzzy_step_parallel
-            if obs.shape[0] >= _k.PARALLEL_MIN_ENVS
-            else _k.adaptive_fuzzy_step_serial
+        fn = _k.dispatch(
+            _k.adaptive_fuzzy_step_serial, _k.adaptive_fuzzy_step_parallel, obs.shape[0]
         )
         _k.check_finite(
             fn(obs, self._fresh, self._S, self._aux, self._centres, self._prm, self._iprm),

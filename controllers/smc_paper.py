@@ -86,11 +86,7 @@ class SMCPaperController(StateRowPolicy):
         """Advance the law one step (compiled, :mod:`controllers._kernels`, state updated in
         place)."""
         obs = _k.kernel_obs(obs)
-        fn = (
-            _k.smc_paper_step_parallel
-            if obs.shape[0] >= _k.PARALLEL_MIN_ENVS
-            else _k.smc_paper_step_serial
-        )
+        fn = _k.dispatch(_k.smc_paper_step_serial, _k.smc_paper_step_parallel, obs.shape[0])
         _k.check_finite(fn(obs, self._S, self._centres, self._prm, self._iprm), self.name)
 
     @property

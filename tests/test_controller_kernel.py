@@ -15,6 +15,7 @@ import mas_envs
 from controllers import _kernels as K
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import DEFAULT_KAPPA_BOUND
+from mas_envs.core import jit
 from training.rollout import rollout
 
 PAPER = tuple(float(c) for c in range(-5, 6))
@@ -234,7 +235,7 @@ def test_serial_and_parallel_builds_identical(name, preset, monkeypatch):
     obs = _random_obs(core, 8, np.random.default_rng(5))
     runs = []
     for threshold in (10**9, 1):  # serial build, then parallel build
-        monkeypatch.setattr(K, "PARALLEL_MIN_ENVS", threshold)
+        monkeypatch.setattr(jit, "PARALLEL_MIN_ENVS", threshold)
         ctl = controllers.make(name, core)
         acts = [ctl.act_batch(o) for o in obs]
         runs.append((np.array(acts), ctl._S.copy()))
@@ -247,9 +248,9 @@ def test_serial_and_parallel_builds_identical(name, preset, monkeypatch):
 def test_batched_equals_one_env_at_a_time(name, parallel, monkeypatch):
     sc = mas_envs.make_scenario("paper-fault-attack", duration=1.5, random_init=True)
     seeds = [0, 1, 2, 3, 4]
-    monkeypatch.setattr(K, "PARALLEL_MIN_ENVS", 1 if parallel else 10**9)
+    monkeypatch.setattr(jit, "PARALLEL_MIN_ENVS", 1 if parallel else 10**9)
     batch = rollout(name, sc, seeds)
-    monkeypatch.setattr(K, "PARALLEL_MIN_ENVS", 10**9)
+    monkeypatch.setattr(jit, "PARALLEL_MIN_ENVS", 10**9)
     for j, seed in enumerate(seeds):
         one = rollout(name, sc, [seed])
         np.testing.assert_array_equal(batch.u_commanded[j], one.u_commanded[0])

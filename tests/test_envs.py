@@ -206,14 +206,19 @@ def test_deception_window_paper_fault_attack():
     assert max_dev > 1e-3  # the attack is visible
 
 
-def test_deception_active_at_t_equal_18():
+def test_deception_window_is_half_open_like_every_window():
+    """The one window rule (windowed.in_window): the reading at t = 17.9 is deceived, the one at
+    t = 18.0 = end is not (the paper's 10 <= t <= 18 on the sampled grid)."""
     env = parallel_env("paper-fault-attack", control_dt=0.1)
     env.reset(seed=0)
-    for _ in range(180):
+    seen = {}
+    for _ in range(181):
         _, _, _, _, infos = env.step(const_actions(env, 0.0))
-    t = infos[AGENTS[0]]["time"]
-    assert t == pytest.approx(18.0)
-    assert infos[AGENTS[0]]["sensor_gain"][0] == pytest.approx(0.1 * math.sin(t) * math.cos(2 * t))
+        seen[round(infos[AGENTS[0]]["time"], 6)] = infos[AGENTS[0]]["sensor_gain"][0]
+    t = 17.9
+    assert seen[17.9] == pytest.approx(0.1 * math.sin(t) * math.cos(2 * t))
+    assert seen[10.0] != 0.0 and seen[9.9] == 0.0
+    assert seen[18.0] == 0.0
 
 
 def test_info_content_paper_fault_attack():

@@ -366,3 +366,14 @@ def test_from_dict_of_non_mapping_and_bad_yaml():
         Scenario.from_dict(["control_dt", 0.1])  # type: ignore[arg-type]
     with pytest.raises(ScenarioError, match="mapping"):
         Scenario.from_yaml("- 1\n- 2\n")
+
+
+def test_the_term_table_is_what_the_docs_list():
+    """docs/model.md §1 lists every plant-term kind of TERM_KINDS with its code and formula."""
+    from pathlib import Path
+
+    from mas_envs.core.plant import TERM_KINDS
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text()
+    for kind, (code, formula, _) in TERM_KINDS.items():
+        assert f"| `{kind}` | {code} | `{formula}` |" in doc, kind

@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from mas_envs.config._data import ScenarioError, check_finite, check_range, register
-from mas_envs.core.windowed import Windowed
+from mas_envs.core.windowed import Windowed, in_window, in_window_jit
 
 SENSOR_GENERIC = ("additive", "amp", "w1", "phase", "w2", "offset", "state_mask", "onset", "end")
 CHANNEL_GAIN_GENERIC = ("outside", "inside", "onset", "end")
@@ -287,7 +287,7 @@ def _sensor_kernel(rows, t, m, gamma, inj):
                 inj[e, i, k] = 0.0
             for q in range(n_terms):
                 r = rows[e, i, q]
-                if not (r[7] <= t[e] <= r[8]):  # closed window: paper's 10 <= t <= 18
+                if not in_window_jit(r[7], r[8], t[e]):  # the one window rule (windowed.py)
                     continue
                 val = r[5]
                 if r[1] != 0.0:
@@ -315,4 +315,4 @@ def sensor_signals(rows: np.ndarray, t: np.ndarray, m: int) -> tuple[np.ndarray,
 def dos_blocked(intervals: np.ndarray, t: np.ndarray) -> np.ndarray:
     """``(E, G)`` True where a DoS interval covers ``t`` ``(E,)``."""
     tt = t[:, None, None]
-    return np.any((intervals[..., 0] <= tt) & (tt < intervals[..., 1]), axis=-1)
+    return np.any(in_window(intervals[..., 0], intervals[..., 1], tt), axis=-1)

@@ -157,19 +157,3 @@ class FaultConfig:
 
     gain: tuple[GainFault, ...] = ()
     bias: tuple[BiasFault, ...] = ()
-
-
-def gain_value(rows: np.ndarray, x1: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """numpy twin of the kernel's ρ: ``rows`` ``(..., K, 9)``, ``x1`` and ``t`` ``(...)``."""
-    base, amp, sc, fr, ph, rate, floor, on, end = np.moveaxis(rows, -1, 0)
-    x1, t = x1[..., None], t[..., None]
-    val = np.maximum(floor, base + amp * np.sin(sc * x1 + fr * t + ph) + rate * (t - on))
-    return np.prod(np.where((t >= on) & (t < end), val, 1.0), axis=-1)
-
-
-def bias_value(rows: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """numpy twin of the kernel's ζ: ``rows`` ``(..., K, 6)``, ``t`` ``(...)``."""
-    off, amp, fr, ph, on, end = np.moveaxis(rows, -1, 0)
-    t = t[..., None]
-    val = off + amp * np.cos(fr * t + ph)
-    return np.sum(np.where((t >= on) & (t < end), val, 0.0), axis=-1)

@@ -11,7 +11,15 @@ from collections.abc import Callable
 
 JIT = dict(cache=True, nogil=True, error_model="numpy")
 
+#: batches of at least this many envs run the threaded builds (env kernel and controllers):
+#: two blocks of the env kernel (mas_envs.core.kernel.BLOCK = 256); below it a thread launch
+#: costs more than it saves on these 2-core machines
+PARALLEL_MIN_ENVS = 512
 
-def dispatch(serial: Callable, parallel: Callable, large: bool) -> Callable:
-    """``parallel`` for a large batch (as the caller measures it), else ``serial``."""
-    return parallel if large else serial
+
+def dispatch(serial: Callable, parallel: Callable, n_envs: int) -> Callable:
+    """``parallel`` for a batch of at least :data:`PARALLEL_MIN_ENVS` envs, else ``serial``
+    (read at call time, so a test or benchmark can move the threshold)."""
+    import mas_envs.core.jit as self
+
+    return parallel if n_envs >= self.PARALLEL_MIN_ENVS else serial

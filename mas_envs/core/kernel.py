@@ -8,7 +8,7 @@ Implements the signal path of docs/model.md §2, steps 4-6, per follower i and s
 
 with the commanded ``u_i`` held over the control step (zero-order hold) and ρ, ζ, d, Ω, w
 evaluated at every RK4 stage (or Euler substep). Windows (fault / attack onset and end) follow
-the one rule of :func:`mas_envs.core.windowed.in_window`, tested at the midpoint of each substep.
+the one rule, :func:`mas_envs.core.windowed.in_window`, tested at the midpoint of each substep.
 
 Layout (structure of arrays, env axis last and innermost): states ``(N, m, E)``, per-env
 parameter rows ``(N, K, width, E)``. Every loop over envs is branch-free — the term kind, the
@@ -29,6 +29,16 @@ import numpy as np
 
 from mas_envs.core.fastmath import FAST_RANGE, cos_checked, fcos, fsin, sin_checked
 from mas_envs.core.jit import JIT, dispatch
+from mas_envs.core.plant import (
+    CODE_CUBIC,
+    CODE_LINEAR,
+    CODE_SIN,
+    CODE_TANH,
+    CODE_X_COS,
+    CODE_X_SIN,
+    TRIG_CODES,
+)
+from mas_envs.core.windowed import in_window_jit as in_window
 
 #: envs per block (scratch arrays of a block stay in L1/L2)
 BLOCK = 256
@@ -73,7 +83,7 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> Kerne
     t_args = [(dist[..., 1], dist[..., 2]), (gain[..., 3], gain[..., 4]),
               (bias[..., 2], bias[..., 3]), (inj[..., 1], inj[..., 3])]  # fmt: skip
     reach = max((float(np.max(np.abs(f) * t_max + np.abs(ph), initial=0.0)) for f, ph in t_args))
-    trig = np.isin(codes, (1, 2, 4, 6))
+    trig = np.isin(codes, TRIG_CODES)
     x_scale = float(np.max(np.abs(terms[..., 1]) * trig, initial=1.0))
     x_scale = max(x_scale, float(np.max(np.abs(gain[..., 2]), initial=0.0)))
     x_scale = max(x_scale, float(np.max(np.abs(inj[..., 2]), initial=0.0)), 1.0)
@@ -101,22 +111,22 @@ def _make_deriv(sin, cos):
             fr = p.terms[i, k, q, 1]
             j = int(p.terms[i, k, q, 2])
             xj = xs[j]
-            if c == 1:
+            if c == CODE_X_SIN:
                 for e in range(n):
                     out[e] += coef * xj[e] * sin(fr * xj[e])
-            elif c == 2:
+            elif c == CODE_X_COS:
                 for e in range(n):
                     out[e] += coef * xj[e] * cos(fr * xj[e])
-            elif c == 3:
+            elif c == CODE_LINEAR:
                 for e in range(n):
                     out[e] += coef * xj[e]
-            elif c == 4:
+            elif c == CODE_SIN:
                 for e in range(n):
                     out[e] += coef * sin(fr * xj[e])
-            elif c == 5:
+            elif c == CODE_CUBIC:
                 for e in range(n):
                     out[e] += coef * xj[e] * xj[e] * xj[e]
-            elif c == 6:
+            elif c == CODE_TANH:
                 for e in range(n):
                     out[e] += coef * math.tanh(fr * xj[e])
         for q in range(p.dist.shape[2]):
@@ -154,7 +164,7 @@ def _make_deriv(sin, cos):
                 v = base[ee] + rate[ee] * (t - on[ee])
                 v += amp[ee] * sin(wx[ee] * x1[e] + wt[ee] * t + ph[ee])
                 v = max(floor[ee], v)
-                inside = (on[ee] <= tw[e]) & (tw[e] < off[ee])
+                inside = in_window(on[ee], off[ee], tw[e])
                 rho[e] *= v if inside else 1.0
         for q in range(p.bias.shape[1]):
             b = p.bias[i, q]
@@ -162,7 +172,7 @@ def _make_deriv(sin, cos):
             for e in range(n):
                 ee = e0 + e
                 z = amp[ee] * cos(w[ee] * tc[e] + ph[ee])
-                inside = (on[ee] <= tw[e]) & (tw[e] < off[ee])
+                inside = in_window(on[ee], off[ee], tw[e])
                 zeta[e] += off0[ee] if inside else 0.0
                 zeta[e] += z if inside else 0.0
         for q in range(p.chgain.shape[1]):
@@ -170,7 +180,7 @@ def _make_deriv(sin, cos):
             out_v, in_v, on, off = cg[0], cg[1], cg[2], cg[3]
             for e in range(n):
                 ee = e0 + e
-                inside = (on[ee] <= tw[e]) & (tw[e] < off[ee])
+                inside = in_window(on[ee], off[ee], tw[e])
                 d[e] *= in_v[ee] if inside else out_v[ee]
         for q in range(p.inj.shape[1]):
             ij = p.inj[i, q]
@@ -178,7 +188,7 @@ def _make_deriv(sin, cos):
             for e in range(n):
                 ee = e0 + e
                 w = amp[ee] * sin(fr[ee] * tc[e] + cx[ee] * x1[e] + ph[ee])
-                inside = (on[ee] <= tw[e]) & (tw[e] < off[ee])
+                inside = in_window(on[ee], off[ee], tw[e])
                 om[e] += w if inside else 0.0
 
     @nb.njit(**JIT)
@@ -315,7 +325,7 @@ def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
     at the start of the step."""
     out_x = np.empty_like(x)
     out_sig = np.empty((x.shape[0], 5, x.shape[2]))
-    fn = dispatch(_serial, _parallel, x.shape[2] // BLOCK >= 2)
+    fn = dispatch(_serial, _parallel, x.shape[2])
     fn(x, u, t0, h, n_sub, rk4, params, active, out_x, out_sig, params.time_exact)
     return out_x, out_sig
 

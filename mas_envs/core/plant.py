@@ -18,16 +18,22 @@ import numpy as np
 
 from mas_envs.config._data import check_choice, check_finite, check_range
 
-#: term kind -> integer code used by the kernel (0 means "no term")
-TERM_CODES = {"x_sin": 1, "x_cos": 2, "linear": 3, "sin": 4, "cubic": 5, "tanh": 6}
-TERM_FORMULAS = {
-    "x_sin": "coef * x_j * sin(freq * x_j)",
-    "x_cos": "coef * x_j * cos(freq * x_j)",
-    "linear": "coef * x_j",
-    "sin": "coef * sin(freq * x_j)",
-    "cubic": "coef * x_j**3",
-    "tanh": "coef * tanh(freq * x_j)",
+#: THE table of plant-term kinds: name -> (kernel code, formula, numpy evaluation). The codes
+#: drive the kernel (mas_envs/core/kernel.py reads the ``CODE_*`` constants below), the
+#: formulas the documentation (docs/model.md §1) and the numpy twin :func:`evaluate_term`.
+TERM_KINDS = {
+    "x_sin": (1, "coef * x_j * sin(freq * x_j)", lambda c, f, x: c * x * np.sin(f * x)),
+    "x_cos": (2, "coef * x_j * cos(freq * x_j)", lambda c, f, x: c * x * np.cos(f * x)),
+    "linear": (3, "coef * x_j", lambda c, f, x: c * x),
+    "sin": (4, "coef * sin(freq * x_j)", lambda c, f, x: c * np.sin(f * x)),
+    "cubic": (5, "coef * x_j**3", lambda c, f, x: c * x**3),
+    "tanh": (6, "coef * tanh(freq * x_j)", lambda c, f, x: c * np.tanh(f * x)),
 }
+TERM_CODES = {k: v[0] for k, v in TERM_KINDS.items()}  # 0 means "no term"
+TERM_FORMULAS = {k: v[1] for k, v in TERM_KINDS.items()}
+CODE_X_SIN, CODE_X_COS, CODE_LINEAR, CODE_SIN, CODE_CUBIC, CODE_TANH = TERM_CODES.values()
+#: codes whose evaluation takes a sin/cos/tanh of ``freq * x_j`` (the kernel's fast-range test)
+TRIG_CODES = (CODE_X_SIN, CODE_X_COS, CODE_SIN, CODE_TANH)
 
 
 @dataclass(frozen=True)
@@ -169,20 +175,8 @@ def _count_max(dists: tuple[Disturbance, ...], n: int, m: int) -> int:
 
 
 def evaluate_term(kind: str, coef: float, freq: float, xj: np.ndarray) -> np.ndarray:
-    """numpy value of one term (the kernel's formulas, for tests and plots)."""
-    if kind == "x_sin":
-        return coef * xj * np.sin(freq * xj)
-    if kind == "x_cos":
-        return coef * xj * np.cos(freq * xj)
-    if kind == "linear":
-        return coef * xj
-    if kind == "sin":
-        return coef * np.sin(freq * xj)
-    if kind == "cubic":
-        return coef * xj**3
-    if kind == "tanh":
-        return coef * np.tanh(freq * xj)
-    raise ValueError(f"unknown plant term kind {kind!r}")
+    """One term in numpy (:data:`TERM_KINDS`)."""
+    return TERM_KINDS[kind][2](coef, freq, np.asarray(xj, dtype=float))
 
 
 def evaluate_f(cfg: PlantConfig, agent: int, k: int, x: np.ndarray) -> np.ndarray:

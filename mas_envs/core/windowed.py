@@ -14,9 +14,27 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
+import numba as nb
 import numpy as np
 
 from mas_envs.config._data import ScenarioError, check_range, did_you_mean
+
+
+def in_window(onset, end, t):
+    """THE window rule of every fault and attack: active on the half-open ``[onset, end)``.
+
+    ``t`` is the midpoint of what the value acts on: inside the integrator the midpoint of the
+    RK4 substep (so a step that ends exactly at an onset is integrated with the pre-onset value,
+    and one that starts there with the post-onset value); for a sensor reading or a link at a
+    control instant ``t_k``, that instant (a reading has no duration). The paper's deception
+    interval ``10 <= t <= 18`` therefore deceives the readings at ``t = 10.00 … 17.99``.
+    Works on scalars (numba kernels, through :data:`in_window_jit`) and numpy arrays alike.
+    """
+    return (onset <= t) & (t < end)
+
+
+#: :func:`in_window` compiled for the numba kernels (inlined: vectorises inside env loops)
+in_window_jit = nb.njit(inline="always", cache=True, nogil=True)(in_window)
 
 
 @dataclass(frozen=True)
