@@ -26,7 +26,7 @@ from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
 from mas_envs.core.network import Network
 from mas_envs.core.observation import observation_layout, observation_size
 from mas_envs.core.plant import compile_plant
-from mas_envs.core.reward import step_reward
+from mas_envs.core.reward import reward_params, step_reward
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
 
@@ -105,6 +105,7 @@ class BatchedCore:
         self._needs_reset = True
         self._sig = np.zeros((E, N, 5))
         self._kparams: kernel.KernelParams | None = None  # rebuilt after rows change
+        self._reward = reward_params(sc)
         kernel.warm_up()
 
     # ------------------------------------------------------------------ time
@@ -178,7 +179,9 @@ class BatchedCore:
         self.steps += live
         t = self.steps * sc.control_dt
         ref = sc.reference.derivatives(t, self.m)
-        e_true, r, new_div = step_reward(sc, x_new, ref[:, 0], u, self.u_prev, live, self.steps)
+        e_true, r, new_div = step_reward(
+            self._reward, x_new, ref[:, 0], u, self.u_prev, live, self.steps
+        )
         self.diverged |= new_div
         self._active = ~self.diverged
         if advance is None:
