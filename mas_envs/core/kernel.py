@@ -100,9 +100,9 @@ def _make_deriv(sin, cos):
     vectorised fast path) or libm-checked (the fallback). Built twice so that neither has a
     branch on the choice inside its loops."""
 
-    @nb.njit(**JIT)
-    def plant_terms(p, i, k, xs, tc, n, out):
-        """``out[:n] += f_ik(x) + w_ik(t)`` for the block's envs (one pass per term)."""
+    @nb.njit(inline="always", **JIT)
+    def plant_terms(p, i, k, xs, tc, n, sc):
+        """``sc[4, :n] += f_ik(x) + w_ik(t)`` for the block's envs (one pass per term)."""
         for q in range(p.codes.shape[2]):
             c = p.codes[i, k, q]
             if c == 0:
@@ -110,104 +110,87 @@ def _make_deriv(sin, cos):
             coef = p.terms[i, k, q, 0]
             fr = p.terms[i, k, q, 1]
             j = int(p.terms[i, k, q, 2])
-            xj = xs[j]
             if c == CODE_X_SIN:
                 for e in range(n):
-                    out[e] += coef * xj[e] * sin(fr * xj[e])
+                    sc[4, e] += coef * xs[j, e] * sin(fr * xs[j, e])
             elif c == CODE_X_COS:
                 for e in range(n):
-                    out[e] += coef * xj[e] * cos(fr * xj[e])
+                    sc[4, e] += coef * xs[j, e] * cos(fr * xs[j, e])
             elif c == CODE_LINEAR:
                 for e in range(n):
-                    out[e] += coef * xj[e]
+                    sc[4, e] += coef * xs[j, e]
             elif c == CODE_SIN:
                 for e in range(n):
-                    out[e] += coef * sin(fr * xj[e])
+                    sc[4, e] += coef * sin(fr * xs[j, e])
             elif c == CODE_CUBIC:
                 for e in range(n):
-                    out[e] += coef * xj[e] * xj[e] * xj[e]
+                    sc[4, e] += coef * xs[j, e] * xs[j, e] * xs[j, e]
             elif c == CODE_TANH:
                 for e in range(n):
-                    out[e] += coef * math.tanh(fr * xj[e])
+                    sc[4, e] += coef * math.tanh(fr * xs[j, e])
         for q in range(p.dist.shape[2]):
             a = p.dist[i, k, q, 0]
             if a != 0.0:
                 w, ph = p.dist[i, k, q, 1], p.dist[i, k, q, 2]
                 for e in range(n):
-                    out[e] += a * sin(w * tc[e] + ph)
+                    sc[4, e] += a * sin(w * tc[e] + ph)
 
-    @nb.njit(**JIT)
-    def actuator(p, i, x1, tc, tw, e0, n, rho, zeta, d, om):
+    @nb.njit(inline="always", **JIT)
+    def actuator(p, i, xs, tc, tw, e0, n, sc):
         """ρ_i, ζ_i (eq. 2.4) and d_i, Ω_i (eq. 2.3) of the block's envs at stage time ``tc``
         (windows tested at ``tw``)."""
         for e in range(n):
-            rho[e] = 1.0
-            zeta[e] = 0.0
-            d[e] = 1.0
-            om[e] = 0.0
-        for q in range(p.gain.shape[1]):
-            g = p.gain[i, q]  # (9, E) rows
-            base, amp, wx, wt, ph, rate, floor, on, off = (
-                g[0],
-                g[1],
-                g[2],
-                g[3],
-                g[4],
-                g[5],
-                g[6],
-                g[7],
-                g[8],
-            )
+            sc[0, e] = 1.0
+            sc[1, e] = 0.0
+            sc[2, e] = 1.0
+            sc[3, e] = 0.0
+        g, b, cg, ij = p.gain, p.bias, p.chgain, p.inj
+        for q in range(g.shape[1]):
             for e in range(n):
                 ee = e0 + e
                 t = tc[e]
-                v = base[ee] + rate[ee] * (t - on[ee])
-                v += amp[ee] * sin(wx[ee] * x1[e] + wt[ee] * t + ph[ee])
-                v = max(floor[ee], v)
-                inside = in_window(on[ee], off[ee], tw[e])
-                rho[e] *= v if inside else 1.0
-        for q in range(p.bias.shape[1]):
-            b = p.bias[i, q]
-            off0, amp, w, ph, on, off = b[0], b[1], b[2], b[3], b[4], b[5]
+                v = g[i, q, 0, ee] + g[i, q, 5, ee] * (t - g[i, q, 7, ee])
+                arg = g[i, q, 2, ee] * xs[0, e] + g[i, q, 3, ee] * t + g[i, q, 4, ee]
+                v += g[i, q, 1, ee] * sin(arg)
+                v = max(g[i, q, 6, ee], v)
+                inside = in_window(g[i, q, 7, ee], g[i, q, 8, ee], tw[e])
+                sc[0, e] *= v if inside else 1.0
+        for q in range(b.shape[1]):
             for e in range(n):
                 ee = e0 + e
-                z = amp[ee] * cos(w[ee] * tc[e] + ph[ee])
-                inside = in_window(on[ee], off[ee], tw[e])
-                zeta[e] += off0[ee] if inside else 0.0
-                zeta[e] += z if inside else 0.0
-        for q in range(p.chgain.shape[1]):
-            cg = p.chgain[i, q]
-            out_v, in_v, on, off = cg[0], cg[1], cg[2], cg[3]
+                z = b[i, q, 1, ee] * cos(b[i, q, 2, ee] * tc[e] + b[i, q, 3, ee])
+                inside = in_window(b[i, q, 4, ee], b[i, q, 5, ee], tw[e])
+                sc[1, e] += b[i, q, 0, ee] if inside else 0.0
+                sc[1, e] += z if inside else 0.0
+        for q in range(cg.shape[1]):
             for e in range(n):
                 ee = e0 + e
-                inside = in_window(on[ee], off[ee], tw[e])
-                d[e] *= in_v[ee] if inside else out_v[ee]
-        for q in range(p.inj.shape[1]):
-            ij = p.inj[i, q]
-            amp, fr, cx, ph, on, off = ij[0], ij[1], ij[2], ij[3], ij[4], ij[5]
+                inside = in_window(cg[i, q, 2, ee], cg[i, q, 3, ee], tw[e])
+                sc[2, e] *= cg[i, q, 1, ee] if inside else cg[i, q, 0, ee]
+        for q in range(ij.shape[1]):
             for e in range(n):
                 ee = e0 + e
-                w = amp[ee] * sin(fr[ee] * tc[e] + cx[ee] * x1[e] + ph[ee])
-                inside = in_window(on[ee], off[ee], tw[e])
-                om[e] += w if inside else 0.0
+                arg = ij[i, q, 1, ee] * tc[e] + ij[i, q, 2, ee] * xs[0, e] + ij[i, q, 3, ee]
+                w = ij[i, q, 0, ee] * sin(arg)
+                inside = in_window(ij[i, q, 4, ee], ij[i, q, 5, ee], tw[e])
+                sc[3, e] += w if inside else 0.0
 
-    @nb.njit(**JIT)
+    @nb.njit(inline="always", **JIT)
     def deriv(p, i, xs, tc, tw, e0, n, u, kk, sc):
         """``kk[k, :n]`` = ẋ_ik for the block (eq. 2.1 with the actuator path of eq.
         2.3-2.4); ``sc`` ``(5, n)`` scratch receives (ρ, ζ, d, Ω) and the plant terms."""
         m = xs.shape[0]
-        fs = sc[4]
         for k in range(m):
             for e in range(n):
-                fs[e] = 0.0
-            plant_terms(p, i, k, xs, tc, n, fs)
+                sc[4, e] = 0.0
+            plant_terms(p, i, k, xs, tc, n, sc)
             if k < m - 1:
                 for e in range(n):
-                    kk[k, e] = xs[k + 1, e] + fs[e]
+                    kk[k, e] = xs[k + 1, e] + sc[4, e]
             else:
                 for e in range(n):
-                    kk[k, e] = fs[e]
-        actuator(p, i, xs[0], tc, tw, e0, n, sc[0], sc[1], sc[2], sc[3])
+                    kk[k, e] = sc[4, e]
+        actuator(p, i, xs, tc, tw, e0, n, sc)
         for e in range(n):
             kk[m - 1, e] += sc[0, e] * (sc[2, e] * u[e] + sc[3, e]) + sc[1, e]
 

@@ -23,6 +23,11 @@ def validate_action_dict(actions: object, agents: Sequence[str]) -> np.ndarray:
         )
     if missing:
         raise KeyError(f"actions missing for agent(s) {missing}; every live agent must act")
+    values = [actions[a] for a in agents]
+    if all(type(v) is np.ndarray and v.shape == (1,) and v.dtype.kind == "f" for v in values):
+        out = np.concatenate(values).astype(float)  # the common case: Box samples / policies
+        if np.isfinite(out).all():
+            return np.clip(out, -1.0, 1.0)
     out = np.empty(len(agents))
     for i, agent in enumerate(agents):
         a = actions[agent]
