@@ -475,3 +475,48 @@ def test_scenario_object_and_overrides_accepted():
     assert len(obs) == 3
     env2 = parallel_env("paper-nominal", duration=1.0)
     assert env2.scenario.max_steps == 100
+
+
+# ------------------------------------------------------------------------------ clients
+def test_reset_and_step_infos_have_the_same_keys_and_types():
+    """TorchRL builds its info spec from reset(); step() must not add keys."""
+    import gymnasium
+
+    env = parallel_env("dos")
+    _, inf0 = env.reset(seed=0)
+    _, _, _, _, inf1 = env.step(const_actions(env, 0.1))
+    for a in env.possible_agents:
+        assert inf0[a].keys() == inf1[a].keys()
+        for k in inf0[a]:
+            assert type(inf0[a][k]) is type(inf1[a][k]), k
+            assert np.shape(inf0[a][k]) == np.shape(inf1[a][k]), k
+    assert inf0["follower_1"]["u_commanded"] == 0.0 and inf0["follower_1"]["time"] == 0.0
+    genv = gymnasium.make(mas_envs.GYM_ID, scenario="paper-fault-attack")
+    _, g0 = genv.reset(seed=0)
+    _, _, _, _, g1 = genv.step(np.zeros(4, np.float32))
+    assert g0.keys() == g1.keys()
+    assert g0["gain_fault"] == pytest.approx(1.0 + 0.3 * np.sin(g0["state"][:, 0]))
+
+
+def test_unknown_keyword_is_a_type_error_too():
+    """TorchRL's GymEnv passes frameskip=1 and drops it on TypeError."""
+    import gymnasium
+
+    with pytest.raises(TypeError, match="unknown scenario field 'frameskip'"):
+        gymnasium.make(mas_envs.GYM_ID, frameskip=1)
+    with pytest.raises(mas_envs.ScenarioError):
+        parallel_env("paper-nominal", frameskip=1)
+
+
+def test_aec_env_and_render_mode_argument():
+    from pettingzoo.test import api_test
+
+    from mas_envs import leader_follower_v0
+
+    aec = leader_follower_v0.env("paper-nominal", duration=0.2)
+    api_test(aec, num_cycles=30)
+    penv = leader_follower_v0.parallel_env("paper-nominal", render_mode="rgb_array", duration=0.2)
+    penv.reset(seed=0)
+    assert penv.render("rgb_array").ndim == 3  # RLlib's wrapper passes the mode
+    with pytest.raises(ValueError, match="render_mode='rgb_array'"):
+        penv.render("human")

@@ -35,8 +35,15 @@ def did_you_mean(word: str, options: Sequence[str]) -> str:
     return f"; did you mean '{close[0]}'?" if close else ""
 
 
+class UnknownFieldError(ScenarioError, TypeError):
+    """A key that names no field. Also a ``TypeError``, as Python raises for an unexpected
+    keyword argument — which is what an unknown ``make_scenario(**overrides)`` /
+    ``gymnasium.make(..., key=...)`` keyword is (TorchRL's ``GymEnv`` relies on it to drop
+    keywords like ``frameskip`` an env does not take)."""
+
+
 def unknown_key_error(where: str, key: str, allowed: Sequence[str]) -> ScenarioError:
-    return ScenarioError(
+    return UnknownFieldError(
         f"unknown {where} field '{key}'{did_you_mean(key, allowed)} "
         f"(allowed: {', '.join(sorted(allowed))})"
     )

@@ -222,6 +222,24 @@ class BatchedCore:
         res.reward = reward
         return res
 
+    def initial_result(self) -> StepResult:
+        """A :class:`StepResult` describing the current state without stepping (after a
+        reset: t = 0, zero command, the fault and attack signals at that instant, reward 0;
+        ``obs`` is None — the observation is what reset returned)."""
+        E, N = self.n_envs, self.n_agents
+        sc = self.scenario
+        t = self.time
+        zero_u = np.zeros((E, N))
+        _, sig = self._integrate(zero_u, t, np.zeros(E, bool))  # signals only: nothing moves
+        _, gamma, inj = self.measured(t)
+        return StepResult(
+            obs=None, reward=np.zeros((E, N)), terminated=self.diverged.copy(),
+            truncated=(self.steps >= sc.max_steps) & ~self.diverged, diverged=self.diverged.copy(),
+            time=t, state=self.x.copy(), tracking_error=self.x[..., 0] - self.reference(t)[:, :1],
+            u_commanded=zero_u, u_applied=sig[..., 4].copy(), signals=sig, gamma=gamma,
+            injection=inj, steps_taken=np.zeros(E, np.int64),
+        )  # fmt: skip
+
     def _integrate(self, u: np.ndarray, t0: np.ndarray, live: np.ndarray):
         """``(x_new (E, N, m), signals (E, N, 5))`` after one control step (the kernel; a
         reference integrator can override this to check the kernel, benchmarks/accuracy.py)."""

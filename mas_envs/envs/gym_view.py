@@ -79,32 +79,14 @@ class LeaderFollowerEnv(gym.Env):
         core = self.core
         if self.render_mode is not None:
             self._recorder.add(core.time[0], core.reference()[0, 0], core.x[0, :, 0], None)
-        info = {
-            "time": 0.0,
-            "state": core.x[0].copy(),
-            "tracking_error": core.x[0, :, 0] - core.reference()[0, 0],
-        }
-        return obs[0].reshape(-1), info
+        return obs[0].reshape(-1), self._info(core.initial_result())  # step()'s keys too
 
     def step(self, action):
         if not self._ready:
             raise RuntimeError("step() called before reset(); call env.reset() first")
         a = validate_action_array(action, (self.scenario.n_agents,))
         res = self.core.step_held(a[None] * self.scenario.u_max, self.decision_interval)
-        sig = res.signals[0]
-        info = {
-            "time": float(res.time[0]),
-            "state": res.state[0],
-            "tracking_error": res.tracking_error[0],
-            "u_commanded": res.u_commanded[0],
-            "u_applied": sig[:, 4].copy(),
-            "diverged": bool(res.diverged[0]),
-            "gain_fault": sig[:, 0].copy(),
-            "bias_fault": sig[:, 1].copy(),
-            "channel_gain": sig[:, 2].copy(),
-            "channel_injection": sig[:, 3].copy(),
-            "sensor_gain": res.gamma[0],
-        }
+        info = self._info(res)
         if self.render_mode is not None:
             self._recorder.add(
                 res.time[0], self.core.reference()[0, 0], res.state[0, :, 0], res.u_applied[0]
@@ -117,5 +99,29 @@ class LeaderFollowerEnv(gym.Env):
             info,
         )
 
-    def render(self):
+    @staticmethod
+    def _info(res) -> dict:
+        sig = res.signals[0]
+        return {
+            "time": float(res.time[0]),
+            "state": res.state[0],
+            "tracking_error": res.tracking_error[0],
+            "u_commanded": res.u_commanded[0],
+            "u_applied": sig[:, 4].copy(),
+            "diverged": bool(res.diverged[0]),
+            "gain_fault": sig[:, 0].copy(),
+            "bias_fault": sig[:, 1].copy(),
+            "channel_gain": sig[:, 2].copy(),
+            "channel_injection": sig[:, 3].copy(),
+            "sensor_gain": res.gamma[0],
+        }
+
+    def render(self, mode: str | None = None):
+        """The episode so far as an RGB array (``render_mode="rgb_array"``). ``mode`` is
+        accepted for wrappers that still pass one (RLlib's); it must agree with
+        ``render_mode``."""
+        if mode is not None and mode != self.render_mode:
+            raise ValueError(
+                f"render(mode={mode!r}) but the env was made with render_mode={self.render_mode!r}"
+            )
         return render_episode(self)

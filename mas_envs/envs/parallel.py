@@ -197,17 +197,10 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         }
 
     def _reset_infos(self) -> dict[str, dict]:
-        core = self.core
-        e_true = core.x[0, :, 0] - core.reference()[0, 0]
-        return {
-            agent: {
-                "time": 0.0,
-                "state": core.x[0, i].copy(),
-                "tracking_error": float(e_true[i]),
-                "diverged": False,
-            }
-            for i, agent in enumerate(self.possible_agents)
-        }
+        """The same keys as every step's info (clients such as TorchRL build their specs from
+        the reset), at t = 0 with no command yet: u_commanded = 0, and the fault and attack
+        signals the actuator would apply to it."""
+        return self._infos(self.core.initial_result())
 
     def state(self) -> np.ndarray:
         """Global state: true x of every follower (row-major), time, y_r..y_r^(m-1)... see
@@ -224,7 +217,14 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         u = None if res is None else res.u_applied[0]
         self._recorder.add(core.time[0], core.reference()[0, 0], core.x[0, :, 0], u)
 
-    def render(self):
+    def render(self, mode: str | None = None):
+        """The episode so far as an RGB array (``render_mode="rgb_array"``). ``mode`` is
+        accepted for wrappers that still pass one (RLlib's); it must agree with
+        ``render_mode``."""
+        if mode is not None and mode != self.render_mode:
+            raise ValueError(
+                f"render(mode={mode!r}) but the env was made with render_mode={self.render_mode!r}"
+            )
         return render_episode(self)
 
     def close(self) -> None:
