@@ -76,7 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--seeds", type=int, default=10, help="seeds 0..K-1 (default 10)")
     c.add_argument(
-        "--policy", action="append", help="a trained run directory or model.zip (repeatable)"
+        "--policy",
+        action="append",
+        help="a trained run directory, its model.zip, or package.module:function (repeatable)",
     )
     c.add_argument("--out", default="results/compare")
     c.add_argument("--random-init", action="store_true", help="random initial states per seed")

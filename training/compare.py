@@ -188,11 +188,12 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
 def _load_policies(paths: Sequence[str | Path]) -> dict[str, Any]:
     if not paths:
         return {}
-    from training.policy import load_policy
+    from training.policy import load_callable, load_policy
 
     out = {}
     for p in paths:
-        pol = load_policy(p)
+        is_callable = ":" in str(p) and not Path(p).exists()
+        pol = load_callable(str(p)) if is_callable else load_policy(p)
         name, k = pol.name, 2
         while name in out:  # two runs whose folders share a name
             name, k = f"{pol.name}#{k}", k + 1
