@@ -17,6 +17,7 @@ import numpy as np
 
 from mas_envs.config._data import (
     ScenarioError,
+    UnknownFieldError,
     check_choice,
     check_range,
     from_data,
@@ -231,7 +232,12 @@ class Scenario:
         """A copy with top-level or dotted (``"faults.gain"``) overrides, validated."""
         data = self.to_dict()
         for key, value in overrides.items():
-            merge_override(data, key.replace("__", "."), value)
+            try:
+                merge_override(data, key.replace("__", "."), value)
+            except UnknownFieldError as exc:
+                # a keyword argument that names no field: say it as Python would (clients such
+                # as TorchRL's GymEnv recognise the phrase and drop the keyword)
+                raise UnknownFieldError(f"unexpected keyword argument '{key}': {exc}") from None
         return Scenario.from_dict(data)
 
 

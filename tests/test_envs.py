@@ -502,7 +502,10 @@ def test_unknown_keyword_is_a_type_error_too():
     """TorchRL's GymEnv passes frameskip=1 and drops it on TypeError."""
     import gymnasium
 
-    with pytest.raises(TypeError, match="unknown scenario field 'frameskip'"):
+    with pytest.raises(
+        TypeError,
+        match="unexpected keyword argument 'frameskip': unknown scenario field 'frameskip'",
+    ):
         gymnasium.make(mas_envs.GYM_ID, frameskip=1)
     with pytest.raises(mas_envs.ScenarioError):
         parallel_env("paper-nominal", frameskip=1)
