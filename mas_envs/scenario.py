@@ -71,7 +71,7 @@ class RewardConfig:
 
     error_weight: float = 1.0
     effort_weight: float = 0.01
-    rate_weight: float = 0.0
+    rate_weight: float = 0.5
     divergence_penalty: float = 10.0
     team_weight: float = 0.0
     error_cap: float = 5.0

@@ -232,6 +232,7 @@ def test_info_content_paper_fault_attack():
     rng = np.random.default_rng(0)
     x_prev = np.stack([infos[a]["state"] for a in AGENTS])
     t_prev = 0.0
+    a_prev = dict.fromkeys(AGENTS, 0.0)
     for _ in range(30):
         acts = {a: rng.uniform(-1, 1, 1).astype(np.float32) for a in env.agents}
         obs, rew, term, trunc, infos = env.step(acts)
@@ -251,9 +252,11 @@ def test_info_content_paper_fault_attack():
             assert inf["tracking_error"] == pytest.approx(
                 inf["state"][0] - 0.5 * math.cos(0.5 * inf["time"]), abs=1e-12
             )
-            # reward: -Δ (e² + 0.01 (u/u_max)²) on the true error
-            want = -0.01 * (inf["tracking_error"] ** 2 + 0.01 * (u / 50.0) ** 2)
+            # reward: -Δ (e² + 0.01 (u/u_max)² + 0.5 (Δu/u_max)²) on the true error
+            du = u / 50.0 - a_prev[a]
+            want = -0.01 * (inf["tracking_error"] ** 2 + 0.01 * (u / 50.0) ** 2 + 0.5 * du**2)
             assert rew[a] == pytest.approx(want, rel=1e-9, abs=1e-15)
+            a_prev[a] = u / 50.0
         x_prev = np.stack([infos[a]["state"] for a in AGENTS])
         t_prev = infos[AGENTS[0]]["time"]
 

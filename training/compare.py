@@ -74,7 +74,7 @@ def compare(
     controllers: Sequence[str] = DEFAULT_CONTROLLERS,
     seeds: int = 10,
     out_dir: str | Path = "results/compare",
-    policies: Sequence[str | Path] = (),
+    policies: Sequence[Any] = (),
     figures: bool = True,
     progress: bool = True,
     overrides: dict[str, Any] | None = None,
@@ -192,8 +192,12 @@ def _load_policies(paths: Sequence[str | Path]) -> dict[str, Any]:
 
     out = {}
     for p in paths:
-        is_callable = ":" in str(p) and not Path(p).exists()
-        pol = load_callable(str(p)) if is_callable else load_policy(p)
+        if hasattr(p, "act_batch"):  # a policy object (e.g. training.policy.CallablePolicy)
+            pol = p
+        elif ":" in str(p) and not Path(p).exists():
+            pol = load_callable(str(p))
+        else:
+            pol = load_policy(p)
         name, k = pol.name, 2
         while name in out:  # two runs whose folders share a name
             name, k = f"{pol.name}#{k}", k + 1

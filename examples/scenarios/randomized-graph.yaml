@@ -122,7 +122,7 @@ attacks:
 reward:
   error_weight: 1.0
   effort_weight: 0.01
-  rate_weight: 0.0
+  rate_weight: 0.5
   divergence_penalty: 10.0
   team_weight: 0.0
   error_cap: 5.0
