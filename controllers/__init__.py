@@ -1,4 +1,4 @@
-"""Analytic baseline controllers as policies (MODEL.md §6).
+"""Analytic baseline controllers as policies (docs/model.md §6).
 
 ``controllers.make(name, env, **gains)`` builds one for a mas_envs ParallelEnv, Gymnasium
 env or BatchedCore; ``controllers.list_controllers()`` lists the names.

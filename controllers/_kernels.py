@@ -1,7 +1,7 @@
 """Compiled per-step laws of the analytic controllers (numba), one formula per quantity.
 
 :func:`adaptive_fuzzy_step_serial` / ``_parallel`` advance the finite-time adaptive fuzzy
-backstepping controller (MODEL.md §6.3, :mod:`controllers.adaptive_fuzzy`) and
+backstepping controller (docs/model.md §6.3, :mod:`controllers.adaptive_fuzzy`) and
 :func:`smc_paper_step_serial` / ``_parallel`` the paper's literal sliding-mode law (§6.2,
 :mod:`controllers.smc_paper`) by one control step for every (env, follower), updating the
 adaptive state arrays in place. The serial and the ``parallel=True`` builds are separate
@@ -84,7 +84,7 @@ def check_finite(ok: bool, name: str) -> None:
     """Raise as the numpy fuzzy basis does when a kernel refused non-finite inputs."""
     if not ok:
         raise ValueError(
-            f"{name}: x_measured must be finite (it is the fuzzy basis input, MODEL.md §6.1); "
+            f"{name}: x_measured must be finite (it is the fuzzy basis input, docs/model.md §6.1); "
             "it contains NaN or +-inf"
         )
 

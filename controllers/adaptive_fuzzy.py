@@ -1,4 +1,4 @@
-"""Finite-time adaptive fuzzy dynamic-surface backstepping (MODEL.md §6.3; paper §3,
+"""Finite-time adaptive fuzzy dynamic-surface backstepping (docs/model.md §6.3; paper §3,
 eq. 3.1–3.36), with actuator gain/bias fault estimation and an optional Nussbaum gain for an
 unknown control direction (eq. 3.35). Per follower i, order m:
 
@@ -38,7 +38,7 @@ from mas_envs.config._data import ScenarioError, check_range
 
 @dataclass(frozen=True)
 class AdaptiveFuzzyGains:
-    """Gains of :class:`AdaptiveFuzzyController` (defaults: MODEL.md §6.3 starting gains).
+    """Gains of :class:`AdaptiveFuzzyController` (defaults: docs/model.md §6.3 starting gains).
 
     ``c``: backstepping gains c_k (one value for every k); ``c_f``, ``p``: finite-time term
     ``c_f sig(z)^p`` (0 < p < 1); ``tau``: filter time constant [s]; ``gamma_*``: adaptation

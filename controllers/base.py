@@ -3,7 +3,7 @@
 A policy maps observations to normalised actions in [-1, 1] (``u = a·u_max``). It reads
 observations only through the published layout (``obs_field(obs, "x_measured")``) and the
 scenario's public constants (time steps, ``u_max``, graph weights) — never the true state or
-the true fault values (DESIGN.md principle 4). Three call forms:
+the true fault values (docs/model.md §6: controllers act on the measured signals only). Three call forms:
 
 * ``act({agent: obs}) -> {agent: action}`` — the PettingZoo ParallelEnv (one env);
 * ``act_batch(obs (E, N, D)) -> actions (E, N)`` — the batched core, E envs at once;

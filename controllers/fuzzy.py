@@ -1,6 +1,6 @@
 """Fuzzy logic system: Gaussian memberships and the normalised fuzzy basis.
 
-Paper eq. (2.26)–(2.27) and (5.3)–(5.4); project ``spec/MODEL.md`` §6.1.
+Paper eq. (2.26)–(2.27) and (5.3)–(5.4); project ``spec/docs/model.md`` §6.1.
 
 Each input ``v_k`` has ``L`` Gaussian membership functions (eq. 5.3)::
 
@@ -18,7 +18,7 @@ Rule layouts (``FuzzyBasis.layout``):
   (input 1 varies slowest): rule ``j = j_1 L**(n-1) + ... + j_n`` uses centre ``j_k`` on input
   ``k``, so ``phi.reshape(..., L, L, ..., L)[..., j_1, ..., j_n]`` is that rule.
 - ``"diagonal"``: the paper's literal rule list, ``L`` rules, rule ``j`` uses centre ``j`` on
-  every input (MODEL.md §9). Since ``sum_k (v_k - c)**2 = n (mean(v) - c)**2 + const``, this basis
+  every input (docs/model.md §9). Since ``sum_k (v_k - c)**2 = n (mean(v) - c)**2 + const``, this basis
   depends on ``v`` only through ``mean(v)``: it is the 1-D basis at ``mean(v)`` with width
   ``sigma / sqrt(n_inputs)``, and can only represent functions of ``v_1 + ... + v_n``.
 - one input: ``"grid"`` and ``"diagonal"`` coincide.
@@ -153,7 +153,7 @@ def _clip_range(centres: NDArray[np.float64], sigma: float) -> tuple[float, floa
 
 @dataclass(frozen=True)
 class FuzzyBasis:
-    """Normalised Gaussian fuzzy basis ``phi(v)`` (eq. 2.27, 5.3–5.4; MODEL.md §6.1).
+    """Normalised Gaussian fuzzy basis ``phi(v)`` (eq. 2.27, 5.3–5.4; docs/model.md §6.1).
 
     Parameters
     ----------

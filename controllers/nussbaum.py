@@ -1,4 +1,4 @@
-"""Nussbaum functions for an unknown control direction (paper eq. 3.35; MODEL.md §6.3).
+"""Nussbaum functions for an unknown control direction (paper eq. 3.35; docs/model.md §6.3).
 
 A Nussbaum function ``N`` is smooth with::
 
@@ -7,11 +7,11 @@ A Nussbaum function ``N`` is smooth with::
 so the gain ``u = N(kappa) v / rho_hat`` with ``d kappa/dt = gamma_kappa z v`` can find either
 sign of the control coefficient. Two are provided:
 
-- ``"exp-cos"`` (default, the paper's eq. 3.35 with the OCR-lost exponent restored, MODEL.md §9):
+- ``"exp-cos"`` (default, the paper's eq. 3.35 with the OCR-lost exponent restored, docs/model.md §9):
   ``N(kappa) = exp(kappa**2 / 2) cos(pi kappa / 2)``.
 - ``"square-cos"``: ``N(kappa) = kappa**2 cos(kappa)``.
 
-Bounding kappa (MODEL.md §6.3: "kappa is bounded so N never overflows"): a controller keeps its
+Bounding kappa (docs/model.md §6.3: "kappa is bounded so N never overflows"): a controller keeps its
 ``kappa`` state in ``[-bound, bound]`` with :func:`clip_kappa`. Each function carries a
 ``kappa_bound`` at which its envelope reaches 1e6 and the sign range is covered:
 

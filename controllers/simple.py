@@ -1,4 +1,4 @@
-"""Plain comparators (MODEL.md §6.4): ``pd`` and ``zero``."""
+"""Plain comparators (docs/model.md §6.4): ``pd`` and ``zero``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The paper's literal adaptive fuzzy sliding-mode controller (MODEL.md §6.2; paper §5,
+"""The paper's literal adaptive fuzzy sliding-mode controller (docs/model.md §6.2; paper §5,
 eq. 5.5–5.7), ``global`` mode, m = 2:
 
     e_i = x̄_i1 − y_r,   s_i = x̄_i2 − ẏ_r + λ e_i                                         (5.5)

@@ -1,4 +1,4 @@
-"""Named scenario presets (MODEL.md §8). ``make_scenario(name, **overrides)`` builds one."""
+"""Named scenario presets (docs/model.md §8). ``make_scenario(name, **overrides)`` builds one."""
 
 from __future__ import annotations
 
@@ -148,7 +148,7 @@ PRESETS: dict[str, Callable[[], Scenario]] = {
 
 
 def list_scenarios() -> list[str]:
-    """Names of the presets, in MODEL.md §8 order."""
+    """Names of the presets, in docs/model.md §8 order."""
     return list(PRESETS)
 
 

@@ -1,4 +1,4 @@
-"""The scenario: one validated, frozen description of a simulation (MODEL.md §2, §8).
+"""The scenario: one validated, frozen description of a simulation (docs/model.md §2, §8).
 
 Build one with :func:`mas_envs.make_scenario` (named preset + overrides), from a dict with
 :meth:`Scenario.from_dict` or from YAML with :meth:`Scenario.from_yaml`; save it back with
@@ -36,7 +36,7 @@ PAPER_INITIAL_STATE = ((0.8, 0.0), (-0.6, 0.0), (0.3, 0.0), (-1.0, 0.0))
 
 @dataclass(frozen=True)
 class InitialState:
-    """Start state. ``values`` (N×m; MODEL.md §8 paper default) unless ``random_init`` on the
+    """Start state. ``values`` (N×m; docs/model.md §8 paper default) unless ``random_init`` on the
     scenario, then uniform in ``[low_k, high_k]`` per state k (default x_1 ∈ [-1, 1],
     x_2 ∈ [-0.5, 0.5], higher states use the last bound)."""
 
@@ -85,7 +85,7 @@ class RewardConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything a simulation needs; see MODEL.md for the meaning of each part.
+    """Everything a simulation needs; see docs/model.md for the meaning of each part.
 
     Time: ``control_dt`` Δ (policy step), ``sim_dt`` h (integration step, must divide Δ),
     ``duration`` T. Actuator limit ``u_max``; divergence threshold ``x_limit``.

@@ -1,7 +1,7 @@
 """The previous integration kernel (scalar libm sin/cos, one (env, follower) at a time), kept
 as an independent reference for the tests of :mod:`mas_envs.core.kernel`.
 
-Implements the signal path of MODEL.md §2, steps 4-6, per follower i and substep:
+Implements the signal path of docs/model.md §2, steps 4-6, per follower i and substep:
 
     ũ_i     = d_i(t)·u_i + Ω_i(x_i, t)                   control-channel deception, eq. (2.3)
     u_i^app = ρ_i(x_i, t)·ũ_i + ζ_i(t)                  actuator fault, eq. (2.4)
@@ -62,7 +62,7 @@ def _f(codes, params, dist, i, k, x, t):
 
 @nb.njit(inline="always", **_JIT)
 def _rho(gain, e, i, x1, t, tw):
-    """ρ_i(x, t): product of the windowed gain terms (eq. 2.4, MODEL.md §3)."""
+    """ρ_i(x, t): product of the windowed gain terms (eq. 2.4, docs/model.md §3)."""
     r = 1.0
     for q in range(gain.shape[2]):
         if gain[e, i, q, 7] <= tw < gain[e, i, q, 8]:

@@ -1,6 +1,6 @@
-"""Integration accuracy against an independent reference (MODEL.md §1-3).
+"""Integration accuracy against an independent reference (docs/model.md §1-3).
 
-The right-hand sides below are written from MODEL.md directly (not from the package):
+The right-hand sides below are written from docs/model.md directly (not from the package):
 
     ẋ_i1 = x_i2 + x_i1 sin(3 x_i1)
     ẋ_i2 = x_i2 cos(x_i2) + ρ_i(x_i, t)·(d_i·u_i) + ζ_i(t)        (u_i held over the step)
@@ -24,7 +24,7 @@ IDX = np.arange(1, N + 1)  # follower index i = 1..N (paper: m_i = i)
 TIGHT = dict(method="DOP853", rtol=1e-10, atol=1e-12)
 
 
-# --------------------------------------------------------------------------- model (MODEL.md)
+# --------------------------------------------------------------------------- model (docs/model.md)
 def f1(x1):
     return x1 * np.sin(3.0 * x1)
 
@@ -221,7 +221,7 @@ K1, K2 = 4.0, 4.0
 
 
 def feedback(x, yr):
-    """Feedback linearisation of the known nominal plant on the TRUE state (MODEL.md §1):
+    """Feedback linearisation of the known nominal plant on the TRUE state (docs/model.md §1):
     z1 = x1 - y_r, z2 = x2 + f1(x1) - ẏ_r,
     u = -f2(x2) - f1'(x1)(x2 + f1(x1)) + ÿ_r - K1 z1 - K2 z2 (faults treated as uncertainty)."""
     x1, x2 = x[:, 0], x[:, 1]

@@ -100,5 +100,7 @@ def test_rllib_ppo_shared_policy_trains_and_is_compared(tmp_path):
 
     log = json.loads((tmp_path / "rllib" / "mas_envs.json").read_text())["log"]
     assert log[-1]["env_steps"] >= 1600
-    print(f"\nRLlib PPO (1 remote env runner): 2 iterations in {wall:.0f} s, "
-          f"{log[-1]['iteration_s']:.1f} s per iteration")
+    print(
+        f"\nRLlib PPO (1 remote env runner): 2 iterations in {wall:.0f} s, "
+        f"{log[-1]['iteration_s']:.1f} s per iteration"
+    )

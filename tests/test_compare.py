@@ -36,7 +36,7 @@ def test_rollout_records_and_round_trips(tmp_path):
     assert run.t.shape == (T + 1,) and run.state.shape == (2, 4, 2, T + 1)
     assert run.u_commanded.shape == (2, 4, T) and run.signals["gain_fault"].shape == (2, 4, T)
     assert set(run.estimates) >= {"rho_hat", "zeta_hat", "z", "f_hat"}
-    # ρ_1(t=0) = 1 + 0.3 sin(x_11(0)) with x_11(0) = 0.8 (paper fault, MODEL.md §3)
+    # ρ_1(t=0) = 1 + 0.3 sin(x_11(0)) with x_11(0) = 0.8 (paper fault, docs/model.md §3)
     assert run.signals["gain_fault"][0, 0, 0] == pytest.approx(1 + 0.3 * np.sin(0.8))
     gamma = run.signals["sensor_gain"][0, 0, 0]
     assert gamma[run.t < 10].max() == 0 and np.abs(gamma[(run.t > 10) & (run.t < 18)]).max() > 0.05

@@ -1,5 +1,5 @@
 """The compiled controller laws (controllers/_kernels.py) against independent references:
-the numpy fuzzy basis, a literal transcription of MODEL.md §6.3, and themselves (serial vs
+the numpy fuzzy basis, a literal transcription of docs/model.md §6.3, and themselves (serial vs
 parallel build, batched vs one env at a time)."""
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def test_kernel_pairwise_sum_is_numpys():
         assert dot(h, p, 3, n) == (h[3:] * p[3:]).sum(), n
 
 
-# ------------------------------------------------- literal transcription of MODEL.md §6.3
+# ------------------------------------------------- literal transcription of docs/model.md §6.3
 def _phi(v, centres, sigma):
     """Eq. (2.27) over the full grid of rules (C order): Π_k μ_jk(v_k) / Σ_j Π_k μ_jk(v_k),
     the products taken as sums of log-memberships (scaled by the largest) so that a rule
@@ -89,7 +89,7 @@ def _sigp(z, p):
 
 
 class _Reference:
-    """MODEL.md §6.3 for one follower, m = 2, written out term by term."""
+    """docs/model.md §6.3 for one follower, m = 2, written out term by term."""
 
     def __init__(self, g, dt, u_max, nussbaum=False):
         self.g, self.dt, self.u_max, self.nuss = g, dt, u_max, nussbaum

@@ -1,5 +1,5 @@
 """Controllers as policies: interface, observation-only inputs, and the closed-loop behaviour
-the issue asks for (MODEL.md §6; margins stated in each test)."""
+the issue asks for (docs/model.md §6; margins stated in each test)."""
 
 from __future__ import annotations
 
@@ -128,14 +128,14 @@ def test_nussbaum_handles_reversed_direction_others_fail():
 def test_zero_never_settles_and_smc_defect_is_measured():
     st, sse, _ = team(rollout("zero", "paper-fault-attack", [0], record_estimates=False))
     assert np.isinf(st).all() and sse[0] > 1.0
-    # smc-paper's literal law leaves e ≈ |f_1|/λ (MODEL.md §6.2): measured SSE ≈ 0.30
+    # smc-paper's literal law leaves e ≈ |f_1|/λ (docs/model.md §6.2): measured SSE ≈ 0.30
     st, sse, _ = team(rollout("smc-paper", "paper-fault-attack", [0], record_estimates=False))
     assert np.isinf(st).all()
     assert 0.15 < sse[0] < 0.5, sse
 
 
 def test_graph_mode_dos_stays_bounded():
-    """Graph mode under DoS: the neighbours' f_j1 are left to the robust terms (MODEL.md
+    """Graph mode under DoS: the neighbours' f_j1 are left to the robust terms (docs/model.md
     §6.3), so a residual error remains; it must stay bounded (measured SSE ≈ 0.1-0.3)."""
     st, sse, m = team(rollout("adaptive-fuzzy", "dos", [0, 1, 2], record_estimates=False))
     assert not m["diverged"].any()

@@ -46,3 +46,20 @@ def test_no_source_file_imports_upwards(package, forbidden):
                 names = [node.module]
             for name in names:
                 assert name.split(".")[0] not in forbidden, f"{path}: imports {name}"
+
+
+def test_the_repository_stands_alone():
+    """No docstring, doc or test points at files outside the repository (the shared spec,
+    design or style notes the project started from): docs/ holds what they said."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    outside = re.compile(r"\.\./shared|\.\./paper|\b(DESIGN|STYLE|MODEL)\.md")
+    for path in root.rglob("*"):
+        if path.suffix not in (".py", ".md", ".yaml", ".sh", ".toml") or ".ci-venv" in str(path):
+            continue
+        if path.name == "test_dependencies.py":
+            continue
+        for n, line in enumerate(path.read_text(errors="ignore").splitlines(), 1):
+            assert not outside.search(line), f"{path.relative_to(root)}:{n}: {line.strip()}"

@@ -1,5 +1,5 @@
 """The PettingZoo and Gymnasium facades: API conformance, spaces, observation meaning, info,
-action scaling, episode end, rendering (MODEL.md §2, §4, §5, §8)."""
+action scaling, episode end, rendering (docs/model.md §2, §4, §5, §8)."""
 
 from __future__ import annotations
 
@@ -177,7 +177,7 @@ def test_reset_observation_meaning_paper_nominal():
 
 
 def test_deception_window_paper_fault_attack():
-    """x̄ = (1 + 0.1 sin t cos 2t)·x on 10 <= t < 18 (MODEL.md §4), x̄ = x outside."""
+    """x̄ = (1 + 0.1 sin t cos 2t)·x on 10 <= t < 18 (docs/model.md §4), x̄ = x outside."""
     env = parallel_env("paper-fault-attack")
     obs, _ = env.reset(seed=0)
     lay = env.observation_layout

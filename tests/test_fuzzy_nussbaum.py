@@ -1,4 +1,4 @@
-"""Tests for the fuzzy basis (MODEL.md §6.1) and the Nussbaum functions (eq. 3.35)."""
+"""Tests for the fuzzy basis (docs/model.md §6.1) and the Nussbaum functions (eq. 3.35)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Known-answer and property tests for training.metrics (MODEL.md §7)."""
+"""Known-answer and property tests for training.metrics (docs/model.md §7)."""
 
 from __future__ import annotations
 

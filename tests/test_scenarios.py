@@ -1,4 +1,4 @@
-"""Scenario presets, (de)serialisation, overrides and validation messages (MODEL.md §8)."""
+"""Scenario presets, (de)serialisation, overrides and validation messages (docs/model.md §8)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``mas-envs compare``: every policy on every scenario, same seeds, same metrics (MODEL.md §7).
+"""``mas-envs compare``: every policy on every scenario, same seeds, same metrics (docs/model.md §7).
 
 Writes ``results.json``, ``results.csv``, ``results.md`` (the paper's Table 2 form, with the
 paper's own figures as a separate, labelled reference row), the paper's figures (PNG) and the
@@ -29,7 +29,7 @@ DEFAULT_CONTROLLERS = (
     "pd",
     "zero",
 )
-#: team metrics reported (MODEL.md §7): results key -> compute_all key
+#: team metrics reported (docs/model.md §7): results key -> compute_all key
 METRICS = {
     "settling_time": "team_settling_time",
     "steady_state_error": "team_steady_state_error",
@@ -254,7 +254,7 @@ def markdown_table(results: dict) -> str:
         "# Comparison (measured)",
         "",
         f"Mean ± std over {n} seeds (seeds {results['seeds'][0]}…{results['seeds'][-1]}). Team "
-        "figures (MODEL.md §7): settling time ST = max_i ST_i (δ = 0.1, `inf` = never settles), "
+        "figures (docs/model.md §7): settling time ST = max_i ST_i (δ = 0.1, `inf` = never settles), "
         "steady-state error SSE = max_i max_{t∈[10,20]} |e_i|, control effort "
         "CE = mean_i sqrt(∫u_i² dt) of the commanded input.",
         "",

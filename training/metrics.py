@@ -1,4 +1,4 @@
-"""Tracking-performance metrics (MODEL.md §7), pure numpy and vectorised.
+"""Tracking-performance metrics (docs/model.md §7), pure numpy and vectorised.
 
 Signals are arrays shaped ``(..., N, T_steps)``: leading batch axes (e.g. seeds),
 then followers, with the time axis LAST; ``t`` is the 1-D sample grid of length

@@ -5,7 +5,7 @@ every figure it can from ``runs[scenario_name][controller_name]`` (a :class:`Rol
 and skips the ones whose scenario, controller or recorded data is missing. Trajectories show
 the first seed of each rollout. Figures are drawn on :class:`matplotlib.figure.Figure` with
 the Agg canvas, so nothing touches pyplot's global state (headless-safe). The default
-controller is ``adaptive-fuzzy`` (MODEL.md §6.3), else the first controller present.
+controller is ``adaptive-fuzzy`` (docs/model.md §6.3), else the first controller present.
 
 Paper figure → file (``<sc>`` = scenario name):
 
@@ -304,7 +304,7 @@ def plot_metrics_summary(runs: dict[str, dict[str, Rollout]], path, t_ss: float 
         axes[0].bar(np.nan, 0, color=SCENARIO_COLOURS[j % len(SCENARIO_COLOURS)], label=s)
     axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.suptitle(
-        f"Team metrics per controller and scenario (MODEL.md §7; T_ss = min({t_ss:g} s, T/2))"
+        f"Team metrics per controller and scenario (docs/model.md §7; T_ss = min({t_ss:g} s, T/2))"
     )
     return _save(fig, path)
 

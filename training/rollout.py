@@ -1,4 +1,4 @@
-"""One rollout function for every policy (DESIGN.md): analytic or learned, batched over seeds.
+"""One rollout function for every policy: analytic or learned, batched over seeds.
 
 :func:`rollout` runs a policy on a scenario for a list of seeds at once on the batched core
 (env ``e`` reset with ``seeds[e]``, so each seed's trajectory is the one a step-by-step
@@ -59,7 +59,7 @@ class Rollout:
         return self.state[:, :, 0]
 
     def metrics(self, delta: float = 0.1, t_ss: float = 10.0) -> dict[str, np.ndarray]:
-        """MODEL.md §7 metrics per seed (and per follower), :func:`training.metrics.compute_all`."""
+        """docs/model.md §7 metrics per seed (and per follower), :func:`training.metrics.compute_all`."""
         from training.metrics import compute_all
 
         return compute_all(

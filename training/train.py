@@ -7,7 +7,7 @@
    VecNormalize;
 3. the SB3 model (PPO / SAC / TD3), TensorBoard logging in ``DIR/tb``;
 4. callbacks: checkpoints, and an evaluation that runs the current policy through the same
-   :func:`~training.rollout.rollout` as the analytic controllers and logs the MODEL.md §7
+   :func:`~training.rollout.rollout` as the analytic controllers and logs the docs/model.md §7
    metrics under ``eval/``;
 5. ``DIR/model.zip``, ``DIR/vecnormalize.pkl`` (SB3's, for resuming), ``DIR/normalize.npz``
    (plain arrays, for :func:`training.load_policy`) and ``DIR/meta.json``.

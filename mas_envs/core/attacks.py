@@ -1,4 +1,4 @@
-"""Cyber attacks (MODEL.md §4): sensor deception, control-channel deception, DoS.
+"""Cyber attacks (docs/model.md §4): sensor deception, control-channel deception, DoS.
 
 * Sensor / communication deception (eq. 2.2): ``x̄_ik = (1 + Γ_i(t))·x_ik + a_ik(t)`` with
   multiplicative terms ``Γ = amp·sin(w1 t + phase)·cos(w2 t)`` (paper: 0.1 sin(t) cos(2t) on

@@ -1,4 +1,4 @@
-"""Actuator faults (MODEL.md §3; paper eq. 2.4, 2.6): ``u^applied = ρ_i(x_i, t)·ũ_i + ζ_i(t)``.
+"""Actuator faults (docs/model.md §3; paper eq. 2.4, 2.6): ``u^applied = ρ_i(x_i, t)·ũ_i + ζ_i(t)``.
 
 Gain faults compose by product, bias faults by sum. Outside a fault's window ``[onset, end)``
 its gain term is 1 and its bias term 0. Every gain family reduces to the generic row

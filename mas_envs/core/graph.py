@@ -1,4 +1,4 @@
-"""Communication graph over the followers plus leader pinning (MODEL.md §5; paper §2.2).
+"""Communication graph over the followers plus leader pinning (docs/model.md §5; paper §2.2).
 
 ``A = [a_ij]`` with ``a_ij > 0`` when follower i receives from follower j, pinning gains
 ``b_i >= 0`` (``b_i > 0``: i receives the leader), in-degree ``d_i = Σ_j a_ij + b_i`` and

@@ -1,4 +1,4 @@
-"""What each follower receives (MODEL.md §2 step 2, §4 DoS, §5 information modes).
+"""What each follower receives (docs/model.md §2 step 2, §4 DoS, §5 information modes).
 
 Follower i receives the transmitted (measured, possibly deceived) states x̄_j of its
 in-neighbours and, if pinned, the leader's signal (y_r, ẏ_r, …). During a DoS interval on a

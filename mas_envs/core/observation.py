@@ -1,6 +1,6 @@
 """The per-follower observation: its layout (name -> slice) and its assembly.
 
-What an agent observes is what a controller may use (DESIGN.md principle 4): its own
+What an agent observes is what a controller may use (docs/model.md §6: controllers act on the measured signals only): its own
 measured — possibly deceived — states, the reference signals it receives, its measured
 tracking error, the previous command, and in ``graph`` mode what it received from its
 neighbours. Never the true state, never the true fault or attack values.

@@ -1,4 +1,4 @@
-"""Follower plant in strict-feedback form (MODEL.md §1; paper eq. 2.1, example eq. 5.1).
+"""Follower plant in strict-feedback form (docs/model.md §1; paper eq. 2.1, example eq. 5.1).
 
     ẋ_ik = x_i,k+1 + f_ik(x_i1..x_ik) + w_ik(t)      k = 1..m-1
     ẋ_im = f_im(x_i) + u_i^applied + w_im(t)

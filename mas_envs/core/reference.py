@@ -1,4 +1,4 @@
-"""Leader reference signals y_r(t) with analytic derivatives (MODEL.md §1).
+"""Leader reference signals y_r(t) with analytic derivatives (docs/model.md §1).
 
 Paper: ``y_r(t) = 0.5·cos(0.5 t)``. Each reference returns ``(E, order + 1)`` =
 ``(y_r, ẏ_r, ..., y_r^(order))`` so a controller of any system order m has what it needs.

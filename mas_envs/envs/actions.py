@@ -1,4 +1,4 @@
-"""Validation of actions at the env boundary (DESIGN.md principle 7).
+"""Validation of actions at the env boundary (docs/design-choices.md, "Environment interface": a rejected call changes nothing).
 
 A rejected action raises before anything is touched, so the env is exactly as before.
 Finite out-of-range actions are clipped to [-1, 1] (documented in the env docstrings).

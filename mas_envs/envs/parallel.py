@@ -17,7 +17,7 @@ from mas_envs.scenario import Scenario
 
 
 class LeaderFollowerParallelEnv(ParallelEnv):
-    """Leader-follower tracking under actuator faults and cyber attacks (MODEL.md).
+    """Leader-follower tracking under actuator faults and cyber attacks (docs/model.md).
 
     ## Description
     ``N`` nonlinear followers in strict-feedback form (eq. 2.1; paper example eq. 5.1:
