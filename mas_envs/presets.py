@@ -152,16 +152,40 @@ def list_scenarios() -> list[str]:
     return list(PRESETS)
 
 
+def _from_yaml(path: str) -> Scenario:
+    """A full scenario, or ``{base: PRESET, overrides: {PATH: VALUE, ...}}`` — a preset with
+    (dotted, list-indexed) overrides, e.g. ``faults.gain[0].value: 0.4``."""
+    from pathlib import Path
+
+    import yaml
+
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except FileNotFoundError as exc:
+        raise ScenarioError(f"scenario file {path} does not exist") from exc
+    if isinstance(data, dict) and "base" in data:
+        extra = set(data) - {"base", "overrides"}
+        if extra:
+            raise ScenarioError(f"{path}: a 'base' scenario file takes only 'base' and "
+                                f"'overrides', not {sorted(extra)}")  # fmt: skip
+        overrides = data.get("overrides") or {}
+        if not isinstance(overrides, dict):
+            raise ScenarioError(f"{path}: 'overrides' must be a mapping of PATH: VALUE")
+        return make_scenario(data["base"], **overrides)
+    return Scenario.from_yaml(path)
+
+
 def make_scenario(name: str | Scenario = "paper-fault-attack", **overrides: Any) -> Scenario:
     """Preset ``name`` with ``overrides`` (top-level fields, or dotted / ``__`` paths such as
-    ``faults__gain=[...]`` or ``**{"reference.freq": 1.0}``), validated.
+    ``faults__gain=[...]``, ``**{"reference.freq": 1.0}`` or list elements
+    ``**{"faults.gain[0].value": 0.4}``), validated.
 
     ``name`` may also be a path to a YAML file or an existing :class:`Scenario`.
     """
     if isinstance(name, Scenario):
         base = name
     elif isinstance(name, str) and name.endswith((".yaml", ".yml")):
-        base = Scenario.from_yaml(name)
+        base = _from_yaml(name)
     elif name in PRESETS:
         base = PRESETS[name]()
     else:

@@ -9,6 +9,7 @@ checked on construction; errors name the field, the value and what is allowed.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -247,19 +248,44 @@ def _is_path(p: str | Path) -> bool:
     return "\n" not in p and p.endswith((".yaml", ".yml"))
 
 
+_INDEXED = re.compile(r"^(?P<name>[A-Za-z_][A-Za-z0-9_]*)\[(?P<index>-?\d+)\]$")
+
+
 def merge_override(data: dict[str, Any], dotted: str, value: Any) -> None:
-    """Set ``data[a][b]... = value`` for ``dotted = "a.b..."``, merging mappings."""
+    """Set ``data[a][b]... = value`` for ``dotted = "a.b..."``, merging mappings. A part may
+    index a list: ``"faults.gain[0].value"``, ``"attacks.channel[1].gain"``. Unknown fields get
+    a "did you mean"; an index past a list's end names the list's length."""
     parts = dotted.split(".")
-    node = data
-    for depth, part in enumerate(parts[:-1]):
-        if part not in node or not isinstance(node[part], dict):
-            raise unknown_key_error(".".join(parts[:depth]) or "scenario", part, list(node))
-        node = node[part]
-    last = parts[-1]
-    if last not in node:
-        raise unknown_key_error(".".join(parts[:-1]) or "scenario", last, list(node))
-    if isinstance(value, dict) and isinstance(node[last], dict):
-        for k, v in value.items():
-            merge_override(node[last], k, v)
-    else:
-        node[last] = to_data(value)
+    node: Any = data
+    path: list[str] = []
+    for depth, part in enumerate(parts):
+        last = depth == len(parts) - 1
+        m = _INDEXED.match(part)
+        name = m["name"] if m else part
+        where = ".".join(path) or "scenario"
+        if not isinstance(node, dict) or name not in node:
+            raise unknown_key_error(where, name, list(node) if isinstance(node, dict) else [])
+        if m:
+            seq = node[name]
+            if not isinstance(seq, list):
+                raise UnknownFieldError(
+                    f"{where}.{name} is not a list; it cannot take [{m['index']}]"
+                )
+            i = int(m["index"])
+            if not -len(seq) <= i < len(seq):
+                raise ScenarioError(
+                    f"{where}.{name}[{i}] is out of range: {where}.{name} has {len(seq)} "
+                    f"element{'s' if len(seq) != 1 else ''}"
+                )
+            holder, key = seq, i
+        else:
+            holder, key = node, name
+        path.append(part)
+        if last:
+            if isinstance(value, dict) and isinstance(holder[key], dict):
+                for k, v in value.items():
+                    merge_override(holder[key], k, v)
+            else:
+                holder[key] = to_data(value)
+            return
+        node = holder[key]

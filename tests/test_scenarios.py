@@ -377,3 +377,65 @@ def test_the_term_table_is_what_the_docs_list():
     doc = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text()
     for kind, (code, formula, _) in TERM_KINDS.items():
         assert f"| `{kind}` | {code} | `{formula}` |" in doc, kind
+
+
+# --------------------------------------------------------------------------- list-element overrides
+def test_overrides_reach_list_elements():
+    sc = make_scenario("severe-fault", **{"faults.gain[0].value": 0.2,
+                                          "attacks.sensor[0].amplitude": 0.05,
+                                          "faults.bias[-1].value": 0.1})  # fmt: skip
+    assert sc.faults.gain[0].value == 0.2 and sc.attacks.sensor[0].amplitude == 0.05
+    assert sc.faults.bias[0].value == 0.1
+    assert sc.faults.gain[0].agents == (1, 3)  # the rest of the element is kept
+    assert make_scenario("dos", **{"attacks.dos.duty_cycle": 0.5}).attacks.dos.duty_cycle == 0.5
+    # the simulation sees it: a stronger loss of effectiveness after t = 5 s
+    core = mas_envs.BatchedCore(sc, 1)
+    assert core.gain[0, 0, 0, 0] == 0.2
+
+
+@pytest.mark.parametrize(
+    ("path", "match"),
+    [
+        ("faults.gain[3].value", r"faults\.gain\[3\] is out of range: faults\.gain has 1 element"),
+        ("faults.gian[0].value", r"unknown faults field 'gian'; did you mean 'gain'"),
+        ("faults.gain[0].valu", r"unknown faults\.gain\[0\] field 'valu'; did you mean 'value'"),
+        ("x_limit[0]", r"scenario\.x_limit is not a list"),
+        ("faults.gain[0].value", r"loss value"),  # a value out of its range: the field's own error
+    ],
+)
+def test_bad_list_overrides_name_what_is_wrong(path, match):
+    value = -1.0 if match == "loss value" else 0.3
+    with pytest.raises(ScenarioError, match=match):
+        make_scenario("severe-fault", **{path: value})
+
+
+def test_yaml_base_with_overrides(tmp_path):
+    f = tmp_path / "cell.yaml"
+    f.write_text("base: severe-fault\noverrides:\n  faults.gain[0].value: 0.25\n"
+                 "  attacks.sensor[0].amplitude: 0.1\n")  # fmt: skip
+    sc = make_scenario(str(f))
+    assert sc.faults.gain[0].value == 0.25 and sc.name == "severe-fault"
+    f.write_text("base: severe-fault\nextra: 1\n")
+    with pytest.raises(ScenarioError, match="takes only 'base' and 'overrides'"):
+        make_scenario(str(f))
+
+
+def test_cli_set_overrides(tmp_path, capsys):
+    import json
+
+    from training.cli import main
+
+    out = tmp_path / "c"
+    argv = ["compare", "--scenario", "severe-fault", "--controllers", "zero", "--seeds", "1",
+            "--set", "faults.gain[0].value=0.2", "--set", "duration=12", "--no-figures",
+            "--no-progress", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    from training.rollout import Rollout
+
+    run = Rollout.load(out / "runs" / "severe-fault__zero.npz")
+    assert run.scenario["faults"]["gain"][0]["value"] == 0.2 and run.t[-1] == 12.0
+    assert json.loads((out / "results.json").read_text())["seeds"] == [0]
+    assert main([*argv[:-1], str(tmp_path / "d"), "--set", "faults.gain[2].value=1"]) == 2
+    assert "faults.gain has 1 element" in capsys.readouterr().err
+    assert main(["compare", "--set", "novalue", "--out", str(tmp_path / "e")]) == 2
+    assert "not of the form PATH=VALUE" in capsys.readouterr().err

@@ -14,9 +14,11 @@ from collections.abc import Sequence
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    import mas_envs
     from training.simulate import simulate
 
-    paths = simulate(args.scenario, args.policy, args.seed, args.out)
+    scenario = mas_envs.make_scenario(args.scenario, **_overrides(args.set))
+    paths = simulate(scenario, args.policy, args.seed, args.out)
     print(f"wrote trajectory {paths['trajectory']} and plot {paths['plot']}")
     return 0
 
@@ -30,11 +32,28 @@ def _compare(args: argparse.Namespace) -> int:
         if args.controllers is not None
         else list(DEFAULT_CONTROLLERS)
     )
-    overrides = {"random_init": True} if args.random_init else None
+    overrides = _overrides(args.set)
+    if args.random_init:
+        overrides["random_init"] = True
     compare(scenarios, ctls, args.seeds, args.out, policies=args.policy or (), figures=not args.no_figures,
-            progress=not args.no_progress, overrides=overrides,
+            progress=not args.no_progress, overrides=overrides or None,
             decision_interval=args.decision_interval)  # fmt: skip
     return 0
+
+
+def _overrides(items: list[str] | None) -> dict:
+    """``--set PATH=VALUE`` items (VALUE read as YAML: numbers, lists, true/false)."""
+    import yaml
+
+    out = {}
+    for item in items or ():
+        path, sep, text = item.partition("=")
+        if not sep or not path:
+            raise ValueError(
+                f"--set {item!r} is not of the form PATH=VALUE (e.g. faults.gain[0].value=0.4)"
+            )
+        out[path.strip()] = yaml.safe_load(text)
+    return out
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -60,6 +79,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scenario", default="paper-fault-attack")
     s.add_argument("--policy", default="zero", help="zero, random or a controller name")
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument(
+        "--set",
+        action="append",
+        metavar="PATH=VALUE",
+        help="override a scenario field, e.g. attacks.sensor[0].amplitude=0.3",
+    )
     s.add_argument("--out", default="results/simulate")
     s.set_defaults(func=_simulate)
 
@@ -82,6 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--out", default="results/compare")
     c.add_argument("--random-init", action="store_true", help="random initial states per seed")
+    c.add_argument(
+        "--set",
+        action="append",
+        metavar="PATH=VALUE",
+        help="override a scenario field, e.g. faults.gain[0].value=0.4 (repeatable)",
+    )
     c.add_argument(
         "--decision-interval", type=int, default=None, metavar="K",
         help="analytic controllers decide every K control steps (learned runs: their own rate)",
