@@ -32,6 +32,11 @@ from mas_envs.core.observation import observation_layout, observation_size
 from mas_envs.core.plant import PlantConfig
 from mas_envs.core.reference import ReferenceConfig
 
+#: sanity bounds (a larger value is a typo, not a scenario: it would exhaust memory or time)
+MAX_AGENTS = 10_000
+MAX_SUBSTEPS = 1_000_000
+MAX_STEPS = 1e9
+
 PAPER_INITIAL_STATE = ((0.8, 0.0), (-0.6, 0.0), (0.3, 0.0), (-1.0, 0.0))
 
 
@@ -119,10 +124,24 @@ class Scenario:
             raise ScenarioError(
                 f"n_agents = {self.n_agents!r} is not allowed; allowed: integer >= 1"
             )
+        if self.n_agents > MAX_AGENTS:
+            raise ScenarioError(
+                f"n_agents = {self.n_agents} is not allowed; allowed: 1..{MAX_AGENTS}"
+            )
         check_range("control_dt", self.control_dt, 0.0, low_open=True)
         check_range("sim_dt", self.sim_dt, 0.0, low_open=True)
         check_range("duration", self.duration, 0.0, low_open=True)
         ratio = self.control_dt / self.sim_dt
+        if not ratio <= MAX_SUBSTEPS:
+            raise ScenarioError(
+                f"control_dt / sim_dt = {ratio:.3g} substeps per control step is not allowed; "
+                f"allowed: at most {MAX_SUBSTEPS}"
+            )
+        if not self.duration / self.control_dt <= MAX_STEPS:
+            raise ScenarioError(
+                f"duration / control_dt = {self.duration / self.control_dt:.3g} control steps is "
+                f"not allowed; allowed: at most {MAX_STEPS:.0e}"
+            )
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
             raise ScenarioError(
                 f"sim_dt = {self.sim_dt} does not divide control_dt = {self.control_dt}; allowed: "
