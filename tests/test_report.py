@@ -51,3 +51,17 @@ def test_runs_are_grouped_by_method():
     table = aggregate(results)
     assert table["dos"]["ppo"]["runs"] == 2
     assert table["dos"]["residual-ppo"]["steady_state_error"]["iqm"] == pytest.approx(0.055)
+
+
+def test_switch_metrics_from_a_compare_run(tmp_path):
+    from training.compare import compare
+    from training.report import switch_metrics
+
+    compare(["direction-switch"], ["adaptive-fuzzy-nussbaum", "zero"], 2, tmp_path,
+            figures=False, progress=False, overrides={"duration": 14.0}, log=lambda s: None)  # fmt: skip
+    sw = switch_metrics(tmp_path)
+    assert set(sw) == {"adaptive-fuzzy-nussbaum", "zero"}
+    z = sw["zero"]
+    assert z["peak_error"] > 1.0 and z["recovered"] == 0 and z["recovery_s"] == float("inf")
+    n = sw["adaptive-fuzzy-nussbaum"]
+    assert n["seeds"] == 2 and n["peak_error"] < z["peak_error"]

@@ -182,6 +182,35 @@ def markdown(table: dict, cost: dict) -> str:
     return "\n".join(lines)
 
 
+def switch_metrics(compare_dir: Path, scenario: str = "direction-switch", t_switch: float = 10.0,
+                   delta: float = 0.1) -> dict[str, dict[str, float]]:  # fmt: skip
+    """Per policy on ``scenario``: peak |e| after the switch (max over followers and seeds of
+    max_{t >= t_switch} |e|) and recovery time (median over seeds of the time after the switch
+    until every follower's |e| stays within ``delta``; inf if never), from compare's runs."""
+    from training.rollout import Rollout
+
+    out = {}
+    for f in sorted((compare_dir / "runs").glob(f"{scenario}__*.npz")):
+        run = Rollout.load(f)
+        after = run.t >= t_switch
+        err = np.abs(run.error[..., after])  # (S, N, T')
+        err = np.where(np.isfinite(err), err, np.inf)
+        t = run.t[after]
+        rec = []
+        for s in range(err.shape[0]):
+            worst = err[s].max(axis=0)
+            outside = np.flatnonzero(worst > delta)
+            if not len(outside):
+                rec.append(0.0)
+            elif outside[-1] == len(t) - 1:
+                rec.append(np.inf)
+            else:
+                rec.append(float(t[outside[-1] + 1] - t_switch))
+        out[run.policy] = {"peak_error": float(err.max()), "recovery_s": float(np.median(rec)),
+                           "recovered": int(np.isfinite(rec).sum()), "seeds": len(rec)}  # fmt: skip
+    return out
+
+
 def plot_curves(curves: dict, out: Path) -> list[Path]:
     """Evaluation SSE against steps and against wall time: mean over training seeds with a
     95 % bootstrap band, one PNG each."""
@@ -231,6 +260,17 @@ def main(argv: list[str] | None = None) -> int:
     payload = _strict({"table": table, "cost": cost})
     (args.out / "aggregate.json").write_text(json.dumps(payload, indent=2, allow_nan=False))
     (args.out / "aggregate.md").write_text(markdown(table, cost))
+    sw = switch_metrics(args.compare)
+    payload["direction_switch"] = sw
+    (args.out / "aggregate.json").write_text(json.dumps(_strict(payload), indent=2))
+    lines = ["", "### direction-switch: after the switch at t = 10 s", "",
+             "| policy | peak |e| after the switch | recovery time (median, s) | recovered |",
+             "|---|---|---|---|"]  # fmt: skip
+    for name, m in sorted(sw.items(), key=lambda kv: kv[1]["peak_error"]):
+        lines.append(f"| {name} | {m['peak_error']:.3g} | {m['recovery_s']:.2f} | "
+                     f"{m['recovered']}/{m['seeds']} |")  # fmt: skip
+    with (args.out / "aggregate.md").open("a") as f:
+        f.write("\n".join(lines) + "\n")
     plot_curves(load_curves(args.runs), args.out)
     print(f"wrote {args.out / 'aggregate.md'}, aggregate.json and learning curves")
     return 0
