@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import zipfile
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -236,10 +237,10 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
             f"{run / 'meta.json'}: control_dt {meta.get('control_dt')!r} differs from its training "
             f"scenario's ({train_scenario.control_dt}); the files come from different runs"
         )
-    core = mas_envs.BatchedCore(
-        mas_envs.make_scenario(scenario) if scenario is not None else train_scenario, 1
-    )
-    return pol.bind(core)
+    target = mas_envs.make_scenario(scenario) if scenario is not None else train_scenario
+    # bind to the scenario's metadata only: no simulator is built to read a layout
+    return pol.bind(SimpleNamespace(observation_layout=target.observation_layout, scenario=target,
+                                    n_envs=1))  # fmt: skip
 
 
 class CallablePolicy(Policy):
