@@ -63,3 +63,18 @@ def test_the_repository_stands_alone():
             continue
         for n, line in enumerate(path.read_text(errors="ignore").splitlines(), 1):
             assert not outside.search(line), f"{path.relative_to(root)}:{n}: {line.strip()}"
+
+
+def test_no_module_of_mas_envs_pulls_in_training_code():
+    """Every module of mas_envs (the VecEnv included), imported: still no torch, SB3's
+    algorithms, controllers or training (the SB3 VecEnv base class is the one SB3 import)."""
+    code = (
+        "import importlib, pkgutil, sys, mas_envs\n"
+        "for m in pkgutil.walk_packages(mas_envs.__path__, 'mas_envs.'):\n"
+        "    importlib.import_module(m.name)\n"
+        "bad = [m for m in ('torch', 'controllers', 'training', 'stable_baselines3.ppo',"
+        " 'stable_baselines3.sac') if m in sys.modules]\n"
+        "print(','.join(bad))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", f"mas_envs modules pulled in {out.stdout.strip()}"
