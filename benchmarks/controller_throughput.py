@@ -34,8 +34,8 @@ import sys
 import tempfile
 import time
 
-TARGET_PAPER_S = 3.0
-TARGET_BATCH_S = 15.0
+TARGET_PAPER_S = 1.0
+TARGET_BATCH_S = 5.0
 
 
 def _rollout_seconds(policy: str, scenario, seeds) -> float:
