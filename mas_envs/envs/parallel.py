@@ -220,14 +220,8 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         self._recorder.add(core.time[0], core.reference()[0, 0], core.x[0, :, 0], u)
 
     def render(self, mode: str | None = None):
-        """The episode so far as an RGB array (``render_mode="rgb_array"``). ``mode`` is
-        accepted for wrappers that still pass one (RLlib's); it must agree with
-        ``render_mode``."""
-        if mode is not None and mode != self.render_mode:
-            raise ValueError(
-                f"render(mode={mode!r}) but the env was made with render_mode={self.render_mode!r}"
-            )
-        return render_episode(self)
+        """The episode so far as an RGB array (``render_mode="rgb_array"``)."""
+        return render_episode(self, mode)
 
     def close(self) -> None:
         pass

@@ -61,8 +61,14 @@ def check_render_mode(render_mode: str | None) -> str | None:
     return render_mode
 
 
-def render_episode(env) -> np.ndarray | None:
-    """``env.render()`` of the single-env facades: the plot, or a warning without a mode."""
+def render_episode(env, mode: str | None = None) -> np.ndarray | None:
+    """``env.render()`` of the single-env facades: the plot, or a warning without a mode.
+    ``mode`` is accepted for wrappers that still pass one (RLlib's); it must agree with
+    ``render_mode``."""
+    if mode is not None and mode != env.render_mode:
+        raise ValueError(
+            f"render(mode={mode!r}) but the env was made with render_mode={env.render_mode!r}"
+        )
     if env.render_mode is None:
         import gymnasium
 
