@@ -69,3 +69,26 @@ def test_states_beyond_the_fast_range_fall_back_to_libm():
     u = np.zeros((3, 4))
     (x_ref, _), (x_new, _) = _both(core, x, u, np.zeros(3), np.ones(3, bool))
     np.testing.assert_allclose(x_new, x_ref, rtol=1e-12)
+
+
+@pytest.mark.parametrize("preset", mas_envs.list_scenarios())
+def test_one_step_matches_solve_ivp_on_every_preset(preset):
+    """One control step of every preset against solve_ivp(DOP853, rtol 1e-10) on a numpy
+    right-hand side built from the same term tables (benchmarks/accuracy.py's ScipyCore)."""
+    import importlib.util
+    from pathlib import Path
+
+    pytest.importorskip("scipy")
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "accuracy.py"
+    spec = importlib.util.spec_from_file_location("mas_accuracy", path)
+    acc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(acc)
+    sc = mas_envs.make_scenario(preset, random_init=True)
+    fast, slow = BatchedCore(sc, 3), acc.ScipyCore(sc, 3)
+    for core in (fast, slow):
+        core.reset(seeds=[4, 5, 6])
+        core.steps[:] = [0, 499, 999]  # t = 0, 4.99 (a step ending at an onset), 9.99
+    u = np.random.default_rng(2).uniform(-40, 40, (3, sc.n_agents))
+    a, b = fast.step(u), slow.step(u)
+    np.testing.assert_allclose(a.state, b.state, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(a.signals, b.signals, rtol=0, atol=1e-12)
