@@ -92,3 +92,26 @@ def test_one_step_matches_solve_ivp_on_every_preset(preset):
     a, b = fast.step(u), slow.step(u)
     np.testing.assert_allclose(a.state, b.state, rtol=0, atol=1e-8)
     np.testing.assert_allclose(a.signals, b.signals, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("preset", mas_envs.list_scenarios())
+def test_small_batch_kernel_gives_the_block_kernels_bits(preset):
+    """Below SMALL_MAX_ENVS the core integrates env by env on its own layout; it must give the
+    block kernel's results bit for bit (so a ParallelEnv equals its env in any batch)."""
+    sc = mas_envs.make_scenario(preset, random_init=True)
+    core = BatchedCore(sc, 3)
+    core.reset(seeds=[1, 2, 3])
+    core._integrate(np.zeros((3, sc.n_agents)), core.time, np.ones(3, bool))  # builds params
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-3, 3, core.x.shape)
+    u = rng.uniform(-50, 50, (3, sc.n_agents))
+    t0 = np.array([0.0, 4.99, 9.99])
+    active = np.array([True, False, True])
+    p = core._kparams
+    xs, sig = kernel.control_step(np.ascontiguousarray(x.transpose(1, 2, 0)),
+                                  np.ascontiguousarray(u.T), t0, sc.sim_dt, sc.substeps, True, p,
+                                  active)  # fmt: skip
+    x2, sig2 = kernel.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, True, p,
+                                         (core.gain, core.bias, core.chgain, core.inj), active)  # fmt: skip
+    np.testing.assert_array_equal(x2, xs.transpose(2, 0, 1))
+    np.testing.assert_array_equal(sig2, sig.transpose(2, 0, 1))

@@ -249,9 +249,16 @@ class BatchedCore:
                 self.codes, self.params, self.dist, self.gain, self.bias, self.chgain, self.inj,
                 t_max=sc.duration + sc.control_dt,
             )  # fmt: skip
+        rk4 = sc.integrator == "rk4"
+        if self.n_envs < kernel.SMALL_MAX_ENVS:
+            rows = (self.gain, self.bias, self.chgain, self.inj)
+            return kernel.control_step_small(
+                self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._kparams,
+                rows, live,
+            )  # fmt: skip
         xs, sigs = kernel.control_step(
             np.ascontiguousarray(self.x.transpose(1, 2, 0)), np.ascontiguousarray(u.T), t0,
-            sc.sim_dt, sc.substeps, sc.integrator == "rk4", self._kparams, live,
+            sc.sim_dt, sc.substeps, rk4, self._kparams, live,
         )  # fmt: skip
         return xs.transpose(2, 0, 1).copy(), sigs.transpose(2, 0, 1).copy()
 

@@ -227,7 +227,8 @@ def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exac
             big = 0.0
             for k in range(m):
                 for e in range(n):
-                    big = max(big, abs(xs[k, e]))
+                    if active[e0 + e]:  # a frozen diverged env does not switch its block
+                        big = max(big, abs(xs[k, e]))
             exact = time_exact or not (big <= limit)  # NaN: exact too
             if rk4:
                 for k in range(m):
@@ -282,6 +283,133 @@ def _signals(out_sig, i, e0, n, sc, ub):
         out_sig[i, 4, ee] = sc[0, e] * (sc[2, e] * ub[e] + sc[3, e]) + sc[1, e]
 
 
+# ------------------------------------------------------------------------------ small batches
+@nb.njit(inline="always", **JIT)
+def _trig(a, exact, cos):
+    if cos:
+        return cos_checked(a) if exact else fcos(a)
+    return sin_checked(a) if exact else fsin(a)
+
+
+@nb.njit(inline="always", **JIT)
+def _rhs_one(p, gain, bias, chgain, inj, e, i, x, out, u, t, tw, exact, sig):
+    """ẋ of follower i of env e (AoS rows, one env at a time): the same operations, in the
+    same order, as the block kernel's, so both give the same bits."""
+    m = x.shape[0]
+    for k in range(m):
+        s = 0.0
+        for q in range(p.codes.shape[2]):
+            c = p.codes[i, k, q]
+            if c == 0:
+                continue
+            coef, fr = p.terms[i, k, q, 0], p.terms[i, k, q, 1]
+            xj = x[int(p.terms[i, k, q, 2])]
+            if c == CODE_X_SIN:
+                s += coef * xj * _trig(fr * xj, exact, False)
+            elif c == CODE_X_COS:
+                s += coef * xj * _trig(fr * xj, exact, True)
+            elif c == CODE_LINEAR:
+                s += coef * xj
+            elif c == CODE_SIN:
+                s += coef * _trig(fr * xj, exact, False)
+            elif c == CODE_CUBIC:
+                s += coef * xj * xj * xj
+            elif c == CODE_TANH:
+                s += coef * math.tanh(fr * xj)
+        for q in range(p.dist.shape[2]):
+            a = p.dist[i, k, q, 0]
+            if a != 0.0:
+                s += a * _trig(p.dist[i, k, q, 1] * t + p.dist[i, k, q, 2], exact, False)
+        out[k] = x[k + 1] + s if k < m - 1 else s
+    rho, zeta, d, om = 1.0, 0.0, 1.0, 0.0
+    x1 = x[0]
+    for q in range(gain.shape[2]):  # direct indexing: no array views in the inner loops
+        v = gain[e, i, q, 0] + gain[e, i, q, 5] * (t - gain[e, i, q, 7])
+        arg = gain[e, i, q, 2] * x1 + gain[e, i, q, 3] * t + gain[e, i, q, 4]
+        v += gain[e, i, q, 1] * _trig(arg, exact, False)
+        v = max(gain[e, i, q, 6], v)
+        rho *= v if in_window(gain[e, i, q, 7], gain[e, i, q, 8], tw) else 1.0
+    for q in range(bias.shape[2]):
+        z = bias[e, i, q, 1] * _trig(bias[e, i, q, 2] * t + bias[e, i, q, 3], exact, True)
+        inside = in_window(bias[e, i, q, 4], bias[e, i, q, 5], tw)
+        zeta += bias[e, i, q, 0] if inside else 0.0
+        zeta += z if inside else 0.0
+    for q in range(chgain.shape[2]):
+        inside = in_window(chgain[e, i, q, 2], chgain[e, i, q, 3], tw)
+        d *= chgain[e, i, q, 1] if inside else chgain[e, i, q, 0]
+    for q in range(inj.shape[2]):
+        arg = inj[e, i, q, 1] * t + inj[e, i, q, 2] * x1 + inj[e, i, q, 3]
+        w = inj[e, i, q, 0] * _trig(arg, exact, False)
+        om += w if in_window(inj[e, i, q, 4], inj[e, i, q, 5], tw) else 0.0
+    out[m - 1] += rho * (d * u + om) + zeta
+    sig[0], sig[1], sig[2], sig[3] = rho, zeta, d, om
+
+
+@nb.njit(**JIT)
+def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, out_sig,
+           time_exact):  # fmt: skip
+    """The kernel for a few envs, state ``(E, N, m)`` and rows env first (no transposes, no
+    vector-loop set-up per call: ~3x faster than the block kernel at E = 1)."""
+    n_env, n_agents, m = x.shape
+    limit = FAST_RANGE / p.x_scale
+    xs, tmp, acc, kk = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    sig = np.empty(4)
+    for e in range(n_env):
+        for i in range(n_agents):
+            for k in range(m):
+                xs[k] = x[e, i, k]
+            ui = u[e, i]
+            for s in range(n_sub):
+                ts = t0[e] + s * h
+                tw = ts + 0.5 * h
+                big = 0.0
+                for k in range(m):
+                    big = max(big, abs(xs[k]))
+                exact = time_exact or not (big <= limit) if active[e] else time_exact
+                if rk4:
+                    for k in range(m):
+                        acc[k] = 0.0
+                        tmp[k] = xs[k]
+                    for stage in range(4):
+                        _rhs_one(p, gain, bias, chgain, inj, e, i, tmp, kk, ui,
+                                 ts + h * _C[stage], tw, exact, sig)  # fmt: skip
+                        if s == 0 and stage == 0:
+                            for j in range(4):
+                                out_sig[e, i, j] = sig[j]
+                            out_sig[e, i, 4] = sig[0] * (sig[2] * ui + sig[3]) + sig[1]
+                        nxt = h * _A[stage] if stage < 3 else 0.0
+                        for k in range(m):
+                            acc[k] += _W[stage] * kk[k]
+                            tmp[k] = xs[k] + nxt * kk[k]
+                    for k in range(m):
+                        xs[k] += h / 6.0 * acc[k]
+                else:
+                    _rhs_one(p, gain, bias, chgain, inj, e, i, xs, kk, ui, ts, tw, exact, sig)
+                    if s == 0:
+                        for j in range(4):
+                            out_sig[e, i, j] = sig[j]
+                        out_sig[e, i, 4] = sig[0] * (sig[2] * ui + sig[3]) + sig[1]
+                    for k in range(m):
+                        xs[k] += h * kk[k]
+            for k in range(m):
+                out_x[e, i, k] = xs[k] if active[e] else x[e, i, k]
+
+
+#: batches below this many envs use :func:`_small` (measured: the block kernel's per-call set-up
+#: dominates there)
+SMALL_MAX_ENVS = 8
+
+
+def control_step_small(x, u, t0, h, n_sub, rk4, params: KernelParams, rows, active):
+    """:func:`control_step` for a few envs on the core's own layout: ``x`` ``(E, N, m)``,
+    ``u`` ``(E, N)``, ``rows`` = (gain, bias, chgain, inj) env first. Returns ``(x_new (E, N,
+    m), signals (E, N, 5))``."""
+    out_x = np.empty_like(x)
+    out_sig = np.empty((x.shape[0], x.shape[1], 5))
+    _small(x, u, t0, h, n_sub, rk4, params, *rows, active, out_x, out_sig, params.time_exact)
+    return out_x, out_sig
+
+
 # ------------------------------------------------------------------------------ entry points
 @nb.njit(**JIT)
 def _serial(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, time_exact):
@@ -320,3 +448,5 @@ def warm_up() -> None:
     p = make_params(z((n, m, 1), np.int64), z((n, m, 1, 3)), z((n, m, 1, 3)), z((e, n, 1, 9)),
                     z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)))  # fmt: skip
     control_step(z((n, m, e)), z((n, e)), z(e), 0.001, 1, True, p, np.ones(e, bool))
+    rows = (z((e, n, 1, 9)), z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)))
+    control_step_small(z((e, n, m)), z((e, n)), z(e), 0.001, 1, True, p, rows, np.ones(e, bool))
