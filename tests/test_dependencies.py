@@ -55,11 +55,10 @@ def test_the_repository_stands_alone():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
-    outside = re.compile(r"\.\./shared|\.\./paper|\b(DESIGN|STYLE|MODEL)\.md")
+    notes = "|".join(("DESIGN", "STYLE", "MODEL"))  # spelled apart: this file is scanned too
+    outside = re.compile(r"\.\./shared|\.\./paper|\b(" + notes + r")\.md")
     for path in root.rglob("*"):
         if path.suffix not in (".py", ".md", ".yaml", ".sh", ".toml") or ".ci-venv" in str(path):
-            continue
-        if path.name == "test_dependencies.py":
             continue
         for n, line in enumerate(path.read_text(errors="ignore").splitlines(), 1):
             assert not outside.search(line), f"{path.relative_to(root)}:{n}: {line.strip()}"
