@@ -34,6 +34,7 @@ from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import clip_kappa, get_nussbaum
 from mas_envs.config._data import ScenarioError, check_range
+from mas_envs.core.jit import dispatch
 
 
 @dataclass(frozen=True)
@@ -211,9 +212,7 @@ class AdaptiveFuzzyController(StateRowPolicy):
             self._graph_terms(obs)
         if self._nussbaum is not None:
             self._aux[..., _k.AUX_NUSS] = self._nussbaum(self.kappa)
-        fn = _k.dispatch(
-            _k.adaptive_fuzzy_step_serial, _k.adaptive_fuzzy_step_parallel, obs.shape[0]
-        )
+        fn = dispatch(_k.adaptive_fuzzy_step_serial, _k.adaptive_fuzzy_step_parallel, obs.shape[0])
         _k.check_finite(
             fn(obs, self._fresh, self._S, self._aux, self._centres, self._prm, self._iprm),
             self.name,

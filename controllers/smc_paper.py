@@ -21,6 +21,7 @@ from controllers import _kernels as _k
 from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
 from mas_envs.config._data import check_range, from_data
+from mas_envs.core.jit import dispatch
 
 
 @dataclass(frozen=True)
@@ -86,7 +87,7 @@ class SMCPaperController(StateRowPolicy):
         """Advance the law one step (compiled, :mod:`controllers._kernels`, state updated in
         place)."""
         obs = _k.kernel_obs(obs)
-        fn = _k.dispatch(_k.smc_paper_step_serial, _k.smc_paper_step_parallel, obs.shape[0])
+        fn = dispatch(_k.smc_paper_step_serial, _k.smc_paper_step_parallel, obs.shape[0])
         _k.check_finite(fn(obs, self._S, self._centres, self._prm, self._iprm), self.name)
 
     @property

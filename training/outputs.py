@@ -59,7 +59,7 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     crash or kill during ``write`` never leaves a truncated ``path``. The temporary name keeps
     ``path``'s suffixes (numpy and SB3 append their own otherwise)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{''.join(path.suffixes) or ''}")
+    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}{''.join(path.suffixes)}")
     try:
         write(tmp)
         os.replace(tmp, path)

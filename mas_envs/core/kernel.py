@@ -345,6 +345,14 @@ def _rhs_one(p, gain, bias, chgain, inj, e, i, x, out, u, t, tw, exact, sig):
     sig[0], sig[1], sig[2], sig[3] = rho, zeta, d, om
 
 
+@nb.njit(inline="always", **JIT)
+def _signals_one(out_sig, e, i, sig, ui):
+    """(ρ, ζ, d, Ω, u_applied) of follower i of env e at the start of the step."""
+    for j in range(4):
+        out_sig[e, i, j] = sig[j]
+    out_sig[e, i, 4] = sig[0] * (sig[2] * ui + sig[3]) + sig[1]
+
+
 @nb.njit(**JIT)
 def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, out_sig,
            time_exact):  # fmt: skip
@@ -365,7 +373,8 @@ def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, o
                 big = 0.0
                 for k in range(m):
                     big = max(big, abs(xs[k]))
-                exact = time_exact or not (big <= limit) if active[e] else time_exact
+                # a frozen diverged env keeps the fast path (its block twin does the same)
+                exact = (time_exact or not (big <= limit)) if active[e] else time_exact
                 if rk4:
                     for k in range(m):
                         acc[k] = 0.0
@@ -374,9 +383,7 @@ def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, o
                         _rhs_one(p, gain, bias, chgain, inj, e, i, tmp, kk, ui,
                                  ts + h * _C[stage], tw, exact, sig)  # fmt: skip
                         if s == 0 and stage == 0:
-                            for j in range(4):
-                                out_sig[e, i, j] = sig[j]
-                            out_sig[e, i, 4] = sig[0] * (sig[2] * ui + sig[3]) + sig[1]
+                            _signals_one(out_sig, e, i, sig, ui)
                         nxt = h * _A[stage] if stage < 3 else 0.0
                         for k in range(m):
                             acc[k] += _W[stage] * kk[k]
@@ -386,9 +393,7 @@ def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, o
                 else:
                     _rhs_one(p, gain, bias, chgain, inj, e, i, xs, kk, ui, ts, tw, exact, sig)
                     if s == 0:
-                        for j in range(4):
-                            out_sig[e, i, j] = sig[j]
-                        out_sig[e, i, 4] = sig[0] * (sig[2] * ui + sig[3]) + sig[1]
+                        _signals_one(out_sig, e, i, sig, ui)
                     for k in range(m):
                         xs[k] += h * kk[k]
             for k in range(m):
