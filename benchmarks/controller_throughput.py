@@ -1,4 +1,4 @@
-"""Closed-loop throughput of the analytic controllers (``training.rollout.rollout``).
+"""Closed-loop throughput of the analytic controllers (``mas_envs.evaluation.rollout.rollout``).
 
 Measured (wall seconds, compiled kernels already cached / warmed up):
 
@@ -39,7 +39,7 @@ TARGET_BATCH_S = 5.0
 
 
 def _rollout_seconds(policy: str, scenario, seeds) -> float:
-    from training.rollout import rollout
+    from mas_envs.evaluation.rollout import rollout
 
     t0 = time.perf_counter()
     rollout(policy, scenario, seeds, record_estimates=False)

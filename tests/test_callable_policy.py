@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from training.cli import main
+from mas_envs.cli import main
+from mas_envs.evaluation.rollout import rollout
 from training.policy import load_callable
-from training.rollout import rollout
 
 
 def test_a_callable_runs_on_the_same_metrics_as_a_controller(tmp_path):

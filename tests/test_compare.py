@@ -9,9 +9,9 @@ import pytest
 
 import controllers
 import mas_envs
-from training.cli import build_parser, main
-from training.compare import PAPER_TABLE2
-from training.rollout import Rollout, rollout
+from mas_envs.cli import build_parser, main
+from mas_envs.evaluation.compare import PAPER_TABLE2
+from mas_envs.evaluation.rollout import Rollout, rollout
 
 
 def test_rollout_matches_parallel_env_step_by_step():

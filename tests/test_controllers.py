@@ -8,7 +8,7 @@ import pytest
 
 import controllers
 import mas_envs
-from training.rollout import rollout
+from mas_envs.evaluation.rollout import rollout
 
 SEEDS = list(range(10))
 

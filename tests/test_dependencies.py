@@ -1,6 +1,7 @@
-"""Dependency direction (docs/design-choices.md, "Layout"): mas_envs imports no
-SB3/torch/controllers/training; controllers imports no torch/training; only training imports
-torch. Checked at import time and, for lazy imports too, in the source."""
+"""Dependency direction (docs/design-choices.md, "Layout"): mas_envs (but its evaluation layer
+and CLI) imports no SB3/torch/controllers/training; controllers imports no torch/training;
+mas_envs.evaluation imports training only lazily; only training imports torch. Checked at import
+time and, for lazy imports too, in the source."""
 
 from __future__ import annotations
 
@@ -38,6 +39,8 @@ def test_no_source_file_imports_upwards(package, forbidden):
 
     root = Path(__file__).resolve().parents[1] / package
     for path in root.rglob("*.py"):
+        if _top_layer(path.relative_to(root.parent)):
+            continue
         for node in ast.walk(ast.parse(path.read_text())):
             names = []
             if isinstance(node, ast.Import):
@@ -46,6 +49,41 @@ def test_no_source_file_imports_upwards(package, forbidden):
                 names = [node.module]
             for name in names:
                 assert name.split(".")[0] not in forbidden, f"{path}: imports {name}"
+
+
+#: the layer of mas_envs above controllers (evaluation judges controllers; the CLI runs all)
+TOP_LAYER = ("mas_envs/evaluation", "mas_envs/cli.py")
+
+
+def _top_layer(rel) -> bool:
+    return any(str(rel).startswith(p) for p in TOP_LAYER)
+
+
+def test_evaluation_imports_no_torch_and_training_only_lazily():
+    """Evaluating analytic controllers never imports torch or training; training is reached
+    only from inside functions (to load a trained run)."""
+    import ast
+    from pathlib import Path
+
+    code = (
+        "import sys, mas_envs.evaluation.compare, mas_envs.cli\n"
+        "print(','.join(m for m in ('torch', 'training') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "", f"evaluation pulled in {out.stdout.strip()}"
+    root = Path(__file__).resolve().parents[1]
+    for p in TOP_LAYER:
+        for path in sorted((root / p).rglob("*.py")) if (root / p).is_dir() else [root / p]:
+            tree = ast.parse(path.read_text())
+            for node in tree.body:  # module level only: lazy imports inside functions are fine
+                if isinstance(node, (ast.Import, ast.ImportFrom)):
+                    names = (
+                        [a.name for a in node.names]
+                        if isinstance(node, ast.Import)
+                        else [node.module or ""]
+                    )
+                    for name in names:
+                        assert name.split(".")[0] not in ("training", "torch"), f"{path}: {name}"
 
 
 def test_the_repository_stands_alone():
@@ -70,7 +108,8 @@ def test_no_module_of_mas_envs_pulls_in_training_code():
     code = (
         "import importlib, pkgutil, sys, mas_envs\n"
         "for m in pkgutil.walk_packages(mas_envs.__path__, 'mas_envs.'):\n"
-        "    importlib.import_module(m.name)\n"
+        "    if not m.name.startswith(('mas_envs.evaluation', 'mas_envs.cli')):\n"
+        "        importlib.import_module(m.name)\n"
         "bad = [m for m in ('torch', 'controllers', 'training', 'stable_baselines3.ppo',"
         " 'stable_baselines3.sac') if m in sys.modules]\n"
         "print(','.join(bad))\n"

@@ -15,15 +15,15 @@ from pathlib import Path
 
 import pytest
 
-from training.cli import main
-from training.compare import compare
+from mas_envs.cli import main
+from mas_envs.evaluation.compare import compare
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the CLI in a child process with Python's own SIGINT handler restored (a background job of a
 #: non-interactive shell starts with SIGINT ignored, and the child would inherit that)
 CHILD = (
     "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
-    "from training.cli import main; sys.exit(main(sys.argv[1:]))"
+    "from mas_envs.cli import main; sys.exit(main(sys.argv[1:]))"
 )
 
 

@@ -13,10 +13,10 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from training.cli import main  # noqa: E402
+from mas_envs.cli import main  # noqa: E402
+from mas_envs.evaluation.rollout import rollout  # noqa: E402
 from training.config import TrainConfig  # noqa: E402
 from training.policy import load_policy  # noqa: E402
-from training.rollout import rollout  # noqa: E402
 
 SCENARIO = "paper-fault-attack"
 #: quick settings: 16 slots × 32 steps = 512 steps per PPO rollout, 2 evaluations, 2 checkpoints
@@ -156,7 +156,7 @@ def test_compare_puts_the_learned_policy_next_to_the_controllers(run, tmp_path):
     ctls = results["scenarios"][SCENARIO]["controllers"]
     assert list(ctls) == ["zero", "ppo:run"]
     direct = rollout(load_policy(run), SCENARIO, [0, 1]).metrics()
-    from training.compare import METRICS
+    from mas_envs.evaluation.compare import METRICS
 
     for key, mkey in METRICS.items():
         got = np.array([float(v) for v in ctls["ppo:run"][key]["per_seed"]])
@@ -202,7 +202,7 @@ def cli_error(argv, capsys) -> str:
 def test_training_into_an_existing_run_without_resume_fails(run, capsys):
     model = (run / "model.zip").read_bytes()
     config = (run / "config.yaml").read_text()
-    # NOTE: training.cli.main catches ValueError/KeyError/TypeError/FileNotFoundError only, so
+    # NOTE: mas_envs.cli.main catches ValueError/KeyError/TypeError/FileNotFoundError only, so
     # this FileExistsError propagates as a traceback instead of "mas-envs train: error: ..."
     try:
         msg = cli_error(train_argv(run, timesteps=6000), capsys)

@@ -1,4 +1,6 @@
-"""Training and evaluation: rollout, metrics, comparison, plots, RL training (SB3)."""
+"""RL training (SB3): configs, the training loop, residual policies, trained runs as policies,
+experiment reports. Evaluation (rollout, metrics, compare, sweep, plots) is
+:mod:`mas_envs.evaluation`."""
 
 from __future__ import annotations
 

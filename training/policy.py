@@ -7,7 +7,7 @@ A run directory holds ``config.yaml`` (the exact :class:`~training.config.TrainC
 ``meta.json`` (observation layout, control step, decision interval, package versions).
 
 A learned policy decides every ``decision_interval`` control steps, as in training:
-:func:`training.rollout.rollout` asks it only then and holds its action in between; with
+:func:`mas_envs.evaluation.rollout.rollout` asks it only then and holds its action in between; with
 ``frame_stack`` > 1 it keeps the last observations it was given, exactly as SB3's
 ``VecFrameStack`` did in training (zeros before the episode's first one).
 """

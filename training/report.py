@@ -187,7 +187,7 @@ def switch_metrics(compare_dir: Path, scenario: str = "direction-switch", t_swit
     """Per policy on ``scenario``: peak |e| after the switch (max over followers and seeds of
     max_{t >= t_switch} |e|) and recovery time (median over seeds of the time after the switch
     until every follower's |e| stays within ``delta``; inf if never), from compare's runs."""
-    from training.rollout import Rollout
+    from mas_envs.evaluation.rollout import Rollout
 
     out = {}
     for f in sorted((compare_dir / "runs").glob(f"{scenario}__*.npz")):

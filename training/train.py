@@ -7,7 +7,7 @@
    VecNormalize;
 3. the SB3 model (PPO / SAC / TD3), TensorBoard logging in ``DIR/tb``;
 4. callbacks: checkpoints, and an evaluation that runs the current policy through the same
-   :func:`~training.rollout.rollout` as the analytic controllers and logs the docs/model.md §7
+   :func:`~mas_envs.evaluation.rollout.rollout` as the analytic controllers and logs the docs/model.md §7
    metrics under ``eval/``;
 5. ``DIR/model.zip``, ``DIR/vecnormalize.pkl`` (SB3's, for resuming), ``DIR/normalize.npz``
    (plain arrays, for :func:`training.load_policy`) and ``DIR/meta.json``.
@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from mas_envs.evaluation.outputs import atomic_write, check_out_dir
 from training.config import ALGOS, TrainConfig
-from training.outputs import atomic_write, check_out_dir
 
 #: the run directory format written by :func:`save_run` (read by training.load_policy)
 RUN_FORMAT = "mas-envs-run/2"
@@ -260,8 +260,8 @@ def _callbacks(cfg: TrainConfig, out: Path, venv, stop: dict, wall_offset: float
 def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
     """Deterministic rollout of ``model`` on ``cfg.eval_scenario`` for ``cfg.eval_seeds`` seeds."""
     import mas_envs
+    from mas_envs.evaluation.rollout import rollout
     from training.policy import LearnedPolicy
-    from training.rollout import rollout
 
     train_sc = mas_envs.make_scenario(cfg.scenario)
     rms = venv.obs_rms

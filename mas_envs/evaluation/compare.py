@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 
 from mas_envs import make_scenario
-from training.outputs import atomic_dir, check_out_dir
-from training.rollout import Rollout, rollout
+from mas_envs.evaluation.outputs import atomic_dir, check_out_dir
+from mas_envs.evaluation.rollout import Rollout, rollout
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
 DEFAULT_CONTROLLERS = (
@@ -179,7 +179,7 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
     _write_csv(out / "results.csv", results)
     (out / "results.md").write_text(markdown_table(results))
     if figures:
-        from training.plots import paper_figures
+        from mas_envs.evaluation.plots import paper_figures
 
         results["figures"] = [str(p.relative_to(out)) for p in paper_figures(runs, out / "figures")]
         _write_json(out / "results.json", results)

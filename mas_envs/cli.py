@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 def _simulate(args: argparse.Namespace) -> int:
     import mas_envs
-    from training.simulate import simulate
+    from mas_envs.evaluation.simulate import simulate
 
     scenario = mas_envs.make_scenario(args.scenario, **_overrides(args.set))
     paths = simulate(scenario, args.policy, args.seed, args.out)
@@ -24,7 +24,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from training.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
+    from mas_envs.evaluation.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
 
     scenarios = args.scenario or list(DEFAULT_SCENARIOS)
     ctls = (
@@ -137,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:  # `mas-envs` alone: the paper's comparison
         args = parser.parse_args(["compare", *(argv or [])])
-    from training.outputs import interrupts
+    from mas_envs.evaluation.outputs import interrupts
 
     try:
         with interrupts():  # SIGTERM like Ctrl-C: clean up, keep earlier outputs

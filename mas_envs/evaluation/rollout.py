@@ -59,8 +59,8 @@ class Rollout:
         return self.state[:, :, 0]
 
     def metrics(self, delta: float = 0.1, t_ss: float = 10.0) -> dict[str, np.ndarray]:
-        """docs/model.md §7 metrics per seed (and per follower), :func:`training.metrics.compute_all`."""
-        from training.metrics import compute_all
+        """docs/model.md §7 metrics per seed (and per follower), :func:`mas_envs.evaluation.metrics.compute_all`."""
+        from mas_envs.evaluation.metrics import compute_all
 
         return compute_all(
             self.t, self.error, self.output, self.u_commanded, self.u_applied,
