@@ -2,6 +2,7 @@
 
 mas-envs simulate --scenario NAME [--policy zero|random|CONTROLLER] [--seed K] --out DIR
 mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--policy PATH ...] [--out DIR]
+mas-envs sweep --scenario S --axis PATH=LO:HI:N [--axis PATH=v1,v2,...] [--controllers a,b] [--policy RUN ...] [--seeds K] --out DIR
 mas-envs train --algo ppo|sac|td3 --scenario S --timesteps N ... --out DIR
 mas-envs list
 """
@@ -38,6 +39,26 @@ def _compare(args: argparse.Namespace) -> int:
     compare(scenarios, ctls, args.seeds, args.out, policies=args.policy or (), figures=not args.no_figures,
             progress=not args.no_progress, overrides=overrides or None,
             decision_interval=args.decision_interval)  # fmt: skip
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from mas_envs.evaluation.sweep import DEFAULT_CONTROLLERS, Thresholds, sweep
+
+    ctls = (
+        [c for c in args.controllers.split(",") if c]
+        if args.controllers is not None
+        else ([] if args.policy else list(DEFAULT_CONTROLLERS))
+    )
+    diff = tuple(args.diff.split(",")) if args.diff else None
+    if diff is not None and len(diff) != 2:
+        raise ValueError(f"--diff {args.diff!r}: give two methods, A,B")
+    thr = Thresholds(st_max=args.st_max, sse_max=args.sse_max,
+                     success_fraction=args.success_fraction)  # fmt: skip
+    sweep(args.scenario, args.axis or [], ctls, args.policy or (), args.seeds, args.out,
+          random_init=args.random_init, thresholds=thr, backend=args.backend,
+          address=args.address, chunk_size=args.chunk_size, diff=diff,
+          figures=not args.no_figures, progress=not args.no_progress)  # fmt: skip
     return 0
 
 
@@ -120,6 +141,41 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-figures", action="store_true")
     c.add_argument("--no-progress", action="store_true")
     c.set_defaults(func=_compare)
+
+    from mas_envs.evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
+
+    w = sub.add_parser(
+        "sweep", help="robustness maps: controllers over a grid of fault / attack severities"
+    )
+    w.add_argument("--scenario", default="paper-fault-attack", help="preset name or YAML file")
+    w.add_argument(
+        "--axis", action="append", metavar="PATH=LO:HI:N",
+        help="a swept field: N values LO..HI, or PATH=v1,v2,... (repeatable; 1 axis: line "
+        "plots, 2: maps, more: data files only)",
+    )  # fmt: skip
+    w.add_argument(
+        "--controllers", default=None,
+        help="comma-separated (default: " + ", ".join(_SWEEP_DEFAULTS) + "; none with --policy)",
+    )  # fmt: skip
+    w.add_argument("--policy", action="append", help="a trained run (repeatable), as for compare")
+    w.add_argument("--seeds", type=int, default=10, help="seeds 0..K-1 per cell (default 10)")
+    w.add_argument("--random-init", action="store_true", help="random initial states per seed")
+    w.add_argument("--st-max", type=float, default=5.0, help="success: settling time <= (s)")
+    w.add_argument("--sse-max", type=float, default=0.15, help="success: steady-state error <=")
+    w.add_argument(
+        "--success-fraction", type=float, default=0.9,
+        help="a cell is in the success region when this share of seeds succeeds (0.9)",
+    )  # fmt: skip
+    w.add_argument("--diff", metavar="A,B", help="the difference map's two methods")
+    w.add_argument("--backend", choices=("local", "ray"), default="local")
+    w.add_argument("--address", help="Ray cluster address (backend ray; default: a local Ray)")
+    w.add_argument(
+        "--chunk-size", type=int, default=1024, help="episodes per batched core (default 1024)"
+    )
+    w.add_argument("--out", default="results/sweep")
+    w.add_argument("--no-figures", action="store_true")
+    w.add_argument("--no-progress", action="store_true")
+    w.set_defaults(func=_sweep)
 
     t = sub.add_parser("train", help="train an RL agent with Stable-Baselines3")
     from training.train import add_train_arguments

@@ -274,11 +274,27 @@ def merge_override(data: dict[str, Any], dotted: str, value: Any) -> None:
     """Set ``data[a][b]... = value`` for ``dotted = "a.b..."``, merging mappings. A part may
     index a list: ``"faults.gain[0].value"``, ``"attacks.channel[1].gain"``. Unknown fields get
     a "did you mean"; an index past a list's end names the list's length."""
+    holder, key = locate(data, dotted)
+    if isinstance(value, dict) and isinstance(holder[key], dict):
+        for k, v in value.items():
+            merge_override(holder[key], k, v)
+    else:
+        holder[key] = to_data(value)
+
+
+def read_override(data: dict[str, Any], dotted: str) -> Any:
+    """The value at ``dotted`` in a scenario's data (same paths and errors as
+    :func:`merge_override`)."""
+    holder, key = locate(data, dotted)
+    return holder[key]
+
+
+def locate(data: dict[str, Any], dotted: str) -> tuple[Any, Any]:
+    """``(holder, key)`` with ``holder[key]`` the field that ``dotted`` names."""
     parts = dotted.split(".")
     node: Any = data
     path: list[str] = []
     for depth, part in enumerate(parts):
-        last = depth == len(parts) - 1
         m = _INDEXED.match(part)
         name = m["name"] if m else part
         where = ".".join(path) or "scenario"
@@ -300,11 +316,6 @@ def merge_override(data: dict[str, Any], dotted: str, value: Any) -> None:
         else:
             holder, key = node, name
         path.append(part)
-        if last:
-            if isinstance(value, dict) and isinstance(holder[key], dict):
-                for k, v in value.items():
-                    merge_override(holder[key], k, v)
-            else:
-                holder[key] = to_data(value)
-            return
+        if depth == len(parts) - 1:
+            return holder, key
         node = holder[key]

@@ -1,8 +1,16 @@
-"""Assertions shared by several test modules."""
+"""Assertions and subprocess helpers shared by several test modules."""
 
 from __future__ import annotations
 
+import hashlib
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
+import pytest
 
 
 def assert_same_snapshot(s1: dict, s2: dict) -> None:
@@ -19,3 +27,44 @@ def assert_same_snapshot(s1: dict, s2: dict) -> None:
                     assert v == s2[k][nk], nk
         else:
             np.testing.assert_array_equal(s1[k], s2[k], err_msg=k)
+
+
+# ---- running the real CLI in a child process (tests of interrupts and resumes)
+ROOT = Path(__file__).resolve().parents[1]
+#: the CLI in a child process with Python's own SIGINT handler restored (a background job of a
+#: non-interactive shell starts with SIGINT ignored, and the child would inherit that)
+CHILD = (
+    "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "from mas_envs.cli import main; sys.exit(main(sys.argv[1:]))"
+)
+
+
+def tree(path: Path) -> dict[str, str]:
+    """Relative file name -> sha256 of every file under ``path``."""
+    return {
+        str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(path.rglob("*"))
+        if p.is_file()
+    }
+
+
+def siblings(path: Path) -> list[str]:
+    """Temporary directories a command left beside ``path``."""
+    return sorted(p.name for p in path.parent.iterdir() if p.name.startswith(f".{path.name}."))
+
+
+def spawn(*argv: str, **kw) -> subprocess.Popen:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    return subprocess.Popen([sys.executable, "-c", CHILD, *argv], cwd=kw.pop("cwd", ROOT), env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)  # fmt: skip
+
+
+def wait_for(predicate, timeout: float = 120.0, proc: subprocess.Popen | None = None) -> None:
+    t0 = time.monotonic()
+    while not predicate():
+        if proc is not None and proc.poll() is not None:
+            out, err = proc.communicate()
+            pytest.fail(f"the command ended early ({proc.returncode}): {out}\n{err}")
+        if time.monotonic() - t0 > timeout:
+            pytest.fail("timed out waiting")
+        time.sleep(0.05)

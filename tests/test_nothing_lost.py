@@ -4,12 +4,8 @@ subprocess) leave earlier results intact and training resumable."""
 
 from __future__ import annotations
 
-import hashlib
 import json
-import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -17,45 +13,7 @@ import pytest
 
 from mas_envs.cli import main
 from mas_envs.evaluation.compare import compare
-
-ROOT = Path(__file__).resolve().parents[1]
-#: the CLI in a child process with Python's own SIGINT handler restored (a background job of a
-#: non-interactive shell starts with SIGINT ignored, and the child would inherit that)
-CHILD = (
-    "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
-    "from mas_envs.cli import main; sys.exit(main(sys.argv[1:]))"
-)
-
-
-def tree(path: Path) -> dict[str, str]:
-    """Relative file name -> sha256 of every file under ``path``."""
-    return {
-        str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(path.rglob("*"))
-        if p.is_file()
-    }
-
-
-def siblings(path: Path) -> list[str]:
-    """Temporary directories a command left beside ``path``."""
-    return sorted(p.name for p in path.parent.iterdir() if p.name.startswith(f".{path.name}."))
-
-
-def spawn(*argv: str, **kw) -> subprocess.Popen:
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    return subprocess.Popen([sys.executable, "-c", CHILD, *argv], cwd=kw.pop("cwd", ROOT), env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)  # fmt: skip
-
-
-def wait_for(predicate, timeout: float = 120.0, proc: subprocess.Popen | None = None) -> None:
-    t0 = time.monotonic()
-    while not predicate():
-        if proc is not None and proc.poll() is not None:
-            out, err = proc.communicate()
-            pytest.fail(f"the command ended early ({proc.returncode}): {out}\n{err}")
-        if time.monotonic() - t0 > timeout:
-            pytest.fail("timed out waiting")
-        time.sleep(0.05)
+from tests.helpers import siblings, spawn, tree, wait_for
 
 
 @pytest.fixture(scope="module")

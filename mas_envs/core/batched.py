@@ -10,7 +10,9 @@ VecEnv) only reshape and name what this class computes.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -34,6 +36,80 @@ _OBS_CLIP = 1e6  # observations stay finite even after divergence
 #: StepResult fields that a held step takes from each env's last step
 _HELD_FIELDS = ("obs", "terminated", "truncated", "diverged", "time", "state", "tracking_error",
                 "u_commanded", "u_applied", "signals", "gamma", "injection")  # fmt: skip
+
+
+def _components(sc: Scenario) -> tuple:
+    """``(name, items, neutral)`` of each per-env row kind of ``sc`` (kernel order)."""
+    channel_gains = tuple(c for c in sc.attacks.channel if not isinstance(c, BoundedInjection))
+    injections = tuple(c for c in sc.attacks.channel if isinstance(c, BoundedInjection))
+    return (
+        ("gain", sc.faults.gain, GAIN_NEUTRAL),
+        ("bias", sc.faults.bias, BIAS_NEUTRAL),
+        ("sensor", sc.attacks.sensor, SENSOR_NEUTRAL),
+        ("chgain", channel_gains, CHANNEL_GAIN_NEUTRAL),
+        ("inj", injections, INJECTION_NEUTRAL),
+    )
+
+
+def _n_slots(items: tuple, n_agents: int) -> int:
+    """Term slots per follower that ``items`` need (as :func:`compile_terms` stacks them)."""
+    counts = [0] * n_agents
+    for item in items:
+        for a in item.applies_to(n_agents):
+            counts[a - 1] += 1
+    return max(1, max(counts))
+
+
+#: the parts of a scenario that envs of one core may differ in (dotted paths of its data)
+PER_ENV_FIELDS = ("name", "description", "random_init", "initial_state", "faults",
+                  "attacks.sensor", "attacks.channel", "attacks.dos.duty_cycle",
+                  "attacks.dos.mean_duration", "attacks.dos.intervals", "attacks.dos.onset",
+                  "attacks.dos.end")  # fmt: skip
+
+
+def shared_part(sc: Scenario) -> dict:
+    """``sc``'s data without :data:`PER_ENV_FIELDS`: what envs of one core must share."""
+    data = sc.to_dict()
+    for path in PER_ENV_FIELDS:
+        *parents, last = path.split(".")
+        node = data
+        for p in parents:
+            node = node.get(p) if isinstance(node, dict) else None
+        if isinstance(node, dict):
+            node.pop(last, None)
+    return data
+
+
+def check_env_scenarios(sc: Scenario, env_scenarios: Sequence[Scenario], n_envs: int):
+    """``env_scenarios`` as a tuple after checking there is one per env and each shares
+    everything but :data:`PER_ENV_FIELDS` with ``sc``."""
+    scs = tuple(env_scenarios)
+    if len(scs) != n_envs:
+        raise ValueError(f"got {len(scs)} env scenarios for {n_envs} envs; need one per env")
+    ref = shared_part(sc)
+    seen = {id(sc)}
+    for e, s in enumerate(scs):
+        if not isinstance(s, Scenario):
+            raise TypeError(f"env_scenarios[{e}] is {type(s).__name__}, not a Scenario")
+        if id(s) in seen:
+            continue
+        seen.add(id(s))
+        other = shared_part(s)
+        if other != ref:
+            where = _first_difference(ref, other)
+            raise ValueError(
+                f"env_scenarios[{e}] ({s.name}) differs from {sc.name} in {where}; envs of one "
+                "core may differ only in faults, attacks and the initial state"
+            )
+    return scs
+
+
+def _first_difference(a: Any, b: Any, path: str = "") -> str:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in list(a) + [k for k in b if k not in a]:
+            if a.get(k) != b.get(k):
+                return _first_difference(a.get(k), b.get(k), f"{path}.{k}" if path else k)
+    return path or "its data"
 
 
 @dataclass
@@ -65,9 +141,18 @@ class StepResult:
 
 
 class BatchedCore:
-    """Simulate ``n_envs`` copies of ``scenario`` in lockstep arrays."""
+    """Simulate ``n_envs`` copies of ``scenario`` in lockstep arrays.
 
-    def __init__(self, scenario: Scenario, n_envs: int = 1):
+    ``env_scenarios`` (one per env) lets the envs differ in their fault, attack and
+    initial-state parameters (per-env parameter rows, DoS schedules, start states) while sharing
+    everything else with ``scenario`` (plant, graph, reference, timing, reward): env ``e`` then
+    runs ``env_scenarios[e]`` exactly as a core built for that scenario alone would
+    (:meth:`from_scenarios`; the robustness sweep runs whole grids this way).
+    """
+
+    def __init__(
+        self, scenario: Scenario, n_envs: int = 1, env_scenarios: Sequence[Scenario] | None = None
+    ):
         if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs = {n_envs!r} is not allowed; allowed: an integer >= 1")
         self.scenario = sc = scenario
@@ -79,23 +164,35 @@ class BatchedCore:
         self.layout = observation_layout(N, m, sc.graph.mode)
         self.obs_dim = observation_size(self.layout)
         self.network = Network(E, self.a, self.b, m, sc.graph.mode, sc.attacks.dos)
-        channel_gains = tuple(c for c in sc.attacks.channel if not isinstance(c, BoundedInjection))
-        injections = tuple(c for c in sc.attacks.channel if isinstance(c, BoundedInjection))
-        self._components = (
-            ("gain", sc.faults.gain, GAIN_NEUTRAL),
-            ("bias", sc.faults.bias, BIAS_NEUTRAL),
-            ("sensor", sc.attacks.sensor, SENSOR_NEUTRAL),
-            ("chgain", channel_gains, CHANNEL_GAIN_NEUTRAL),
-            ("inj", injections, INJECTION_NEUTRAL),
-        )
-        self._randomised = any(c.is_random() for _, items, _ in self._components for c in items)
-        for name, items, neutral in self._components:
+        # per-env parts, computed once per distinct scenario (a sweep repeats each cell per seed)
+        if env_scenarios is None:
+            self._env_sc: tuple[Scenario, ...] | None = None
+            distinct, self._which = [sc], np.zeros(E, np.intp)
+        else:
+            self._env_sc = check_env_scenarios(sc, env_scenarios, E)
+            index: dict[int, int] = {}
+            for s in self._env_sc:
+                index.setdefault(id(s), len(index))
+            distinct = list({id(s): s for s in self._env_sc}.values())
+            self._which = np.array([index[id(s)] for s in self._env_sc], np.intp)
+        self._components = [_components(s) for s in distinct]
+        self._randomised = [any(c.is_random() for _, items, _ in comp for c in items)
+                            for comp in self._components]  # fmt: skip
+        self._k = {  # term slots per follower: the most any env needs (others padded, neutral)
+            name: max(_n_slots(comp[j][1], N) for comp in self._components)
+            for j, (name, _, _) in enumerate(self._components[0])
+        }
+        for j, (name, _, _) in enumerate(self._components[0]):
             # placeholder rows; randomised components are redrawn per env at reset
-            rows = compile_terms(items, len(neutral), 1, N, np.random.default_rng(0), neutral)
-            setattr(self, name, np.repeat(rows, E, axis=0))
-        self._has_sensor = bool(sc.attacks.sensor)
-        self._x0 = np.asarray(sc.initial_state.values, float) if not sc.random_init else None
-        self._low, self._high = sc.initial_state.bounds(m)
+            rows = np.concatenate(
+                [self._rows(comp[j], np.random.default_rng(0)) for comp in self._components]
+            )
+            setattr(self, name, rows[self._which])
+        self._has_sensor = any(bool(s.attacks.sensor) for s in distinct)
+        self._x0 = [None if s.random_init else np.asarray(s.initial_state.values, float)
+                    for s in distinct]  # fmt: skip
+        self._bounds = [s.initial_state.bounds(m) for s in distinct]
+        self._dos = [s.attacks.dos for s in distinct]
         self.rngs = [np.random.default_rng() for _ in range(E)]
         self.x = np.zeros((E, N, m))
         self.steps = np.zeros(E, dtype=np.int64)
@@ -107,6 +204,25 @@ class BatchedCore:
         self._kparams: kernel.KernelParams | None = None  # rebuilt after rows change
         self._reward = reward_params(sc)
         kernel.warm_up()
+
+    @classmethod
+    def from_scenarios(cls, scenarios: Sequence[Scenario]) -> BatchedCore:
+        """One env per scenario; they must differ only in fault, attack and initial-state
+        parameters (:func:`check_env_scenarios` names the first field that differs)."""
+        scenarios = list(scenarios)
+        if not scenarios:
+            raise ValueError("from_scenarios needs at least one scenario")
+        return cls(scenarios[0], len(scenarios), env_scenarios=scenarios)
+
+    def _rows(self, component: tuple, rng: np.random.Generator) -> np.ndarray:
+        """``(1, N, K, W)`` rows of one component, padded to the core's K with its neutral."""
+        name, items, neutral = component
+        rows = compile_terms(items, len(neutral), 1, self.n_agents, rng, neutral)
+        k = self._k[name]
+        if rows.shape[2] < k:
+            pad = np.broadcast_to(neutral, rows.shape[:2] + (k - rows.shape[2], len(neutral)))
+            rows = np.concatenate([rows, pad], axis=2)
+        return rows
 
     # ------------------------------------------------------------------ time
     @property
@@ -135,19 +251,18 @@ class BatchedCore:
             if seed is not None or self._needs_reset:
                 self.rngs[e] = np.random.default_rng(seed)
             rng = self.rngs[e]
-            if self._x0 is None:
-                self.x[e] = rng.uniform(self._low, self._high, size=(self.n_agents, self.m))
+            w = self._which[e]  # env e's scenario among the distinct ones
+            x0, (low, high) = self._x0[w], self._bounds[w]
+            if x0 is None:
+                self.x[e] = rng.uniform(low, high, size=(self.n_agents, self.m))
             else:
-                self.x[e] = self._x0
-            if self._randomised:
-                for name, items, neutral in self._components:
-                    if any(c.is_random() for c in items):
-                        getattr(self, name)[e] = compile_terms(
-                            items, len(neutral), 1, self.n_agents, rng, neutral
-                        )[0]
-            self.network.draw(int(e), sc.duration, rng)
-        if self._randomised:
-            self._kparams = None
+                self.x[e] = x0
+            if self._randomised[w]:
+                for comp in self._components[w]:
+                    if any(c.is_random() for c in comp[1]):
+                        getattr(self, comp[0])[e] = self._rows(comp, rng)[0]
+                self._kparams = None
+            self.network.draw(int(e), sc.duration, rng, self._dos[w])
         self._needs_reset = False
         sel = np.zeros(self.n_envs, bool)
         sel[idx] = True

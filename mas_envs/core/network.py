@@ -44,11 +44,14 @@ class Network:
         self.fresh = np.broadcast_to(exists, (n_env, n, n + 1))
         self.intervals = np.full((n_env, self.n_groups, 1, 2), np.inf)
 
-    def draw(self, e: int, horizon: float, rng: np.random.Generator) -> None:
-        """Draw env ``e``'s DoS schedule."""
+    def draw(
+        self, e: int, horizon: float, rng: np.random.Generator, dos: DoSAttack | None = None
+    ) -> None:
+        """Draw env ``e``'s DoS schedule (from ``dos`` when given: an env of a core whose envs
+        differ in DoS timing — same links, own duty cycle, durations, onset and end)."""
         if self.dos is None:
             return
-        iv = self.dos.draw_intervals(1, self.n_groups, horizon, rng)[0]
+        iv = (dos or self.dos).draw_intervals(1, self.n_groups, horizon, rng)[0]
         k = max(iv.shape[1], self.intervals.shape[2])
         if k > self.intervals.shape[2]:
             pad = np.full(self.intervals.shape[:2] + (k - self.intervals.shape[2], 2), np.inf)

@@ -137,7 +137,7 @@ def rollout(
     )
     if not seed_list:
         raise ValueError("seeds must name at least one seed")
-    n_env, N, m, T = len(seed_list), sc.n_agents, sc.order, sc.max_steps
+    n_env, m, T = len(seed_list), sc.order, sc.max_steps
     core = BatchedCore(sc, n_env)
     pol = _build_policy(policy, core, decision_interval, **gains)
     k_hold = int(getattr(pol, "decision_interval", 1))
@@ -162,14 +162,8 @@ def rollout(
     rec["x_meas"].append(obs[..., xs].astype(float))
     rec["gamma"].append(core.measured()[1])
     sig_cols = list(SIGNALS.values())
-    alive = np.ones(n_env, bool)
-    div_step = np.full(n_env, -1)
-    for k in range(T):
-        # actions pass through float32 exactly as on the env's Box(-1, 1, (1,), float32), so
-        # seed s here reproduces a step-by-step ParallelEnv run reset with seed s bit for bit
-        if k % k_hold == 0:  # a decision; held for k_hold control steps
-            a = np.asarray(pol.act_batch(obs), dtype=np.float32).astype(float).reshape(n_env, N)
-        res = core.step(a * sc.u_max)
+    div = DivergenceMask(n_env)
+    for k, res in drive(pol, core, obs, k_hold, T):
         obs = res.obs
         rec["u_cmd"].append(res.u_commanded)
         rec["u_app"].append(res.u_applied)
@@ -179,20 +173,12 @@ def rollout(
         if record_estimates:
             for key, val in getattr(pol, "estimates", {}).items():
                 est_rec.setdefault(key, []).append(val)
-        x_step, xm_step = res.state, obs[..., xs].astype(float)
-        if res.diverged.any():
-            newly = res.diverged & alive
-            div_step[newly] = k + 1
-            alive &= ~res.diverged
-            # a seed that diverged in this step keeps its (out-of-bounds) state; later ones NaN
-            x_step = np.where((alive | newly)[:, None, None], x_step, np.nan)
-            xm_step = np.where(alive[:, None, None], xm_step, np.nan)
-        rec["state"].append(x_step)
-        rec["x_meas"].append(xm_step)
+        keep_state, alive = div.update(res, k)
+        rec["state"].append(np.where(keep_state[:, None, None], res.state, np.nan))
+        rec["x_meas"].append(np.where(alive[:, None, None], obs[..., xs].astype(float), np.nan))
         if progress is not None:
             progress(k + 1)
-        if not alive.any():
-            break
+    alive, div_step = div.alive, div.step
 
     def stacked(items: list[np.ndarray], length: int, fill: float) -> np.ndarray:
         """Time axis last, padded with ``fill`` when every seed diverged early."""
@@ -215,6 +201,46 @@ def rollout(
         error=error, x_measured=x_meas, u_commanded=u_cmd, u_applied=u_app, signals=sig,
         estimates=estimates, diverged=~alive, diverged_step=div_step, reward=reward,
     )  # fmt: skip
+
+
+def drive(pol: Any, core: BatchedCore, obs: np.ndarray, k_hold: int, n_steps: int):
+    """Run ``pol`` on ``core`` (just reset, observations ``obs``): yields ``(k, StepResult)``
+    for control steps ``k = 0 … n_steps-1``, stopping early once every env has diverged.
+
+    The policy is asked every ``k_hold`` control steps and its action held in between; actions
+    pass through float32 exactly as on the env's ``Box(-1, 1, (1,), float32)``, so env ``e``
+    reset with seed ``s`` reproduces a step-by-step ParallelEnv run reset with ``s`` bit for
+    bit. Every evaluation (rollout, compare, sweep) steps through here.
+    """
+    n_env, n_agents, u_max = core.n_envs, core.n_agents, core.scenario.u_max
+    for k in range(n_steps):
+        if k % k_hold == 0:  # a decision; held for k_hold control steps
+            a = np.asarray(pol.act_batch(obs), dtype=np.float32).astype(float)
+            a = a.reshape(n_env, n_agents)
+        res = core.step(a * u_max)
+        obs = res.obs
+        yield k, res
+        if res.diverged.all():
+            return
+
+
+class DivergenceMask:
+    """Which envs' records stay finite: an env that diverges in step ``k`` keeps that step's
+    (out-of-bounds) state, later samples are NaN; ``step`` ``(E,)`` the step count at
+    divergence (-1: never)."""
+
+    def __init__(self, n_env: int):
+        self.alive = np.ones(n_env, bool)
+        self.step = np.full(n_env, -1)
+
+    def update(self, res, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(keep_state, alive)`` masks after step ``k`` (``res`` its StepResult)."""
+        if not res.diverged.any():
+            return self.alive, self.alive
+        newly = res.diverged & self.alive
+        self.step[newly] = k + 1
+        self.alive = self.alive & ~res.diverged
+        return self.alive | newly, self.alive
 
 
 def _build_policy(policy: Any, core: BatchedCore, decision_interval: int | None, **gains: Any):

@@ -1,0 +1,431 @@
+"""``mas-envs sweep``: robustness maps — every controller over a grid of fault × attack severities.
+
+Every cell × seed × method is one episode with the §7 metrics of docs/model.md (the same
+numbers ``mas-envs compare`` reports for that cell's scenario and seed). Cells that differ only
+in fault, attack or initial-state parameters share one batched core (per-env parameter rows,
+:meth:`mas_envs.BatchedCore.from_scenarios`), so a whole grid runs as a few large batches.
+
+Work is cut into chunks (one method, at most ``chunk_size`` episodes of one core); each chunk's
+metrics are written atomically to ``OUT/chunks/`` as soon as they exist. A sweep re-run with the
+same arguments skips the chunks on disk, so an interrupted sweep continues where it stopped and
+ends with exactly the files an uninterrupted run writes. Chunks run in this process
+(``backend="local"``) or as Ray tasks (``backend="ray"``, bit-identical: a chunk is computed the
+same way wherever it runs). docs/robustness.md shows the maps and the commands that made them.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import platform
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mas_envs.core.batched import BatchedCore, shared_part
+from mas_envs.evaluation.compare import METRICS
+from mas_envs.evaluation.grid import Axis, Grid, SweepError
+from mas_envs.evaluation.metrics import compute_all
+from mas_envs.evaluation.outputs import atomic_write, check_out_dir
+from mas_envs.evaluation.rollout import DivergenceMask, _build_policy, drive
+
+FORMAT = "mas-envs-sweep/1"
+#: per-episode columns of a chunk and of sweep.csv (the compare metrics, then success)
+COLUMNS = (*METRICS, "success")
+DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "conventional", "pd")
+BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Success of an episode: no divergence, settling time ≤ ``st_max`` (band ``delta``) and
+    steady-state error (from ``t_ss``) ≤ ``sse_max``. A cell is in the success region when at
+    least ``success_fraction`` of its seeds succeed."""
+
+    st_max: float = 5.0
+    sse_max: float = 0.15
+    success_fraction: float = 0.9
+    delta: float = 0.1
+    t_ss: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name, v in asdict(self).items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                raise SweepError(f"{name} = {v!r} is not allowed; a number > 0")
+        if self.success_fraction > 1:
+            raise SweepError(f"success_fraction = {self.success_fraction} is not in (0, 1]")
+
+
+@dataclass(frozen=True)
+class Method:
+    """A controller (``kind="controller"``, ``source`` its name) or a learned / callable policy
+    (``kind="policy"``, ``source`` a run directory, ``model.zip`` or ``module:function``)."""
+
+    name: str
+    kind: str
+    source: str
+    digest: str = ""  # sha256 of a run's model.zip: a retrained run is a different sweep
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Episodes ``(cells[j], seeds[j])`` of one method on one core."""
+
+    method: int
+    group: int
+    start: int
+    cells: tuple[int, ...]
+    seeds: tuple[int, ...]
+
+    def file_name(self, methods: Sequence[Method]) -> str:
+        name = "".join(c if c.isalnum() or c in "-_." else "_" for c in methods[self.method].name)
+        return f"{self.method:02d}-{name}__g{self.group:03d}__{self.start:07d}.npy"
+
+
+# ------------------------------------------------------------------------------ planning
+def plan(grid: Grid, n_methods: int, seeds: Sequence[int], chunk_size: int) -> list[Chunk]:
+    """The chunks of a sweep: per method, the cells grouped by what their cores must share
+    (all of them, unless an axis changes the plant, timing or graph), cut at ``chunk_size``."""
+    groups: dict[str, list[int]] = {}
+    for cell in range(grid.n_cells):
+        key = json.dumps(shared_part(grid.scenario(cell)), sort_keys=True, default=str)
+        groups.setdefault(key, []).append(cell)
+    chunks = []
+    for m in range(n_methods):
+        for g, cells in enumerate(groups.values()):
+            items = [(c, s) for c in cells for s in seeds]
+            for start in range(0, len(items), chunk_size):
+                part = items[start : start + chunk_size]
+                chunks.append(Chunk(m, g, start, tuple(c for c, _ in part),
+                                    tuple(s for _, s in part)))  # fmt: skip
+    return chunks
+
+
+# ------------------------------------------------------------------------------ one chunk
+def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
+    """``(n_episodes, len(COLUMNS))`` float64 metrics of ``chunk``: the numbers
+    :func:`mas_envs.evaluation.rollout.rollout` + ``Rollout.metrics`` give for each episode's
+    scenario and seed alone."""
+    scs = [grid.scenario(c) for c in chunk.cells]
+    sc = scs[0]
+    core = BatchedCore.from_scenarios(scs)
+    pol = _build_policy(_policy(method), core, None)
+    k_hold = int(getattr(pol, "decision_interval", 1))
+    obs = core.reset(seeds=list(chunk.seeds))
+    if hasattr(pol, "reset"):
+        pol.reset()
+    E, N, T = core.n_envs, core.n_agents, sc.max_steps
+    # the records Rollout.metrics reads, laid out as rollout lays them (time last, contiguous)
+    y = np.full((E, N, T + 1), np.nan)
+    y[..., 0] = core.x[..., 0]
+    u_cmd, u_app = np.zeros((E, N, T)), np.zeros((E, N, T))
+    div = DivergenceMask(E)
+    for k, res in drive(pol, core, obs, k_hold, T):
+        u_cmd[..., k] = res.u_commanded
+        u_app[..., k] = res.u_applied
+        keep, _ = div.update(res, k)
+        y[..., k + 1] = np.where(keep[:, None], res.state[..., 0], np.nan)
+    t = np.arange(T + 1) * sc.control_dt
+    error = y - sc.reference.derivatives(t, sc.order)[:, 0]
+    m = compute_all(t, error, y, u_cmd, u_app, diverged=~div.alive, delta=thr.delta,
+                    t_ss=thr.t_ss, t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
+    out = np.empty((E, len(COLUMNS)))
+    for j, key in enumerate(METRICS.values()):
+        out[:, j] = m[key]
+    out[:, -1] = success(out, thr)
+    return out
+
+
+def success(rows: np.ndarray, thr: Thresholds) -> np.ndarray:
+    """1.0 where an episode (a row of :data:`COLUMNS`) succeeded, else 0.0."""
+    col = {c: j for j, c in enumerate(COLUMNS)}
+    with np.errstate(invalid="ignore"):
+        ok = (
+            (rows[:, col["diverged"]] == 0)
+            & (rows[:, col["settling_time"]] <= thr.st_max)
+            & (rows[:, col["steady_state_error"]] <= thr.sse_max)
+        )
+    return ok.astype(float)
+
+
+@functools.lru_cache(maxsize=8)
+def _load(source: str, digest: str):
+    from mas_envs.evaluation.compare import _load_policies
+
+    return next(iter(_load_policies([source]).values()))
+
+
+def _policy(method: Method):
+    """What :func:`_build_policy` takes: a controller name or the loaded policy (loaded once
+    per process; a Ray worker loads it on its first chunk)."""
+    return method.source if method.kind == "controller" else _load(method.source, method.digest)
+
+
+def _ray_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
+    import numba
+
+    numba.set_num_threads(1)  # one core per task: Ray runs a task per CPU
+    return run_chunk(grid, chunk, method, thr)
+
+
+# ------------------------------------------------------------------------------ the sweep
+def sweep(
+    scenario: str,
+    axes: Sequence[str | Axis],
+    controllers: Sequence[str] = DEFAULT_CONTROLLERS,
+    policies: Sequence[str] = (),
+    seeds: int = 10,
+    out_dir: str | Path = "results/sweep",
+    random_init: bool = False,
+    thresholds: Thresholds | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    chunk_size: int = 1024,
+    diff: tuple[str, str] | None = None,
+    figures: bool = True,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Run (or continue) a sweep into ``out_dir``; returns the ``sweep.json`` content.
+
+    ``axes``: ``"PATH=LO:HI:N"`` / ``"PATH=v1,v2,..."`` strings or :class:`Axis`; one or two
+    make a line plot or a map, more go to the data files only. ``seeds`` K: seeds 0…K-1 in
+    every cell. ``diff``: the two methods of the difference map (default: the first learned
+    policy against the first controller, else the first two methods).
+    """
+    # ---- validate everything before computing or writing anything
+    out = check_out_dir(out_dir)
+    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
+        raise SweepError(f"seeds = {seeds!r} is not allowed; an integer >= 1 (seeds 0..K-1)")
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise SweepError(f"chunk_size = {chunk_size!r} is not allowed; an integer >= 1")
+    if backend not in BACKENDS:
+        raise SweepError(f"backend {backend!r} is not one of {', '.join(BACKENDS)}")
+    if address is not None and backend != "ray":
+        raise SweepError("--address is for --backend ray")
+    thr = thresholds or Thresholds()
+    grid = Grid(scenario, [a if isinstance(a, Axis) else Axis.parse(a) for a in axes],
+                random_init=random_init)  # fmt: skip
+    methods = _methods(controllers, policies, grid)
+    names = [m.name for m in methods]
+    diff = _diff_pair(diff, methods)
+    seed_list = list(range(seeds))
+    chunks = plan(grid, len(methods), seed_list, chunk_size)
+    ray = _ray(address) if backend == "ray" else None  # the extra is there, or a clear error
+    manifest = _canonical({
+        "format": FORMAT,
+        "scenario": grid.base.to_dict(),
+        "axes": [a.to_dict() for a in grid.axes],
+        "methods": [asdict(m) for m in methods],
+        "seeds": seed_list,
+        "random_init": bool(random_init),
+        "thresholds": asdict(thr),
+        "chunk_size": chunk_size,
+    })  # fmt: skip
+    chunk_dir = out / "chunks"
+    _check_same_sweep(out, manifest)
+
+    # ---- run the chunks not yet on disk
+    out.mkdir(parents=True, exist_ok=True)
+    chunk_dir.mkdir(exist_ok=True)
+    atomic_write(chunk_dir / "manifest.json", lambda p: p.write_text(_dumps(manifest)))
+    todo = [c for c in chunks if not (chunk_dir / c.file_name(methods)).exists()]
+    n_eps = sum(len(c.cells) for c in chunks)
+    if len(todo) < len(chunks):
+        log(f"sweep: {len(chunks) - len(todo)} of {len(chunks)} chunks already in {chunk_dir}")
+    bar = _bar(n_eps, n_eps - sum(len(c.cells) for c in todo), progress)
+
+    def save(chunk: Chunk, rows: np.ndarray) -> None:
+        atomic_write(chunk_dir / chunk.file_name(methods), lambda p: np.save(p, rows))
+        if bar is not None:
+            bar.update(len(chunk.cells))
+
+    try:
+        if ray is None:
+            for chunk in todo:
+                save(chunk, run_chunk(grid, chunk, methods[chunk.method], thr))
+        else:
+            _run_ray(ray, grid, todo, methods, thr, save)
+    except KeyboardInterrupt:
+        left = sum(1 for c in chunks if not (chunk_dir / c.file_name(methods)).exists())
+        log(f"sweep interrupted: {len(chunks) - left} of {len(chunks)} chunks are in "
+            f"{chunk_dir}; run the same command again to finish the other {left}")  # fmt: skip
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+
+    # ---- assemble: results[method, cell, seed, column]
+    results = np.empty((len(methods), grid.n_cells, seeds, len(COLUMNS)))
+    for chunk in chunks:
+        rows = np.load(chunk_dir / chunk.file_name(methods))
+        for (cell, seed), row in zip(zip(chunk.cells, chunk.seeds), rows):
+            results[chunk.method, cell, seed] = row
+    from mas_envs.evaluation import sweep_report as rep
+
+    data = {
+        "format": FORMAT,
+        "arguments": manifest,
+        "versions": _versions(),
+        "grid": {"axes": [a.to_dict() for a in grid.axes], "shape": list(grid.shape)},
+        "methods": names,
+        "columns": list(COLUMNS),
+        "aggregates": {n: rep.aggregates(results[i], grid, thr) for i, n in enumerate(names)},
+        "summary": {n: rep.summary(results[i], grid, thr) for i, n in enumerate(names)},
+        "difference": list(diff) if diff else None,
+    }
+    atomic_write(out / "sweep.csv", lambda p: rep.write_csv(p, results, grid, names))
+    atomic_write(out / "summary.md", lambda p: p.write_text(rep.markdown(data, grid)))
+    if figures:
+        data["figures"] = rep.figures(results, grid, names, thr, diff, out / "figures")
+    atomic_write(out / "sweep.json", lambda p: p.write_text(_dumps(data)))
+    log(f"wrote {out / 'sweep.csv'}, sweep.json, summary.md and figures/ in {out}")
+    return data
+
+
+def _methods(controllers: Sequence[str], policies: Sequence[str], grid: Grid) -> list[Method]:
+    import controllers as ctl
+
+    if not controllers and not policies:
+        raise SweepError("nothing to sweep: give --controllers and/or --policy")
+    methods = []
+    for name in controllers:
+        if name not in ctl.CONTROLLERS:
+            try:
+                ctl.make(name, None)
+            except ValueError as exc:  # the did-you-mean message
+                raise SweepError(str(exc)) from None
+        methods.append(Method(name, "controller", name))
+    for src in policies:
+        src = str(src)
+        path = Path(src)
+        if ":" in src and not path.exists():
+            methods.append(Method(src.rsplit(":", 1)[-1], "policy", src))
+            continue
+        if not path.exists():
+            raise SweepError(f"--policy {src}: no such run directory or model file")
+        zip_path = path / "model.zip" if path.is_dir() else path
+        digest = hashlib.sha256(zip_path.read_bytes()).hexdigest() if zip_path.exists() else ""
+        name = path.name if path.is_dir() else path.parent.name
+        methods.append(Method(name, "policy", str(path.resolve()), digest))
+    seen: dict[str, int] = {}
+    for i, m in enumerate(methods):  # two runs whose folders share a name
+        if m.name in seen:
+            seen[m.name] += 1
+            methods[i] = Method(f"{m.name}#{seen[m.name]}", m.kind, m.source, m.digest)
+        else:
+            seen[m.name] = 1
+    # every method must run on every core of the grid: find out now, on one env
+    for sc in {json.dumps(shared_part(grid.scenario(c)), sort_keys=True, default=str):
+               grid.scenario(c) for c in range(grid.n_cells)}.values():  # fmt: skip
+        core = BatchedCore(sc, 1)
+        for m in methods:
+            try:
+                pol = _build_policy(_policy(m), core, None)
+                pol.act_batch(core.reset(seeds=[0]))
+            except (ValueError, TypeError, KeyError) as exc:
+                raise SweepError(f"{m.kind} {m.name} cannot run on {sc.name}: {exc}") from None
+    return methods
+
+
+def _diff_pair(diff, methods: list[Method]) -> tuple[str, str] | None:
+    names = [m.name for m in methods]
+    if diff:
+        a, b = diff
+        for n in (a, b):
+            if n not in names:
+                raise SweepError(f"--diff {n!r} is not a swept method ({', '.join(names)})")
+        return (a, b)
+    learned = [m.name for m in methods if m.kind == "policy"]
+    ctls = [m.name for m in methods if m.kind == "controller"]
+    if learned and ctls:
+        return (learned[0], ctls[0])
+    return (names[0], names[1]) if len(names) > 1 else None
+
+
+def _check_same_sweep(out: Path, manifest: dict) -> None:
+    """An existing ``out`` must be empty or hold this very sweep (then it is continued)."""
+    if not out.exists() or not any(out.iterdir()):
+        return
+    path = out / "chunks" / "manifest.json"
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        raise SweepError(
+            f"--out {out} holds files that are not a sweep; choose an empty or new directory"
+        ) from None
+    if old != manifest:
+        differ = [k for k in manifest if old.get(k) != manifest[k]] or ["format"]
+        raise SweepError(
+            f"--out {out} holds a different sweep (it differs in {', '.join(differ)}); choose "
+            "another --out, or re-run with that sweep's arguments to continue it"
+        )
+
+
+def _ray(address: str | None):
+    try:
+        import ray
+    except ImportError:
+        raise SweepError(
+            '--backend ray needs Ray, the optional extra "ray": pip install -e ".[ray]"'
+        ) from None
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    return ray
+
+
+def _run_ray(ray, grid, todo, methods, thr, save) -> None:
+    task = ray.remote(num_cpus=1)(_ray_chunk)
+    grid_ref, thr_ref = ray.put(grid), ray.put(thr)
+    pending = {task.remote(grid_ref, c, methods[c.method], thr_ref): c for c in todo}
+    try:
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                save(pending.pop(ref), ray.get(ref))
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+
+
+def _bar(total: int, initial: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=initial, unit="episode", desc="sweep", smoothing=0.1)
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import version
+
+    import numba
+
+    return {"mas-envs": version("mas-envs"), "numpy": np.__version__, "numba": numba.__version__,
+            "python": platform.python_version()}  # fmt: skip
+
+
+def _dumps(data: dict) -> str:
+    return json.dumps(_finite(data), indent=1, allow_nan=False) + "\n"
+
+
+def _canonical(data: dict) -> dict:
+    """``data`` as it reads back from its JSON (tuples as lists, ``inf`` as ``"inf"``)."""
+    return json.loads(_dumps(data))
+
+
+def _finite(x: Any) -> Any:
+    """Strict-JSON form: non-finite floats as the strings "inf" / "-inf" / "nan"."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return "nan" if x != x else ("inf" if x > 0 else "-inf")
+    return x
