@@ -231,7 +231,9 @@ def test_summary_area_worst_cell_and_margins_on_a_known_map():
     s = summary(res, g, Thresholds())
     assert s["success_region_pct"] == pytest.approx(100 * 5 / 12)
     assert s["margin"] == {"faults.gain[0].base": 0.7, SENSOR: pytest.approx(0.2)}
-    assert s["worst_cell"]["faults.gain[0].base"] == 0.4 and s["worst_cell"][SENSOR] == 0.3
+    # success 0 in six cells; the tie goes to the largest median SSE: the last cell (SSE = 11)
+    assert s["worst_cell"]["faults.gain[0].base"] == 1.0 and s["worst_cell"][SENSOR] == 0.3
+    assert s["worst_cell"]["median_steady_state_error"] == 11.0
 
 
 # ------------------------------------------------------------------------------ bad input
