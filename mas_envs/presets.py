@@ -171,7 +171,7 @@ def _from_yaml(path: str) -> Scenario:
         overrides = data.get("overrides") or {}
         if not isinstance(overrides, dict):
             raise ScenarioError(f"{path}: 'overrides' must be a mapping of PATH: VALUE")
-        return make_scenario(data["base"], **overrides)
+        return make_scenario(data["base"]).replace(**overrides)  # overrides may rename it
     return Scenario.from_yaml(path)
 
 
