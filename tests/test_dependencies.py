@@ -66,7 +66,7 @@ def test_evaluation_imports_no_torch_and_training_only_lazily():
     from pathlib import Path
 
     code = (
-        "import sys, mas_envs.evaluation.compare, mas_envs.cli\n"
+        "import sys, mas_envs.evaluation.compare, mas_envs.evaluation.sweep, mas_envs.cli\n"
         "print(','.join(m for m in ('torch', 'training') if m in sys.modules))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

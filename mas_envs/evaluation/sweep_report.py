@@ -226,9 +226,9 @@ def _maps(res, grid: Grid, name: str, thr):
     sse = np.median(_col(res, "steady_state_error"), axis=1).reshape(grid.shape)
     st = np.median(_col(res, "settling_time"), axis=1).reshape(grid.shape)
     fig, axs = plt.subplots(1, 3, figsize=(15, 4.3), constrained_layout=True)
-    sse_plot = np.where(np.isfinite(sse), np.clip(sse, 1e-3, 1e2), 1e2)
+    sse_plot = np.where(np.isfinite(sse), np.clip(sse, 1e-2, 1e1), 1e1)
     panels = [
-        (sse_plot, "median steady-state error (∞: diverged)", dict(cmap="viridis", norm=LogNorm(1e-3, 1e2))),
+        (sse_plot, "median steady-state error (top colour: ≥ 10 or diverged)", dict(cmap="viridis", norm=LogNorm(1e-2, 1e1))),
         (np.where(np.isfinite(st), st, np.nan), "median settling time [s] (grey: never settles)",
          dict(cmap="magma_r", vmin=0, vmax=float(grid.base.duration))),
         (rate, f"success rate (black: {100 * thr.success_fraction:g} % boundary)",
@@ -260,8 +260,8 @@ def _difference(res_a, res_b, grid: Grid, names, thr):
     fig, axs = plt.subplots(1, 2, figsize=(11, 4.3), constrained_layout=True)
     a, b = names
     panels = [
-        (ra - rb, f"success rate: {a} − {b}", dict(cmap="PiYG", vmin=-1, vmax=1)),
-        (ratio, f"log10 median SSE: {a} / {b} (< 0: {a} better)", dict(cmap="PiYG_r", vmin=-2, vmax=2)),
+        (ra - rb, f"success rate: {a} − {b}\n(green: {a} better)", dict(cmap="PiYG", vmin=-1, vmax=1)),
+        (ratio, f"log10 of median SSE ratio {a} / {b}\n(green: {a} better)", dict(cmap="PiYG_r", vmin=-1, vmax=1)),
     ]  # fmt: skip
     for ax, (z, title, kw) in zip(axs, panels):
         mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(z), shading="flat", **kw)
