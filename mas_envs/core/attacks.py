@@ -312,7 +312,38 @@ def sensor_signals(rows: np.ndarray, t: np.ndarray, m: int) -> tuple[np.ndarray,
     return gamma, inj
 
 
-def dos_blocked(intervals: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """``(E, G)`` True where a DoS interval covers ``t`` ``(E,)``."""
-    tt = t[:, None, None]
-    return np.any(in_window(intervals[..., 0], intervals[..., 1], tt), axis=-1)
+def dos_blocked(intervals: np.ndarray, t: np.ndarray, ordered: bool = False) -> np.ndarray:
+    """``(E, G)`` True where a DoS interval covers ``t`` ``(E,)``.
+
+    ``ordered``: every row's intervals are sorted by start and disjoint (drawn schedules are;
+    :func:`intervals_ordered` checks), so only the last interval starting at or before ``t`` can
+    cover it — found by a binary search over the rows at once, ``O(log K)`` instead of ``O(K)``
+    per step (a high duty cycle of short attacks draws thousands of intervals per episode).
+    """
+    starts, ends = intervals[..., 0], intervals[..., 1]
+    k = starts.shape[-1]
+    if not ordered or k <= 16:
+        return np.any(in_window(starts, ends, t[:, None, None]), axis=-1)
+    tt = t[:, None]
+    lo = np.zeros(starts.shape[:2], np.intp)  # number of starts <= t, by bisection
+    hi = np.full(starts.shape[:2], k, np.intp)
+    while True:
+        todo = lo < hi
+        if not todo.any():
+            break
+        mid = (lo + hi) // 2
+        go = np.take_along_axis(starts, np.minimum(mid, k - 1)[..., None], -1)[..., 0] <= tt
+        lo = np.where(todo & go, mid + 1, lo)
+        hi = np.where(todo & ~go, mid, hi)
+    last = np.maximum(lo - 1, 0)[..., None]
+    s = np.take_along_axis(starts, last, -1)[..., 0]
+    e = np.take_along_axis(ends, last, -1)[..., 0]
+    return (lo > 0) & in_window(s, e, tt)
+
+
+def intervals_ordered(intervals: np.ndarray) -> bool:
+    """Every row of ``(…, K, 2)`` intervals is sorted by start and disjoint (``inf`` padding
+    last)."""
+    starts, ends = intervals[..., 0], intervals[..., 1]
+    with np.errstate(invalid="ignore"):  # inf - inf in the padding
+        return bool(np.all(ends[..., :-1] <= starts[..., 1:]) and np.all(starts <= ends))

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mas_envs.core.attacks import DoSAttack, dos_blocked
+from mas_envs.core.attacks import DoSAttack, dos_blocked, intervals_ordered
 
 
 class Network:
@@ -43,6 +43,7 @@ class Network:
         self.leader = np.zeros((n_env, n, m + 1))  # received (y_r, ..., y_r^(m))
         self.fresh = np.broadcast_to(exists, (n_env, n, n + 1))
         self.intervals = np.full((n_env, self.n_groups, 1, 2), np.inf)
+        self._ordered: bool | None = None  # intervals sorted and disjoint (fast DoS lookup)
 
     def draw(
         self, e: int, horizon: float, rng: np.random.Generator, dos: DoSAttack | None = None
@@ -58,6 +59,7 @@ class Network:
             self.intervals = np.concatenate([self.intervals, pad], axis=2)
         self.intervals[e] = np.inf
         self.intervals[e, :, : iv.shape[1]] = iv
+        self._ordered = None  # rechecked at the next step
 
     def clear(self, mask: np.ndarray) -> None:
         """Forget everything received by the envs in ``mask`` (at reset)."""
@@ -70,7 +72,9 @@ class Network:
         out = np.zeros((n_env,) + self.attacked.shape, bool)
         if self.dos is None:
             return out
-        groups = dos_blocked(self.intervals, t)  # (E, G)
+        if self._ordered is None:
+            self._ordered = intervals_ordered(self.intervals)
+        groups = dos_blocked(self.intervals, t, self._ordered)  # (E, G)
         if self.n_groups == 1:
             out[:] = self.attacked & groups[:, :1, None]
         else:
