@@ -316,3 +316,35 @@ def test_an_interrupted_sweep_resumes_to_exactly_the_uninterrupted_files(tmp_pat
     assert not (cut / "sweep.csv").exists()
     assert main([*RESUME_ARGS, "--out", str(cut)]) == 0
     assert tree(cut) == tree(whole)
+
+
+def test_one_axis_draws_lines_and_three_axes_write_data_only(tmp_path):
+    one = sweep("paper-fault-attack", [f"{GAIN}=0:0.6:3"], ["pd"], seeds=1,
+                out_dir=tmp_path / "one", progress=False, log=lambda s: None)  # fmt: skip
+    assert one["figures"] == ["figures/sweep_line.png"]
+    three = sweep("paper-fault-attack", [f"{GAIN}=0,0.3", f"{SENSOR}=0,0.3",
+                                         "faults.bias[0].amplitude=0.1,0.5"], ["pd"], seeds=1,
+                  out_dir=tmp_path / "three", progress=False, log=lambda s: None)  # fmt: skip
+    assert three["figures"] == [] and three["grid"]["shape"] == [2, 2, 2]
+    assert np.shape(three["aggregates"]["pd"]["success_rate"]) == (2, 2, 2)
+    assert set(three["summary"]["pd"]["margin"]) == {GAIN, SENSOR, "faults.bias[0].amplitude"}
+    assert len(read_rows(tmp_path / "three" / "sweep.csv")) == 8
+
+
+def test_a_learned_run_sweeps_like_its_compare_run(tmp_path):
+    from pathlib import Path
+
+    from training import load_policy
+
+    run = Path(__file__).resolve().parents[1] / "examples" / "runs" / "ppo-randomized-s0"
+    sweep("paper-fault-attack", [f"{SENSOR}=0,0.3"], [], policies=[str(run)], seeds=2,
+          random_init=True, out_dir=tmp_path / "p", figures=False, progress=False,
+          log=lambda s: None)  # fmt: skip
+    rows = read_rows(tmp_path / "p" / "sweep.csv")
+    assert {r["method"] for r in rows} == {"ppo-randomized-s0"} and len(rows) == 4
+    for r in rows:
+        sc = mas_envs.make_scenario("paper-fault-attack", random_init=True,
+                                    **{SENSOR: float(r[SENSOR])})  # fmt: skip
+        m = rollout(load_policy(run), sc, [int(r["seed"])]).metrics()
+        assert float(r["steady_state_error"]) == float(m["team_steady_state_error"][0])
+        assert float(r["control_effort"]) == float(m["team_control_effort"][0])
