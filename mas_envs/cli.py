@@ -48,7 +48,7 @@ def _sweep(args: argparse.Namespace) -> int:
     ctls = (
         [c for c in args.controllers.split(",") if c]
         if args.controllers is not None
-        else ([] if args.policy else list(DEFAULT_CONTROLLERS))
+        else list(DEFAULT_CONTROLLERS)
     )
     diff = tuple(args.diff.split(",")) if args.diff else None
     if diff is not None and len(diff) != 2:
@@ -155,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     w.add_argument(
         "--controllers", default=None,
-        help="comma-separated (default: " + ", ".join(_SWEEP_DEFAULTS) + "; none with --policy)",
+        help="comma-separated (default: " + ", ".join(_SWEEP_DEFAULTS) + '; "" for none)',
     )  # fmt: skip
     w.add_argument("--policy", action="append", help="a trained run (repeatable), as for compare")
     w.add_argument("--seeds", type=int, default=10, help="seeds 0..K-1 per cell (default 10)")
