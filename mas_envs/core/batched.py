@@ -51,15 +51,6 @@ def _components(sc: Scenario) -> tuple:
     )
 
 
-def _n_slots(items: tuple, n_agents: int) -> int:
-    """Term slots per follower that ``items`` need (as :func:`compile_terms` stacks them)."""
-    counts = [0] * n_agents
-    for item in items:
-        for a in item.applies_to(n_agents):
-            counts[a - 1] += 1
-    return max(1, max(counts))
-
-
 #: the parts of a scenario that envs of one core may differ in (dotted paths of its data)
 PER_ENV_FIELDS = ("name", "description", "random_init", "initial_state", "faults",
                   "attacks.sensor", "attacks.channel", "attacks.dos.duty_cycle",
@@ -166,27 +157,24 @@ class BatchedCore:
         self.network = Network(E, self.a, self.b, m, sc.graph.mode, sc.attacks.dos)
         # per-env parts, computed once per distinct scenario (a sweep repeats each cell per seed)
         if env_scenarios is None:
-            self._env_sc: tuple[Scenario, ...] | None = None
             distinct, self._which = [sc], np.zeros(E, np.intp)
         else:
-            self._env_sc = check_env_scenarios(sc, env_scenarios, E)
+            scs = check_env_scenarios(sc, env_scenarios, E)
             index: dict[int, int] = {}
-            for s in self._env_sc:
+            for s in scs:
                 index.setdefault(id(s), len(index))
-            distinct = list({id(s): s for s in self._env_sc}.values())
-            self._which = np.array([index[id(s)] for s in self._env_sc], np.intp)
+            distinct = list({id(s): s for s in scs}.values())
+            self._which = np.array([index[id(s)] for s in scs], np.intp)
         self._components = [_components(s) for s in distinct]
         self._randomised = [any(c.is_random() for _, items, _ in comp for c in items)
                             for comp in self._components]  # fmt: skip
-        self._k = {  # term slots per follower: the most any env needs (others padded, neutral)
-            name: max(_n_slots(comp[j][1], N) for comp in self._components)
-            for j, (name, _, _) in enumerate(self._components[0])
-        }
+        self._k: dict[str, int] = {}  # term slots per follower: the most any env needs
         for j, (name, _, _) in enumerate(self._components[0]):
-            # placeholder rows; randomised components are redrawn per env at reset
-            rows = np.concatenate(
-                [self._rows(comp[j], np.random.default_rng(0)) for comp in self._components]
-            )
+            # placeholder rows (randomised components are redrawn per env at reset), padded
+            # with the neutral row to the most slots any distinct scenario needs
+            raw = [self._rows(comp[j], np.random.default_rng(0)) for comp in self._components]
+            self._k[name] = max(r.shape[2] for r in raw)
+            rows = np.concatenate([self._pad(comp[j], r) for comp, r in zip(self._components, raw)])
             setattr(self, name, rows[self._which])
         self._has_sensor = any(bool(s.attacks.sensor) for s in distinct)
         self._x0 = [None if s.random_init else np.asarray(s.initial_state.values, float)
@@ -215,9 +203,13 @@ class BatchedCore:
         return cls(scenarios[0], len(scenarios), env_scenarios=scenarios)
 
     def _rows(self, component: tuple, rng: np.random.Generator) -> np.ndarray:
-        """``(1, N, K, W)`` rows of one component, padded to the core's K with its neutral."""
-        name, items, neutral = component
-        rows = compile_terms(items, len(neutral), 1, self.n_agents, rng, neutral)
+        """``(1, N, K, W)`` rows of one component (``K`` the slots it needs itself)."""
+        _, items, neutral = component
+        return compile_terms(items, len(neutral), 1, self.n_agents, rng, neutral)
+
+    def _pad(self, component: tuple, rows: np.ndarray) -> np.ndarray:
+        """``rows`` padded with the component's neutral row to the core's slot count."""
+        name, _, neutral = component
         k = self._k[name]
         if rows.shape[2] < k:
             pad = np.broadcast_to(neutral, rows.shape[:2] + (k - rows.shape[2], len(neutral)))
@@ -260,7 +252,7 @@ class BatchedCore:
             if self._randomised[w]:
                 for comp in self._components[w]:
                     if any(c.is_random() for c in comp[1]):
-                        getattr(self, comp[0])[e] = self._rows(comp, rng)[0]
+                        getattr(self, comp[0])[e] = self._pad(comp, self._rows(comp, rng))[0]
                 self._kparams = None
             self.network.draw(int(e), sc.duration, rng, self._dos[w])
         self._needs_reset = False
