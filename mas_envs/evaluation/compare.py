@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs import make_scenario
-from mas_envs.evaluation.outputs import atomic_dir, check_out_dir
+from mas_envs.evaluation.outputs import atomic_dir, check_out_dir, safe_name
 from mas_envs.evaluation.rollout import Rollout, rollout
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
@@ -167,7 +167,7 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
                 continue
             if bar and run.diverged.all():
                 bar.update(sc.max_steps - int(run.diverged_step.max()))
-            run.save(out / "runs" / f"{scen}__{_safe(pol)}.npz")
+            run.save(out / "runs" / f"{scen}__{safe_name(pol)}.npz")
             runs.setdefault(scen, {})[pol] = run
             m = run.metrics()
             entry["controllers"][pol] = {k: summarise(m[v]) for k, v in METRICS.items()}
@@ -212,10 +212,6 @@ def _progress_bar(total: int, enabled: bool):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, unit="step", desc="compare", smoothing=0.05)
-
-
-def _safe(name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
 
 
 def _write_json(path: Path, data: dict) -> None:

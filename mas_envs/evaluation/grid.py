@@ -14,7 +14,6 @@ Severity: each axis has a *mild end*, the end nearer the value at which the fiel
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -156,9 +155,6 @@ class Grid:
         if sc is None:
             sc = self._cache[cell] = self.base.replace(**self.overrides(cell))
         return sc
-
-    def cells(self) -> list[tuple[int, ...]]:
-        return list(itertools.product(*(range(n) for n in self.shape)))
 
 
 def _kind(value: Any) -> str:

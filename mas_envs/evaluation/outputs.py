@@ -21,6 +21,11 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 
+def safe_name(name: str) -> str:
+    """``name`` usable as a file name (letters, digits, ``-_.``; anything else ``_``)."""
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
+
+
 def check_out_dir(out: str | Path, flag: str = "--out") -> Path:
     """``out`` as a path that can become a directory, or a ``ValueError`` naming it."""
     out = Path(out)

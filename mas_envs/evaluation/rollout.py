@@ -139,17 +139,8 @@ def rollout(
         raise ValueError("seeds must name at least one seed")
     n_env, m, T = len(seed_list), sc.order, sc.max_steps
     core = BatchedCore(sc, n_env)
-    pol = _build_policy(policy, core, decision_interval, **gains)
-    k_hold = int(getattr(pol, "decision_interval", 1))
-    if decision_interval is not None and k_hold != decision_interval:
-        raise ValueError(
-            f"policy {getattr(pol, 'name', pol)!r} decides every {k_hold} control steps; "
-            f"decision_interval = {decision_interval} would evaluate it at another rate"
-        )
+    pol, k_hold, obs = start_episodes(policy, core, seed_list, decision_interval, **gains)
     name = getattr(pol, "name", type(pol).__name__)
-    obs = core.reset(seeds=seed_list)
-    if hasattr(pol, "reset"):
-        pol.reset()
     t = np.arange(T + 1) * sc.control_dt
     lay = core.layout
     xs = lay["x_measured"]
@@ -201,6 +192,26 @@ def rollout(
         error=error, x_measured=x_meas, u_commanded=u_cmd, u_applied=u_app, signals=sig,
         estimates=estimates, diverged=~alive, diverged_step=div_step, reward=reward,
     )  # fmt: skip
+
+
+def start_episodes(
+    policy: Any, core: BatchedCore, seeds: list[int], decision_interval: int | None = None,
+    **gains: Any,
+) -> tuple[Any, int, np.ndarray]:  # fmt: skip
+    """Build ``policy`` for ``core`` and reset both: ``(policy, k_hold, obs)`` with ``k_hold``
+    the control steps per decision (a policy object must decide at ``decision_interval`` when
+    one is given)."""
+    pol = _build_policy(policy, core, decision_interval, **gains)
+    k_hold = int(getattr(pol, "decision_interval", 1))
+    if decision_interval is not None and k_hold != decision_interval:
+        raise ValueError(
+            f"policy {getattr(pol, 'name', pol)!r} decides every {k_hold} control steps; "
+            f"decision_interval = {decision_interval} would evaluate it at another rate"
+        )
+    obs = core.reset(seeds=seeds)
+    if hasattr(pol, "reset"):
+        pol.reset()
+    return pol, k_hold, obs
 
 
 def drive(pol: Any, core: BatchedCore, obs: np.ndarray, k_hold: int, n_steps: int):

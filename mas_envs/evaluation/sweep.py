@@ -27,11 +27,11 @@ from typing import Any
 import numpy as np
 
 from mas_envs.core.batched import BatchedCore, shared_part
-from mas_envs.evaluation.compare import METRICS
+from mas_envs.evaluation.compare import METRICS, _num
 from mas_envs.evaluation.grid import Axis, Grid, SweepError
 from mas_envs.evaluation.metrics import compute_all
-from mas_envs.evaluation.outputs import atomic_write, check_out_dir
-from mas_envs.evaluation.rollout import DivergenceMask, _build_policy, drive
+from mas_envs.evaluation.outputs import atomic_write, check_out_dir, safe_name
+from mas_envs.evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
 
 FORMAT = "mas-envs-sweep/1"
 #: per-episode columns of a chunk and of sweep.csv (the compare metrics, then success)
@@ -82,7 +82,7 @@ class Chunk:
     seeds: tuple[int, ...]
 
     def file_name(self, methods: Sequence[Method]) -> str:
-        name = "".join(c if c.isalnum() or c in "-_." else "_" for c in methods[self.method].name)
+        name = safe_name(methods[self.method].name)
         return f"{self.method:02d}-{name}__g{self.group:03d}__{self.start:07d}.npy"
 
 
@@ -113,11 +113,7 @@ def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.n
     scs = [grid.scenario(c) for c in chunk.cells]
     sc = scs[0]
     core = BatchedCore.from_scenarios(scs)
-    pol = _build_policy(_policy(method), core, None)
-    k_hold = int(getattr(pol, "decision_interval", 1))
-    obs = core.reset(seeds=list(chunk.seeds))
-    if hasattr(pol, "reset"):
-        pol.reset()
+    pol, k_hold, obs = start_episodes(_policy(method), core, list(chunk.seeds))
     E, N, T = core.n_envs, core.n_agents, sc.max_steps
     # the records Rollout.metrics reads, laid out as rollout lays them (time last, contiguous)
     y = np.full((E, N, T + 1), np.nan)
@@ -426,6 +422,4 @@ def _finite(x: Any) -> Any:
         return [_finite(v) for v in x]
     if isinstance(x, np.generic):
         x = x.item()
-    if isinstance(x, float) and not np.isfinite(x):
-        return "nan" if x != x else ("inf" if x > 0 else "-inf")
-    return x
+    return _num(x) if isinstance(x, float) else x

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs.evaluation.grid import Grid
+from mas_envs.evaluation.outputs import safe_name
 
 _COL = {
     c: j
@@ -182,18 +183,14 @@ def figures(results, grid: Grid, names, thr, diff, out: Path) -> list[str]:
         save(_lines(results, grid, names, thr), "sweep_line.png")
         return written
     for m, name in enumerate(names):
-        save(_maps(results[m], grid, name, thr), f"map_{_safe(name)}.png")
+        save(_maps(results[m], grid, name, thr), f"map_{safe_name(name)}.png")
     if diff:
         a, b = (names.index(n) for n in diff)
         save(
             _difference(results[a], results[b], grid, diff, thr),
-            f"diff_{_safe(diff[0])}__{_safe(diff[1])}.png",
+            f"diff_{safe_name(diff[0])}__{safe_name(diff[1])}.png",
         )
     return written
-
-
-def _safe(name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
 
 
 def _edges(v) -> np.ndarray:
@@ -202,10 +199,6 @@ def _edges(v) -> np.ndarray:
         return np.array([v[0] - 0.5, v[0] + 0.5])
     mid = (v[1:] + v[:-1]) / 2
     return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
-
-
-def _label(axis) -> str:
-    return axis.path
 
 
 def _boundary(ax, grid: Grid, rate2d: np.ndarray, level: float) -> None:
@@ -240,8 +233,8 @@ def _maps(res, grid: Grid, name: str, thr):
         fig.colorbar(mesh, ax=ax)
         _boundary(ax, grid, rate, thr.success_fraction)
         ax.set_title(title, fontsize=10)
-        ax.set_xlabel(_label(x_ax))
-        ax.set_ylabel(_label(y_ax))
+        ax.set_xlabel(x_ax.path)
+        ax.set_ylabel(y_ax.path)
     fig.suptitle(f"{name} on {grid.base.name}")
     return fig
 
@@ -267,8 +260,8 @@ def _difference(res_a, res_b, grid: Grid, names, thr):
         mesh = ax.pcolormesh(xe, ye, np.ma.masked_invalid(z), shading="flat", **kw)
         fig.colorbar(mesh, ax=ax)
         ax.set_title(title, fontsize=10)
-        ax.set_xlabel(_label(x_ax))
-        ax.set_ylabel(_label(y_ax))
+        ax.set_xlabel(x_ax.path)
+        ax.set_ylabel(y_ax.path)
     fig.suptitle(f"{a} against {b} on {grid.base.name}")
     return fig
 
@@ -293,7 +286,7 @@ def _lines(results, grid: Grid, names, thr):
         axs, ("median steady-state error", "median settling time [s]", "success rate")
     ):
         ax.set_title(title, fontsize=10)
-        ax.set_xlabel(_label(axis))
+        ax.set_xlabel(axis.path)
     axs[2].legend(fontsize=8)
     fig.suptitle(f"sweep on {grid.base.name}")
     return fig
