@@ -50,7 +50,7 @@ def tree(path: Path) -> dict[str, str]:
 
 def siblings(path: Path) -> list[str]:
     """Temporary directories a command left beside ``path``."""
-    return sorted(p.name for p in path.parent.iterdir() if p.name.startswith(f".{path.name}."))
+    return sorted(p.name for p in path.parent.iterdir() if p.name.startswith(".mas-envs."))
 
 
 def spawn(*argv: str, **kw) -> subprocess.Popen:

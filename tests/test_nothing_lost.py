@@ -131,7 +131,7 @@ def test_signal_during_train_saves_a_resumable_run(tmp_path, sig):
     step = meta["interrupted"]["num_timesteps"]
     assert step >= _markers(run)[0]
     assert f"interrupted by {sig.name} at step {step}" in out and "--resume" in out
-    for f in ("model.zip", "vecnormalize.pkl", "normalize.npz", "config.yaml"):
+    for f in ("model.zip", "normalize.npz", "config.yaml"):
         assert (run / f).exists(), f
     # --resume continues from the saved step up to the new total
     target = step + 512

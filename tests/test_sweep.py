@@ -276,7 +276,7 @@ def test_an_out_dir_holding_other_files_is_refused(tmp_path, capsys):
     (tmp_path / "keep.txt").write_text("mine")
     code = main(["sweep", "--axis", f"{GAIN}=0:0.6:2", "--controllers", "pd", "--seeds", "1",
                  "--out", str(tmp_path), "--no-progress"])  # fmt: skip
-    assert code == 2 and "not a sweep" in capsys.readouterr().err
+    assert code == 2 and "is not an output of mas-envs sweep" in capsys.readouterr().err
     assert [p.name for p in tmp_path.iterdir()] == ["keep.txt"]
 
 

@@ -73,8 +73,9 @@ def copy_run(run: Path, tmp_path: Path) -> Path:
 
 # ------------------------------------------------------------------------------ the run
 def test_train_writes_a_complete_run(run):
-    for name in ("model.zip", "config.yaml", "normalize.npz", "meta.json", "vecnormalize.pkl"):
+    for name in ("model.zip", "config.yaml", "normalize.npz", "meta.json"):
         assert (run / name).is_file(), name
+    assert not (run / "vecnormalize.pkl").exists()  # nothing pickled is written or read
     # config.yaml is exactly the configuration trained: YAML < flags, and it round-trips
     cfg = TrainConfig.from_yaml(run / "config.yaml")
     expected = TrainConfig(**QUICK).updated(
@@ -83,18 +84,19 @@ def test_train_writes_a_complete_run(run):
     assert cfg == expected
     assert TrainConfig.from_dict(cfg.to_dict()) == cfg
     meta = json.loads((run / "meta.json").read_text())
-    assert meta["format"] == "mas-envs-run/2"
+    assert meta["format"] == "mas-envs-run/3"
     assert meta["obs_dim"] == 8 and meta["n_agents"] == 4
     assert 3000 <= meta["num_timesteps"] < 3000 + 512  # whole PPO rollouts
     assert meta["observation_layout"]["x_measured"] == [1, 3]
     assert {"stable_baselines3", "torch", "numpy"} <= set(meta["versions"])
     with np.load(run / "normalize.npz") as z:
-        assert z["mean"].shape == (8,) and z["var"].shape == (8,)
-        assert np.all(z["var"] > 0) and float(z["clip_obs"]) > 0
+        assert z["obs_mean"].shape == (8,) and z["obs_var"].shape == (8,)
+        assert np.all(z["obs_var"] > 0) and float(z["clip_obs"]) > 0
+        assert float(z["obs_count"]) > 3000 and bool(z["norm_obs"]) and not bool(z["norm_reward"])
     # checkpoints (model + VecNormalize statistics), every 1500 steps
     ckpts = sorted((run / "checkpoints").glob("ppo_*_steps.zip"))
     assert len(ckpts) == 2
-    assert len(list((run / "checkpoints").glob("ppo_vecnormalize_*_steps.pkl"))) == 2
+    assert len(list((run / "checkpoints").glob("ppo_normalize_*_steps.npz"))) == 2
     # evaluations: eval.jsonl and the same numbers in TensorBoard under eval/
     records = [json.loads(line) for line in (run / "eval.jsonl").read_text().splitlines()]
     assert [r["timesteps"] >= 1500 * (k + 1) for k, r in enumerate(records)] == [True, True]
@@ -135,7 +137,7 @@ def test_load_policy_acts_through_every_call_form_deterministically(run):
     np.testing.assert_array_equal(slots.reshape(3, 4), ab.astype(np.float32))
     # it is the SB3 model on observations normalised with the saved statistics
     with np.load(run / "normalize.npz") as z:
-        norm = (batch - z["mean"]) / np.sqrt(z["var"] + z["epsilon"])
+        norm = (batch - z["obs_mean"]) / np.sqrt(z["obs_var"] + z["epsilon"])
         norm = np.clip(norm, -z["clip_obs"], z["clip_obs"]).astype(np.float32)
     raw, _ = pol.model.predict(norm.reshape(12, 8), deterministic=True)
     np.testing.assert_allclose(ab, np.clip(raw.reshape(3, 4), -1, 1), rtol=0, atol=1e-7)
@@ -297,7 +299,7 @@ def test_load_policy_rejects_a_meta_json_of_another_layout(run, tmp_path, how):
         match = r"trained on observations .*error_local"
     else:
         meta["format"] = "mas-envs-run/0"
-        match = r"meta\.json: run format 'mas-envs-run/0' is not 'mas-envs-run/2'.*another version"
+        match = r"meta\.json: run format 'mas-envs-run/0' is not one of mas-envs-run/2, mas-envs-run/3.*another version"
     (bad / "meta.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match=match):
         load_policy(bad)
@@ -374,12 +376,10 @@ def test_same_seed_gives_identical_runs(tmp_path):
 def _replay_in_training_env(run_dir: Path, seed: int) -> np.ndarray:
     """Step the env exactly as training built it (VecEnv, frame stack, saved VecNormalize)
     with the saved model; return follower 1's x_1 after every decision."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from training.train import make_vec_env
+    from training.train import _wrap, make_vec_env
 
     cfg = TrainConfig.from_yaml(run_dir / "config.yaml")
-    venv = VecNormalize.load(str(run_dir / "vecnormalize.pkl"), make_vec_env(cfg, 1, seed))
+    venv = _wrap(cfg, make_vec_env(cfg, 1, seed), run_dir / "normalize.npz")
     venv.training, venv.norm_reward = False, False
     model = load_policy(run_dir).model
     obs, xs, done = venv.reset(), [], False

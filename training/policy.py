@@ -2,9 +2,11 @@
 controllers' interface (``act``, ``act_batch``, ``predict``, ``reset``), so a trained run
 sits in the same rollouts, tables and figures as ``adaptive-fuzzy``.
 
-A run directory holds ``config.yaml`` (the exact :class:`~training.config.TrainConfig`),
-``model.zip`` (SB3), ``normalize.npz`` (observation normalisation statistics) and
-``meta.json`` (observation layout, control step, decision interval, package versions).
+A run directory (:mod:`training.run_dir`) holds ``config.yaml`` (the exact
+:class:`~training.config.TrainConfig`), ``model.zip`` (SB3), ``normalize.npz`` (normalisation
+statistics) and ``meta.json`` (observation layout, control step, decision interval, package
+versions). Loading one never unpickles anything from it: the model is rebuilt from
+``config.yaml`` and only its weights are read (``torch.load(weights_only=True)``).
 
 A learned policy decides every ``decision_interval`` control steps, as in training:
 :func:`mas_envs.evaluation.rollout.rollout` asks it only then and holds its action in between; with
@@ -14,8 +16,6 @@ A learned policy decides every ``decision_interval`` control steps, as in traini
 
 from __future__ import annotations
 
-import json
-import zipfile
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -23,7 +23,14 @@ from typing import Any
 import numpy as np
 
 from controllers.base import Policy
-from training.config import ALGOS, TrainConfig
+from training.config import TrainConfig
+from training.run_dir import (
+    check_archive,
+    load_model,
+    observation_normalizer,
+    read_meta,
+    spaces_env,
+)
 
 
 class LearnedPolicy(Policy):
@@ -137,29 +144,6 @@ class LearnedPolicy(Policy):
         return self._residual.base.estimates if self._residual is not None else {}
 
 
-def _check_sb3_archive(model_file: Path) -> None:
-    """A clear error unless ``model_file`` is a complete SB3 archive (``data`` + ``policy.pth``)."""
-    if not zipfile.is_zipfile(model_file):
-        raise ValueError(
-            f"{model_file} is not a Stable-Baselines3 model: not a zip archive (a truncated or "
-            "corrupt download, or another kind of file)"
-        )
-    try:
-        with zipfile.ZipFile(model_file) as z:
-            names = set(z.namelist())
-            bad = z.testzip()
-    except (zipfile.BadZipFile, OSError, EOFError) as exc:
-        raise ValueError(f"{model_file} is a damaged zip archive ({exc})") from exc
-    if bad is not None:
-        raise ValueError(f"{model_file} is a damaged zip archive (entry {bad!r} fails its CRC)")
-    missing = [n for n in ("data", "policy.pth") if n not in names]
-    if missing:
-        raise ValueError(
-            f"{model_file} is a zip archive but not a Stable-Baselines3 model (no "
-            f"{' / '.join(missing)} entry)"
-        )
-
-
 def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> LearnedPolicy:
     """Load a training run directory (or its ``model.zip``) as a policy.
 
@@ -179,7 +163,7 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
             f"{run} holds no model.zip: not a mas-envs training run (or one that never saved; "
             "an interrupted or killed run can be continued with `mas-envs train --resume`)"
         )
-    _check_sb3_archive(model_file)
+    check_archive(model_file)
     for f in (run / "config.yaml", run / "meta.json"):
         if not f.exists():
             raise FileNotFoundError(
@@ -190,44 +174,23 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
         config = TrainConfig.from_yaml(run / "config.yaml")
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{run / 'config.yaml'}: {exc}") from exc
-    try:
-        meta = json.loads((run / "meta.json").read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{run / 'meta.json'} is corrupt: {exc}") from exc
-    from training.train import RUN_FORMAT
-
-    if meta.get("format") != RUN_FORMAT:
-        raise ValueError(
-            f"{run / 'meta.json'}: run format {meta.get('format')!r} is not {RUN_FORMAT!r} — the "
-            "run was written by another version of mas-envs; retrain it with this one"
-        )
+    meta = read_meta(run)
     if meta.get("decision_interval") != config.decision_interval:
         raise ValueError(
             f"{run}: meta.json says decision_interval {meta.get('decision_interval')!r} but "
             f"config.yaml says {config.decision_interval}; the files come from different runs"
         )
     layout = {k: slice(*v) for k, v in meta["observation_layout"].items()}
-    algo = ALGOS[config.algo]
-    try:
-        model = algo.load(model_file, device=device)
-    except Exception as exc:  # SB3 raises many types for a damaged archive
-        raise ValueError(
-            f"{model_file} could not be loaded as a {config.algo.upper()} model: {exc}"
-        ) from exc
+    # the spaces the model was trained on, rebuilt from the run's own config (never unpickled)
+    spaces = spaces_env(config, meta["obs_dim"], meta["n_agents"])
+    model = load_model(model_file, config, spaces, device=device)
     expected = config.obs_size(meta["obs_dim"], meta["n_agents"])
     if model.observation_space.shape != (expected,):
         raise ValueError(
             f"{model_file}: model observation shape {model.observation_space.shape} does not match "
             f"the run's config ({expected},); the files come from different runs"
         )
-    norm = None
-    norm_file = run / "normalize.npz"
-    if norm_file.exists():
-        try:
-            with np.load(norm_file) as z:
-                norm = {k: z[k] for k in ("mean", "var", "epsilon", "clip_obs")}
-        except Exception as exc:
-            raise ValueError(f"{norm_file} is corrupt: {exc}") from exc
+    norm = observation_normalizer(run / "normalize.npz")
     train_scenario = mas_envs.make_scenario(config.scenario)
     pol = LearnedPolicy(
         model, config, norm, layout, train_scenario, name=f"{config.algo}:{run.name}"

@@ -9,8 +9,8 @@
 4. callbacks: checkpoints, and an evaluation that runs the current policy through the same
    :func:`~mas_envs.evaluation.rollout.rollout` as the analytic controllers and logs the docs/model.md §7
    metrics under ``eval/``;
-5. ``DIR/model.zip``, ``DIR/vecnormalize.pkl`` (SB3's, for resuming), ``DIR/normalize.npz``
-   (plain arrays, for :func:`training.load_policy`) and ``DIR/meta.json``.
+5. ``DIR/model.zip``, ``DIR/normalize.npz`` (every normalisation statistic, plain arrays) and
+   ``DIR/meta.json`` — the run directory of :mod:`training.run_dir`, read back without pickle.
 
 ``--resume DIR`` continues a run from its files up to ``--timesteps`` in total.
 """
@@ -27,11 +27,17 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.evaluation.outputs import atomic_write, check_out_dir
+from mas_envs.evaluation.outputs import atomic_write, check_out_dir, check_path, write_manifest
 from training.config import ALGOS, TrainConfig
-
-#: the run directory format written by :func:`save_run` (read by training.load_policy)
-RUN_FORMAT = "mas-envs-run/2"
+from training.run_dir import (
+    RUN_FORMAT,  # noqa: F401  (re-exported: the format this version writes)
+    load_model,
+    restore_normalization,
+    resume_point,
+    run_lock,
+    save_checkpoint,
+    save_run,
+)
 
 
 # ---------------------------------------------------------------------------------- envs
@@ -67,12 +73,11 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
 def _wrap(cfg: TrainConfig, venv, stats: Path | None = None):
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv = VecMonitor(venv)
-    if stats is not None and stats.exists():
-        return VecNormalize.load(str(stats), venv)
-    return VecNormalize(
-        venv, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, gamma=cfg.gamma
-    )
+    venv = VecNormalize(
+        VecMonitor(venv), norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward,
+        gamma=cfg.gamma,
+    )  # fmt: skip
+    return venv if stats is None else restore_normalization(venv, stats)
 
 
 def build_model(cfg: TrainConfig, venv, tb_dir: Path | None):
@@ -96,102 +101,6 @@ def build_model(cfg: TrainConfig, venv, tb_dir: Path | None):
         dim = venv.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), cfg.action_noise * np.ones(dim))
     return algo(**common, **kwargs)
-
-
-# ---------------------------------------------------------------------------------- saving
-def save_run(out: Path, cfg: TrainConfig, model, venv, stopped: str | None = None) -> None:
-    """Write model.zip, vecnormalize.pkl, normalize.npz and meta.json, each atomically
-    (meta.json last). ``stopped`` says why training ended early (``"SIGINT"``, ``"SIGTERM"``,
-    ``"time budget"``); meta.json records it with the step."""
-    import mas_envs
-
-    core_sc = mas_envs.make_scenario(cfg.scenario)
-    atomic_write(out / "model.zip", lambda p: model.save(p))
-    atomic_write(out / "vecnormalize.pkl", lambda p: venv.save(str(p)))
-    norm_file = out / "normalize.npz"
-    if cfg.normalize_obs:
-        rms = venv.obs_rms
-        atomic_write(norm_file, lambda p: np.savez(p, mean=rms.mean, var=rms.var,
-                     epsilon=np.array(venv.epsilon), clip_obs=np.array(venv.clip_obs)))  # fmt: skip
-    elif norm_file.exists():
-        norm_file.unlink()
-    import gymnasium
-    import stable_baselines3
-    import torch
-
-    meta = {
-        "format": RUN_FORMAT,
-        "observation_layout": {k: [v.start, v.stop] for k, v in core_sc.observation_layout.items()},
-        "obs_dim": core_sc.obs_dim,
-        "n_agents": core_sc.n_agents,
-        "control_dt": core_sc.control_dt,
-        "decision_interval": cfg.decision_interval,
-        "frame_stack": cfg.frame_stack,
-        "num_timesteps": int(model.num_timesteps),
-        "complete": stopped is None or stopped == "time budget",
-        "interrupted": None
-        if stopped in (None, "time budget")
-        else {"signal": stopped, "num_timesteps": int(model.num_timesteps)},
-        "stopped_by": stopped,
-        "versions": {
-            "mas_envs": mas_envs.__version__,
-            "stable_baselines3": stable_baselines3.__version__,
-            "torch": torch.__version__,
-            "gymnasium": gymnasium.__version__,
-            "numpy": np.__version__,
-        },  # fmt: skip
-    }
-    atomic_write(out / "meta.json", lambda p: p.write_text(json.dumps(meta, indent=2)))
-
-
-# ---------------------------------------------------------------------------------- checkpoints
-def save_checkpoint(out: Path, cfg: TrainConfig, model, venv) -> Path:
-    """``checkpoints/<algo>_<N>_steps.zip`` and ``<algo>_vecnormalize_<N>_steps.pkl`` (SB3's names), each written
-    atomically, then the marker ``ckpt_<N>.json`` (also atomic): a checkpoint is complete
-    exactly when its marker exists, so a kill during a write never leaves one that
-    ``--resume`` would load."""
-    d = out / "checkpoints"
-    d.mkdir(exist_ok=True)
-    n = int(model.num_timesteps)
-    model_file = atomic_write(d / f"{cfg.algo}_{n}_steps.zip", lambda p: model.save(p))
-    stats = atomic_write(d / f"{cfg.algo}_vecnormalize_{n}_steps.pkl", lambda p: venv.save(str(p)))
-    marker = {"num_timesteps": n, "model": model_file.name, "vecnormalize": stats.name}
-    return atomic_write(d / f"ckpt_{n}.json", lambda p: p.write_text(json.dumps(marker)))
-
-
-def resume_point(out: Path) -> tuple[int, Path, Path]:
-    """``(num_timesteps, model, vecnormalize)`` to continue from: the newer of the run's own
-    files (``model.zip``, written at the end or on an interrupt) and its newest complete
-    checkpoint (after a hard kill)."""
-    import zipfile
-
-    candidates = []
-    meta_file, final = out / "meta.json", out / "model.zip"
-    if final.exists() and meta_file.exists() and (out / "vecnormalize.pkl").exists():
-        try:
-            meta = json.loads(meta_file.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"cannot resume: {meta_file} is corrupt ({exc})") from exc
-        if meta.get("format") != RUN_FORMAT:
-            raise ValueError(
-                f"cannot resume: {meta_file} has run format {meta.get('format')!r}, not "
-                f"{RUN_FORMAT!r} (written by another version of mas-envs)"
-            )
-        candidates.append((int(meta["num_timesteps"]), final, out / "vecnormalize.pkl"))
-    for marker in (out / "checkpoints").glob("ckpt_*.json"):
-        try:
-            m = json.loads(marker.read_text())
-            model_file, stats = marker.parent / m["model"], marker.parent / m["vecnormalize"]
-        except (json.JSONDecodeError, KeyError, TypeError):
-            continue  # not a complete marker
-        if model_file.exists() and stats.exists() and zipfile.is_zipfile(model_file):
-            candidates.append((int(m["num_timesteps"]), model_file, stats))
-    if not candidates:
-        raise FileNotFoundError(
-            f"cannot resume: {out} holds neither a saved model (model.zip + meta.json) nor a "
-            "complete checkpoint (checkpoints/ckpt_*.json)"
-        )
-    return max(candidates, key=lambda c: c[0])
 
 
 # ---------------------------------------------------------------------------------- callbacks
@@ -299,20 +208,29 @@ def train(
     kill. A second signal acts at once. Returns ``out``; ``train.last_stop`` holds the signal
     name when one ended the run.
     """
-    out = check_out_dir(out, "--resume" if resume else "--out")
-    start = resume_point(out) if resume else None
-    if not resume and (out / "model.zip").exists():
-        raise FileExistsError(
-            f"{out} already holds a trained run; use --resume {out} or another --out"
-        )
+    if resume:
+        out = check_path(out, "--resume")
+        start = resume_point(out)
+    else:
+        out = check_out_dir(out, "train", replace=False)
+        start = None
+        if (out / "model.zip").exists():
+            raise FileExistsError(
+                f"{out} already holds a trained run; use --resume {out} or another --out"
+            )
     train.last_stop = None
     out.mkdir(parents=True, exist_ok=True)
+    with run_lock(out):
+        return _train_locked(cfg, out, resume, start, progress_bar)
+
+
+def _train_locked(cfg: TrainConfig, out: Path, resume: bool, start, progress_bar: bool) -> Path:
+    if not resume:
+        write_manifest(out, "train")
     atomic_write(out / "config.yaml", cfg.to_yaml)
     venv = _wrap(cfg, make_vec_env(cfg), start[2] if start else None)
     if start:
-        model = ALGOS[cfg.algo].load(
-            start[1], env=venv, device=cfg.device, tensorboard_log=str(out / "tb")
-        )
+        model = load_model(start[1], cfg, venv, cfg.device, out / "tb")
         _drop_evaluations_after(out, int(model.num_timesteps))
     else:
         model = build_model(cfg, venv, out / "tb")

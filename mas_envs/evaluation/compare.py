@@ -93,7 +93,7 @@ def compare(
     k_ctl = 1 if decision_interval is None else check_decision_interval(decision_interval)
 
     # ---- validate everything before computing or writing anything
-    out = check_out_dir(out_dir)
+    out = check_out_dir(out_dir, "compare")
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ValueError(
             f"seeds = {seeds!r} is not allowed; allowed: an integer >= 1 (seeds 0..K-1)"
@@ -125,7 +125,7 @@ def compare(
     # ---- run, into a temporary directory that replaces `out` only when complete
     done: list[tuple[str, str]] = []
     try:
-        with atomic_dir(out) as tmp:
+        with atomic_dir(out, "compare") as tmp:
             (tmp / "runs").mkdir()
             _run_jobs(jobs, built, learned, rates, seeds, tmp, results, progress, log, figures,
                       done)  # fmt: skip

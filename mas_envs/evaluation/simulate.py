@@ -22,7 +22,7 @@ def simulate(
     import controllers
     from mas_envs.evaluation.outputs import atomic_dir, check_out_dir
 
-    out = check_out_dir(out_dir)
+    out = check_out_dir(out_dir, "simulate")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed = {seed!r} is not allowed; allowed: an integer >= 0")
     if policy not in ("zero", "random") and policy not in controllers.CONTROLLERS:
@@ -64,7 +64,7 @@ def simulate(
     arrays["diverged"] = np.array(bool(infos[agents[0]]["diverged"]))
     import matplotlib.image
 
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, "simulate") as tmp:
         np.savez_compressed(tmp / "trajectory.npz", **arrays)
         matplotlib.image.imsave(tmp / "trajectory.png", env.render())
     env.close()

@@ -30,7 +30,7 @@ from mas_envs.core.batched import BatchedCore, shared_part
 from mas_envs.evaluation.compare import METRICS, _num
 from mas_envs.evaluation.grid import Axis, Grid, SweepError
 from mas_envs.evaluation.metrics import compute_all
-from mas_envs.evaluation.outputs import atomic_write, check_out_dir, safe_name
+from mas_envs.evaluation.outputs import atomic_write, check_out_dir, safe_name, write_manifest
 from mas_envs.evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
 
 FORMAT = "mas-envs-sweep/1"
@@ -194,7 +194,7 @@ def sweep(
     policy against the first controller, else the first two methods).
     """
     # ---- validate everything before computing or writing anything
-    out = check_out_dir(out_dir)
+    out = check_out_dir(out_dir, "sweep", replace=False)
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise SweepError(f"seeds = {seeds!r} is not allowed; an integer >= 1 (seeds 0..K-1)")
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
@@ -227,6 +227,7 @@ def sweep(
 
     # ---- run the chunks not yet on disk
     out.mkdir(parents=True, exist_ok=True)
+    write_manifest(out, "sweep")
     chunk_dir.mkdir(exist_ok=True)
     atomic_write(chunk_dir / "manifest.json", lambda p: p.write_text(_dumps(manifest)))
     todo = [c for c in chunks if not (chunk_dir / c.file_name(methods)).exists()]
@@ -344,15 +345,16 @@ def _diff_pair(diff, methods: list[Method]) -> tuple[str, str] | None:
 
 
 def _check_same_sweep(out: Path, manifest: dict) -> None:
-    """An existing ``out`` must be empty or hold this very sweep (then it is continued)."""
-    if not out.exists() or not any(out.iterdir()):
-        return
+    """An earlier sweep in ``out`` (:func:`check_out_dir` made sure it is one) must be this very
+    sweep; then it is continued."""
     path = out / "chunks" / "manifest.json"
+    if not path.exists():
+        return  # new, empty, or stopped before its first chunk
     try:
         old = json.loads(path.read_text())
     except (OSError, ValueError):
         raise SweepError(
-            f"--out {out} holds files that are not a sweep; choose an empty or new directory"
+            f"--out {out}: {path} is damaged; choose an empty or new directory"
         ) from None
     if old != manifest:
         differ = [k for k in manifest if old.get(k) != manifest[k]] or ["format"]
