@@ -23,6 +23,11 @@ import numpy as np
 from mas_envs.core.observation import field
 
 
+class PolicyOutputError(ValueError):
+    """A policy returned actions of the wrong shape, NaN/inf or outside [-1, 1]: the policy is
+    broken (not the scenario), so a comparison stops instead of skipping it."""
+
+
 class Policy:
     """Base class. Subclasses implement :meth:`_control` (and :meth:`_reset_state`).
 

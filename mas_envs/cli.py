@@ -64,7 +64,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 def _overrides(items: list[str] | None) -> dict:
     """``--set PATH=VALUE`` items (VALUE read as YAML: numbers, lists, true/false)."""
-    import yaml
+    from mas_envs.config._data import parse_yaml
 
     out = {}
     for item in items or ():
@@ -73,7 +73,7 @@ def _overrides(items: list[str] | None) -> dict:
             raise ValueError(
                 f"--set {item!r} is not of the form PATH=VALUE (e.g. faults.gain[0].value=0.4)"
             )
-        out[path.strip()] = yaml.safe_load(text)
+        out[path.strip()] = parse_yaml(text, f"--set {item!r}: the value")
     return out
 
 
@@ -92,8 +92,16 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (exit status 2, as argparse's)."""
+
+    def error(self, message: str):
+        msg = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {msg} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mas-envs", description=__doc__.splitlines()[0])
+    p = _Parser(prog="mas-envs", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command")
 
     s = sub.add_parser("simulate", help="run one episode and save the trajectory and a plot")
@@ -205,10 +213,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
-    except (ValueError, KeyError, TypeError, FileNotFoundError, FileExistsError) as exc:
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"mas-envs {args.command}: error: {msg}", file=sys.stderr)
+    except (ValueError, KeyError, TypeError, OSError) as exc:
+        print(f"mas-envs {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+
+
+def _one_line(exc: BaseException) -> str:
+    """The error's message on one line (an OS error names its file and the reason)."""
+    if isinstance(exc, KeyError) and exc.args:
+        msg = str(exc.args[0])
+    elif isinstance(exc, OSError) and exc.strerror and not isinstance(exc, FileNotFoundError):
+        msg = f"{exc.filename}: {exc.strerror}" if exc.filename else exc.strerror
+    else:
+        msg = str(exc)
+    return " ".join(msg.split())
 
 
 if __name__ == "__main__":

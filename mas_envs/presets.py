@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from mas_envs.config._data import ScenarioError, did_you_mean
+from mas_envs.config._data import ScenarioError, did_you_mean, read_yaml
 from mas_envs.core.attacks import (
     AttackConfig,
     ChannelGain,
@@ -152,17 +152,23 @@ def list_scenarios() -> list[str]:
     return list(PRESETS)
 
 
+#: the scenario files being read, innermost last (a ``base:`` chain; a repeat is a cycle)
+_READING: list[str] = []
+
+
 def _from_yaml(path: str) -> Scenario:
     """A full scenario, or ``{base: PRESET, overrides: {PATH: VALUE, ...}}`` — a preset with
-    (dotted, list-indexed) overrides, e.g. ``faults.gain[0].value: 0.4``."""
-    from pathlib import Path
+    (dotted, list-indexed) overrides, e.g. ``faults.gain[0].value: 0.4``. A ``base:`` chain
+    that comes back to a file already being read is refused (it names the cycle)."""
+    import os
 
-    import yaml
-
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except FileNotFoundError as exc:
-        raise ScenarioError(f"scenario file {path} does not exist") from exc
+    real = os.path.realpath(path)
+    if real in _READING:
+        chain = [os.path.basename(p) for p in _READING[_READING.index(real) :]] + [path]
+        raise ScenarioError(
+            f"scenario file {path}: its base: chain is a cycle ({' -> '.join(chain)})"
+        )
+    data = read_yaml(path)
     if isinstance(data, dict) and "base" in data:
         extra = set(data) - {"base", "overrides"}
         if extra:
@@ -171,8 +177,17 @@ def _from_yaml(path: str) -> Scenario:
         overrides = data.get("overrides") or {}
         if not isinstance(overrides, dict):
             raise ScenarioError(f"{path}: 'overrides' must be a mapping of PATH: VALUE")
-        return make_scenario(data["base"]).replace(**overrides)  # overrides may rename it
-    return Scenario.from_yaml(path)
+        if not isinstance(data["base"], str):
+            raise ScenarioError(f"{path}: 'base' must be a preset name or a .yaml file")
+        _READING.append(real)
+        try:
+            base = make_scenario(data["base"])
+        finally:
+            _READING.pop()
+        return base.replace(**overrides)  # overrides may rename it
+    if not isinstance(data, dict):
+        raise ScenarioError(f"scenario file {path} must hold a mapping, got {type(data).__name__}")
+    return Scenario.from_dict(data)
 
 
 def make_scenario(name: str | Scenario = "paper-fault-attack", **overrides: Any) -> Scenario:

@@ -22,6 +22,8 @@ from mas_envs.config._data import (
     check_choice,
     check_range,
     from_data,
+    parse_yaml,
+    read_yaml,
     to_data,
     unknown_key_error,
 )
@@ -232,10 +234,11 @@ class Scenario:
 
     @classmethod
     def from_yaml(cls, path_or_text: str | Path) -> Scenario:
-        import yaml
 
-        text = Path(path_or_text).read_text() if _is_path(path_or_text) else str(path_or_text)
-        data = yaml.safe_load(text)
+        if _is_path(path_or_text):
+            data = read_yaml(path_or_text)
+        else:
+            data = parse_yaml(str(path_or_text), "scenario text")
         if not isinstance(data, dict):
             raise ScenarioError(f"a scenario YAML must hold a mapping, got {type(data).__name__}")
         return cls.from_dict(data)

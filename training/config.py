@@ -15,6 +15,7 @@ from mas_envs.config._data import (
     check_decision_interval,
     check_range,
     from_data,
+    read_yaml,
     to_data,
 )
 
@@ -188,14 +189,7 @@ class TrainConfig:
     @staticmethod
     def yaml_data(path: str | Path) -> dict[str, Any]:
         """The mapping in a YAML config file (not yet validated)."""
-        import yaml
-
-        try:
-            data = yaml.safe_load(Path(path).read_text())
-        except FileNotFoundError as exc:
-            raise FileNotFoundError(f"config file {path} does not exist") from exc
-        except yaml.YAMLError as exc:
-            raise ValueError(f"{path} is not valid YAML: {exc}") from exc
+        data = read_yaml(path, "config file")
         if not isinstance(data, dict):
             raise ValueError(f"{path} must hold a mapping of training settings")
         return data

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import Policy
+from controllers.base import Policy, PolicyOutputError
 from training.config import TrainConfig
 from training.run_dir import (
     check_archive,
@@ -244,7 +244,7 @@ class CallablePolicy(Policy):
             cols = [np.asarray(self.fn(obs32[:, i]), float).reshape(-1) for i in range(N)]
             if any(c.shape != (E,) for c in cols):
                 bad = next(i for i, c in enumerate(cols) if c.shape != (E,))
-                raise ValueError(
+                raise PolicyOutputError(
                     f"policy {self.name} returned shape {cols[bad].shape} for follower_{bad + 1} "
                     f"at step {self._calls}; expected ({E},)"
                 )
@@ -252,7 +252,7 @@ class CallablePolicy(Policy):
         else:
             a = np.asarray(self.fn(obs32), float)
             if a.shape != (E, N):
-                raise ValueError(
+                raise PolicyOutputError(
                     f"policy {self.name} returned shape {a.shape} at step {self._calls}; "
                     f"expected (E, N) = ({E}, {N})"
                 )
@@ -260,7 +260,7 @@ class CallablePolicy(Policy):
         if bad.any():
             e, i = map(int, np.argwhere(bad)[0])
             what = "NaN/inf" if not np.isfinite(a[e, i]) else f"{a[e, i]:g} (outside [-1, 1])"
-            raise ValueError(
+            raise PolicyOutputError(
                 f"policy {self.name} returned {what} for follower_{i + 1} of env {e} at decision "
                 f"{self._calls}; actions must be finite and in [-1, 1]"
             )

@@ -29,6 +29,43 @@ class ScenarioTypeError(ScenarioError, TypeError):
     """A scenario value has the wrong type (a config error, and a ``TypeError``)."""
 
 
+def _yaml_problem(exc: Exception) -> str:
+    """One line for a YAML parse error: where, and what."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    return f"{where}{problem}"
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """``text`` read as YAML (safe loader), or a :class:`ScenarioError` naming ``where``."""
+    import yaml
+
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{where} is not valid YAML ({_yaml_problem(exc)})") from None
+
+
+def read_yaml(path: Any, what: str = "scenario file") -> Any:
+    """The YAML content of the file ``path``, or a :class:`ScenarioError` saying in one line
+    why not (missing, a folder, unreadable, not text, not YAML)."""
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.exists():
+        raise ScenarioError(f"{what} {path} does not exist")
+    if p.is_dir():
+        raise ScenarioError(f"{what} {path} is a folder, not a YAML file")
+    try:
+        text = p.read_text()
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{what} {path} is not a text file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{what} {path} cannot be read ({exc.strerror})") from None
+    return parse_yaml(text, f"{what} {path}")
+
+
 def did_you_mean(word: str, options: Sequence[str]) -> str:
     """Return ``"; did you mean 'x'?"`` for the closest option, or ``""``."""
     close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
@@ -159,12 +196,10 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
         return from_data(tp, value, path)
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            if isinstance(value, str):
-                try:
-                    return float(value)  # YAML writes ".inf" but users write "inf"
-                except ValueError:
-                    pass
-            raise ScenarioTypeError(f"{path} must be a number, got {value!r}")
+            if isinstance(value, str) and value.strip().lower().lstrip("+-") in ("inf", "infinity"):
+                return float(value)  # YAML writes ".inf" but users write "inf"
+            hint = " (a string: write the number without quotes)" if isinstance(value, str) else ""
+            raise ScenarioTypeError(f"{path} must be a number, got {value!r}{hint}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):

@@ -79,11 +79,15 @@ class LeaderFollowerEnv(gym.Env):
         core = self.core
         if self.render_mode is not None:
             self._recorder.add(core.time[0], core.reference()[0, 0], core.x[0, :, 0], None)
-        return obs[0].reshape(-1), self._info(core.initial_result())  # step()'s keys too
+        return obs[0].reshape(-1).copy(), self._info(core.initial_result())  # step()'s keys too
 
     def step(self, action):
         if not self._ready:
             raise RuntimeError("step() called before reset(); call env.reset() first")
+        if self._done:
+            raise RuntimeError(
+                "step() called after the episode ended (terminated or truncated); call env.reset()"
+            )
         a = validate_action_array(action, (self.scenario.n_agents,))
         res = self.core.step_held(a[None] * self.scenario.u_max, self.decision_interval)
         info = self._info(res)
@@ -91,8 +95,9 @@ class LeaderFollowerEnv(gym.Env):
             self._recorder.add(
                 res.time[0], self.core.reference()[0, 0], res.state[0, :, 0], res.u_applied[0]
             )
+        self._done = bool(res.terminated[0] or res.truncated[0])
         return (
-            res.obs[0].reshape(-1),
+            res.obs[0].reshape(-1).copy(),  # the caller's to mutate
             float(res.reward[0].mean()),
             bool(res.terminated[0]),
             bool(res.truncated[0]),
@@ -104,16 +109,16 @@ class LeaderFollowerEnv(gym.Env):
         sig = res.signals[0]
         return {
             "time": float(res.time[0]),
-            "state": res.state[0],
-            "tracking_error": res.tracking_error[0],
-            "u_commanded": res.u_commanded[0],
+            "state": res.state[0].copy(),  # copies: never the simulator's own arrays
+            "tracking_error": res.tracking_error[0].copy(),
+            "u_commanded": res.u_commanded[0].copy(),
             "u_applied": sig[:, 4].copy(),
             "diverged": bool(res.diverged[0]),
             "gain_fault": sig[:, 0].copy(),
             "bias_fault": sig[:, 1].copy(),
             "channel_gain": sig[:, 2].copy(),
             "channel_injection": sig[:, 3].copy(),
-            "sensor_gain": res.gamma[0],
+            "sensor_gain": res.gamma[0].copy(),
         }
 
     def render(self, mode: str | None = None):

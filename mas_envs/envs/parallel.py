@@ -169,7 +169,7 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         return obs, rewards, term, trunc, infos
 
     def _split(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        return dict(zip(self.possible_agents, obs))
+        return dict(zip(self.possible_agents, obs.copy()))  # the caller's to mutate
 
     def _infos(self, res: StepResult) -> dict[str, dict]:
         t = float(res.time[0])
@@ -182,7 +182,7 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         return {
             agent: {
                 "time": t,
-                "state": res.state[0, i],
+                "state": res.state[0, i].copy(),  # never the simulator's own x
                 "tracking_error": err[i],
                 "u_commanded": u_cmd[i],
                 "u_applied": u_app[i],
@@ -191,8 +191,8 @@ class LeaderFollowerParallelEnv(ParallelEnv):
                 "bias_fault": zeta[i],
                 "channel_gain": d[i],
                 "channel_injection": om[i],
-                "sensor_gain": res.gamma[0, i],
-                "sensor_injection": res.injection[0, i],
+                "sensor_gain": res.gamma[0, i].copy(),
+                "sensor_injection": res.injection[0, i].copy(),
                 "links_blocked": blocked[i],
             }
             for i, agent in enumerate(self.agents)

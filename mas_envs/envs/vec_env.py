@@ -123,7 +123,7 @@ class MultiAgentVecEnv(VecEnv):
         return self._flat(obs), rewards, dones, infos
 
     def _flat(self, obs: np.ndarray) -> np.ndarray:
-        return obs.reshape(self.num_envs, -1).astype(np.float32, copy=False)
+        return obs.reshape(self.num_envs, -1).astype(np.float32)  # a copy: the caller's
 
     def close(self) -> None:
         pass

@@ -16,7 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from controllers.base import PolicyOutputError
 from mas_envs import make_scenario
+from mas_envs.evaluation.budget import check_episodes, check_record
+from mas_envs.evaluation.metrics import check_horizon
 from mas_envs.evaluation.outputs import atomic_dir, check_out_dir, safe_name
 from mas_envs.evaluation.rollout import Rollout, rollout
 
@@ -106,6 +109,11 @@ def compare(
         if name not in ctl.CONTROLLERS:
             ctl.make(name, None)  # raises the did-you-mean error before any work
     built = {s: make_scenario(s, **(overrides or {})) for s in scenarios}
+    n_methods = len(controllers) + len(policies)
+    check_episodes(seeds * len(built) * n_methods, f"compare with {seeds:,} seeds")
+    for name, sc in built.items():  # one (scenario, method) job records every seed at once
+        check_record(seeds, sc.max_steps, sc.n_agents, f"compare on {name}")
+        check_horizon(sc.duration, f"scenario {name}")
     learned = _load_policies(policies)
     for name, pol in learned.items():
         if decision_interval is not None and pol.decision_interval != k_ctl:
@@ -158,6 +166,8 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
                     policy, sc, seeds, progress=(lambda k, b=bar: b.update(1)) if bar else None,
                     decision_interval=rates[pol],
                 )  # fmt: skip
+            except PolicyOutputError:
+                raise  # a broken policy fails the comparison (its output dir stays unchanged)
             except ValueError as exc:  # e.g. smc-paper on a graph-mode scenario
                 entry["controllers"][pol] = {"skipped": str(exc)}
                 log(f"skip {pol} on {scen}: {exc}")

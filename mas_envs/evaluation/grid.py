@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs import Scenario, make_scenario
+from mas_envs.evaluation.budget import MAX_AXIS_POINTS, check_episodes
 from mas_envs.scenario import read_override
 
 #: fields whose no-effect value is 1 (a multiplicative gain); every other field's is 0
@@ -101,6 +102,10 @@ def _count(text: str, axis: str) -> int:
         raise SweepError(f"--axis {axis!r}: N = {text.strip()!r} is not an integer") from None
     if n < 1:
         raise SweepError(f"--axis {axis!r}: N = {n} is not allowed; N >= 1 values")
+    if n > MAX_AXIS_POINTS:
+        raise SweepError(
+            f"--axis {axis!r}: N = {n:,} values; an axis has at most {MAX_AXIS_POINTS:,}"
+        )
     return n
 
 
@@ -131,6 +136,9 @@ class Grid:
                     "sweeps a numeric field (e.g. faults.gain[0].value, attacks.dos.duty_cycle)"
                 )
         self.shape = tuple(len(a) for a in self.axes)
+        check_episodes(
+            math.prod(self.shape), f"a sweep grid of {' x '.join(map(str, self.shape))} cells"
+        )
         self._cache: dict[int, Scenario] = {}
         for i in range(self.n_cells):  # every cell validated before any work
             try:

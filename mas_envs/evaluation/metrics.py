@@ -64,6 +64,17 @@ def _abs_or_inf(x: FloatArray) -> FloatArray:
     return np.where(np.isfinite(x), np.abs(x), np.inf)
 
 
+def check_horizon(duration: float, where: str, t_ss: float = 10.0) -> None:
+    """A clear error unless an episode of ``duration`` reaches the steady-state window
+    ``t >= t_ss`` the tables measure (SSE, RMSE, disagreement: §7)."""
+    if duration < t_ss:
+        raise ValueError(
+            f"{where} lasts {duration:g} s, but the steady-state metrics are measured over "
+            f"t >= {t_ss:g} s (docs/model.md §7): give a duration of at least {t_ss:g} s "
+            "(e.g. --set duration=20)"
+        )
+
+
 def _window(t: FloatArray, t_ss: float) -> BoolArray:
     t_ss = float(t_ss)
     if not (np.isfinite(t_ss) and t_ss <= t[-1]):

@@ -27,9 +27,10 @@ from typing import Any
 import numpy as np
 
 from mas_envs.core.batched import BatchedCore, shared_part
+from mas_envs.evaluation.budget import check_episodes
 from mas_envs.evaluation.compare import METRICS, _num
 from mas_envs.evaluation.grid import Axis, Grid, SweepError
-from mas_envs.evaluation.metrics import compute_all
+from mas_envs.evaluation.metrics import check_horizon, compute_all
 from mas_envs.evaluation.outputs import atomic_write, check_out_dir, safe_name, write_manifest
 from mas_envs.evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
 
@@ -209,6 +210,10 @@ def sweep(
     methods = _methods(controllers, policies, grid)
     names = [m.name for m in methods]
     diff = _diff_pair(diff, methods)
+    check_episodes(grid.n_cells * seeds * len(methods), f"this sweep ({grid.n_cells:,} cells x "
+                   f"{seeds:,} seeds x {len(methods)} methods)")  # fmt: skip
+    shortest = min(range(grid.n_cells), key=lambda c: grid.scenario(c).duration)
+    check_horizon(grid.scenario(shortest).duration, f"sweep cell {shortest} of {grid.base.name}")
     seed_list = list(range(seeds))
     chunks = plan(grid, len(methods), seed_list, chunk_size)
     ray = _ray(address) if backend == "ray" else None  # the extra is there, or a clear error
