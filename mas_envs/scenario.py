@@ -155,7 +155,9 @@ class Scenario:
                 f"control_dt = {self.control_dt} does not divide duration = {self.duration}"
             )
         check_choice("integrator", self.integrator, ("rk4", "euler"))
-        check_range("u_max", self.u_max, 0.0, low_open=True)
+        # actions are u/u_max in float32: beyond 1e6 a controller's command (|u| ≲ 1e2) would
+        # round to a tiny normalised action or underflow to 0, and the control silently vanish
+        check_range("u_max", self.u_max, 0.0, 1e6, low_open=True)
         check_range("x_limit", self.x_limit, 0.0, low_open=True)
         self._check_counts()
 

@@ -526,3 +526,84 @@ def test_aec_env_and_render_mode_argument():
     assert penv.render("rgb_array").ndim == 3  # RLlib's wrapper passes the mode
     with pytest.raises(ValueError, match="render_mode='rgb_array'"):
         penv.render("human")
+
+
+# ------------------------------------------------------------------------------ copies out
+def _mutate(tree) -> None:
+    """Overwrite every array in observations / infos / state in place."""
+    if isinstance(tree, dict):
+        for v in tree.values():
+            _mutate(v)
+    elif isinstance(tree, np.ndarray) and tree.size:
+        tree[...] = 7.0
+
+
+def test_every_array_a_parallel_view_hands_out_is_the_callers():
+    def episode(mutate: bool):
+        env = parallel_env("paper-fault-attack")
+        obs, infos = env.reset(seed=4)
+        seen = []
+        for _ in range(5):
+            if mutate:
+                _mutate(obs), _mutate(infos), _mutate({"s": env.state()})
+            obs, _, _, _, infos = env.step(const_actions(env, 0.2))
+            seen.append((np.stack(list(obs.values())), env.state()))
+        return seen
+
+    for (o1, s1), (o2, s2) in zip(episode(False), episode(True)):
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(s1, s2)
+
+
+def test_every_array_the_gymnasium_view_hands_out_is_the_callers():
+    def episode(mutate: bool):
+        env = gymnasium.make("mas_envs/LeaderFollower-v0", scenario="paper-fault-attack")
+        obs, info = env.reset(seed=4)
+        seen = []
+        for _ in range(5):
+            if mutate:
+                _mutate({"o": obs}), _mutate(info)
+            obs, _, _, _, info = env.step(np.full(4, 0.2, np.float32))
+            seen.append((obs.copy(), info["state"].copy()))
+        return seen
+
+    for (o1, s1), (o2, s2) in zip(episode(False), episode(True)):
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(s1, s2)
+
+
+def test_the_sb3_vec_view_hands_out_copies():
+    from mas_envs.envs.vec_env import MultiAgentVecEnv
+
+    venv = MultiAgentVecEnv("paper-fault-attack", n_envs=2)
+    venv.seed(1)
+    obs = venv.reset()
+    obs[...] = 7.0
+    venv.step_async(np.zeros(venv.num_envs, np.float32))
+    after, *_ = venv.step_wait()
+    ref = MultiAgentVecEnv("paper-fault-attack", n_envs=2)
+    ref.seed(1)
+    ref.reset()
+    ref.step_async(np.zeros(ref.num_envs, np.float32))
+    np.testing.assert_array_equal(after, ref.step_wait()[0])
+
+
+def test_the_gymnasium_view_refuses_a_step_after_the_episode_ended():
+    env = (
+        mas_envs.LeaderFollowerGymEnv("paper-nominal", duration=0.05)
+        if hasattr(mas_envs, "LeaderFollowerGymEnv")
+        else gymnasium.make(
+            "mas_envs/LeaderFollower-v0", scenario="paper-nominal", duration=0.05
+        ).unwrapped
+    )
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, term, trunc, _ = env.step(np.zeros(4, np.float32))
+        done = term or trunc
+    x = env.core.x.copy()
+    with pytest.raises(RuntimeError, match="after the episode ended"):
+        env.step(np.zeros(4, np.float32))
+    np.testing.assert_array_equal(env.core.x, x)  # nothing simulated
+    env.reset(seed=0)
+    env.step(np.zeros(4, np.float32))  # a reset starts over

@@ -322,7 +322,13 @@ def resume_point(out: Path) -> tuple[int, Path, Path]:
     candidates = []
     final, stats = out / "model.zip", out / "normalize.npz"
     if final.exists() and (out / "meta.json").exists():
-        meta = read_meta(out, formats=(RUN_FORMAT,))
+        meta = read_meta(out)
+        if meta["format"] != RUN_FORMAT:
+            raise RunError(
+                f"cannot resume {out}: run format {meta['format']!r} is not {RUN_FORMAT!r} (its "
+                "normalisation statistics are only in a pickle, which is never loaded); "
+                "evaluate it with `mas-envs compare --policy`, or train a new run"
+            )
         if not stats.exists():
             raise RunError(f"cannot resume: {stats} is missing beside {final}")
         candidates.append((int(meta["num_timesteps"]), final, stats))

@@ -37,12 +37,27 @@ def _yaml_problem(exc: Exception) -> str:
     return f"{where}{problem}"
 
 
+def _loader() -> type:
+    """PyYAML's safe loader, reading ``1e-3`` as a number (YAML 1.2, and what every engineer
+    writes) where YAML 1.1 wants ``1.0e-3``."""
+    import re
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    number = re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$")
+    Loader.add_implicit_resolver("tag:yaml.org,2002:float", number, list("-+0123456789"))
+    return Loader
+
+
 def parse_yaml(text: str, where: str) -> Any:
     """``text`` read as YAML (safe loader), or a :class:`ScenarioError` naming ``where``."""
     import yaml
 
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_loader())  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
         raise ScenarioError(f"{where} is not valid YAML ({_yaml_problem(exc)})") from None
 
