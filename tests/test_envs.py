@@ -589,13 +589,8 @@ def test_the_sb3_vec_view_hands_out_copies():
 
 
 def test_the_gymnasium_view_refuses_a_step_after_the_episode_ended():
-    env = (
-        mas_envs.LeaderFollowerGymEnv("paper-nominal", duration=0.05)
-        if hasattr(mas_envs, "LeaderFollowerGymEnv")
-        else gymnasium.make(
-            "mas_envs/LeaderFollower-v0", scenario="paper-nominal", duration=0.05
-        ).unwrapped
-    )
+    env = gymnasium.make("mas_envs/LeaderFollower-v0", scenario="paper-nominal", duration=0.05)
+    env = env.unwrapped  # the view itself (the wrappers would refuse on their own)
     env.reset(seed=0)
     done = False
     while not done:
