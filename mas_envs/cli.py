@@ -3,6 +3,7 @@
 mas-envs simulate --scenario NAME [--policy zero|random|CONTROLLER] [--seed K] --out DIR
 mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--policy PATH ...] [--out DIR]
 mas-envs sweep --scenario S --axis PATH=LO:HI:N [--axis PATH=v1,v2,...] [--controllers a,b] [--policy RUN ...] [--seeds K] --out DIR
+mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1] --out DIR
 mas-envs train --algo ppo|sac|td3 --scenario S --timesteps N ... --out DIR
 mas-envs list
 """
@@ -59,6 +60,19 @@ def _sweep(args: argparse.Namespace) -> int:
           random_init=args.random_init, thresholds=thr, backend=args.backend,
           address=args.address, chunk_size=args.chunk_size, diff=diff,
           figures=not args.no_figures, progress=not args.no_progress)  # fmt: skip
+    return 0
+
+
+def _benchmark(args: argparse.Namespace) -> int:
+    from mas_envs.evaluation.benchmark import DEFAULT_CONTROLLERS, benchmark
+
+    ctls = (
+        [c for c in args.controllers.split(",") if c]
+        if args.controllers is not None
+        else list(DEFAULT_CONTROLLERS)
+    )
+    benchmark(ctls, args.policy or (), suite=args.suite, out_dir=args.out,
+              progress=not args.no_progress, figures=not args.no_figures)  # fmt: skip
     return 0
 
 
@@ -184,6 +198,22 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--no-figures", action="store_true")
     w.add_argument("--no-progress", action="store_true")
     w.set_defaults(func=_sweep)
+
+    b = sub.add_parser(
+        "benchmark", help="score methods on a frozen suite (docs/benchmark.md): scorecard.json"
+    )
+    b.add_argument(
+        "--controllers", default=None, help='comma-separated (default: all; "" for none)'
+    )
+    b.add_argument(
+        "--policy", action="append",
+        help="a trained run, package.module:function, or NAME=RUN1,RUN2,... (runs of one method)",
+    )  # fmt: skip
+    b.add_argument("--suite", default="v1")
+    b.add_argument("--out", default="results/benchmark")
+    b.add_argument("--no-figures", action="store_true")
+    b.add_argument("--no-progress", action="store_true")
+    b.set_defaults(func=_benchmark)
 
     t = sub.add_parser("train", help="train an RL agent with Stable-Baselines3")
     from training.train import add_train_arguments

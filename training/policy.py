@@ -275,6 +275,11 @@ def load_callable(spec: str, scenario: Any = None) -> CallablePolicy:
     module_name, _, attr = spec.partition(":")
     if not module_name or not attr:
         raise ValueError(f"policy {spec!r} is not of the form package.module:function")
+    import os
+    import sys
+
+    if os.getcwd() not in sys.path:  # as `python -m` and uvicorn: a module beside you imports
+        sys.path.insert(0, os.getcwd())
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:

@@ -370,3 +370,23 @@ def paper_figures(runs: dict[str, dict[str, Rollout]], out_dir: str | Path) -> l
     if runs:
         written.append(plot_metrics_summary(runs, out / "table2_metrics.png"))
     return written
+
+
+def plot_scorecard(card: dict, path) -> Path:
+    """The benchmark's per-task success rates, methods side by side (bars), each method's
+    headline score in the legend."""
+    methods = list(card["methods"])
+    tasks = list(next(iter(card["methods"].values()))["tasks"]) if methods else []
+    fig, (ax,) = _figure(1, panel=(max(8.0, 0.9 * len(tasks) + 2), 4.2))
+    width = 0.8 / max(1, len(methods))
+    x = np.arange(len(tasks))
+    for k, name in enumerate(methods):
+        m = card["methods"][name]
+        rates = [m["tasks"][t]["success_rate"] for t in tasks]
+        ax.bar(x + (k - (len(methods) - 1) / 2) * width, rates, width,
+               label=f"{name} ({m['score']:.2f})")  # fmt: skip
+    ax.set_xticks(x, tasks, rotation=30, ha="right")
+    ax.set_ylim(0, 1.05)
+    ax.set_title(f"Benchmark {card['suite']}: success rate per task (score in the legend)")
+    _finish(ax, "success rate")
+    return _save(fig, path)

@@ -1,0 +1,234 @@
+"""``mas-envs benchmark``: every method on a frozen suite (:mod:`mas_envs.evaluation.suite`),
+one scorecard with a headline score and its confidence interval (docs/benchmark.md).
+
+Each (run, task) is computed with the sweep's own episode code
+(:func:`mas_envs.evaluation.sweep.run_chunk`: the §7 metrics and the §12 success of every
+episode, the numbers ``mas-envs compare`` gives for that scenario and seed) and written
+atomically to ``OUT/episodes/<run>/<task>.npy`` as soon as it exists; a re-run skips what is on
+disk, so an interrupted benchmark continues where it stopped.
+
+**Score** of a run: the success rate averaged over the suite's tasks with equal weight, in
+[0, 1]; its CI resamples each task's episodes (stratified bootstrap). A method given as several
+runs (``NAME=RUN1,RUN2,...``: training seeds) scores the IQM of its runs' scores, and its CI
+resamples the runs independently in every task (rliable's stratified bootstrap).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mas_envs.evaluation.budget import check_episodes
+from mas_envs.evaluation.compare import _num
+from mas_envs.evaluation.outputs import atomic_write, check_out_dir, safe_name, write_manifest
+from mas_envs.evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
+from mas_envs.evaluation.suite import Suite, get_suite
+from mas_envs.evaluation.sweep import COLUMNS, Method, Thresholds, _methods, plan, run_chunk
+
+DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional",
+                       "pd", "zero")  # fmt: skip
+_COL = {c: j for j, c in enumerate(COLUMNS)}
+
+
+def parse_policies(policies: Sequence[str]) -> list[tuple[str | None, list[str]]]:
+    """``RUN`` or ``NAME=RUN1,RUN2,...`` items -> ``[(NAME or None, [run sources])]``; a plain
+    ``RUN`` is a method of its own, named after its folder."""
+    items, names = [], set()
+    for item in policies:
+        name, sep, rest = str(item).partition("=")
+        if sep and ":" not in name and "/" not in name:
+            runs = [r for r in rest.split(",") if r]
+            if not name or not runs:
+                raise ValueError(
+                    f"--policy {item!r}: write NAME=RUN1,RUN2,... (runs of one method)"
+                )
+            if name in names:
+                raise ValueError(f"--policy {item!r}: the method {name!r} is given twice")
+            names.add(name)
+            items.append((name, runs))
+        else:
+            items.append((None, [str(item)]))
+    return items
+
+
+def benchmark(
+    controllers: Sequence[str] = DEFAULT_CONTROLLERS,
+    policies: Sequence[str] = (),
+    suite: str = "v1",
+    out_dir: str | Path = "results/benchmark",
+    progress: bool = True,
+    figures: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Score every controller and policy on ``suite``; write ``scorecard.{json,md}`` (and a
+    figure) in ``out_dir``; returns the scorecard."""
+    out = check_out_dir(out_dir, "benchmark", replace=False)
+    s = get_suite(suite)
+    items = parse_policies(policies)
+    sources = [src for _, runs in items for src in runs]
+    first = s.tasks[0].grid()
+    methods = _methods(list(controllers), sources, first)  # names, loading, did-you-mean
+    check_episodes(sum(t.n_episodes() for t in s.tasks) * len(methods), f"suite {suite}")
+    thr = Thresholds(**s.thresholds)
+    members: dict[str, list[Method]] = {m.name: [m] for m in methods[: len(controllers)]}
+    learned = iter(methods[len(controllers) :])  # in the order of `sources`
+    for name, runs in items:
+        ms = [next(learned) for _ in runs]
+        members[name or ms[0].name] = ms
+    suite_hash = s.hash()
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_manifest(out, "benchmark")
+    rows: dict[str, dict[str, np.ndarray | str]] = {}
+    bar = _bar(sum(t.n_episodes() for t in s.tasks) * len(methods), progress)
+    for m in methods:
+        rows[m.name] = {}
+        folder = out / "episodes" / safe_name(m.name)
+        folder.mkdir(parents=True, exist_ok=True)
+        ident = {"suite": s.version, "suite_hash": suite_hash, "method": asdict(m)}
+        ident_file = folder / "method.json"
+        if ident_file.exists() and json.loads(ident_file.read_text()) != ident:
+            raise ValueError(
+                f"--out {out} holds a benchmark of another {m.name!r} (a different run or suite); "
+                "choose another --out"
+            )
+        atomic_write(ident_file, lambda p, d=ident: p.write_text(json.dumps(d, indent=1)))
+        for task in s.tasks:
+            rows[m.name][task.name] = _task_rows(task, m, thr, folder, bar)
+    if bar is not None:
+        bar.close()
+    card = scorecard(s, suite_hash, members, rows)
+    atomic_write(out / "scorecard.json", lambda p: p.write_text(json.dumps(card, indent=1) + "\n"))
+    atomic_write(out / "scorecard.md", lambda p: p.write_text(markdown(card, s)))
+    if figures:
+        from mas_envs.evaluation.plots import plot_scorecard
+
+        plot_scorecard(card, out / "scorecard.png")
+    log(f"wrote {out / 'scorecard.json'}, scorecard.md{' and scorecard.png' if figures else ''}")
+    return card
+
+
+def _task_rows(task, method: Method, thr: Thresholds, folder: Path, bar) -> np.ndarray | str:
+    """The task's per-episode rows for ``method`` (from disk when already computed), or the
+    reason it cannot run (every episode then counts as a failure)."""
+    path = folder / f"{safe_name(task.name)}.npy"
+    err = path.with_suffix(".error")
+    if path.exists():
+        data = np.load(path, allow_pickle=False)
+    elif err.exists():
+        data = err.read_text()
+    else:
+        grid = task.grid()
+        try:
+            data = np.concatenate([run_chunk(grid, c, method, thr)
+                                   for c in plan(grid, 1, task.seeds, 1024)])  # fmt: skip
+            atomic_write(path, lambda p: np.save(p, data))
+        except ValueError as exc:  # e.g. smc-paper on a graph-mode scenario
+            data = f"cannot run: {exc}"
+            atomic_write(err, lambda p: p.write_text(data))
+    if bar is not None:
+        bar.update(task.n_episodes())
+    return data
+
+
+def _task_entry(task, data: np.ndarray | str) -> dict[str, Any]:
+    if isinstance(data, str):
+        return {"success_rate": 0.0, "n_episodes": task.n_episodes(), "error": data}
+    return {
+        "success_rate": float(data[:, _COL["success"]].mean()),
+        "sse_iqm": _num(iqm(data[:, _COL["steady_state_error"]])),
+        "settling_time_iqm": _num(iqm(data[:, _COL["settling_time"]])),
+        "control_effort_iqm": _num(iqm(data[:, _COL["control_effort"]])),
+        "diverged_rate": float(data[:, _COL["diverged"]].mean()),
+        "n_episodes": int(len(data)),
+    }
+
+
+def _successes(task, data: np.ndarray | str) -> np.ndarray:
+    if isinstance(data, str):
+        return np.zeros(task.n_episodes())
+    return data[:, _COL["success"]]
+
+
+def scorecard(s: Suite, suite_hash: str, members: dict[str, list[Method]], rows) -> dict[str, Any]:
+    """The scorecard (module docstring: score, CI, per-task figures)."""
+    methods = {}
+    for name, runs in members.items():
+        per_run = [[_successes(t, rows[r.name][t.name]) for t in s.tasks] for r in runs]
+        run_scores = np.array([[a.mean() for a in tasks] for tasks in per_run])  # (runs, tasks)
+        if len(runs) == 1:
+            score = float(run_scores.mean())
+            lo, hi = task_bootstrap_ci(per_run[0])
+        else:
+            score = iqm(run_scores.mean(axis=1))
+            lo, hi = _runs_ci(run_scores)
+        tasks = {}
+        for j, t in enumerate(s.tasks):
+            datas = [rows[r.name][t.name] for r in runs]
+            arrays = [d for d in datas if not isinstance(d, str)]
+            entry = _task_entry(t, np.concatenate(arrays) if arrays else datas[0])
+            if len(runs) > 1:
+                entry["success_rate"] = float(run_scores[:, j].mean())
+            tasks[t.name] = entry
+        methods[name] = {
+            "score": score, "score_ci": [lo, hi], "runs": [r.source for r in runs],
+            "kind": runs[0].kind, "tasks": tasks,
+        }  # fmt: skip
+    order = sorted(methods, key=lambda n: -methods[n]["score"])
+    return {
+        "suite": s.version,
+        "suite_hash": suite_hash,
+        "thresholds": s.thresholds,
+        "score": "success rate (docs/model.md §12) averaged over the suite's tasks with equal "
+        "weight; several runs of a method: the IQM of their scores",
+        "methods": {n: methods[n] for n in order},
+    }
+
+
+def _runs_ci(run_scores: np.ndarray, reps: int = 2000) -> tuple[float, float]:
+    """CI of the IQM over runs of the per-run mean over tasks; runs resampled per task."""
+    rng = np.random.default_rng(0)
+    R, T = run_scores.shape
+    stats = np.empty(reps)
+    for r in range(reps):
+        idx = rng.integers(0, R, size=(R, T))
+        stats[r] = iqm(np.take_along_axis(run_scores, idx, axis=0).mean(axis=1))
+    lo, hi = np.percentile(stats, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def markdown(card: dict[str, Any], s: Suite) -> str:
+    names = [t.name for t in s.tasks]
+    head = "| method | score [95 % CI] | " + " | ".join(names) + " |"
+    lines = [
+        f"# Scorecard: suite {card['suite']}",
+        "",
+        f"Suite hash `{card['suite_hash'][:16]}…`. Score: {card['score']}. Per task: the "
+        "success rate (no divergence, settling time ≤ 5 s, steady-state error ≤ 0.15).",
+        "",
+        head,
+        "|" + "---|" * (len(names) + 2),
+    ]
+    for name, m in card["methods"].items():
+        lo, hi = m["score_ci"]
+        cells = [f"{m['tasks'][t]['success_rate']:.2f}" for t in names]
+        lines.append(
+            f"| {name} | {m['score']:.3f} [{lo:.3f}, {hi:.3f}] | " + " | ".join(cells) + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _bar(total: int, enabled: bool):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="ep", desc="benchmark")
+
+
+__all__ = ["benchmark", "scorecard", "parse_policies", "stratified_bootstrap_ci"]

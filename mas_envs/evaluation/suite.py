@@ -1,0 +1,171 @@
+"""The benchmark suites: frozen, versioned lists of tasks (docs/benchmark.md).
+
+A **task** is a set of episodes — scenarios × fixed evaluation seeds, random initial states —
+judged by the success rule of docs/model.md §12 (no divergence, team settling time ≤ 5 s,
+team steady-state error ≤ 0.15). Three kinds:
+
+* ``scenario`` — one preset (the six evaluation scenarios);
+* ``map`` — a coarse robustness map: a base scenario with two swept fields (the three maps of
+  docs/robustness.md at 8 × 8 cells);
+* ``held-out`` — a scenario drawn from a distribution disjoint from every training preset
+  (``randomized``: ρ base ≥ 0.5, |bias| ≤ 0.7, deception ≤ 0.3, no control-channel injection,
+  no DoS; ``randomized-direction`` adds d = ±1), so generalisation is part of the score.
+
+A suite is frozen by its **hash**: the sha256 of every task's fully resolved scenarios (every
+field, defaults included), seeds and thresholds. ``tests/test_benchmark.py`` pins each
+version's hash, so a change to a preset, a default or the definition below fails the tests
+unless it comes as a new version.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mas_envs import Scenario, make_scenario
+from mas_envs.evaluation.grid import Axis, Grid
+
+
+@dataclass(frozen=True)
+class Task:
+    """One task of a suite: ``base`` (a preset name) with ``overrides``; a ``map`` task also
+    sweeps ``axes`` (``(path, lo, hi, n)``)."""
+
+    name: str
+    kind: str  # "scenario" | "map" | "held-out"
+    base: str
+    seeds: tuple[int, ...]
+    overrides: dict[str, Any] = field(default_factory=dict)
+    axes: tuple[tuple[str, float, float, int], ...] = ()
+    note: str = ""
+
+    def grid(self) -> Grid | _Single:
+        """The task's cells (a map's grid, or one cell), random initial states."""
+        if self.kind == "map":
+            axes = [
+                Axis(p, tuple(float(v) for v in np.linspace(lo, hi, n)))
+                for p, lo, hi, n in self.axes
+            ]
+            return Grid(self.scenario(), axes, random_init=True)
+        return _Single(self.scenario())
+
+    def scenario(self) -> Scenario:
+        return make_scenario(self.base).replace(**{"random_init": True, **self.overrides})
+
+    def n_episodes(self) -> int:
+        return self.grid().n_cells * len(self.seeds)
+
+    def resolved(self) -> dict[str, Any]:
+        """Everything that decides the task's episodes, as plain data (what the hash covers)."""
+        g = self.grid()
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "seeds": list(self.seeds),
+            "cells": [g.scenario(c).to_dict() for c in range(g.n_cells)],
+        }
+
+
+class _Single:
+    """A one-cell grid (the interface :func:`mas_envs.evaluation.sweep.plan` reads)."""
+
+    def __init__(self, scenario: Scenario):
+        self._scenario = scenario
+        self.n_cells = 1
+
+    def scenario(self, cell: int) -> Scenario:
+        return self._scenario
+
+
+@dataclass(frozen=True)
+class Suite:
+    version: str
+    tasks: tuple[Task, ...]
+    thresholds: dict[str, float]
+
+    def task(self, name: str) -> Task:
+        for t in self.tasks:
+            if t.name == name:
+                return t
+        raise KeyError(f"suite {self.version} has no task {name!r}")
+
+    def resolved(self) -> dict[str, Any]:
+        return {
+            "version": self.version,
+            "thresholds": self.thresholds,
+            "tasks": [t.resolved() for t in self.tasks],
+        }
+
+    def hash(self) -> str:
+        text = json.dumps(self.resolved(), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+# ---------------------------------------------------------------------------------- v1
+#: evaluation seeds of v1, disjoint from the training envs' seeds (``seed + e``, small)
+_SEEDS = tuple(range(10_000, 10_020))
+_MAP_SEEDS = tuple(range(10_000, 10_005))
+
+V1 = Suite(
+    version="v1",
+    thresholds={"st_max": 5.0, "sse_max": 0.15, "delta": 0.1, "t_ss": 10.0},
+    tasks=(
+        Task("paper-nominal", "scenario", "paper-nominal", _SEEDS),
+        Task("paper-fault-attack", "scenario", "paper-fault-attack", _SEEDS),
+        Task("severe-fault", "scenario", "severe-fault", _SEEDS),
+        Task("dos", "scenario", "dos", _SEEDS),
+        Task("reversed-direction", "scenario", "reversed-direction", _SEEDS),
+        Task("direction-switch", "scenario", "direction-switch", _SEEDS),
+        Task(
+            "map-loss-deception", "map", "paper-fault-attack", _MAP_SEEDS,
+            overrides={"name": "map-loss-deception", "faults.gain": [{"kind": "loss", "value": 1.0}]},
+            axes=(("faults.gain[0].value", 0.05, 1.0, 8), ("attacks.sensor[0].amplitude", 0.0, 0.5, 8)),
+            note="constant loss of effectiveness ρ x sensor deception amplitude (docs/robustness.md map 1)",
+        ),
+        Task(
+            "map-bias-injection", "map", "paper-fault-attack", _MAP_SEEDS,
+            overrides={"name": "map-bias-injection", "faults.bias": [{"kind": "constant", "value": 0.0}],
+                       "attacks.sensor": [], "attacks.channel": [{"kind": "injection", "amplitude": 0.0}]},
+            axes=(("faults.bias[0].value", 0.0, 10.0, 8), ("attacks.channel[0].amplitude", 0.0, 10.0, 8)),
+            note="constant actuator bias x control-channel injection (map 2)",
+        ),
+        Task(
+            "map-dos", "map", "paper-fault-attack", _MAP_SEEDS,
+            overrides={"name": "map-dos", "attacks.sensor": [],
+                       "attacks.dos": {"duty_cycle": 0.3, "mean_duration": 0.3}},
+            axes=(("attacks.dos.duty_cycle", 0.05, 0.9, 8), ("attacks.dos.mean_duration", 0.01, 0.5, 8)),
+            note="leader-link DoS: duty cycle x mean attack length (map 3)",
+        ),
+        Task(
+            "heldout-deep-fault", "held-out", "paper-fault-attack", _SEEDS,
+            overrides={"name": "heldout-deep-fault",
+                       "faults.gain": [{"kind": "loss", "value": 0.2}],
+                       "faults.bias": [{"kind": "constant", "value": 1.5}]},
+            note="constant ρ = 0.2 and bias 1.5 on every follower from t = 0, with the paper's "
+            "deception: deeper than any training preset (ρ ≥ 0.5, |ζ| ≤ 0.7)",
+        ),
+        Task(
+            "heldout-injection-dos", "held-out", "paper-fault-attack", _SEEDS,
+            overrides={"name": "heldout-injection-dos", "attacks.sensor": [],
+                       "attacks.dos": {"duty_cycle": 0.2, "mean_duration": 0.1},
+                       "attacks.channel": [{"kind": "injection", "amplitude": 2.0}]},
+            note="the paper's faults, a leader-link DoS (duty 0.2, mean 0.1 s) and a "
+            "control-channel injection of amplitude 2 together (no training preset has either)",
+        ),
+    ),
+)  # fmt: skip
+
+SUITES: dict[str, Suite] = {"v1": V1}
+
+
+def get_suite(version: str | Suite) -> Suite:
+    """A suite by version (``"v1"``), or a :class:`Suite` as it is (a custom one)."""
+    if isinstance(version, Suite):
+        return version
+    if version not in SUITES:
+        raise ValueError(f"unknown suite {version!r}; allowed: {', '.join(SUITES)}")
+    return SUITES[version]
