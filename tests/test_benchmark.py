@@ -74,9 +74,11 @@ def test_the_scorecard_is_compares_numbers(tmp_path):
         want = iqm(values)
         got = float(task[key])
         assert (math.isinf(want) and math.isinf(got)) or got == pytest.approx(want, rel=1e-12)
-    ok = [(not d) and st <= 5.0 and sse <= 0.15 for d, st, sse in zip(
-        per_seed["diverged"]["per_seed"], per_seed["settling_time"]["per_seed"],
-        per_seed["steady_state_error"]["per_seed"])]  # fmt: skip
+    col = {m: np.array([float(v) for v in per_seed[m]["per_seed"]])
+           for m in ("diverged", "settling_time", "steady_state_error")}  # fmt: skip
+    ok = (
+        (col["diverged"] == 0) & (col["settling_time"] <= 5.0) & (col["steady_state_error"] <= 0.15)
+    )
     assert task["success_rate"] == pytest.approx(np.mean(ok))
     # smc-paper cannot run in graph mode: the task counts as failed, with the reason
     assert card["methods"]["smc-paper"]["tasks"]["dos"]["success_rate"] == 0.0
@@ -98,7 +100,23 @@ def test_runs_of_one_method_aggregate_with_the_iqm(tmp_path):
         parse_policies(["name="])
 
 
+def test_a_callable_policy_from_outside_the_project_is_scored(tmp_path, monkeypatch):
+    (tmp_path / "outside_policy.py").write_text(
+        "import numpy as np\n\ndef act(obs):\n    return np.clip(-2.0 * obs[..., 0], -1, 1)\n"
+    )
+    monkeypatch.chdir(tmp_path)  # a module beside the user imports, as with `python -m`
+    card = benchmark(["pd"], ["outside_policy:act"], suite=tiny_suite((0, 1)),
+                     out_dir=tmp_path / "b", progress=False, figures=True, log=lambda s: None)  # fmt: skip
+    assert list(card["methods"]) == sorted(
+        card["methods"], key=lambda n: -card["methods"][n]["score"]
+    )
+    assert set(card["methods"]) == {"pd", "act"} and (tmp_path / "b" / "scorecard.png").exists()
+    assert "| act |" in (tmp_path / "b" / "scorecard.md").read_text()
+
+
+@pytest.mark.slow
 def test_the_command_scores_a_policy_from_outside_and_resumes(tmp_path):
+    """The whole v1 suite for two methods through the real command (about 3 minutes)."""
     (tmp_path / "mypolicy.py").write_text(
         "import numpy as np\n\ndef act(obs):\n    return np.clip(-2.0 * obs[..., 0], -1, 1)\n"
     )
