@@ -9,7 +9,16 @@ Reported: the largest |x_h - x_ref| over followers, states and time (until the f
 divergence, if any), and the default ``h`` this supports — the largest one that keeps every
 preset within 1e-6 in closed loop.
 
-Usage: ``python benchmarks/accuracy.py [--steps 1e-3,2e-3,5e-3,1e-2] [--json PATH]``.
+With ``--metrics`` it runs the study the default ``sim_dt`` rests on (docs/accuracy.md): every
+docs/model.md §7 team metric of every analytic controller (and of the learned policies given
+with ``--policy``) on every preset, ``--seeds`` random initial states, at each ``h`` against
+the ``h = 1 ms`` result. The change of a metric is ``|m_h - m_1ms| / max(|m_1ms|, floor)``
+with ``floor = METRIC_FLOOR`` (in the metric's own unit: a metric near 0 is held to an
+absolute change of ``RULE · floor``); an infinite metric (never settled, diverged) must stay
+infinite. The default this supports: the largest ``h`` with every change ``<= RULE``.
+
+Usage: ``python benchmarks/accuracy.py [--steps 1e-3,2e-3,5e-3,1e-2] [--json PATH]``;
+``python benchmarks/accuracy.py --metrics [--seeds 5] [--policy RUN_DIR] [--json PATH]``.
 """
 
 from __future__ import annotations
@@ -17,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -27,6 +37,17 @@ from mas_envs.core.batched import BatchedCore
 
 TIGHT = dict(method="DOP853", rtol=1e-10, atol=1e-12)
 TOLERANCE = 1e-6
+#: the metric rule (docs/accuracy.md): every §7 metric within RULE relative of h = 1 ms ...
+RULE = 1e-4
+#: ... relative to max(|m|, METRIC_FLOOR): below the floor the change is held absolute
+METRIC_FLOOR = 1e-3
+#: team metrics compared (mas_envs.evaluation.compare.METRICS, without the 0/1 ``diverged``,
+#: which is compared exactly)
+STUDY_METRICS = (
+    "team_settling_time", "team_steady_state_error", "team_control_effort",
+    "team_control_effort_applied", "team_iae", "team_itae", "team_rmse", "team_max_u",
+    "disagreement",
+)  # fmt: skip
 
 
 def _inside(rows, col_on, col_off, t):
@@ -118,14 +139,87 @@ def episode(cls, sc, seed: int, closed_loop: bool) -> np.ndarray:
     return out
 
 
+def metric_change(m_h: np.ndarray, m_ref: np.ndarray) -> np.ndarray:
+    """Per-seed change of one metric under the rule above (inf if finiteness differs)."""
+    m_h, m_ref = np.asarray(m_h, float), np.asarray(m_ref, float)
+    both_inf = np.isinf(m_h) & np.isinf(m_ref) & (np.sign(m_h) == np.sign(m_ref))
+    with np.errstate(invalid="ignore"):
+        rel = np.abs(m_h - m_ref) / np.maximum(np.abs(m_ref), METRIC_FLOOR)
+    rel = np.where(both_inf, 0.0, rel)
+    return np.where(np.isfinite(m_h) != np.isfinite(m_ref), np.inf, rel)
+
+
+#: the finer step that tells whether the h = 1 ms result itself is converged (see below)
+FLOOR_H = 0.0005
+
+
+def metrics_study(steps, presets, policies, seeds: int, log=print) -> list[dict]:
+    """One row per (preset, policy, h): the largest change of each metric over the seeds.
+
+    Per seed, the rule applies when the run is *determined* by the integration: it does not
+    diverge and h = 0.5 ms moves none of its metrics by more than RULE from h = 1 ms (else no
+    step reproduces it to RULE: a loop that amplifies the float32 rounding of its actions).
+    Every seed must keep its divergence outcome. ``changes`` are over the determined seeds,
+    ``changes_all`` over every seed, ``floor`` the h = 0.5 ms changes.
+    """
+    from mas_envs.evaluation.rollout import rollout
+    from training.policy import load_policy
+
+    names = controllers.list_controllers() + list(policies)
+    rows = []
+    for preset in presets:
+        base = mas_envs.make_scenario(preset, random_init=True)
+        for name in names:
+            res = {}
+            for h in [0.001, FLOOR_H, *[h for h in steps if h != 0.001]]:
+                pol = load_policy(policies[name]) if name in policies else name
+                try:
+                    ro = rollout(pol, base.replace(sim_dt=h), seeds, record_estimates=False)
+                except ValueError as exc:  # e.g. smc-paper on a graph-mode preset, as compare
+                    log(f"skip {name} on {preset}: {exc}")
+                    break
+                res[h] = (ro.metrics(), ro.diverged_step)
+            if not res:
+                continue
+            ref, ref_div = res[0.001]
+            ch = {h: {k: metric_change(m[k], ref[k]) for k in STUDY_METRICS}
+                  for h, (m, _) in res.items()}  # fmt: skip
+            floor = np.max([ch[FLOOR_H][k] for k in STUDY_METRICS], axis=0)  # per seed
+            determined = (floor <= RULE) & ~ref["diverged"]
+            for h in [h for h in res if h != 0.001]:
+                m, div_step = res[h]
+                same_div = bool(np.array_equal(m["diverged"], ref["diverged"]))
+                det = {k: float(np.max(v[determined], initial=0.0)) for k, v in ch[h].items()}
+                worst = max(det.values()) if same_div else float("inf")
+                rows.append({
+                    "preset": preset, "policy": name, "h": h, "worst": worst,
+                    "changes": det, "changes_all": {k: float(np.max(v)) for k, v in ch[h].items()},
+                    "determined_seeds": int(determined.sum()), "seeds": seeds,
+                    "diverged": int(np.sum(m["diverged"])), "same_divergence": same_div,
+                    "diverged_step": [int(s) for s in div_step],
+                    "diverged_step_ref": [int(s) for s in ref_div],
+                    "floor": float(np.max(floor)),
+                })  # fmt: skip
+                top = max(det, key=det.get)
+                log(f"{preset:<22} {name:<24} h = {h * 1e3:5.2f} ms  worst {worst:.1e} ({top}; "
+                    f"{int(determined.sum())}/{seeds} seeds determined, floor "
+                    f"{np.max(floor):.1e})  diverged {rows[-1]['diverged']}/{seeds}", flush=True)  # fmt: skip
+    return rows
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", default="0.001,0.002,0.0025,0.005,0.01", help="h values (s)")
     p.add_argument("--presets", default=",".join(mas_envs.list_scenarios()))
     p.add_argument("--seed", type=int, default=3)
     p.add_argument("--json")
+    p.add_argument("--metrics", action="store_true", help="the §7-metric study (see above)")
+    p.add_argument("--seeds", type=int, default=5, help="random initial states (--metrics)")
+    p.add_argument("--policy", action="append", default=[], help="learned run dir (--metrics)")
     args = p.parse_args(argv)
     steps = [float(h) for h in args.steps.split(",")]
+    if args.metrics:
+        return main_metrics(args, steps)
     rows = []
     t_start = time.perf_counter()
     for preset in args.presets.split(","):
@@ -150,6 +244,33 @@ def main(argv=None) -> int:
         with open(args.json, "w") as f:
             json.dump({"benchmark": "accuracy", "tolerance": TOLERANCE, "seed": args.seed,
                        "rows": rows, "largest_h_within_tolerance": best}, f, indent=2)  # fmt: skip
+    return 0
+
+
+def main_metrics(args, steps) -> int:
+    t_start = time.perf_counter()
+    policies = {Path(p).name: p for p in args.policy}
+    rows = metrics_study(steps, args.presets.split(","), policies, args.seeds)
+    ok = [h for h in steps if all(r["worst"] <= RULE for r in rows if r["h"] == h)]
+    best = max(ok) if ok else None
+    loose = [r for r in rows if r["h"] == FLOOR_H and r["determined_seeds"] < r["seeds"]]
+    for r in loose:
+        print(f"  {r['preset']} / {r['policy']}: {r['seeds'] - r['determined_seeds']} seed(s) "
+              f"not determined (diverged or h = 0.5 ms moves a metric by {r['floor']:.1e})")  # fmt: skip
+    print(f"\nlargest h keeping every metric within {RULE:g} of h = 1 ms: {best}")
+    for h in steps:
+        w = max((r for r in rows if r["h"] == h), key=lambda r: r["worst"])
+        wa = max((r for r in rows if r["h"] == h), key=lambda r: max(r["changes_all"].values()))
+        print(f"  h = {h * 1e3:5.2f} ms: worst {w['worst']:.2e} ({w['preset']}, {w['policy']}); "
+              f"over every seed {max(wa['changes_all'].values()):.2e} ({wa['preset']}, "
+              f"{wa['policy']})")  # fmt: skip
+    print(f"({time.perf_counter() - t_start:.0f} s)")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"benchmark": "accuracy-metrics", "rule": RULE, "floor": METRIC_FLOOR,
+                       "seeds": args.seeds, "random_init": True, "policies": list(policies),
+                       "floor_h": FLOOR_H,
+                       "rows": rows, "largest_h_within_rule": best}, f, indent=2)  # fmt: skip
     return 0
 
 

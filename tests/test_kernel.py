@@ -23,10 +23,8 @@ def _both(core: BatchedCore, x, u, t0, active, integrator="rk4"):
                             out_ref, sig_ref)  # fmt: skip
     p = kernel.make_params(core.codes, core.params, core.dist, core.gain, core.bias, core.chgain,
                            core.inj, sc.duration)  # fmt: skip
-    xs, sig = kernel.control_step(np.ascontiguousarray(x.transpose(1, 2, 0)),
-                                  np.ascontiguousarray(u.T), t0, sc.sim_dt, sc.substeps, rk4, p,
-                                  active)  # fmt: skip
-    return (out_ref, sig_ref), (xs.transpose(2, 0, 1), sig.transpose(2, 0, 1))
+    xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, rk4, p, active)
+    return (out_ref, sig_ref), (xs, sig)
 
 
 @pytest.mark.parametrize("preset", mas_envs.list_scenarios())
@@ -108,10 +106,8 @@ def test_small_batch_kernel_gives_the_block_kernels_bits(preset):
     t0 = np.array([0.0, 4.99, 9.99])
     active = np.array([True, False, True])
     p = core._kparams
-    xs, sig = kernel.control_step(np.ascontiguousarray(x.transpose(1, 2, 0)),
-                                  np.ascontiguousarray(u.T), t0, sc.sim_dt, sc.substeps, True, p,
-                                  active)  # fmt: skip
+    xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, True, p, active)
     x2, sig2 = kernel.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, True, p,
                                          (core.gain, core.bias, core.chgain, core.inj), active)  # fmt: skip
-    np.testing.assert_array_equal(x2, xs.transpose(2, 0, 1))
-    np.testing.assert_array_equal(sig2, sig.transpose(2, 0, 1))
+    np.testing.assert_array_equal(x2, xs)
+    np.testing.assert_array_equal(sig2, sig)

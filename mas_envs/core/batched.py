@@ -363,11 +363,9 @@ class BatchedCore:
                 self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._kparams,
                 rows, live,
             )  # fmt: skip
-        xs, sigs = kernel.control_step(
-            np.ascontiguousarray(self.x.transpose(1, 2, 0)), np.ascontiguousarray(u.T), t0,
-            sc.sim_dt, sc.substeps, rk4, self._kparams, live,
-        )  # fmt: skip
-        return xs.transpose(2, 0, 1).copy(), sigs.transpose(2, 0, 1).copy()
+        return kernel.control_step(
+            self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._kparams, live
+        )
 
     # ------------------------------------------------------------------ observation
     def reference(self, t: np.ndarray | None = None) -> np.ndarray:

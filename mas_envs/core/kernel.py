@@ -10,8 +10,9 @@ with the commanded ``u_i`` held over the control step (zero-order hold) and ρ, 
 evaluated at every RK4 stage (or Euler substep). Windows (fault / attack onset and end) follow
 the one rule, :func:`mas_envs.core.windowed.in_window`, tested at the midpoint of each substep.
 
-Layout (structure of arrays, env axis last and innermost): states ``(N, m, E)``, per-env
-parameter rows ``(N, K, width, E)``. Every loop over envs is branch-free — the term kind, the
+Layout: states ``(E, N, m)`` as the core keeps them (each block reads them once into
+env-innermost scratch and writes them back once), per-env parameter rows ``(N, K, width, E)``
+(structure of arrays, env axis last and innermost). Every loop over envs is branch-free — the term kind, the
 number of terms and the stage are loop-invariant, window tests are selects and sin/cos are
 :mod:`mas_envs.core.fastmath` — so LLVM vectorises it. Envs are processed in blocks of
 ``BLOCK`` (cache-sized), spread over threads for large batches. A substep whose state arguments
@@ -27,7 +28,9 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from mas_envs.core.attacks import CHANNEL_GAIN_NEUTRAL, INJECTION_NEUTRAL
 from mas_envs.core.fastmath import FAST_RANGE, cos_checked, fcos, fsin, sin_checked
+from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
 from mas_envs.core.jit import JIT, dispatch
 from mas_envs.core.plant import (
     CODE_CUBIC,
@@ -38,6 +41,50 @@ from mas_envs.core.plant import (
     CODE_X_SIN,
     TRIG_CODES,
 )
+from mas_envs.core.terms import (
+    B_AMP,
+    B_END,
+    B_FREQ,
+    B_OFFSET,
+    B_ONSET,
+    B_PHASE,
+    C_END,
+    C_INSIDE,
+    C_ONSET,
+    C_OUTSIDE,
+    D_AMP,
+    D_FREQ,
+    D_PHASE,
+    G_AMP,
+    G_BASE,
+    G_END,
+    G_FLOOR,
+    G_FREQ,
+    G_ONSET,
+    G_PHASE,
+    G_RATE,
+    G_STATE_COEF,
+    J_AMP,
+    J_END,
+    J_FREQ,
+    J_ONSET,
+    J_PHASE,
+    J_STATE_COEF,
+    P_COEF,
+    P_FREQ,
+    P_INPUT,
+    SIG_D,
+    SIG_OMEGA,
+    SIG_RHO,
+    SIG_U_APPLIED,
+    SIG_ZETA,
+    applied,
+    bias_add,
+    gain_arg,
+    gain_term,
+    injection_arg,
+    plant_term,
+)  # fmt: skip
 from mas_envs.core.windowed import in_window_jit as in_window
 
 #: envs per block (scratch arrays of a block stay in L1/L2)
@@ -58,7 +105,9 @@ class KernelParams(NamedTuple):
     (:mod:`mas_envs.core.faults`, :mod:`mas_envs.core.attacks`); ``x_scale`` the largest
     coefficient multiplying a state inside a sin/cos (for the fast-range test);
     ``time_exact`` True when a time argument (``freq·t + phase`` up to the episode's end) can
-    leave the fast sin/cos range, which forces libm everywhere.
+    leave the fast sin/cos range, which forces libm everywhere; ``gain_on`` … ``inj_on``
+    ``(N, K)`` False where a slot holds the neutral row in every env (ρ·1, ζ + 0, d·1, Ω + 0:
+    skipping it changes no bit, and saves its sin/cos).
     """
 
     codes: np.ndarray
@@ -70,6 +119,15 @@ class KernelParams(NamedTuple):
     inj: np.ndarray
     x_scale: float
     time_exact: bool
+    gain_on: np.ndarray
+    bias_on: np.ndarray
+    chgain_on: np.ndarray
+    inj_on: np.ndarray
+
+
+def _slots_on(rows: np.ndarray, neutral: np.ndarray) -> np.ndarray:
+    """``(N, K)`` True where any env's row ``(E, N, K, W)`` differs from ``neutral``."""
+    return np.ascontiguousarray(np.any(rows != neutral, axis=(0, 3)))
 
 
 def env_last(rows: np.ndarray) -> np.ndarray:
@@ -80,17 +138,19 @@ def env_last(rows: np.ndarray) -> np.ndarray:
 def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> KernelParams:
     """:class:`KernelParams` from the core's arrays (per-env rows given env first); ``t_max``
     the latest time the kernel will see (the episode's end)."""
-    t_args = [(dist[..., 1], dist[..., 2]), (gain[..., 3], gain[..., 4]),
-              (bias[..., 2], bias[..., 3]), (inj[..., 1], inj[..., 3])]  # fmt: skip
+    t_args = [(dist[..., D_FREQ], dist[..., D_PHASE]), (gain[..., G_FREQ], gain[..., G_PHASE]),
+              (bias[..., B_FREQ], bias[..., B_PHASE]), (inj[..., J_FREQ], inj[..., J_PHASE])]  # fmt: skip
     reach = max((float(np.max(np.abs(f) * t_max + np.abs(ph), initial=0.0)) for f, ph in t_args))
     trig = np.isin(codes, TRIG_CODES)
-    x_scale = float(np.max(np.abs(terms[..., 1]) * trig, initial=1.0))
-    x_scale = max(x_scale, float(np.max(np.abs(gain[..., 2]), initial=0.0)))
-    x_scale = max(x_scale, float(np.max(np.abs(inj[..., 2]), initial=0.0)), 1.0)
+    x_scale = float(np.max(np.abs(terms[..., P_FREQ]) * trig, initial=1.0))
+    x_scale = max(x_scale, float(np.max(np.abs(gain[..., G_STATE_COEF]), initial=0.0)))
+    x_scale = max(x_scale, float(np.max(np.abs(inj[..., J_STATE_COEF]), initial=0.0)), 1.0)
     return KernelParams(
         np.ascontiguousarray(codes, np.int64), np.ascontiguousarray(terms, np.float64),
         np.ascontiguousarray(dist, np.float64), env_last(gain), env_last(bias),
         env_last(chgain), env_last(inj), x_scale, not reach <= FAST_RANGE,
+        _slots_on(gain, GAIN_NEUTRAL), _slots_on(bias, BIAS_NEUTRAL),
+        _slots_on(chgain, CHANNEL_GAIN_NEUTRAL), _slots_on(inj, INJECTION_NEUTRAL),
     )  # fmt: skip
 
 
@@ -107,31 +167,31 @@ def _make_deriv(sin, cos):
             c = p.codes[i, k, q]
             if c == 0:
                 continue
-            coef = p.terms[i, k, q, 0]
-            fr = p.terms[i, k, q, 1]
-            j = int(p.terms[i, k, q, 2])
+            coef = p.terms[i, k, q, P_COEF]
+            fr = p.terms[i, k, q, P_FREQ]
+            j = int(p.terms[i, k, q, P_INPUT])
             if c == CODE_X_SIN:
                 for e in range(n):
-                    sc[4, e] += coef * xs[j, e] * sin(fr * xs[j, e])
+                    sc[4, e] += plant_term(CODE_X_SIN, coef, xs[j, e], sin(fr * xs[j, e]))
             elif c == CODE_X_COS:
                 for e in range(n):
-                    sc[4, e] += coef * xs[j, e] * cos(fr * xs[j, e])
+                    sc[4, e] += plant_term(CODE_X_COS, coef, xs[j, e], cos(fr * xs[j, e]))
             elif c == CODE_LINEAR:
                 for e in range(n):
-                    sc[4, e] += coef * xs[j, e]
+                    sc[4, e] += plant_term(CODE_LINEAR, coef, xs[j, e], 0.0)
             elif c == CODE_SIN:
                 for e in range(n):
-                    sc[4, e] += coef * sin(fr * xs[j, e])
+                    sc[4, e] += plant_term(CODE_SIN, coef, xs[j, e], sin(fr * xs[j, e]))
             elif c == CODE_CUBIC:
                 for e in range(n):
-                    sc[4, e] += coef * xs[j, e] * xs[j, e] * xs[j, e]
+                    sc[4, e] += plant_term(CODE_CUBIC, coef, xs[j, e], 0.0)
             elif c == CODE_TANH:
                 for e in range(n):
-                    sc[4, e] += coef * math.tanh(fr * xs[j, e])
+                    sc[4, e] += plant_term(CODE_TANH, coef, xs[j, e], math.tanh(fr * xs[j, e]))
         for q in range(p.dist.shape[2]):
-            a = p.dist[i, k, q, 0]
+            a = p.dist[i, k, q, D_AMP]
             if a != 0.0:
-                w, ph = p.dist[i, k, q, 1], p.dist[i, k, q, 2]
+                w, ph = p.dist[i, k, q, D_FREQ], p.dist[i, k, q, D_PHASE]
                 for e in range(n):
                     sc[4, e] += a * sin(w * tc[e] + ph)
 
@@ -146,33 +206,41 @@ def _make_deriv(sin, cos):
             sc[3, e] = 0.0
         g, b, cg, ij = p.gain, p.bias, p.chgain, p.inj
         for q in range(g.shape[1]):
+            if not p.gain_on[i, q]:
+                continue
             for e in range(n):
                 ee = e0 + e
                 t = tc[e]
-                v = g[i, q, 0, ee] + g[i, q, 5, ee] * (t - g[i, q, 7, ee])
-                arg = g[i, q, 2, ee] * xs[0, e] + g[i, q, 3, ee] * t + g[i, q, 4, ee]
-                v += g[i, q, 1, ee] * sin(arg)
-                v = max(g[i, q, 6, ee], v)
-                inside = in_window(g[i, q, 7, ee], g[i, q, 8, ee], tw[e])
+                arg = gain_arg(g[i, q, G_STATE_COEF, ee], g[i, q, G_FREQ, ee],
+                               g[i, q, G_PHASE, ee], xs[0, e], t)  # fmt: skip
+                v = gain_term(g[i, q, G_BASE, ee], g[i, q, G_AMP, ee], g[i, q, G_RATE, ee],
+                              g[i, q, G_FLOOR, ee], g[i, q, G_ONSET, ee], t, sin(arg))  # fmt: skip
+                inside = in_window(g[i, q, G_ONSET, ee], g[i, q, G_END, ee], tw[e])
                 sc[0, e] *= v if inside else 1.0
         for q in range(b.shape[1]):
+            if not p.bias_on[i, q]:
+                continue
             for e in range(n):
                 ee = e0 + e
-                z = b[i, q, 1, ee] * cos(b[i, q, 2, ee] * tc[e] + b[i, q, 3, ee])
-                inside = in_window(b[i, q, 4, ee], b[i, q, 5, ee], tw[e])
-                sc[1, e] += b[i, q, 0, ee] if inside else 0.0
-                sc[1, e] += z if inside else 0.0
+                c = cos(b[i, q, B_FREQ, ee] * tc[e] + b[i, q, B_PHASE, ee])
+                inside = in_window(b[i, q, B_ONSET, ee], b[i, q, B_END, ee], tw[e])
+                sc[1, e] = bias_add(sc[1, e], b[i, q, B_OFFSET, ee], b[i, q, B_AMP, ee], c, inside)
         for q in range(cg.shape[1]):
+            if not p.chgain_on[i, q]:
+                continue
             for e in range(n):
                 ee = e0 + e
-                inside = in_window(cg[i, q, 2, ee], cg[i, q, 3, ee], tw[e])
-                sc[2, e] *= cg[i, q, 1, ee] if inside else cg[i, q, 0, ee]
+                inside = in_window(cg[i, q, C_ONSET, ee], cg[i, q, C_END, ee], tw[e])
+                sc[2, e] *= cg[i, q, C_INSIDE, ee] if inside else cg[i, q, C_OUTSIDE, ee]
         for q in range(ij.shape[1]):
+            if not p.inj_on[i, q]:
+                continue
             for e in range(n):
                 ee = e0 + e
-                arg = ij[i, q, 1, ee] * tc[e] + ij[i, q, 2, ee] * xs[0, e] + ij[i, q, 3, ee]
-                w = ij[i, q, 0, ee] * sin(arg)
-                inside = in_window(ij[i, q, 4, ee], ij[i, q, 5, ee], tw[e])
+                arg = injection_arg(ij[i, q, J_FREQ, ee], ij[i, q, J_STATE_COEF, ee],
+                                    ij[i, q, J_PHASE, ee], xs[0, e], tc[e])  # fmt: skip
+                w = ij[i, q, J_AMP, ee] * sin(arg)
+                inside = in_window(ij[i, q, J_ONSET, ee], ij[i, q, J_END, ee], tw[e])
                 sc[3, e] += w if inside else 0.0
 
     @nb.njit(inline="always", **JIT)
@@ -192,7 +260,7 @@ def _make_deriv(sin, cos):
                     kk[k, e] = sc[4, e]
         actuator(p, i, xs, tc, tw, e0, n, sc)
         for e in range(n):
-            kk[m - 1, e] += sc[0, e] * (sc[2, e] * u[e] + sc[3, e]) + sc[1, e]
+            kk[m - 1, e] += applied(sc[0, e], sc[1, e], sc[2, e], sc[3, e], u[e])
 
     return deriv
 
@@ -204,7 +272,9 @@ _deriv_exact = _make_deriv(sin_checked, cos_checked)
 # ------------------------------------------------------------------------------ one block
 @nb.njit(**JIT)
 def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exact):
-    n_agents, m = x.shape[0], x.shape[1]
+    """Envs ``e0 … e1-1``: state ``(E, N, m)`` read once into env-innermost scratch, integrated
+    there, written back once (the transposes happen here, not in numpy around the call)."""
+    n_agents, m = x.shape[1], x.shape[2]
     n = e1 - e0
     xs = np.empty((m, n))
     tmp = np.empty((m, n))
@@ -216,11 +286,10 @@ def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exac
     tw = np.empty(n)
     limit = FAST_RANGE / p.x_scale
     for i in range(n_agents):
-        for k in range(m):
-            for e in range(n):
-                xs[k, e] = x[i, k, e0 + e]
         for e in range(n):
-            ub[e] = u[i, e0 + e]
+            for k in range(m):
+                xs[k, e] = x[e0 + e, i, k]
+            ub[e] = u[e0 + e, i]
         for s in range(n_sub):
             for e in range(n):
                 tw[e] = (t0[e0 + e] + s * h) + 0.5 * h
@@ -265,22 +334,22 @@ def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exac
                 for k in range(m):
                     for e in range(n):
                         xs[k, e] += h * kk[k, e]
-        for k in range(m):
-            for e in range(n):
-                ee = e0 + e
-                out_x[i, k, ee] = xs[k, e] if active[ee] else x[i, k, ee]
+        for e in range(n):
+            ee = e0 + e
+            for k in range(m):
+                out_x[ee, i, k] = xs[k, e] if active[ee] else x[ee, i, k]
 
 
-@nb.njit(**JIT)
+@nb.njit(inline="always", **JIT)
 def _signals(out_sig, i, e0, n, sc, ub):
     """(ρ, ζ, d, Ω, u_applied) at the start of the step (first stage of the first substep)."""
     for e in range(n):
         ee = e0 + e
-        out_sig[i, 0, ee] = sc[0, e]
-        out_sig[i, 1, ee] = sc[1, e]
-        out_sig[i, 2, ee] = sc[2, e]
-        out_sig[i, 3, ee] = sc[3, e]
-        out_sig[i, 4, ee] = sc[0, e] * (sc[2, e] * ub[e] + sc[3, e]) + sc[1, e]
+        out_sig[ee, i, SIG_RHO] = sc[0, e]
+        out_sig[ee, i, SIG_ZETA] = sc[1, e]
+        out_sig[ee, i, SIG_D] = sc[2, e]
+        out_sig[ee, i, SIG_OMEGA] = sc[3, e]
+        out_sig[ee, i, SIG_U_APPLIED] = applied(sc[0, e], sc[1, e], sc[2, e], sc[3, e], ub[e])
 
 
 # ------------------------------------------------------------------------------ small batches
@@ -293,7 +362,7 @@ def _trig(a, exact, cos):
 
 @nb.njit(inline="always", **JIT)
 def _rhs_one(p, gain, bias, chgain, inj, e, i, x, out, u, t, tw, exact, sig):
-    """ẋ of follower i of env e (AoS rows, one env at a time): the same operations, in the
+    """ẋ of follower i of env e (AoS rows, one env at a time): the same term functions, in the
     same order, as the block kernel's, so both give the same bits."""
     m = x.shape[0]
     for k in range(m):
@@ -302,46 +371,53 @@ def _rhs_one(p, gain, bias, chgain, inj, e, i, x, out, u, t, tw, exact, sig):
             c = p.codes[i, k, q]
             if c == 0:
                 continue
-            coef, fr = p.terms[i, k, q, 0], p.terms[i, k, q, 1]
-            xj = x[int(p.terms[i, k, q, 2])]
-            if c == CODE_X_SIN:
-                s += coef * xj * _trig(fr * xj, exact, False)
+            fr = p.terms[i, k, q, P_FREQ]
+            xj = x[int(p.terms[i, k, q, P_INPUT])]
+            if c == CODE_X_SIN or c == CODE_SIN:
+                trig = _trig(fr * xj, exact, False)
             elif c == CODE_X_COS:
-                s += coef * xj * _trig(fr * xj, exact, True)
-            elif c == CODE_LINEAR:
-                s += coef * xj
-            elif c == CODE_SIN:
-                s += coef * _trig(fr * xj, exact, False)
-            elif c == CODE_CUBIC:
-                s += coef * xj * xj * xj
+                trig = _trig(fr * xj, exact, True)
             elif c == CODE_TANH:
-                s += coef * math.tanh(fr * xj)
+                trig = math.tanh(fr * xj)
+            else:
+                trig = 0.0
+            s += plant_term(c, p.terms[i, k, q, P_COEF], xj, trig)
         for q in range(p.dist.shape[2]):
-            a = p.dist[i, k, q, 0]
+            a = p.dist[i, k, q, D_AMP]
             if a != 0.0:
-                s += a * _trig(p.dist[i, k, q, 1] * t + p.dist[i, k, q, 2], exact, False)
+                s += a * _trig(p.dist[i, k, q, D_FREQ] * t + p.dist[i, k, q, D_PHASE], exact,
+                               False)  # fmt: skip
         out[k] = x[k + 1] + s if k < m - 1 else s
     rho, zeta, d, om = 1.0, 0.0, 1.0, 0.0
     x1 = x[0]
     for q in range(gain.shape[2]):  # direct indexing: no array views in the inner loops
-        v = gain[e, i, q, 0] + gain[e, i, q, 5] * (t - gain[e, i, q, 7])
-        arg = gain[e, i, q, 2] * x1 + gain[e, i, q, 3] * t + gain[e, i, q, 4]
-        v += gain[e, i, q, 1] * _trig(arg, exact, False)
-        v = max(gain[e, i, q, 6], v)
-        rho *= v if in_window(gain[e, i, q, 7], gain[e, i, q, 8], tw) else 1.0
+        if not p.gain_on[i, q]:
+            continue
+        arg = gain_arg(gain[e, i, q, G_STATE_COEF], gain[e, i, q, G_FREQ],
+                       gain[e, i, q, G_PHASE], x1, t)  # fmt: skip
+        v = gain_term(gain[e, i, q, G_BASE], gain[e, i, q, G_AMP], gain[e, i, q, G_RATE],
+                      gain[e, i, q, G_FLOOR], gain[e, i, q, G_ONSET], t,
+                      _trig(arg, exact, False))  # fmt: skip
+        rho *= v if in_window(gain[e, i, q, G_ONSET], gain[e, i, q, G_END], tw) else 1.0
     for q in range(bias.shape[2]):
-        z = bias[e, i, q, 1] * _trig(bias[e, i, q, 2] * t + bias[e, i, q, 3], exact, True)
-        inside = in_window(bias[e, i, q, 4], bias[e, i, q, 5], tw)
-        zeta += bias[e, i, q, 0] if inside else 0.0
-        zeta += z if inside else 0.0
+        if not p.bias_on[i, q]:
+            continue
+        c = _trig(bias[e, i, q, B_FREQ] * t + bias[e, i, q, B_PHASE], exact, True)
+        inside = in_window(bias[e, i, q, B_ONSET], bias[e, i, q, B_END], tw)
+        zeta = bias_add(zeta, bias[e, i, q, B_OFFSET], bias[e, i, q, B_AMP], c, inside)
     for q in range(chgain.shape[2]):
-        inside = in_window(chgain[e, i, q, 2], chgain[e, i, q, 3], tw)
-        d *= chgain[e, i, q, 1] if inside else chgain[e, i, q, 0]
+        if not p.chgain_on[i, q]:
+            continue
+        inside = in_window(chgain[e, i, q, C_ONSET], chgain[e, i, q, C_END], tw)
+        d *= chgain[e, i, q, C_INSIDE] if inside else chgain[e, i, q, C_OUTSIDE]
     for q in range(inj.shape[2]):
-        arg = inj[e, i, q, 1] * t + inj[e, i, q, 2] * x1 + inj[e, i, q, 3]
-        w = inj[e, i, q, 0] * _trig(arg, exact, False)
-        om += w if in_window(inj[e, i, q, 4], inj[e, i, q, 5], tw) else 0.0
-    out[m - 1] += rho * (d * u + om) + zeta
+        if not p.inj_on[i, q]:
+            continue
+        arg = injection_arg(inj[e, i, q, J_FREQ], inj[e, i, q, J_STATE_COEF],
+                            inj[e, i, q, J_PHASE], x1, t)  # fmt: skip
+        w = inj[e, i, q, J_AMP] * _trig(arg, exact, False)
+        om += w if in_window(inj[e, i, q, J_ONSET], inj[e, i, q, J_END], tw) else 0.0
+    out[m - 1] += applied(rho, zeta, d, om, u)
     sig[0], sig[1], sig[2], sig[3] = rho, zeta, d, om
 
 
@@ -350,7 +426,7 @@ def _signals_one(out_sig, e, i, sig, ui):
     """(ρ, ζ, d, Ω, u_applied) of follower i of env e at the start of the step."""
     for j in range(4):
         out_sig[e, i, j] = sig[j]
-    out_sig[e, i, 4] = sig[0] * (sig[2] * ui + sig[3]) + sig[1]
+    out_sig[e, i, SIG_U_APPLIED] = applied(sig[0], sig[1], sig[2], sig[3], ui)
 
 
 @nb.njit(**JIT)
@@ -418,7 +494,7 @@ def control_step_small(x, u, t0, h, n_sub, rk4, params: KernelParams, rows, acti
 # ------------------------------------------------------------------------------ entry points
 @nb.njit(**JIT)
 def _serial(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, time_exact):
-    n_env = x.shape[2]
+    n_env = x.shape[0]
     for b in range((n_env + BLOCK - 1) // BLOCK):
         e0 = b * BLOCK
         _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, min(e0 + BLOCK, n_env),
@@ -427,7 +503,7 @@ def _serial(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, time_exact):
 
 @nb.njit(parallel=True, **JIT)
 def _parallel(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, time_exact):
-    n_env = x.shape[2]
+    n_env = x.shape[0]
     for b in nb.prange((n_env + BLOCK - 1) // BLOCK):
         e0 = b * BLOCK
         _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, min(e0 + BLOCK, n_env),
@@ -435,13 +511,13 @@ def _parallel(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, time_exact):
 
 
 def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
-    """Advance ``x`` ``(N, m, E)`` by ``n_sub`` substeps of length ``h`` under commanded ``u``
-    ``(N, E)`` from times ``t0`` ``(E,)``; envs with ``active[e] == False`` are copied.
-    Returns ``(x_new (N, m, E), signals (N, 5, E))``, the signals being (ρ, ζ, d, Ω, u_applied)
-    at the start of the step."""
+    """Advance ``x`` ``(E, N, m)`` by ``n_sub`` substeps of length ``h`` under commanded ``u``
+    ``(E, N)`` from times ``t0`` ``(E,)``; envs with ``active[e] == False`` are copied.
+    Returns ``(x_new (E, N, m), signals (E, N, 5))``, the signals being (ρ, ζ, d, Ω,
+    u_applied) at the start of the step."""
     out_x = np.empty_like(x)
-    out_sig = np.empty((x.shape[0], 5, x.shape[2]))
-    fn = dispatch(_serial, _parallel, x.shape[2])
+    out_sig = np.empty((x.shape[0], x.shape[1], 5))
+    fn = dispatch(_serial, _parallel, x.shape[0])
     fn(x, u, t0, h, n_sub, rk4, params, active, out_x, out_sig, params.time_exact)
     return out_x, out_sig
 
@@ -452,6 +528,6 @@ def warm_up() -> None:
     z = np.zeros
     p = make_params(z((n, m, 1), np.int64), z((n, m, 1, 3)), z((n, m, 1, 3)), z((e, n, 1, 9)),
                     z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)))  # fmt: skip
-    control_step(z((n, m, e)), z((n, e)), z(e), 0.001, 1, True, p, np.ones(e, bool))
+    control_step(z((e, n, m)), z((e, n)), z(e), 0.001, 1, True, p, np.ones(e, bool))
     rows = (z((e, n, 1, 9)), z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)))
     control_step_small(z((e, n, m)), z((e, n)), z(e), 0.001, 1, True, p, rows, np.ones(e, bool))

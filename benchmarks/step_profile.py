@@ -1,0 +1,101 @@
+"""Where one :meth:`BatchedCore.step` spends its time, at E = 64 and E = 4096.
+
+The core is reset on ``paper-fault-attack`` (default settings) and stepped under fixed random
+commands (uniform in ±0.3·u_max, the accuracy study's open loop; the states stay in the
+kernel's fast range); each part of a step is timed on its own, with the inputs a step gives it:
+
+* ``rk4``: the integration kernel (:func:`mas_envs.core.kernel.control_step`, with the
+  per-substep fault and channel signals ρ, ζ, d, Ω it evaluates inside) and the layout
+  transposes around it;
+* ``faults+attacks``: what the step computes of them outside the kernel — the sensor
+  deception Γ, a (eq. 2.2) and the network's delivery (§4 DoS, §5);
+* ``observation``: the reference derivatives and the observation assembly;
+* ``reward``: the reward and divergence check (§10);
+* ``python``: the rest of ``step()`` (argument handling, bookkeeping, the result), measured
+  as the whole step minus the parts.
+
+Usage: ``python benchmarks/step_profile.py [--json PATH] [--reps N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+import mas_envs
+from mas_envs.core import kernel
+from mas_envs.core.reward import step_reward
+
+BATCH_SIZES = (64, 4096)
+
+
+def _per_call(fn, reps: int) -> float:
+    fn()
+    best = np.inf
+    for _ in range(3):  # best of 3 blocks: least disturbed by the other process on the machine
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / reps)
+    return best
+
+
+def profile(n_envs: int, reps: int, scenario: str = "paper-fault-attack", **overrides) -> dict:
+    sc = mas_envs.make_scenario(scenario, **overrides)
+    core = mas_envs.BatchedCore(sc, n_envs)
+    core.reset(seeds=0)
+    u = np.random.default_rng(0).uniform(-0.3, 0.3, (n_envs, sc.n_agents)) * sc.u_max
+    core.step(u)
+    t0 = core.time
+    live = core._active.copy()
+    t = t0 + sc.control_dt
+    ref = sc.reference.derivatives(t, core.m)
+
+    parts = {
+        "rk4": lambda: core._integrate(u, t0, live),
+        "faults+attacks": lambda: (core.measured(t), core.network.transmit(t, core.x, ref)),
+        "observation": lambda: (sc.reference.derivatives(t, core.m), core._observe(t, ref)),
+        "reward": lambda: step_reward(
+            core._reward, core.x, ref[:, 0], u, core.u_prev, live, core.steps
+        ),  # fmt: skip
+    }
+    out = {name: _per_call(fn, reps) for name, fn in parts.items()}
+    total = _per_call(lambda: core.step(u), reps)  # 3·reps + 1 steps: still inside the episode
+    # the observation assembly includes the measured states and the delivery: count them once
+    out["observation"] = max(out["observation"] - out["faults+attacks"], 0.0)
+    out["python"] = max(total - sum(out.values()), 0.0)
+    return {"n_envs": n_envs, "step_s": total, "parts_s": out,
+            "agent_steps_per_s": n_envs * sc.n_agents / total,
+            "substeps": sc.substeps, "sim_dt": sc.sim_dt}  # fmt: skip
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--json")
+    p.add_argument("--reps", type=int, default=0, help="calls per timing (default: by E)")
+    p.add_argument("--sim-dt", type=float, help="integration step (default: the scenario's)")
+    args = p.parse_args(argv)
+    kernel.warm_up()
+    rows = []
+    for n in BATCH_SIZES:
+        over = {} if args.sim_dt is None else {"sim_dt": args.sim_dt}
+        r = profile(n, args.reps or (300 if n <= 64 else 60), **over)
+        rows.append(r)
+        tot = r["step_s"]
+        split = "  ".join(
+            f"{k} {v * 1e6:7.1f} us ({v / tot:4.0%})" for k, v in r["parts_s"].items()
+        )
+        print(f"E = {n:5d}: step {tot * 1e6:8.1f} us ({r['agent_steps_per_s'] / 1e6:.2f} M "
+              f"agent-steps/s)  {split}", flush=True)  # fmt: skip
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"benchmark": "step_profile", "scenario": "paper-fault-attack",
+                       "rows": rows}, f, indent=2)  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
