@@ -9,7 +9,8 @@ kernel's fast range); each part of a step is timed on its own, with the inputs a
   transposes around it;
 * ``faults+attacks``: what the step computes of them outside the kernel — the sensor
   deception Γ, a (eq. 2.2) and the network's delivery (§4 DoS, §5);
-* ``observation``: the reference derivatives and the observation assembly;
+* ``observation``: the leader's signal (a table on the control grid) and the observation
+  assembly (one compiled pass in ``global`` mode);
 * ``reward``: the reward and divergence check (§10);
 * ``python``: the rest of ``step()`` (argument handling, bookkeeping, the result), measured
   as the whole step minus the parts.
@@ -27,6 +28,7 @@ import numpy as np
 
 import mas_envs
 from mas_envs.core import kernel
+from mas_envs.core.observation import assemble_global
 from mas_envs.core.reward import step_reward
 
 BATCH_SIZES = (64, 4096)
@@ -54,18 +56,27 @@ def profile(n_envs: int, reps: int, scenario: str = "paper-fault-attack", **over
     t = t0 + sc.control_dt
     ref = sc.reference.derivatives(t, core.m)
 
+    gamma, inj = core._deception(t)
+    obs = np.empty((n_envs, sc.n_agents, core.obs_dim), np.float32)
+    net = core.network
+
+    def observe():
+        if sc.graph.mode == "global":
+            assemble_global(core.x, t, net.leader, core.u_prev, gamma, inj, core._has_sensor,
+                            core._offsets, obs)  # fmt: skip
+        else:
+            core._observe(t, ref)
+
     parts = {
         "rk4": lambda: core._integrate(u, t0, live),
-        "faults+attacks": lambda: (core.measured(t), core.network.transmit(t, core.x, ref)),
-        "observation": lambda: (sc.reference.derivatives(t, core.m), core._observe(t, ref)),
+        "faults+attacks": lambda: (core._deception(t), net.transmit(t, core.x, ref)),
+        "observation": lambda: (core.reference(t, core.steps), observe()),
         "reward": lambda: step_reward(
             core._reward, core.x, ref[:, 0], u, core.u_prev, live, core.steps
         ),  # fmt: skip
     }
     out = {name: _per_call(fn, reps) for name, fn in parts.items()}
     total = _per_call(lambda: core.step(u), reps)  # 3·reps + 1 steps: still inside the episode
-    # the observation assembly includes the measured states and the delivery: count them once
-    out["observation"] = max(out["observation"] - out["faults+attacks"], 0.0)
     out["python"] = max(total - sum(out.values()), 0.0)
     return {"n_envs": n_envs, "step_s": total, "parts_s": out,
             "agent_steps_per_s": n_envs * sc.n_agents / total,

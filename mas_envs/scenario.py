@@ -93,15 +93,17 @@ class RewardConfig:
 class Scenario:
     """Everything a simulation needs; see docs/model.md for the meaning of each part.
 
-    Time: ``control_dt`` Δ (policy step), ``sim_dt`` h (integration step, must divide Δ),
-    ``duration`` T. Actuator limit ``u_max``; divergence threshold ``x_limit``.
+    Time: ``control_dt`` Δ (policy step), ``sim_dt`` h (integration step, must divide Δ;
+    default 2.5 ms, the largest step that keeps every §7 metric within 1e-4 of h = 1 ms and
+    one control step within 1e-8 of an adaptive reference integration: docs/accuracy.md), ``duration`` T. The paper's own setting is ``control_dt = sim_dt =
+    0.001``. Actuator limit ``u_max``; divergence threshold ``x_limit``.
     """
 
     name: str = "custom"
     description: str = ""
     n_agents: int = 4
     control_dt: float = 0.01
-    sim_dt: float = 0.001
+    sim_dt: float = 0.0025
     duration: float = 20.0
     integrator: str = "rk4"
     u_max: float = 50.0
@@ -145,7 +147,8 @@ class Scenario:
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
             raise ScenarioError(
                 f"sim_dt = {self.sim_dt} does not divide control_dt = {self.control_dt}; allowed: "
-                "control_dt = k·sim_dt for an integer k >= 1"
+                "control_dt = k·sim_dt for an integer k >= 1 (a control_dt below the default "
+                "sim_dt needs sim_dt set too, e.g. the paper's control_dt = sim_dt = 0.001)"
             )
         steps = self.duration / self.control_dt
         if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):

@@ -120,7 +120,7 @@ def test_one_step_matches_scipy_at_large_state_and_paper_setting():
     """Near the divergence threshold and with the paper's own Δ = h = 0.001."""
     for sc in (
         make_scenario("paper-fault-attack"),
-        make_scenario("paper-fault-attack", control_dt=0.001),
+        make_scenario("paper-fault-attack", control_dt=0.001, sim_dt=0.001),
     ):
         core = BatchedCore(sc, 3)
         states = np.array(

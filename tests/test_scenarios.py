@@ -51,8 +51,8 @@ def test_every_preset_builds_and_is_consistent(name):
     assert sc.name == name
     assert sc.description
     assert sc.n_agents == 4 and sc.order == 2
-    assert sc.control_dt == 0.01 and sc.sim_dt == 0.001 and sc.duration == 20.0
-    assert sc.substeps == 10 and sc.max_steps == 2000
+    assert sc.control_dt == 0.01 and sc.sim_dt == 0.0025 and sc.duration == 20.0
+    assert sc.substeps == 4 and sc.max_steps == 2000
     assert sc.agents == [f"follower_{i}" for i in range(1, 5)]
     # a core can be built from it (graph, faults, attacks compile)
     core = mas_envs.BatchedCore(sc, 2)
@@ -236,9 +236,14 @@ def test_sim_dt_must_divide_control_dt():
         make_scenario("paper-nominal", sim_dt=0.02)
     with pytest.raises(ScenarioError, match=r"control_dt = 0\.03 does not divide duration = 20"):
         make_scenario("paper-nominal", control_dt=0.03)
-    # the paper's own setting is allowed
-    sc = make_scenario("paper-nominal", control_dt=0.001)
+    # the paper's own setting is allowed (both steps set: the default sim_dt is 2.5 ms) ...
+    sc = make_scenario("paper-nominal", control_dt=0.001, sim_dt=0.001)
     assert sc.substeps == 1 and sc.max_steps == 20000
+    # ... and control_dt alone below the default sim_dt says what to set
+    with pytest.raises(
+        ScenarioError, match=r"sim_dt = 0\.0025 does not divide control_dt = 0\.001.*sim_dt set too"
+    ):
+        make_scenario("paper-nominal", control_dt=0.001)
 
 
 def test_gain_fault_value_must_be_positive():

@@ -26,13 +26,17 @@ from mas_envs.core.attacks import (
 )
 from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
 from mas_envs.core.network import Network
-from mas_envs.core.observation import observation_layout, observation_size
+from mas_envs.core.observation import (
+    OBS_CLIP,
+    assemble_global,
+    observation_layout,
+    observation_size,
+)
 from mas_envs.core.plant import compile_plant
 from mas_envs.core.reward import reward_params, step_reward
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
 
-_OBS_CLIP = 1e6  # observations stay finite even after divergence
 #: StepResult fields that a held step takes from each env's last step
 _HELD_FIELDS = ("obs", "terminated", "truncated", "diverged", "time", "state", "tracking_error",
                 "u_commanded", "u_applied", "signals", "gamma", "injection")  # fmt: skip
@@ -154,6 +158,10 @@ class BatchedCore:
         self.codes, self.params, self.dist = compile_plant(sc.plant, N)
         self.layout = observation_layout(N, m, sc.graph.mode)
         self.obs_dim = observation_size(self.layout)
+        names = ("time", "x_measured", "ref", "error_measured", "u_prev")
+        self._offsets = np.array([self.layout[k].start for k in names], np.int64)
+        # the leader's signal on the control grid t_k = k·Δ (the same values computed per step)
+        self._ref_grid = sc.reference.derivatives(np.arange(sc.max_steps + 1) * sc.control_dt, m)
         self.network = Network(E, self.a, self.b, m, sc.graph.mode, sc.attacks.dos)
         # per-env parts, computed once per distinct scenario (a sweep repeats each cell per seed)
         if env_scenarios is None:
@@ -285,7 +293,7 @@ class BatchedCore:
         self.x = x_new
         self.steps += live
         t = self.steps * sc.control_dt
-        ref = sc.reference.derivatives(t, self.m)
+        ref = self.reference(t, self.steps)
         e_true, r, new_div = step_reward(
             self._reward, x_new, ref[:, 0], u, self.u_prev, live, self.steps
         )
@@ -368,27 +376,45 @@ class BatchedCore:
         )
 
     # ------------------------------------------------------------------ observation
-    def reference(self, t: np.ndarray | None = None) -> np.ndarray:
-        """``(E, m+1)`` true leader signal (y_r, ẏ_r, …) at ``t`` (default: now)."""
-        return self.scenario.reference.derivatives(self.time if t is None else t, self.m)
+    def reference(self, t: np.ndarray | None = None, steps: np.ndarray | None = None) -> np.ndarray:
+        """``(E, m+1)`` true leader signal (y_r, ẏ_r, …) at ``t`` (default: now); with ``steps``
+        (``t = steps·Δ``) read from the precomputed control grid when inside the episode."""
+        if t is None:
+            t, steps = self.time, self.steps
+        if steps is not None and steps.max(initial=0) < len(self._ref_grid):
+            return self._ref_grid[steps]
+        return self.scenario.reference.derivatives(t, self.m)
+
+    def _deception(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Sensor deception (Γ, a) at ``t``, each ``(E, N, m)`` (eq. 2.2; one zero array for
+        both without a sensor attack)."""
+        if not self._has_sensor:
+            z = np.zeros_like(self.x)
+            return z, z
+        return sensor_signals(self.sensor, t, self.m)
 
     def measured(self, t: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Measured states x̄ = (1 + Γ)·x + a (eq. 2.2) and (Γ, a), each ``(E, N, m)``."""
-        x = self.x
-        if self.diverged.any():  # keep observations finite after divergence
-            x = np.clip(np.nan_to_num(x, nan=0.0), -_OBS_CLIP, _OBS_CLIP)
+        """Measured states x̄ = (1 + Γ)·x + a (eq. 2.2) and (Γ, a), each ``(E, N, m)``; the true
+        state is sanitised first (NaN -> 0, clipped to ±1e6), so a diverged env's observations
+        stay finite."""
+        x = np.clip(np.nan_to_num(self.x, nan=0.0), -OBS_CLIP, OBS_CLIP)
+        gamma, inj = self._deception(self.time if t is None else t)
         if not self._has_sensor:
-            z = np.zeros_like(x)
-            return x, z, z
-        gamma, inj = sensor_signals(self.sensor, self.time if t is None else t, self.m)
+            return x, gamma, inj
         return (1.0 + gamma) * x + inj, gamma, inj
 
     def _observe(self, t: np.ndarray, ref: np.ndarray, force: np.ndarray | None = None):
-        x_meas, gamma, inj = self.measured(t)
         net = self.network
+        obs = np.empty((self.n_envs, self.n_agents, self.obs_dim), np.float32)
+        if self.scenario.graph.mode == "global":  # one compiled pass (the common case)
+            net.transmit(t, None, ref, force)  # global mode transmits the leader's signal only
+            gamma, inj = self._deception(t)
+            assemble_global(self.x, t, net.leader, self.u_prev, gamma, inj, self._has_sensor,
+                            self._offsets, obs)  # fmt: skip
+            return obs, gamma, inj
+        x_meas, gamma, inj = self.measured(t)
         net.transmit(t, x_meas, ref, force)
         lay = self.layout
-        obs = np.empty((self.n_envs, self.n_agents, self.obs_dim), np.float32)
         obs[..., lay["time"]] = t[:, None, None]
         obs[..., lay["x_measured"]] = x_meas
         obs[..., lay["ref"]] = net.leader
@@ -400,7 +426,7 @@ class BatchedCore:
             obs[..., lay["neighbour_weights"]] = self.a
             obs[..., lay["leader_weight"]] = self.b[:, None]
             obs[..., lay["link_fresh"]] = net.fresh
-        np.clip(obs, -_OBS_CLIP, _OBS_CLIP, out=obs)
+        np.clip(obs, -OBS_CLIP, OBS_CLIP, out=obs)
         return obs, gamma, inj
 
     # ------------------------------------------------------------------ snapshot

@@ -8,7 +8,13 @@ neighbours. Never the true state, never the true fault or attack values.
 
 from __future__ import annotations
 
+import numba as nb
 import numpy as np
+
+from mas_envs.core.jit import JIT
+
+#: observations (and the measured states they carry) stay finite even after divergence
+OBS_CLIP = 1e6
 
 
 def observation_layout(n_agents: int, m: int, mode: str) -> dict[str, slice]:
@@ -45,3 +51,46 @@ def field(obs: np.ndarray, layout: dict[str, slice], name: str) -> np.ndarray:
     if name not in layout:
         raise KeyError(f"observation has no field {name!r}; fields: {', '.join(layout)}")
     return obs[..., layout[name]]
+
+
+@nb.njit(inline="always", **JIT)
+def bounded(v):
+    """``v`` clipped to ``±OBS_CLIP`` (NaN kept: the float32 clip of the numpy path)."""
+    if v > OBS_CLIP:
+        return OBS_CLIP
+    if v < -OBS_CLIP:
+        return -OBS_CLIP
+    return v
+
+
+@nb.njit(inline="always", **JIT)
+def sanitized(v):
+    """A true state as the sensor sees it: NaN -> 0, clipped to ``±OBS_CLIP`` (a diverged env's
+    observations stay finite)."""
+    return 0.0 if v != v else bounded(v)
+
+
+@nb.njit(**JIT)
+def assemble_global(x, t, leader, u_prev, gamma, inj, has_sensor, offsets, obs):
+    """The ``global``-mode observation in one pass (docs/model.md §5-6): measured states
+    ``x̄ = (1 + Γ)·x + a`` (eq. 2.2, ``x`` sanitised), the received ``leader`` signal
+    ``(E, N, m+1)``, the measured error ``x̄_1 - ŷ_r``, time and ``u_prev``; ``offsets`` the
+    layout's starts of (time, x_measured, ref, error_measured, u_prev)."""
+    n_env, n_agents, m = x.shape
+    o_t, o_x, o_ref, o_err, o_u = offsets[0], offsets[1], offsets[2], offsets[3], offsets[4]
+    for e in range(n_env):
+        te = bounded(t[e])
+        for i in range(n_agents):
+            obs[e, i, o_t] = te
+            x1 = 0.0
+            for k in range(m):
+                v = sanitized(x[e, i, k])
+                if has_sensor:
+                    v = (1.0 + gamma[e, i, k]) * v + inj[e, i, k]
+                if k == 0:
+                    x1 = v
+                obs[e, i, o_x + k] = bounded(v)
+            for k in range(m + 1):
+                obs[e, i, o_ref + k] = bounded(leader[e, i, k])
+            obs[e, i, o_err] = bounded(x1 - leader[e, i, 0])
+            obs[e, i, o_u] = bounded(u_prev[e, i])

@@ -25,7 +25,7 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     leader ``y_r(t)`` (paper: ``0.5 cos(0.5 t)``) while their actuators suffer gain and bias
     faults (``u^applied = ρ(x,t)·(d·u + Ω) + ζ(t)``) and an attacker deceives sensors,
     tampers with the control channel or jams links (DoS). One control step is ``control_dt``
-    (default 0.01 s) integrated with ``control_dt/sim_dt`` RK4 substeps (default 10).
+    (default 0.01 s) integrated with ``control_dt/sim_dt`` RK4 substeps (default 4).
 
     ## Agents
     ``follower_1 … follower_N`` (``possible_agents``), all acting simultaneously.
