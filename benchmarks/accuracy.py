@@ -216,8 +216,12 @@ def main(argv=None) -> int:
     p.add_argument("--metrics", action="store_true", help="the §7-metric study (see above)")
     p.add_argument("--seeds", type=int, default=5, help="random initial states (--metrics)")
     p.add_argument("--policy", action="append", default=[], help="learned run dir (--metrics)")
+    p.add_argument("--one-step-only", action="store_true", help="only the one-step table")
     args = p.parse_args(argv)
     steps = [float(h) for h in args.steps.split(",")]
+    if args.one_step_only:
+        one_step_study(steps, args.presets.split(","))
+        return 0
     if args.metrics:
         return main_metrics(args, steps)
     rows = []
@@ -247,18 +251,56 @@ def main(argv=None) -> int:
     return 0
 
 
+#: the one-step rule: one control step within ONE_STEP_TOLERANCE of solve_ivp on the domain below
+ONE_STEP_TOLERANCE = 1e-8
+
+
+def _one_step(cls, sc, x, u, k) -> np.ndarray:
+    """States after one control step of ``cls(sc, E)`` started at ``x`` at steps ``k``."""
+    core = cls(sc, len(x))
+    core.reset(seeds=list(range(len(x))))
+    core.x, core.steps[:] = x.copy(), k
+    return core.step(u).state
+
+
+def one_step_study(steps, presets, n_cases: int = 24, seed: int = 0, log=print) -> list[dict]:
+    """Largest |x_h - x_ref| after ONE control step, per preset and h, from random states
+    |x| <= 1.5 and commands |u| <= u_max at random control instants (tests/test_accuracy.py's
+    cases), plus the near-divergence states |x| <= 5 of that file at full command."""
+    rng = np.random.default_rng(seed)
+    large = np.array([[[3.0, -2.0], [-4.0, 5.0], [2.5, 2.5], [-0.1, 0.0]]])
+    rows = []
+    for preset in presets:
+        sc = mas_envs.make_scenario(preset, random_init=True)
+        n, m = sc.n_agents, sc.order
+        x = rng.uniform(-1.5, 1.5, (n_cases, n, m))
+        x[0, : min(n, 4), : min(m, 2)] = large[0, :n, :m]
+        u = rng.uniform(-sc.u_max, sc.u_max, (n_cases, n))
+        u[0] = np.resize([sc.u_max, -sc.u_max, 0.4 * sc.u_max, 0.0], n)
+        k = rng.integers(0, sc.max_steps, n_cases)
+        ref = _one_step(ScipyCore, sc, x, u, k)
+        for h in steps:
+            err = float(np.max(np.abs(_one_step(BatchedCore, sc.replace(sim_dt=h), x, u, k) - ref)))
+            rows.append({"preset": preset, "h": h, "max_error": err, "cases": n_cases})
+            log(f"{preset:<22} h = {h * 1e3:5.2f} ms  one step: max |x - x_ref| = {err:.1e}")
+    return rows
+
+
 def main_metrics(args, steps) -> int:
     t_start = time.perf_counter()
     policies = {Path(p).name: p for p in args.policy}
+    one = one_step_study(steps, args.presets.split(","))
     rows = metrics_study(steps, args.presets.split(","), policies, args.seeds)
-    ok = [h for h in steps if all(r["worst"] <= RULE for r in rows if r["h"] == h)]
+    ok = [h for h in steps if all(r["worst"] <= RULE for r in rows if r["h"] == h)
+          and all(r["max_error"] <= ONE_STEP_TOLERANCE for r in one if r["h"] == h)]  # fmt: skip
     best = max(ok) if ok else None
     loose = [r for r in rows if r["h"] == FLOOR_H and r["determined_seeds"] < r["seeds"]]
     for r in loose:
         print(f"  {r['preset']} / {r['policy']}: {r['seeds'] - r['determined_seeds']} seed(s) "
               f"not determined (diverged or h = 0.5 ms moves a metric by {r['floor']:.1e})")  # fmt: skip
-    print(f"\nlargest h keeping every metric within {RULE:g} of h = 1 ms: {best}")
-    for h in steps:
+    print(f"\nlargest h keeping every metric within {RULE:g} of h = 1 ms and one step within "
+          f"{ONE_STEP_TOLERANCE:g} of solve_ivp: {best}")  # fmt: skip
+    for h in [h for h in steps if any(r["h"] == h for r in rows)]:
         w = max((r for r in rows if r["h"] == h), key=lambda r: r["worst"])
         wa = max((r for r in rows if r["h"] == h), key=lambda r: max(r["changes_all"].values()))
         print(f"  h = {h * 1e3:5.2f} ms: worst {w['worst']:.2e} ({w['preset']}, {w['policy']}); "
@@ -269,7 +311,8 @@ def main_metrics(args, steps) -> int:
         with open(args.json, "w") as f:
             json.dump({"benchmark": "accuracy-metrics", "rule": RULE, "floor": METRIC_FLOOR,
                        "seeds": args.seeds, "random_init": True, "policies": list(policies),
-                       "floor_h": FLOOR_H,
+                       "floor_h": FLOOR_H, "one_step_tolerance": ONE_STEP_TOLERANCE,
+                       "one_step": one,
                        "rows": rows, "largest_h_within_rule": best}, f, indent=2)  # fmt: skip
     return 0
 

@@ -6,7 +6,7 @@ Measured (wall seconds, compiled kernels already cached / warmed up):
    control steps): ``rollout(name, make_scenario("paper-fault-attack", control_dt=0.001, sim_dt=0.001),
    [0], record_estimates=False)``. Target < 3 s for adaptive-fuzzy.
 2. ``batch``: 1024 seeds batched at the default 0.01 s (2000 steps):
-   ``rollout(name, "paper-fault-attack", 1024, record_estimates=False)``. Target < 15 s.
+   ``rollout(name, "paper-fault-attack", 1024, record_estimates=False)``. Target <= 3 s.
 
 Each is also run with the ``zero`` controller, whose time is the env-only share (the env
 core plus the rollout loop; a controller can only add to it); ``controller`` = total − env.
@@ -35,7 +35,7 @@ import tempfile
 import time
 
 TARGET_PAPER_S = 1.0
-TARGET_BATCH_S = 5.0
+TARGET_BATCH_S = 3.0  # issue 16: 1024 seeds x 20 s of adaptive-fuzzy
 
 
 def _rollout_seconds(policy: str, scenario, seeds) -> float:

@@ -7,8 +7,9 @@ Measured:
 * ``parallel_env``: the PettingZoo ParallelEnv on ``paper-fault-attack`` stepped with
   pre-generated action dicts (reset when the episode ends, reset time included);
 * ``batched``: :class:`mas_envs.BatchedCore` at E in {1, 64, 1024, 4096} envs at the default
-  accuracy (RK4, 10 substeps per control step), pre-generated ``u`` arrays, done envs reset
-  with a masked reset (included in the time);
+  settings (RK4, h = 2.5 ms: 4 substeps per control step, docs/accuracy.md), pre-generated
+  ``u`` arrays, done envs reset with a masked reset (included in the time); E = 4096 also at
+  the paper's h = 1 ms (10 substeps, the previous default), side by side;
 * ``mpe2``: ``mpe2.simple_spread_v4.parallel_env(N=3, continuous_actions=True)`` with
   pre-generated sampled actions, the same loop as ``parallel_env`` (skipped when mpe2 does
   not import).
@@ -17,8 +18,8 @@ Measured:
   torch threads, random actions (``pip install -e ".[bench]"``; skipped with a message when
   vmas does not import).
 
-Targets: ParallelEnv >= 10x mpe2, batched >= 5e6 agent-steps/s at E = 4096 and >= 1e6 at
-E = 64.
+Targets: ParallelEnv >= 10x mpe2, batched at E = 4096 >= 2x VMAS simple_spread (2 torch
+threads, same run) and >= 1e6 agent-steps/s at E = 64.
 
 Usage: ``python benchmarks/env_throughput.py [--quick] [--json PATH]``.
 """
@@ -35,7 +36,7 @@ import numpy as np
 
 BATCH_SIZES = (1, 64, 1024, 4096)
 TARGET_PARALLEL_VS_MPE2 = 10.0
-TARGET_BATCHED_4096 = 5e6
+TARGET_BATCHED_VS_VMAS = 2.0
 TARGET_BATCHED_64 = 1e6
 
 
@@ -107,11 +108,12 @@ def bench_vmas(n_envs: int, threads: int, min_seconds: float) -> float | None:
         torch.set_num_threads(old)
 
 
-def bench_batched(n_envs: int, min_seconds: float, scenario: str = "paper-fault-attack"):
+def bench_batched(n_envs: int, min_seconds: float, scenario: str = "paper-fault-attack",
+                  **overrides):  # fmt: skip
     """Returns (agent-steps/s, steps, resets)."""
     import mas_envs
 
-    sc = mas_envs.make_scenario(scenario)
+    sc = mas_envs.make_scenario(scenario, **overrides)
     core = mas_envs.BatchedCore(sc, n_envs)
     core.reset(seeds=0)
     rng = np.random.default_rng(n_envs)
@@ -156,6 +158,7 @@ def main(argv: list[str] | None = None) -> dict:
         rate, n, resets = bench_batched(e, seconds)
         batched[str(e)] = rate
         detail[e] = (n, resets)
+    old_h = bench_batched(4096, seconds, sim_dt=0.001)[0]
 
     vmas_rates = {t: bench_vmas(4096, t, seconds) for t in (1, 2)}
     if vmas_rates[1] is None:
@@ -166,6 +169,7 @@ def main(argv: list[str] | None = None) -> dict:
     for e in BATCH_SIZES:
         n, resets = detail[e]
         rows.append((f"BatchedCore E={e} ({n} steps, {resets} env resets)", batched[str(e)], ""))
+    rows.append(("BatchedCore E=4096 at h = 1 ms (the previous default)", old_h, ""))
     for t, rate in vmas_rates.items():
         if rate is not None:
             rows.append((f"VMAS simple_spread E=4096, {t} torch thread(s)", rate, ""))
@@ -192,16 +196,19 @@ def main(argv: list[str] | None = None) -> dict:
     else:
         print("  ParallelEnv >= 10x mpe2: mpe2 not importable -> not measured")
     b = batched["4096"]
-    ok = b >= TARGET_BATCHED_4096
-    print(
-        f"  batched >= {TARGET_BATCHED_4096:.0e} at E=4096: {b:.3e}  "
-        f"-> {'MET' if ok else 'NOT MET'}"
-    )
+    if vmas_rates[2] is not None:
+        ratio = b / vmas_rates[2]
+        ok = ratio >= TARGET_BATCHED_VS_VMAS
+        print(f"  batched at E=4096 >= {TARGET_BATCHED_VS_VMAS:g}x VMAS simple_spread (2 threads): "
+              f"{ratio:.2f}x  -> {'MET' if ok else 'NOT MET'}")  # fmt: skip
+    else:
+        print("  batched at E=4096 >= 2x VMAS: vmas not importable -> not measured")
 
     b64 = batched["64"]
     print(f"  batched >= {TARGET_BATCHED_64:.0e} at E=64: {b64:.3e}  "
           f"-> {'MET' if b64 >= TARGET_BATCHED_64 else 'NOT MET'}")  # fmt: skip
-    result = {"parallel_env": par, "batched": batched, "mpe2": mpe,
+    result = {"parallel_env": par, "batched": batched, "mpe2": mpe, "batched_4096_h1ms": old_h,
+              "sim_dt": mas_envs.make_scenario("paper-fault-attack").sim_dt,
               "vmas_simple_spread_4096": {str(t): r for t, r in vmas_rates.items()}}  # fmt: skip
     if args.json:
         with open(args.json, "w") as fh:

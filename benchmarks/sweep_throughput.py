@@ -4,7 +4,7 @@ The measured sweep (defaults): docs/robustness.md's first map,
 ``examples/scenarios/robust-loss-deception.yaml`` with random initial states, a 24 × 24 grid
 (loss of effectiveness ``faults.gain[0].value`` 0.05…1 × sensor deception amplitude 0…0.5), 10
 seeds per cell and 5 controllers — 28,800 episodes of 20 s (2000 control steps each). Targets on
-this 2-core machine: local ≤ 5 minutes; Ray on the same machine (a local Ray with 2 CPUs, one
+this 2-core machine: local ≤ 90 s; Ray on the same machine (a local Ray with 2 CPUs, one
 chunk per task) at most 15 % slower than local. The two backends' ``sweep.csv`` are compared
 byte for byte.
 
@@ -27,7 +27,7 @@ import shutil
 import tempfile
 import time
 
-TARGET_LOCAL_S = 300.0
+TARGET_LOCAL_S = 90.0  # issue 16
 TARGET_RAY_SLOWDOWN = 1.15
 CONTROLLERS = "adaptive-fuzzy,adaptive-fuzzy-nussbaum,smc-paper,conventional,pd"
 

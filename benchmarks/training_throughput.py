@@ -18,12 +18,12 @@ the same number of slots (one slot = one follower acting under the shared policy
   --algo ppo`` builds it (``training.train.make_vec_env`` → VecMonitor → VecNormalize,
   ``build_model``): 32 envs × 4 followers, one decision per 10 control steps, the project's
   PPO hyper-parameters. Its fps are *decisions* per second (target >= 5,000) and its env share
-  counts the 10 control steps of every decision (target <= 10 %).
+  counts the 10 control steps of every decision (target <= 15 %).
 
 Measured per variant: the wall time of ``model.learn(timesteps)`` -> fps (env steps of one
 slot per second, SB3's ``num_timesteps`` convention); the time spent inside the VecEnv
 (``reset`` + ``step_async`` + ``step_wait``, by a timing ``VecEnvWrapper`` directly around the
-env) and its share of the learn time (target <= 10 % on the native VecEnv); the split of the
+env) and its share of the learn time (target <= 15 % on the native VecEnv); the split of the
 learn time into rollout collection and gradient updates, and the collection-only fps
 (timesteps / collection time: env + policy inference, without the gradient updates, which are
 the same work in both variants). Ratios use each variant's fastest repeat; the env share is
@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-TARGET_ENV_SHARE = 0.10
+TARGET_ENV_SHARE = 0.15  # issue 16
 
 
 def _timing_wrapper(venv):

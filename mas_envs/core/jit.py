@@ -7,7 +7,9 @@ the parallel build only when the batch is large enough to pay for the threads.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 JIT = dict(cache=True, nogil=True, error_model="numpy")
 
@@ -23,3 +25,17 @@ def dispatch(serial: Callable, parallel: Callable, n_envs: int) -> Callable:
     import mas_envs.core.jit as self
 
     return parallel if n_envs >= self.PARALLEL_MIN_ENVS else serial
+
+
+@contextmanager
+def compile_notice(log: Callable[[str], None] = print, after: float = 1.0) -> Iterator[None]:
+    """Around a first call of the kernels: says "compiling kernels (first run only)…" once
+    the block has taken ``after`` seconds (a warm start loads them from the on-disk cache
+    well within that, so only a cold start prints it)."""
+    timer = threading.Timer(after, log, args=("compiling kernels (first run only)…",))
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()

@@ -122,6 +122,12 @@ def compare(
         "decision_interval": rates,  # control steps per decision, per policy
         "scenarios": {},
     }
+    # ---- compile (first run) before the progress bar starts, so its rate and ETA are real
+    if progress:
+        from mas_envs.core.jit import compile_notice
+
+        with compile_notice(log):
+            _warm_up(jobs, built, learned, seeds, rates)
     # ---- run, into a temporary directory that replaces `out` only when complete
     done: list[tuple[str, str]] = []
     try:
@@ -183,6 +189,24 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
 
         results["figures"] = [str(p.relative_to(out)) for p in paper_figures(runs, out / "figures")]
         _write_json(out / "results.json", results)
+
+
+def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
+    """One decision and one step of every analytic job at its batch size: compiles (or loads
+    from the cache) every kernel the runs will call."""
+    from mas_envs import BatchedCore
+    from mas_envs.evaluation.rollout import start_episodes
+
+    for scen, pol in jobs:
+        if pol in learned:
+            continue
+        core = BatchedCore(built[scen], seeds)
+        try:
+            ctl, _, obs = start_episodes(pol, core, list(range(seeds)), rates[pol])
+        except ValueError:  # skipped in the run too (e.g. smc-paper on a graph-mode scenario)
+            continue
+        a = np.asarray(ctl.act_batch(obs), dtype=np.float32).astype(float)
+        core.step(a.reshape(core.n_envs, core.n_agents) * core.scenario.u_max)
 
 
 def _load_policies(paths: Sequence[str | Path]) -> dict[str, Any]:
