@@ -159,6 +159,10 @@ def main(argv: list[str] | None = None) -> dict:
         batched[str(e)] = rate
         detail[e] = (n, resets)
     old_h = bench_batched(4096, seconds, sim_dt=0.001)[0]
+    n_threads = numba.get_num_threads()
+    numba.set_num_threads(1)  # side by side with VMAS's 1 torch thread
+    one_thread = bench_batched(4096, seconds)[0]
+    numba.set_num_threads(n_threads)
 
     vmas_rates = {t: bench_vmas(4096, t, seconds) for t in (1, 2)}
     if vmas_rates[1] is None:
@@ -170,6 +174,7 @@ def main(argv: list[str] | None = None) -> dict:
         n, resets = detail[e]
         rows.append((f"BatchedCore E={e} ({n} steps, {resets} env resets)", batched[str(e)], ""))
     rows.append(("BatchedCore E=4096 at h = 1 ms (the previous default)", old_h, ""))
+    rows.append(("BatchedCore E=4096, 1 numba thread", one_thread, ""))
     for t, rate in vmas_rates.items():
         if rate is not None:
             rows.append((f"VMAS simple_spread E=4096, {t} torch thread(s)", rate, ""))
@@ -195,12 +200,12 @@ def main(argv: list[str] | None = None) -> dict:
         )
     else:
         print("  ParallelEnv >= 10x mpe2: mpe2 not importable -> not measured")
-    b = batched["4096"]
-    if vmas_rates[2] is not None:
-        ratio = b / vmas_rates[2]
+    b = max(batched["4096"], one_thread)
+    if vmas_rates[1] is not None:
+        ratio = b / max(vmas_rates.values())  # the best of each, on this machine in this run
         ok = ratio >= TARGET_BATCHED_VS_VMAS
-        print(f"  batched at E=4096 >= {TARGET_BATCHED_VS_VMAS:g}x VMAS simple_spread (2 threads): "
-              f"{ratio:.2f}x  -> {'MET' if ok else 'NOT MET'}")  # fmt: skip
+        print(f"  batched at E=4096 >= {TARGET_BATCHED_VS_VMAS:g}x VMAS simple_spread (best of "
+              f"1/2 threads each): {ratio:.2f}x  -> {'MET' if ok else 'NOT MET'}")  # fmt: skip
     else:
         print("  batched at E=4096 >= 2x VMAS: vmas not importable -> not measured")
 
@@ -208,6 +213,7 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"  batched >= {TARGET_BATCHED_64:.0e} at E=64: {b64:.3e}  "
           f"-> {'MET' if b64 >= TARGET_BATCHED_64 else 'NOT MET'}")  # fmt: skip
     result = {"parallel_env": par, "batched": batched, "mpe2": mpe, "batched_4096_h1ms": old_h,
+              "batched_4096_1_thread": one_thread,
               "sim_dt": mas_envs.make_scenario("paper-fault-attack").sim_dt,
               "vmas_simple_spread_4096": {str(t): r for t, r in vmas_rates.items()}}  # fmt: skip
     if args.json:

@@ -199,7 +199,6 @@ class BatchedCore:
         self._sig = np.zeros((E, N, 5))
         self._kparams: kernel.KernelParams | None = None  # rebuilt after rows change
         self._reward = reward_params(sc)
-        kernel.warm_up()
 
     @classmethod
     def from_scenarios(cls, scenarios: Sequence[Scenario]) -> BatchedCore:

@@ -22,9 +22,7 @@ PARALLEL_MIN_ENVS = 512
 def dispatch(serial: Callable, parallel: Callable, n_envs: int) -> Callable:
     """``parallel`` for a batch of at least :data:`PARALLEL_MIN_ENVS` envs, else ``serial``
     (read at call time, so a test or benchmark can move the threshold)."""
-    import mas_envs.core.jit as self
-
-    return parallel if n_envs >= self.PARALLEL_MIN_ENVS else serial
+    return parallel if n_envs >= PARALLEL_MIN_ENVS else serial  # the module global, now
 
 
 @contextmanager

@@ -87,6 +87,8 @@ from mas_envs.core.terms import (
 )  # fmt: skip
 from mas_envs.core.windowed import in_window_jit as in_window
 
+#: for functions built in a factory (closures): compiled into their cached callers
+_NOCACHE = {k: v for k, v in JIT.items() if k != "cache"}
 #: envs per block (scratch arrays of a block stay in L1/L2)
 BLOCK = 256
 _C = (0.0, 0.5, 0.5, 1.0)  # RK4 stage times (fraction of h)
@@ -243,7 +245,7 @@ def _make_deriv(sin, cos):
                 inside = in_window(ij[i, q, J_ONSET, ee], ij[i, q, J_END, ee], tw[e])
                 sc[3, e] += w if inside else 0.0
 
-    @nb.njit(inline="always", **JIT)
+    @nb.njit(**_NOCACHE)  # called, not inlined: compiled once, not at every call site
     def deriv(p, i, xs, tc, tw, e0, n, u, kk, sc):
         """``kk[k, :n]`` = ẋ_ik for the block (eq. 2.1 with the actuator path of eq.
         2.3-2.4); ``sc`` ``(5, n)`` scratch receives (ρ, ζ, d, Ω) and the plant terms."""
@@ -360,7 +362,7 @@ def _trig(a, exact, cos):
     return sin_checked(a) if exact else fsin(a)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT)  # called, not inlined: one copy for both integrators' call sites
 def _rhs_one(p, gain, bias, chgain, inj, e, i, x, out, u, t, tw, exact, sig):
     """ẋ of follower i of env e (AoS rows, one env at a time): the same term functions, in the
     same order, as the block kernel's, so both give the same bits."""
