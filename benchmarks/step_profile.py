@@ -15,7 +15,8 @@ kernel's fast range); each part of a step is timed on its own, with the inputs a
 * ``python``: the rest of ``step()`` (argument handling, bookkeeping, the result), measured
   as the whole step minus the parts.
 
-Usage: ``python benchmarks/step_profile.py [--json PATH] [--reps N]``.
+Usage: ``python benchmarks/step_profile.py [--json PATH] [--reps N] [--sim-dt H]`` (on a shared
+machine with ``NUMBA_NUM_THREADS=1``: a busy second core makes the threaded kernel's time swing).
 """
 
 from __future__ import annotations
@@ -36,13 +37,10 @@ BATCH_SIZES = (64, 4096)
 
 def _per_call(fn, reps: int) -> float:
     fn()
-    best = np.inf
-    for _ in range(3):  # best of 3 blocks: least disturbed by the other process on the machine
-        t0 = time.perf_counter()
-        for _ in range(reps):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / reps)
-    return best
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        fn()
+    return (time.perf_counter() - t0) / reps
 
 
 def profile(n_envs: int, reps: int, scenario: str = "paper-fault-attack", **overrides) -> dict:
@@ -75,8 +73,15 @@ def profile(n_envs: int, reps: int, scenario: str = "paper-fault-attack", **over
             core._reward, core.x, ref[:, 0], u, core.u_prev, live, core.steps
         ),  # fmt: skip
     }
-    out = {name: _per_call(fn, reps) for name, fn in parts.items()}
-    total = _per_call(lambda: core.step(u), reps)  # 3·reps + 1 steps: still inside the episode
+    # rounds over every part in turn, the best of each: a busy moment of the machine then
+    # slows one round of every part, not all rounds of one part
+    parts["step"] = lambda: core.step(u)  # 5·reps steps in all: still inside the episode
+    best = dict.fromkeys(parts, np.inf)
+    for _ in range(5):
+        for name, fn in parts.items():
+            best[name] = min(best[name], _per_call(fn, reps))
+    total = best.pop("step")
+    out = best
     out["python"] = max(total - sum(out.values()), 0.0)
     return {"n_envs": n_envs, "step_s": total, "parts_s": out,
             "agent_steps_per_s": n_envs * sc.n_agents / total,
@@ -93,7 +98,7 @@ def main(argv=None) -> int:
     rows = []
     for n in BATCH_SIZES:
         over = {} if args.sim_dt is None else {"sim_dt": args.sim_dt}
-        r = profile(n, args.reps or (300 if n <= 64 else 60), **over)
+        r = profile(n, args.reps or (200 if n <= 64 else 40), **over)
         rows.append(r)
         tot = r["step_s"]
         split = "  ".join(
