@@ -48,6 +48,18 @@ SMC_SIGMA, SMC_LO, SMC_HI = range(9, 12)
 SMC_N_PRM = 12
 
 
+def params(n_prm: int, values: dict[int, float]) -> np.ndarray:
+    """The float parameter array of a law, filled by index name (``{AF_C: g.c, ...}``); every
+    slot must be given once."""
+    out = np.full(n_prm, np.nan)
+    for idx, value in values.items():
+        out[idx] = value
+    missing = [k for k in range(n_prm) if k not in values]
+    if missing or len(values) != n_prm:
+        raise ValueError(f"parameter slots {missing} not filled ({len(values)} of {n_prm} given)")
+    return out
+
+
 def _columns(names) -> dict[str, int | slice]:
     out, start = {}, 0
     for name, size in names:

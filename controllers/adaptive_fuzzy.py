@@ -118,13 +118,16 @@ class AdaptiveFuzzyController(StateRowPolicy):
         estimate_rho = g.compensate_faults and self._nussbaum is None
         b0 = self.bases[0]  # every grid basis shares the per-input sets, width and clip range
         self._centres = np.array(b0.centres, dtype=np.float64)
-        self._prm = np.array(
-            [g.c, g.c_f, g.p, g.tau, self._alpha_gain, g.gamma_H, g.gamma_rho, g.gamma_zeta,
-             g.sigma_H, g.sigma_rho, g.sigma_zeta, g.gamma_kappa, g.rho_min, g.rho_max,
-             scenario.control_dt, scenario.u_max, self._kappa_bound, b0._basis_sigma, *b0._clip],
-            dtype=np.float64,
-        )  # fmt: skip
-        assert self._prm.shape == (_k.AF_N_PRM,)
+        lo, hi = b0._clip
+        self._prm = _k.params(_k.AF_N_PRM, {
+            _k.AF_C: g.c, _k.AF_CF: g.c_f, _k.AF_P: g.p, _k.AF_TAU: g.tau,
+            _k.AF_AGAIN: self._alpha_gain, _k.AF_GH: g.gamma_H, _k.AF_GRHO: g.gamma_rho,
+            _k.AF_GZETA: g.gamma_zeta, _k.AF_SH: g.sigma_H, _k.AF_SRHO: g.sigma_rho,
+            _k.AF_SZETA: g.sigma_zeta, _k.AF_GKAPPA: g.gamma_kappa, _k.AF_RMIN: g.rho_min,
+            _k.AF_RMAX: g.rho_max, _k.AF_DT: scenario.control_dt, _k.AF_UMAX: scenario.u_max,
+            _k.AF_KBOUND: self._kappa_bound, _k.AF_SIGMA: b0._basis_sigma, _k.AF_LO: lo,
+            _k.AF_HI: hi,
+        })  # fmt: skip
         flags = (
             _k.AF_GRAPH * self.graph_mode
             + _k.AF_COMPENSATE * bool(g.compensate_faults)

@@ -62,12 +62,13 @@ class SMCPaperController(StateRowPolicy):
         self.basis = FuzzyBasis(g.centres, g.mf_sigma, n_inputs=2, layout="diagonal")
         b = self.basis  # the diagonal basis is the 1-D basis at mean(x̄), width σ/√2
         self._centres = np.array(b.centres, dtype=np.float64)
-        self._prm = np.array(
-            [g.lam, g.k, g.gamma_rho, g.gamma_zeta, g.gamma_H, g.rho_min, g.rho_max,
-             scenario.control_dt, scenario.u_max, b._basis_sigma, *b._clip],
-            dtype=np.float64,
-        )  # fmt: skip
-        assert self._prm.shape == (_k.SMC_N_PRM,)
+        lo, hi = b._clip
+        self._prm = _k.params(_k.SMC_N_PRM, {
+            _k.SMC_LAM: g.lam, _k.SMC_K: g.k, _k.SMC_GRHO: g.gamma_rho,
+            _k.SMC_GZETA: g.gamma_zeta, _k.SMC_GH: g.gamma_H, _k.SMC_RMIN: g.rho_min,
+            _k.SMC_RMAX: g.rho_max, _k.SMC_DT: scenario.control_dt, _k.SMC_UMAX: scenario.u_max,
+            _k.SMC_SIGMA: b._basis_sigma, _k.SMC_LO: lo, _k.SMC_HI: hi,
+        })  # fmt: skip
         self._cols = _k.smc_columns(b.n_rules)
         self._iprm = np.array([layout["x_measured"].start, layout["ref"].start], dtype=np.int64)
         super().__init__(layout, scenario, n_envs)
