@@ -334,6 +334,38 @@ def test_u_max_override_scales_actions():
     assert infos[AGENTS[0]]["u_commanded"] == pytest.approx(5.0)
 
 
+def test_action_limit_bounds_the_action_space_and_the_command_on_every_view():
+    """``action_limit=s``: Box(-s, s) on every view, u = a·u_max inside, clipped to ±s·u_max
+    outside; the default (1) is the full actuator range (docs/model.md §2)."""
+    from mas_envs.envs.vec_env import MultiAgentVecEnv
+
+    lim = 0.4
+    par = parallel_env("paper-nominal", action_limit=lim)
+    gym_env = gymnasium.make(mas_envs.GYM_ID, scenario="paper-nominal", action_limit=lim)
+    vec = MultiAgentVecEnv("paper-nominal", n_envs=1, action_limit=lim)
+    spaces_ = [par.action_space(AGENTS[0]), gym_env.action_space, vec.action_space]
+    for space in spaces_:
+        assert np.allclose(space.low, -lim) and np.allclose(space.high, lim)
+    values = np.array([0.3, 0.9, -3.0, -0.2])
+    expected = [15.0, 20.0, -20.0, -10.0]  # 0.3·50 inside; 0.9 and -3 clipped to ±0.4·50
+    par.reset(seed=0)
+    _, _, _, _, infos = par.step({a: np.array([v], np.float32) for a, v in zip(AGENTS, values)})
+    assert [infos[a]["u_commanded"] for a in AGENTS] == pytest.approx(expected, rel=1e-6)
+    gym_env.reset(seed=0)
+    _, _, _, _, info = gym_env.step(values.astype(np.float32))
+    assert info["u_commanded"] == pytest.approx(expected, rel=1e-6)
+    vec.reset()
+    vec.step(values.astype(np.float32)[:, None])
+    assert vec.core.u_prev.reshape(-1) * 50.0 == pytest.approx(expected, rel=1e-6)
+    # the default is the whole range, and a bad limit is refused before anything is built
+    assert parallel_env("paper-nominal").action_space(AGENTS[0]).high[0] == 1.0
+    for bad in (0.0, -0.5, 1.5, float("nan"), "0.4", True):
+        with pytest.raises(ValueError, match="action_limit"):
+            parallel_env("paper-nominal", action_limit=bad)
+        with pytest.raises(ValueError, match="action_limit"):
+            MultiAgentVecEnv("paper-nominal", n_envs=1, action_limit=bad)
+
+
 # --------------------------------------------------------------------------- episode end
 def test_truncation_at_duration_removes_all_agents():
     env = parallel_env("paper-fault-attack", control_dt=0.1)

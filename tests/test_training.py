@@ -346,7 +346,7 @@ def test_same_seed_gives_identical_runs(tmp_path):
     from training.train import build_model, make_vec_env, train
 
     cfg = short_config(eval_freq=512)  # one evaluation, at the end
-    dirs = [train(cfg, tmp_path / f"r{k}", progress_bar=False) for k in range(2)]
+    dirs = [train(cfg, tmp_path / f"r{k}", progress_bar=False).out for k in range(2)]
     evals = [
         [json.loads(line) for line in (d / "eval.jsonl").read_text().splitlines()] for d in dirs
     ]

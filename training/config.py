@@ -11,6 +11,7 @@ from typing import Any
 
 from mas_envs.config._data import (
     ScenarioError,
+    check_action_limit,
     check_choice,
     check_decision_interval,
     check_range,
@@ -39,11 +40,11 @@ ALGOS = _LazyAlgos()
 #: per-algorithm defaults of the fields left as ``None`` (measured: docs/experiments.md)
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {"timesteps": 2_000_000, "n_envs": 32, "batch_size": 2048, "normalize_reward": False,
-            "learning_starts": 0, "eval_freq": 200_000},
+            "learning_starts": 0, "eval_freq": 200_000, "action_limit": 1.0},
     "sac": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 0, "eval_freq": 25_000},
+            "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
     "td3": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 5_000, "eval_freq": 25_000},
+            "learning_starts": 5_000, "eval_freq": 25_000, "action_limit": 0.4},
 }  # fmt: skip
 
 
@@ -70,6 +71,9 @@ class TrainConfig:
         frame_stack: number of recent decisions' observations the policy sees (each holds the
             previous action), 1 = the current one only; > 1 gives the policy a memory, e.g.
             to identify an unknown or switching control direction.
+        action_limit: the action space is ``Box(-s, s)`` with ``s = action_limit`` (commands
+            ``|u| <= s·u_max``; docs/model.md §2). SAC and TD3 squash into it, so it sets the
+            range their exploration and critic cover (default per algorithm, below).
         net_arch: hidden layer sizes of policy and value networks.
         log_std_init: initial log std of the Gaussian policy (PPO, SAC); -2 gives σ ≈ 0.14 in
             normalised units, i.e. about 7 in u (u_max = 50): exploration that does not
@@ -87,7 +91,7 @@ class TrainConfig:
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,
         to ``DIR/eval.jsonl`` (learning curves).
     Fields left ``None`` (timesteps, n_envs, batch_size, normalize_reward, learning_starts,
-    eval_freq) take the algorithm's defaults, :data:`ALGO_DEFAULTS`.
+    eval_freq, action_limit) take the algorithm's defaults, :data:`ALGO_DEFAULTS`.
     Checkpoints: every ``checkpoint_freq`` steps to ``DIR/checkpoints``.
     time_budget_s: stop training (and save) after this much wall time, whatever ``timesteps``
         says — for experiments with a CPU-time budget.
@@ -103,6 +107,7 @@ class TrainConfig:
     residual_scale: float = 0.2
     decision_interval: int = 10
     frame_stack: int = 1
+    action_limit: float | None = None
     net_arch: tuple[int, ...] = (64, 64)
     log_std_init: float = -2.0
     normalize_obs: bool = True
@@ -137,6 +142,7 @@ class TrainConfig:
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
         check_decision_interval(self.decision_interval)
+        check_action_limit(self.action_limit)
         for name in ("frame_stack", "timesteps", "n_envs", "batch_size", "n_steps", "n_epochs", "buffer_size",
                      "train_freq", "gradient_steps", "eval_freq", "eval_seeds", "checkpoint_freq"):  # fmt: skip
             value = getattr(self, name)

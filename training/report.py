@@ -187,6 +187,7 @@ def switch_metrics(compare_dir: Path, scenario: str = "direction-switch", t_swit
     """Per policy on ``scenario``: peak |e| after the switch (max over followers and seeds of
     max_{t >= t_switch} |e|) and recovery time (median over seeds of the time after the switch
     until every follower's |e| stays within ``delta``; inf if never), from compare's runs."""
+    from mas_envs.evaluation.metrics import settling_time
     from mas_envs.evaluation.rollout import Rollout
 
     out = {}
@@ -196,16 +197,9 @@ def switch_metrics(compare_dir: Path, scenario: str = "direction-switch", t_swit
         err = np.abs(run.error[..., after])  # (S, N, T')
         err = np.where(np.isfinite(err), err, np.inf)
         t = run.t[after]
-        rec = []
-        for s in range(err.shape[0]):
-            worst = err[s].max(axis=0)
-            outside = np.flatnonzero(worst > delta)
-            if not len(outside):
-                rec.append(0.0)
-            elif outside[-1] == len(t) - 1:
-                rec.append(np.inf)
-            else:
-                rec.append(float(t[outside[-1] + 1] - t_switch))
+        # every follower back in the band = the worst follower settled (docs/model.md §7)
+        st = settling_time(t, err.max(axis=1), delta)  # (S,)
+        rec = np.where(st == t[0], 0.0, st - t_switch)  # inside from the switch on: 0
         out[run.policy] = {"peak_error": float(err.max()), "recovery_s": float(np.median(rec)),
                            "recovered": int(np.isfinite(rec).sum()), "seeds": len(rec)}  # fmt: skip
     return out

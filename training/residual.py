@@ -78,7 +78,8 @@ def make_central_env(cfg) -> gym.Env:
     """The Gymnasium view for ``cfg`` (with the residual wrapper when asked)."""
     import mas_envs  # noqa: F401 - registers the id
 
-    env = gym.make(mas_envs.GYM_ID, scenario=cfg.scenario, decision_interval=cfg.decision_interval)
+    env = gym.make(mas_envs.GYM_ID, scenario=cfg.scenario, decision_interval=cfg.decision_interval,
+                   action_limit=cfg.action_limit)  # fmt: skip
     if cfg.residual:
         env = ResidualActionWrapper(env, cfg.residual, cfg.residual_scale)
     return env

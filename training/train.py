@@ -22,6 +22,7 @@ import contextlib
 import json
 import signal
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,8 +44,9 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
         from training.residual import ResidualPolicy
 
         venv = MultiAgentVecEnv(
-            cfg.scenario, n_envs=n_envs, decision_interval=cfg.decision_interval
-        )
+            cfg.scenario, n_envs=n_envs, decision_interval=cfg.decision_interval,
+            action_limit=cfg.action_limit,
+        )  # fmt: skip
         if cfg.residual:
             venv.action_transform = ResidualPolicy.make(
                 cfg.residual, venv.core, cfg.residual_scale, n_envs=n_envs,
@@ -258,7 +260,11 @@ def _callbacks(cfg: TrainConfig, out: Path, venv, stop: dict, wall_offset: float
 
 
 def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
-    """Deterministic rollout of ``model`` on ``cfg.eval_scenario`` for ``cfg.eval_seeds`` seeds."""
+    """Deterministic rollout of ``model`` on ``cfg.eval_scenario`` for ``cfg.eval_seeds`` seeds:
+    the means over seeds of the team metrics (docs/model.md §7). An episode that never settles
+    counts with the scenario's duration as settling time; one that diverged with the worst
+    finite values the scenario allows (SSE ``x_limit``, IAE ``x_limit·duration``, control
+    effort ``u_max·sqrt(duration)``), so a learning curve stays finite and diverging is worst."""
     import mas_envs
     from mas_envs.evaluation.rollout import rollout
     from training.policy import LearnedPolicy
@@ -276,28 +282,43 @@ def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
         eval_sc = eval_sc.replace(random_init=True)
     run = rollout(pol, eval_sc, list(range(1000, 1000 + cfg.eval_seeds)), record_estimates=False)
     m = run.metrics()
-    finite = lambda v: float(np.mean(np.where(np.isfinite(v), v, 20.0)))  # noqa: E731 - inf -> T
+    T, x_lim = float(eval_sc.duration), float(eval_sc.x_limit)
+
+    def mean(v, worst: float) -> float:  # a diverged / never-settling episode counts as `worst`
+        return float(np.mean(np.where(np.isfinite(v), v, worst)))
+
     return {
-        "settling_time": finite(m["team_settling_time"]),
-        "steady_state_error": finite(m["team_steady_state_error"]),
-        "control_effort": finite(m["team_control_effort"]),
-        "iae": finite(m["team_iae"]),
+        "settling_time": mean(m["team_settling_time"], T),  # never settles: the whole episode
+        "steady_state_error": mean(m["team_steady_state_error"], x_lim),  # |e| at divergence
+        "control_effort": mean(m["team_control_effort"], eval_sc.u_max * np.sqrt(T)),  # CE at u_max
+        "iae": mean(m["team_iae"], x_lim * T),
         "diverged": float(np.mean(m["diverged"])),
         "mean_return": float(run.reward.sum(axis=-1).mean()),
     }
 
 
 # ---------------------------------------------------------------------------------- train
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` did: the run directory, the step count reached, this session's
+    wall time and, when SIGINT / SIGTERM ended it early (after saving), the signal's name."""
+
+    out: Path
+    timesteps: int
+    wall_s: float
+    stopped_by: str | None = None
+
+
 def train(
     cfg: TrainConfig, out: str | Path, resume: bool = False, progress_bar: bool = True
-) -> Path:
+) -> TrainResult:
     """Train per ``cfg`` into ``out`` (or continue the run there when ``resume``).
 
     SIGINT or SIGTERM during training stops it at the next step and saves the model,
     normalisation statistics, config and ``meta.json`` (``interrupted``: the signal and step);
     ``--resume`` continues from there, or from the newest complete checkpoint after a hard
-    kill. A second signal acts at once. Returns ``out``; ``train.last_stop`` holds the signal
-    name when one ended the run.
+    kill. A second signal acts at once. Returns a :class:`TrainResult` (``stopped_by``: the
+    signal's name when one ended the run).
     """
     out = check_out_dir(out, "--resume" if resume else "--out")
     start = resume_point(out) if resume else None
@@ -305,7 +326,6 @@ def train(
         raise FileExistsError(
             f"{out} already holds a trained run; use --resume {out} or another --out"
         )
-    train.last_stop = None
     out.mkdir(parents=True, exist_ok=True)
     atomic_write(out / "config.yaml", cfg.to_yaml)
     venv = _wrap(cfg, make_vec_env(cfg), start[2] if start else None)
@@ -321,7 +341,7 @@ def train(
         print(
             f"{out}: already trained for {model.num_timesteps} >= {cfg.timesteps} steps; nothing to do"
         )
-        return out
+        return TrainResult(out, int(model.num_timesteps), 0.0)
     t0 = time.perf_counter()
     run_name = f"{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
     stop: dict[str, Any] = {}
@@ -337,17 +357,13 @@ def train(
     with (out / "train_log.jsonl").open("a") as f:
         f.write(json.dumps(line) + "\n")
     if sig:
-        train.last_stop = sig
         print(f"interrupted by {sig} at step {model.num_timesteps}: saved model.zip, normalisation "
               f"statistics, config.yaml and meta.json in {out}; continue with "
               f"`mas-envs train --resume {out}`")  # fmt: skip
     else:
         print(f"trained {cfg.algo} for {model.num_timesteps} steps in {wall:.0f} s; wrote "
               f"{out / 'model.zip'}")  # fmt: skip
-    return out
-
-
-train.last_stop = None
+    return TrainResult(out, int(model.num_timesteps), wall, sig)
 
 
 @contextlib.contextmanager
@@ -434,16 +450,16 @@ def train_from_args(args: argparse.Namespace) -> int:
                 "directory written by `mas-envs train`)"
             )
         cfg = TrainConfig.from_yaml(run / "config.yaml").updated(**flags)
-        train(cfg, run, resume=True, progress_bar=not args.no_progress)
-        return _exit_status(train.last_stop)
+        result = train(cfg, run, resume=True, progress_bar=not args.no_progress)
+        return _exit_status(result.stopped_by)
     data = TrainConfig.yaml_data(args.config) if args.config else {}
     cfg = TrainConfig.from_dict({**data, **{k: v for k, v in flags.items() if v is not None}})
     out = (
         args.out
         or f"runs/{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
     )
-    train(cfg, out, progress_bar=not args.no_progress)
-    return _exit_status(train.last_stop)
+    result = train(cfg, out, progress_bar=not args.no_progress)
+    return _exit_status(result.stopped_by)
 
 
 def _exit_status(stopped_by: str | None) -> int:

@@ -62,6 +62,17 @@ def check_decision_interval(value: object, name: str = "decision_interval") -> i
     return k
 
 
+def check_action_limit(value: object, name: str = "action_limit") -> float:
+    """``value`` as a float in (0, 1] (the views' action bound, a fraction of ``u_max``), or a
+    ``ScenarioError``."""
+    allowed = "allowed: a number in (0, 1] (the largest |action|, as a fraction of u_max)"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{name} = {value!r} is not allowed; {allowed}")
+    if not (math.isfinite(float(value)) and 0.0 < float(value) <= 1.0):
+        raise ScenarioError(f"{name} = {value!r} is not allowed; {allowed}")
+    return float(value)
+
+
 def check_finite(name: str, value: float) -> None:
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         raise ScenarioTypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")

@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from mas_envs.config._data import check_decision_interval
+from mas_envs.config._data import check_action_limit, check_decision_interval
 from mas_envs.core.batched import BatchedCore
 from mas_envs.envs.actions import validate_action_array
 from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
@@ -25,7 +25,8 @@ class LeaderFollowerEnv(gym.Env):
     ## Action space
     ``Box(-1, 1, (N,), float32)``: ``a_i`` is follower i's normalised command
     (``u_i = a_i·u_max``); finite out-of-range values are clipped, NaN/inf and wrong shapes
-    raise without changing the env.
+    raise without changing the env. ``action_limit=s`` (0 < s <= 1, default 1) makes it
+    ``Box(-s, s)`` (``|u_i| <= s·u_max``, clipped there; docs/model.md §2).
 
     ## Observation space
     ``Box(-inf, inf, (N·D,), float32)``: the per-follower observations of the parallel env
@@ -56,17 +57,19 @@ class LeaderFollowerEnv(gym.Env):
         scenario: str | Scenario = "paper-fault-attack",
         render_mode: str | None = None,
         decision_interval: int = 1,
+        action_limit: float = 1.0,
         **overrides: Any,
     ):
         self.render_mode = check_render_mode(render_mode)
         self.decision_interval = check_decision_interval(decision_interval)
+        self.action_limit = check_action_limit(action_limit)
         self.scenario = make_scenario(scenario, **overrides)
         self.core = BatchedCore(self.scenario, 1)
         n, d = self.scenario.n_agents, self.core.obs_dim
         self.observation_layout = dict(self.core.layout)
         self.agent_slices = [slice(i * d, (i + 1) * d) for i in range(n)]
         self.observation_space = spaces.Box(-np.inf, np.inf, (n * d,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (n,), np.float32)
+        self.action_space = spaces.Box(-self.action_limit, self.action_limit, (n,), np.float32)
         self._recorder = TrajectoryRecorder()
         self._ready = False
         self._done = False
@@ -85,6 +88,7 @@ class LeaderFollowerEnv(gym.Env):
         if not self._ready:
             raise RuntimeError("step() called before reset(); call env.reset() first")
         a = validate_action_array(action, (self.scenario.n_agents,))
+        a = np.clip(a, -self.action_limit, self.action_limit)
         res = self.core.step_held(a[None] * self.scenario.u_max, self.decision_interval)
         info = self._info(res)
         if self.render_mode is not None:

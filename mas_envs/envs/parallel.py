@@ -8,7 +8,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from mas_envs.config._data import check_decision_interval
+from mas_envs.config._data import check_action_limit, check_decision_interval
 from mas_envs.core.batched import BatchedCore, StepResult
 from mas_envs.envs.actions import validate_action_dict
 from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
@@ -33,7 +33,9 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     ## Action space
     ``Box(-1, 1, (1,), float32)`` per agent; the commanded input is ``u_i = a_i·u_max``
     (default ``u_max = 50``). Finite actions outside [-1, 1] are clipped; NaN/inf, a wrong
-    shape, a missing or unknown agent raise and leave the env unchanged.
+    shape, a missing or unknown agent raise and leave the env unchanged. ``action_limit=s``
+    (0 < s <= 1, default 1) makes it ``Box(-s, s)``: ``|u_i| <= s·u_max``, actions clipped to
+    ``±s`` (docs/model.md §2).
 
     ## Observation space
     ``Box(-inf, inf, (D,), float32)``; the layout is ``env.observation_layout`` (name ->
@@ -83,7 +85,8 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     ## Arguments
     ``scenario``: a preset name (``mas_envs.list_scenarios()``), a YAML path or a
     :class:`~mas_envs.Scenario`; ``render_mode``: ``None`` or ``"rgb_array"``;
-    ``decision_interval``: control steps per ``step()`` (integer >= 1); ``**overrides``:
+    ``decision_interval``: control steps per ``step()`` (integer >= 1); ``action_limit``: the
+    action bound as a fraction of ``u_max`` (default 1); ``**overrides``:
     scenario fields (``make_scenario``).
 
     ## Version history
@@ -102,10 +105,12 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         scenario: str | Scenario = "paper-fault-attack",
         render_mode: str | None = None,
         decision_interval: int = 1,
+        action_limit: float = 1.0,
         **overrides: Any,
     ):
         self.render_mode = check_render_mode(render_mode)
         self.decision_interval = check_decision_interval(decision_interval)
+        self.action_limit = check_action_limit(action_limit)
         self.scenario = make_scenario(scenario, **overrides)
         self.core = BatchedCore(self.scenario, 1)
         self.possible_agents = self.scenario.agents
@@ -115,7 +120,8 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         self._obs_space = {
             a: spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32) for a in self.possible_agents
         }
-        self._act_space = {a: spaces.Box(-1.0, 1.0, (1,), np.float32) for a in self.possible_agents}
+        lim = self.action_limit
+        self._act_space = {a: spaces.Box(-lim, lim, (1,), np.float32) for a in self.possible_agents}
         n, m = self.scenario.n_agents, self.scenario.order
         self.state_space = spaces.Box(-np.inf, np.inf, (n * m + m + 2,), np.float64)
         self._recorder = TrajectoryRecorder()
@@ -152,7 +158,7 @@ class LeaderFollowerParallelEnv(ParallelEnv):
             raise RuntimeError("step() called before reset(); call env.reset() first")
         if not self.agents:
             raise RuntimeError("the episode is over (no live agents); call env.reset()")
-        a = validate_action_dict(actions, self.agents)
+        a = np.clip(validate_action_dict(actions, self.agents), -self.action_limit, self.action_limit)
         res = self.core.step_held((a * self.scenario.u_max)[None, :], self.decision_interval)
         self._last = res
         done_all = bool(res.terminated[0] or res.truncated[0])

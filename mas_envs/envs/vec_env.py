@@ -10,6 +10,11 @@ N slots are done together, their ``infos`` carry ``terminal_observation`` and
 reward (:meth:`BatchedCore.step_held`); an env that ends inside its hold is reset after the
 others finish theirs, so it never cuts their holds short.
 
+``action_limit=s`` (0 < s <= 1, default 1) bounds the agent's action space to ``Box(-s, s)``:
+the command stays ``u = a·u_max`` but ``|u| <= s·u_max`` (docs/model.md §2); actions outside
+are clipped to ``±s``. Off-policy learners (SAC, TD3) squash into the action space, so their
+exploration and their critic's action range shrink with it.
+
 Optional ``action_transform``: an object with ``compose(obs (E, N, D), a (E, N)) -> a``
 and ``reset(mask=None)`` that turns the agent's action into the applied one — e.g.
 :class:`training.residual.ResidualPolicy` (``clip(a_ctl + scale·a_rl, -1, 1)``, the RL
@@ -27,7 +32,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from mas_envs.config._data import check_decision_interval
+from mas_envs.config._data import check_action_limit, check_decision_interval
 from mas_envs.core.batched import BatchedCore
 from mas_envs.envs.actions import validate_action_array
 from mas_envs.presets import make_scenario
@@ -42,16 +47,19 @@ class MultiAgentVecEnv(VecEnv):
         n_envs: int = 8,
         decision_interval: int = 1,
         action_transform: Any = None,
+        action_limit: float = 1.0,
         **overrides: Any,
     ):
         self.decision_interval = check_decision_interval(decision_interval)
+        self.action_limit = check_action_limit(action_limit)
         self.scenario = make_scenario(scenario, **overrides)
         self.core = BatchedCore(self.scenario, n_envs)
         self.n_envs_batched = n_envs
         self.n_agents = self.scenario.n_agents
         self.observation_layout = dict(self.core.layout)
         obs_space = spaces.Box(-np.inf, np.inf, (self.core.obs_dim,), np.float32)
-        act_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        s = self.action_limit
+        act_space = spaces.Box(-s, s, (1,), np.float32)
         self.render_mode = None
         super().__init__(n_envs * self.n_agents, obs_space, act_space)
         if action_transform is not None and not (
@@ -88,6 +96,8 @@ class MultiAgentVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         a = validate_action_array(np.asarray(actions).reshape(-1), (self.num_envs,), "actions")
+        if self.action_limit < 1.0:
+            a = np.clip(a, -self.action_limit, self.action_limit)
         self._actions = a.reshape(self.n_envs_batched, self.n_agents)
 
     def step_wait(self):
