@@ -460,3 +460,58 @@ def test_load_errors_say_what_is_wrong_with_which_file(run, tmp_path):
         ValueError, match=r"meta\.json says decision_interval 3 but config\.yaml says 10"
     ):
         load_policy(mixed)
+
+
+# ------------------------------------------------------------------------------ off-policy learners
+def test_off_policy_defaults_bound_the_action_space():
+    """SAC and TD3 act in Box(-0.4, 0.4) (|u| <= 20) by default, PPO in the full range;
+    switching algo resets the default, an explicit value stays (docs/experiments.md)."""
+    assert TrainConfig(algo="sac").action_limit == TrainConfig(algo="td3").action_limit == 0.4
+    assert TrainConfig().action_limit == 1.0
+    assert TrainConfig(algo="sac").updated(algo="ppo").action_limit == 1.0
+    assert TrainConfig(algo="ppo", action_limit=0.5).updated(algo="td3").action_limit == 0.5
+    with pytest.raises(ValueError, match="action_limit"):
+        TrainConfig(algo="sac", action_limit=1.5)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_run_trains_loads_and_acts_within_its_limit(tmp_path, algo):
+    """A tiny SAC / TD3 run through the CLI: the model's action space is the configured
+    Box(-0.4, 0.4), the loaded policy's actions stay inside it, and it evaluates."""
+    import mas_envs
+
+    quick = {"n_envs": 1, "learning_starts": 64, "batch_size": 32, "gradient_steps": 1,
+             "buffer_size": 2000, "eval_freq": 400, "eval_seeds": 1, "checkpoint_freq": 10_000}  # fmt: skip
+    cfg = write_config(tmp_path / "q.yaml", **quick)
+    out = tmp_path / algo
+    argv = ["train", "--algo", algo, "--scenario", SCENARIO, "--timesteps", "400", "--seed", "0",
+            "--config", str(cfg), "--out", str(out), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    pol = load_policy(out)
+    assert pol.config.algo == algo and pol.config.action_limit == 0.4
+    space = pol.model.action_space
+    assert np.allclose(space.low, -0.4) and np.allclose(space.high, 0.4)
+    run = rollout(pol, mas_envs.make_scenario(SCENARIO, duration=2.0), [0, 1])
+    assert np.abs(run.u_commanded).max() <= 0.4 * 50.0 + 1e-4
+    assert len((out / "eval.jsonl").read_text().splitlines()) == 1
+
+
+def test_evaluation_counts_a_diverged_episode_with_the_scenario_limits(tmp_path):
+    """train.evaluate: a policy that diverges scores the evaluation scenario's duration as
+    settling time and its x_limit as SSE (not a fixed 20)."""
+    import mas_envs
+    from training.train import evaluate
+
+    sc = mas_envs.make_scenario(SCENARIO, duration=12.0, x_limit=15.0)
+    path = tmp_path / "short.yaml"
+    sc.to_yaml(path)
+
+    class FullThrottle:  # always +1: every follower leaves the box
+        def predict(self, obs, deterministic=True):
+            return np.ones((len(obs), 1), np.float32), None
+
+    cfg = short_config(eval_scenario=str(path), normalize_obs=False, eval_seeds=2)
+    rec = evaluate(cfg, FullThrottle(), venv=None)
+    assert rec["diverged"] == 1.0
+    assert rec["settling_time"] == 12.0 and rec["steady_state_error"] == 15.0
+    assert np.isfinite(rec["iae"]) and np.isfinite(rec["control_effort"])
