@@ -464,9 +464,10 @@ def test_load_errors_say_what_is_wrong_with_which_file(run, tmp_path):
 
 # ------------------------------------------------------------------------------ off-policy learners
 def test_off_policy_defaults_bound_the_action_space():
-    """SAC and TD3 act in Box(-0.4, 0.4) (|u| <= 20) by default, PPO in the full range;
-    switching algo resets the default, an explicit value stays (docs/experiments.md)."""
-    assert TrainConfig(algo="sac").action_limit == TrainConfig(algo="td3").action_limit == 0.4
+    """The off-policy learners act in Box(-0.4, 0.4) (|u| <= 20) by default, PPO in the full
+    range; switching algo resets the default, an explicit value stays (docs/experiments.md)."""
+    for algo in ("sac", "td3", "tqc", "crossq"):
+        assert TrainConfig(algo=algo).action_limit == 0.4, algo
     assert TrainConfig().action_limit == 1.0
     assert TrainConfig(algo="sac").updated(algo="ppo").action_limit == 1.0
     assert TrainConfig(algo="ppo", action_limit=0.5).updated(algo="td3").action_limit == 0.5
@@ -474,12 +475,14 @@ def test_off_policy_defaults_bound_the_action_space():
         TrainConfig(algo="sac", action_limit=1.5)
 
 
-@pytest.mark.parametrize("algo", ["sac", "td3"])
+@pytest.mark.parametrize("algo", ["sac", "td3", "tqc", "crossq"])
 def test_off_policy_run_trains_loads_and_acts_within_its_limit(tmp_path, algo):
-    """A tiny SAC / TD3 run through the CLI: the model's action space is the configured
+    """A tiny SAC / TD3 / TQC / CrossQ run through the CLI: the model's action space is the configured
     Box(-0.4, 0.4), the loaded policy's actions stay inside it, and it evaluates."""
     import mas_envs
 
+    if algo in ("tqc", "crossq"):
+        pytest.importorskip("sb3_contrib")
     quick = {"n_envs": 1, "learning_starts": 64, "batch_size": 32, "gradient_steps": 1,
              "buffer_size": 2000, "eval_freq": 400, "eval_seeds": 1, "checkpoint_freq": 10_000}  # fmt: skip
     cfg = write_config(tmp_path / "q.yaml", **quick)

@@ -20,17 +20,32 @@ from mas_envs.config._data import (
 )
 
 
+#: the learners of ``mas-envs train``: SB3's, and sb3-contrib's TQC and CrossQ
+ALGO_NAMES = ("ppo", "sac", "td3", "tqc", "crossq")
+#: the off-policy ones (replay buffer, entropy-tuned except TD3)
+OFF_POLICY = ("sac", "td3", "tqc", "crossq")
+
+
 def _algos() -> dict[str, Any]:
     from stable_baselines3 import PPO, SAC, TD3
 
-    return {"ppo": PPO, "sac": SAC, "td3": TD3}
+    algos = {"ppo": PPO, "sac": SAC, "td3": TD3}
+    try:
+        from sb3_contrib import TQC, CrossQ
+    except ImportError:  # optional: only --algo tqc|crossq needs it
+        pass
+    else:
+        algos.update(tqc=TQC, crossq=CrossQ)
+    return algos
 
 
 class _LazyAlgos(dict):
     def __missing__(self, key: str) -> Any:
         algos = _algos()
         if key not in algos:
-            raise KeyError(f"unknown algo {key!r}; allowed: ppo, sac, td3")
+            if key in ALGO_NAMES:
+                raise KeyError(f"algo {key!r} needs sb3-contrib (pip install sb3-contrib)")
+            raise KeyError(f"unknown algo {key!r}; allowed: {', '.join(ALGO_NAMES)}")
         self.update(algos)
         return algos[key]
 
@@ -45,6 +60,10 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
     "td3": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 5_000, "eval_freq": 25_000, "action_limit": 0.4},
+    "tqc": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
+    "crossq": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+               "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
 }  # fmt: skip
 
 
@@ -54,7 +73,8 @@ class TrainConfig:
     docs/experiments.md).
 
     General:
-        algo: ``ppo``, ``sac`` or ``td3``.
+        algo: ``ppo``, ``sac``, ``td3`` (Stable-Baselines3) or ``tqc``, ``crossq``
+            (sb3-contrib; configured like SAC).
         scenario: training scenario (preset name or YAML path).
         timesteps: total environment steps (one per slot per step: an agent-step in shared mode).
         n_envs: batched envs E (shared mode: E·N slots; central mode: E Gymnasium envs).
@@ -75,15 +95,15 @@ class TrainConfig:
             ``|u| <= s·u_max``; docs/model.md §2). SAC and TD3 squash into it, so it sets the
             range their exploration and critic cover (default per algorithm, below).
         net_arch: hidden layer sizes of policy and value networks.
-        log_std_init: initial log std of the Gaussian policy (PPO, SAC); -2 gives σ ≈ 0.14 in
+        log_std_init: initial log std of the Gaussian policy (PPO, SAC, TQC, CrossQ); -2 gives σ ≈ 0.14 in
             normalised units, i.e. about 7 in u (u_max = 50): exploration that does not
             throw the plant out of its ±20 box at once.
         normalize_obs, normalize_reward: VecNormalize switches.
         device: torch device (``cpu``).
     PPO: learning_rate, n_steps (rollout length per slot), batch_size, n_epochs, gamma,
         gae_lambda, ent_coef, clip_range.
-    SAC / TD3: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
-        gradient_steps, tau, gamma, action_noise (TD3 Gaussian σ), init_ent_coef (SAC's
+    SAC / TD3 / TQC / CrossQ: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
+        gradient_steps, tau (not CrossQ), gamma, action_noise (TD3 Gaussian σ), init_ent_coef (SAC's
         automatically tuned entropy coefficient starts here; SB3's 1.0 — starting at 0.01 was
         measured worse, docs/experiments.md).
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
@@ -136,7 +156,7 @@ class TrainConfig:
     time_budget_s: float | None = None
 
     def __post_init__(self) -> None:
-        check_choice("algo", self.algo, ("ppo", "sac", "td3"))
+        check_choice("algo", self.algo, ALGO_NAMES)
         check_choice("mode", self.mode, ("shared", "central"))
         for name, value in ALGO_DEFAULTS[self.algo].items():  # fields left None: per algo
             if getattr(self, name) is None:

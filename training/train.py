@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs.evaluation.outputs import atomic_write, check_out_dir
-from training.config import ALGOS, TrainConfig
+from training.config import ALGO_NAMES, ALGOS, TrainConfig
 
 #: the run directory format written by :func:`save_run` (read by training.load_policy)
 RUN_FORMAT = "mas-envs-run/2"
@@ -89,7 +89,9 @@ def build_model(cfg: TrainConfig, venv, tb_dir: Path | None):
                                   batch_size=cfg.batch_size, train_freq=cfg.train_freq,
                                   gradient_steps=cfg.gradient_steps, tau=cfg.tau,
                                   policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
-    if cfg.algo == "sac":
+    if cfg.algo == "crossq":  # no target networks (its batch norm replaces them): no tau
+        kwargs.pop("tau")
+    if cfg.algo in ("sac", "tqc", "crossq"):
         kwargs["policy_kwargs"]["log_std_init"] = cfg.log_std_init
         kwargs["ent_coef"] = f"auto_{cfg.init_ent_coef}"
     if cfg.algo == "td3":
@@ -407,7 +409,7 @@ def _wall_so_far(out: Path) -> float:
 
 # ---------------------------------------------------------------------------------- CLI
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--algo", choices=["ppo", "sac", "td3"])
+    p.add_argument("--algo", choices=list(ALGO_NAMES))
     p.add_argument("--scenario")
     p.add_argument("--timesteps", type=int)
     p.add_argument("--n-envs", type=int, dest="n_envs")
