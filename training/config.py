@@ -56,13 +56,13 @@ ALGOS = _LazyAlgos()
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {"timesteps": 2_000_000, "n_envs": 32, "batch_size": 2048, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 200_000, "action_limit": 1.0},
-    "sac": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+    "sac": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
-    "td3": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+    "td3": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 5_000, "eval_freq": 25_000, "action_limit": 0.4},
-    "tqc": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+    "tqc": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
-    "crossq": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+    "crossq": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
                "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
 }  # fmt: skip
 
