@@ -19,7 +19,6 @@ from mas_envs.config._data import (
     to_data,
 )
 
-
 #: the learners of ``mas-envs train``: SB3's, and sb3-contrib's TQC and CrossQ
 ALGO_NAMES = ("ppo", "sac", "td3", "tqc", "crossq")
 #: the off-policy ones (replay buffer, entropy-tuned except TD3)

@@ -275,7 +275,12 @@ def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
     norm = None
     if cfg.normalize_obs:
         rms = venv.obs_rms
-        norm = {"mean": rms.mean, "var": rms.var, "epsilon": venv.epsilon, "clip_obs": venv.clip_obs}
+        norm = {
+            "mean": rms.mean,
+            "var": rms.var,
+            "epsilon": venv.epsilon,
+            "clip_obs": venv.clip_obs,
+        }
     pol = LearnedPolicy(model, cfg, norm, train_sc.observation_layout, train_sc, name=cfg.algo)
     eval_sc = mas_envs.make_scenario(cfg.eval_scenario)
     if cfg.eval_random_init:

@@ -158,7 +158,9 @@ class LeaderFollowerParallelEnv(ParallelEnv):
             raise RuntimeError("step() called before reset(); call env.reset() first")
         if not self.agents:
             raise RuntimeError("the episode is over (no live agents); call env.reset()")
-        a = np.clip(validate_action_dict(actions, self.agents), -self.action_limit, self.action_limit)
+        a = np.clip(
+            validate_action_dict(actions, self.agents), -self.action_limit, self.action_limit
+        )
         res = self.core.step_held((a * self.scenario.u_max)[None, :], self.decision_interval)
         self._last = res
         done_all = bool(res.terminated[0] or res.truncated[0])
