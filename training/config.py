@@ -21,8 +21,6 @@ from mas_envs.config._data import (
 
 #: the learners of ``mas-envs train``: SB3's, and sb3-contrib's TQC and CrossQ
 ALGO_NAMES = ("ppo", "sac", "td3", "tqc", "crossq")
-#: the off-policy ones (replay buffer, entropy-tuned except TD3)
-OFF_POLICY = ("sac", "td3", "tqc", "crossq")
 
 
 def _algos() -> dict[str, Any]:
