@@ -464,21 +464,22 @@ def test_load_errors_say_what_is_wrong_with_which_file(run, tmp_path):
 
 # ------------------------------------------------------------------------------ off-policy learners
 def test_off_policy_defaults_bound_the_action_space():
-    """The off-policy learners act in Box(-0.4, 0.4) (|u| <= 20) by default, PPO in the full
-    range; switching algo resets the default, an explicit value stays (docs/experiments.md)."""
-    for algo in ("sac", "td3", "tqc", "crossq"):
+    """SAC, TQC and CrossQ act in Box(-0.4, 0.4) (|u| <= 20) by default, PPO and TD3 (which
+    the bound did not help) in the full range; switching algo resets the default, an explicit
+    value stays (docs/experiments.md)."""
+    for algo in ("sac", "tqc", "crossq"):
         assert TrainConfig(algo=algo).action_limit == 0.4, algo
-    assert TrainConfig().action_limit == 1.0
+    assert TrainConfig().action_limit == TrainConfig(algo="td3").action_limit == 1.0
     assert TrainConfig(algo="sac").updated(algo="ppo").action_limit == 1.0
-    assert TrainConfig(algo="ppo", action_limit=0.5).updated(algo="td3").action_limit == 0.5
+    assert TrainConfig(algo="ppo", action_limit=0.5).updated(algo="sac").action_limit == 0.5
     with pytest.raises(ValueError, match="action_limit"):
         TrainConfig(algo="sac", action_limit=1.5)
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3", "tqc", "crossq"])
 def test_off_policy_run_trains_loads_and_acts_within_its_limit(tmp_path, algo):
-    """A tiny SAC / TD3 / TQC / CrossQ run through the CLI: the model's action space is the configured
-    Box(-0.4, 0.4), the loaded policy's actions stay inside it, and it evaluates."""
+    """A tiny SAC / TD3 / TQC / CrossQ run through the CLI: the model's action space is the
+    configured Box(-s, s), the loaded policy's actions stay inside it, and it evaluates."""
     import mas_envs
 
     if algo in ("tqc", "crossq"):
@@ -491,11 +492,12 @@ def test_off_policy_run_trains_loads_and_acts_within_its_limit(tmp_path, algo):
             "--config", str(cfg), "--out", str(out), "--no-progress"]  # fmt: skip
     assert main(argv) == 0
     pol = load_policy(out)
-    assert pol.config.algo == algo and pol.config.action_limit == 0.4
+    lim = TrainConfig(algo=algo).action_limit
+    assert pol.config.algo == algo and pol.config.action_limit == lim
     space = pol.model.action_space
-    assert np.allclose(space.low, -0.4) and np.allclose(space.high, 0.4)
+    assert np.allclose(space.low, -lim) and np.allclose(space.high, lim)
     run = rollout(pol, mas_envs.make_scenario(SCENARIO, duration=2.0), [0, 1])
-    assert np.abs(run.u_commanded).max() <= 0.4 * 50.0 + 1e-4
+    assert np.abs(run.u_commanded).max() <= lim * 50.0 + 1e-4
     assert len((out / "eval.jsonl").read_text().splitlines()) == 1
 
 

@@ -55,8 +55,8 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
             "learning_starts": 0, "eval_freq": 200_000, "action_limit": 1.0},
     "sac": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
-    "td3": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 5_000, "eval_freq": 25_000, "action_limit": 0.4},
+    "td3": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 5_000, "eval_freq": 25_000, "action_limit": 1.0},
     "tqc": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
     "crossq": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
@@ -89,8 +89,9 @@ class TrainConfig:
             previous action), 1 = the current one only; > 1 gives the policy a memory, e.g.
             to identify an unknown or switching control direction.
         action_limit: the action space is ``Box(-s, s)`` with ``s = action_limit`` (commands
-            ``|u| <= s·u_max``; docs/model.md §2). SAC and TD3 squash into it, so it sets the
-            range their exploration and critic cover (default per algorithm, below).
+            ``|u| <= s·u_max``; docs/model.md §2). SAC, TQC and CrossQ squash into it, so it
+            sets the range their exploration and critic cover; default 0.4 for them, 1 for
+            PPO and TD3 (:data:`ALGO_DEFAULTS`, measured in docs/experiments.md).
         net_arch: hidden layer sizes of policy and value networks.
         log_std_init: initial log std of the Gaussian policy (PPO, SAC, TQC, CrossQ); -2 gives σ ≈ 0.14 in
             normalised units, i.e. about 7 in u (u_max = 50): exploration that does not
