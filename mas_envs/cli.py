@@ -3,6 +3,7 @@
 mas-envs simulate --scenario NAME [--policy zero|random|CONTROLLER] [--seed K] --out DIR
 mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--policy PATH ...] [--out DIR]
 mas-envs sweep --scenario S --axis PATH=LO:HI:N [--axis PATH=v1,v2,...] [--controllers a,b] [--policy RUN ...] [--seeds K] --out DIR
+mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1] --out DIR
 mas-envs train --algo ppo|sac|td3 --scenario S --timesteps N ... --out DIR
 mas-envs list
 """
@@ -62,9 +63,22 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _benchmark(args: argparse.Namespace) -> int:
+    from mas_envs.evaluation.benchmark import DEFAULT_CONTROLLERS, benchmark
+
+    ctls = (
+        [c for c in args.controllers.split(",") if c]
+        if args.controllers is not None
+        else list(DEFAULT_CONTROLLERS)
+    )
+    benchmark(ctls, args.policy or (), suite=args.suite, out_dir=args.out,
+              progress=not args.no_progress, figures=not args.no_figures)  # fmt: skip
+    return 0
+
+
 def _overrides(items: list[str] | None) -> dict:
     """``--set PATH=VALUE`` items (VALUE read as YAML: numbers, lists, true/false)."""
-    import yaml
+    from mas_envs.config._data import parse_yaml
 
     out = {}
     for item in items or ():
@@ -73,7 +87,7 @@ def _overrides(items: list[str] | None) -> dict:
             raise ValueError(
                 f"--set {item!r} is not of the form PATH=VALUE (e.g. faults.gain[0].value=0.4)"
             )
-        out[path.strip()] = yaml.safe_load(text)
+        out[path.strip()] = parse_yaml(text, f"--set {item!r}: the value")
     return out
 
 
@@ -92,8 +106,16 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors on one line (exit status 2, as argparse's)."""
+
+    def error(self, message: str):
+        msg = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {msg} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="mas-envs", description=__doc__.splitlines()[0])
+    p = _Parser(prog="mas-envs", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command")
 
     s = sub.add_parser("simulate", help="run one episode and save the trajectory and a plot")
@@ -177,6 +199,22 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--no-progress", action="store_true")
     w.set_defaults(func=_sweep)
 
+    b = sub.add_parser(
+        "benchmark", help="score methods on a frozen suite (docs/benchmark.md): scorecard.json"
+    )
+    b.add_argument(
+        "--controllers", default=None, help='comma-separated (default: all; "" for none)'
+    )
+    b.add_argument(
+        "--policy", action="append",
+        help="a trained run, package.module:function, or NAME=RUN1,RUN2,... (runs of one method)",
+    )  # fmt: skip
+    b.add_argument("--suite", default="v1")
+    b.add_argument("--out", default="results/benchmark")
+    b.add_argument("--no-figures", action="store_true")
+    b.add_argument("--no-progress", action="store_true")
+    b.set_defaults(func=_benchmark)
+
     t = sub.add_parser("train", help="train an RL agent with Stable-Baselines3")
     from training.train import add_train_arguments
 
@@ -205,10 +243,20 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 130
-    except (ValueError, KeyError, TypeError, FileNotFoundError, FileExistsError) as exc:
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"mas-envs {args.command}: error: {msg}", file=sys.stderr)
+    except (ValueError, KeyError, TypeError, OSError) as exc:
+        print(f"mas-envs {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+
+
+def _one_line(exc: BaseException) -> str:
+    """The error's message on one line (an OS error names its file and the reason)."""
+    if isinstance(exc, KeyError) and exc.args:
+        msg = str(exc.args[0])
+    elif isinstance(exc, OSError) and exc.strerror and not isinstance(exc, FileNotFoundError):
+        msg = f"{exc.filename}: {exc.strerror}" if exc.filename else exc.strerror
+    else:
+        msg = str(exc)
+    return " ".join(msg.split())
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ from mas_envs.config._data import (
     check_choice,
     check_range,
     from_data,
+    parse_yaml,
+    read_yaml,
     to_data,
     unknown_key_error,
 )
@@ -153,7 +155,9 @@ class Scenario:
                 f"control_dt = {self.control_dt} does not divide duration = {self.duration}"
             )
         check_choice("integrator", self.integrator, ("rk4", "euler"))
-        check_range("u_max", self.u_max, 0.0, low_open=True)
+        # actions are u/u_max in float32: beyond 1e6 a controller's command (|u| ≲ 1e2) would
+        # round to a tiny normalised action or underflow to 0, and the control silently vanish
+        check_range("u_max", self.u_max, 0.0, 1e6, low_open=True)
         check_range("x_limit", self.x_limit, 0.0, low_open=True)
         self._check_counts()
 
@@ -232,10 +236,11 @@ class Scenario:
 
     @classmethod
     def from_yaml(cls, path_or_text: str | Path) -> Scenario:
-        import yaml
 
-        text = Path(path_or_text).read_text() if _is_path(path_or_text) else str(path_or_text)
-        data = yaml.safe_load(text)
+        if _is_path(path_or_text):
+            data = read_yaml(path_or_text)
+        else:
+            data = parse_yaml(str(path_or_text), "scenario text")
         if not isinstance(data, dict):
             raise ScenarioError(f"a scenario YAML must hold a mapping, got {type(data).__name__}")
         return cls.from_dict(data)

@@ -16,6 +16,7 @@ from mas_envs.config._data import (
     check_decision_interval,
     check_range,
     from_data,
+    read_yaml,
     to_data,
 )
 
@@ -209,17 +210,19 @@ class TrainConfig:
     def from_yaml(cls, path: str | Path) -> TrainConfig:
         return cls.from_dict(cls.yaml_data(path))
 
+    @classmethod
+    def from_run(cls, path: str | Path) -> TrainConfig:
+        """The configuration a run directory's ``config.yaml`` records. A run written before
+        ``action_limit`` existed acted in the full range: its missing limit is 1, not today's
+        per-algorithm default."""
+        data = cls.yaml_data(path)
+        data.setdefault("action_limit", 1.0)
+        return cls.from_dict(data)
+
     @staticmethod
     def yaml_data(path: str | Path) -> dict[str, Any]:
         """The mapping in a YAML config file (not yet validated)."""
-        import yaml
-
-        try:
-            data = yaml.safe_load(Path(path).read_text())
-        except FileNotFoundError as exc:
-            raise FileNotFoundError(f"config file {path} does not exist") from exc
-        except yaml.YAMLError as exc:
-            raise ValueError(f"{path} is not valid YAML: {exc}") from exc
+        data = read_yaml(path, "config file")
         if not isinstance(data, dict):
             raise ValueError(f"{path} must hold a mapping of training settings")
         return data
