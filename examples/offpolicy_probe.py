@@ -1,0 +1,127 @@
+"""The SAC/TD3 probes of docs/experiments.md ("SAC and TD3: diagnosis"): train with TrainConfig
+overrides for a wall-time budget; every 20 k decisions log the critic (mean and min of
+min(Q1, Q2) at the actor's action over 2048 replay samples), the actor's mean |a| and saturated
+share, the buffer's mean reward, SAC's entropy coefficient, the observation std and the
+evaluation SSE; at the end evaluate on 10 seeds and append a line to OUT.jsonl.
+
+    python examples/offpolicy_probe.py '{"name": "sac-b04", "algo": "sac", "budget": 150}' [OUT.jsonl]
+
+Extra keys besides TrainConfig fields: name, budget (s of training), action_bound (override the
+action space; the same as action_limit), mask_time (zero the time feature), model_kw (model
+attributes to set), ctor_kw (extra constructor arguments, e.g. {"n_steps": 5}).
+"""
+
+import json
+import sys
+import time
+
+import numpy as np
+import torch
+
+from gymnasium import spaces
+from stable_baselines3.common.callbacks import BaseCallback
+
+from training import train as T
+from training.config import TrainConfig
+
+torch.set_num_threads(1)
+
+spec = json.loads(sys.argv[1])
+name = spec.pop("name")
+bound = spec.pop("action_bound", None)
+mask_time = spec.pop("mask_time", False)
+model_kw = spec.pop("model_kw", {})
+ctor_kw = spec.pop("ctor_kw", {})
+budget = spec.pop("budget", 150)
+cfg = TrainConfig(**{"eval_seeds": 5, "eval_freq": 10**9, **spec})
+venv = T.make_vec_env(cfg)
+if bound:
+    venv.action_space = spaces.Box(-bound, bound, (1,), np.float32)
+if mask_time:
+    orig = venv.step_wait, venv.reset
+
+    def sw():
+        o, r, d, i = orig[0]()
+        o[:, 0] = 0
+        for x in i:
+            if "terminal_observation" in x:
+                x["terminal_observation"][0] = 0
+        return o, r, d, i
+
+    def rs():
+        o = orig[1]()
+        o[:, 0] = 0
+        return o
+
+    venv.step_wait, venv.reset = sw, rs
+venv = T._wrap(cfg, venv)
+if ctor_kw:
+    import functools
+
+    cls = T.ALGOS[cfg.algo]
+    T.ALGOS[cfg.algo] = functools.partial(cls, **ctor_kw)
+model = T.build_model(cfg, venv, None)
+for k, v in model_kw.items():
+    setattr(model, k, v)
+log = []
+
+
+class Probe(BaseCallback):
+    def _on_training_start(self):
+        self.t0 = time.perf_counter()
+        self.next = 20_000
+
+    def _on_step(self):
+        if self.num_timesteps >= self.next:
+            self.next += 20_000
+            m = self.model
+            rec = {"t": self.num_timesteps, "wall": round(time.perf_counter() - self.t0, 1)}
+            if m.replay_buffer.size() > 50 and m.__class__.__name__ != "CrossQ":
+                b = m.replay_buffer.sample(2048, env=m._vec_normalize_env)
+                with torch.no_grad():
+                    a = (
+                        m.actor(b.observations)
+                        if m.__class__.__name__ == "TD3"
+                        else m.actor(b.observations, deterministic=True)
+                    )
+                    qs = m.critic(b.observations, a)
+                    q = (
+                        qs.mean(dim=(1, 2))
+                        if torch.is_tensor(qs)
+                        else torch.cat(qs, 1).min(1).values
+                    )
+                rec.update(
+                    Q=round(float(q.mean()), 2),
+                    Qmin=round(float(q.min()), 1),
+                    absa=round(float(a.abs().mean()), 3),
+                    sat=round(float((a.abs() > 0.95).float().mean()), 3),
+                    r=round(float(b.rewards.mean()), 4),
+                )
+                if hasattr(m, "log_ent_coef"):
+                    rec["alpha"] = round(float(m.log_ent_coef.detach().exp()), 5)
+            rec["obs_std"] = [round(float(v), 2) for v in np.sqrt(venv.obs_rms.var)]
+            ev = T.evaluate(cfg, m, venv)
+            rec.update(
+                sse=round(ev["steady_state_error"], 3),
+                ce=round(ev["control_effort"], 1),
+                div=ev["diverged"],
+            )
+            print(json.dumps(rec), flush=True)
+            log.append(rec)
+        return time.perf_counter() - self.t0 < budget
+
+
+t0 = time.perf_counter()
+model.learn(cfg.timesteps, callback=Probe())
+wall = time.perf_counter() - t0
+ev = T.evaluate(cfg.updated(eval_seeds=10), model, venv)
+out = {
+    "name": name,
+    "steps": int(model.num_timesteps),
+    "wall": round(wall, 1),
+    "sps": round(model.num_timesteps / wall),
+    **{k: round(v, 3) for k, v in ev.items()},
+}
+print("FINAL", json.dumps(out), flush=True)
+with open(sys.argv[2] if len(sys.argv) > 2 else "probes.jsonl", "a") as f:
+    f.write(json.dumps({**out, "spec": sys.argv[1], "curve": log}) + "\n")
