@@ -17,7 +17,6 @@ import time
 
 import numpy as np
 import torch
-
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 
