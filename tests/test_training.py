@@ -348,7 +348,7 @@ def test_same_seed_gives_identical_runs(tmp_path):
     from training.train import build_model, make_vec_env, train
 
     cfg = short_config(eval_freq=512)  # one evaluation, at the end
-    dirs = [train(cfg, tmp_path / f"r{k}", progress_bar=False) for k in range(2)]
+    dirs = [train(cfg, tmp_path / f"r{k}", progress_bar=False).out for k in range(2)]
     evals = [
         [json.loads(line) for line in (d / "eval.jsonl").read_text().splitlines()] for d in dirs
     ]
@@ -460,3 +460,73 @@ def test_load_errors_say_what_is_wrong_with_which_file(run, tmp_path):
         ValueError, match=r"meta\.json says decision_interval 3 but config\.yaml says 10"
     ):
         load_policy(mixed)
+
+
+# ------------------------------------------------------------------------------ off-policy learners
+def test_off_policy_defaults_bound_the_action_space():
+    """SAC, TQC and CrossQ act in Box(-0.4, 0.4) (|u| <= 20) by default, PPO and TD3 (which
+    the bound did not help) in the full range; switching algo resets the default, an explicit
+    value stays (docs/experiments.md)."""
+    for algo in ("sac", "tqc", "crossq"):
+        assert TrainConfig(algo=algo).action_limit == 0.4, algo
+    assert TrainConfig().action_limit == TrainConfig(algo="td3").action_limit == 1.0
+    assert TrainConfig(algo="sac").updated(algo="ppo").action_limit == 1.0
+    assert TrainConfig(algo="ppo", action_limit=0.5).updated(algo="sac").action_limit == 0.5
+    with pytest.raises(ValueError, match="action_limit"):
+        TrainConfig(algo="sac", action_limit=1.5)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "tqc", "crossq"])
+def test_off_policy_run_trains_loads_and_acts_within_its_limit(tmp_path, algo):
+    """A tiny SAC / TD3 / TQC / CrossQ run through the CLI: the model's action space is the
+    configured Box(-s, s), the loaded policy's actions stay inside it, and it evaluates."""
+    import mas_envs
+
+    if algo in ("tqc", "crossq"):
+        pytest.importorskip("sb3_contrib")
+    quick = {"n_envs": 1, "learning_starts": 64, "batch_size": 32, "gradient_steps": 1,
+             "buffer_size": 2000, "eval_freq": 400, "eval_seeds": 1, "checkpoint_freq": 10_000}  # fmt: skip
+    cfg = write_config(tmp_path / "q.yaml", **quick)
+    out = tmp_path / algo
+    argv = ["train", "--algo", algo, "--scenario", SCENARIO, "--timesteps", "400", "--seed", "0",
+            "--config", str(cfg), "--out", str(out), "--no-progress"]  # fmt: skip
+    assert main(argv) == 0
+    pol = load_policy(out)
+    lim = TrainConfig(algo=algo).action_limit
+    assert pol.config.algo == algo and pol.config.action_limit == lim
+    space = pol.model.action_space
+    assert np.allclose(space.low, -lim) and np.allclose(space.high, lim)
+    run = rollout(pol, mas_envs.make_scenario(SCENARIO, duration=2.0), [0, 1])
+    assert np.abs(run.u_commanded).max() <= lim * 50.0 + 1e-4
+    assert len((out / "eval.jsonl").read_text().splitlines()) == 1
+
+
+def test_evaluation_counts_a_diverged_episode_with_the_scenario_limits(tmp_path):
+    """train.evaluate: a policy that diverges scores the evaluation scenario's duration as
+    settling time and its x_limit as SSE (not a fixed 20)."""
+    import mas_envs
+    from training.train import evaluate
+
+    sc = mas_envs.make_scenario(SCENARIO, duration=12.0, x_limit=15.0)
+    path = tmp_path / "short.yaml"
+    sc.to_yaml(path)
+
+    class FullThrottle:  # always +1: every follower leaves the box
+        def predict(self, obs, deterministic=True):
+            return np.ones((len(obs), 1), np.float32), None
+
+    cfg = short_config(eval_scenario=str(path), normalize_obs=False, eval_seeds=2)
+    rec = evaluate(cfg, FullThrottle(), venv=None)
+    assert rec["diverged"] == 1.0
+    assert rec["settling_time"] == 12.0 and rec["steady_state_error"] == 15.0
+    assert np.isfinite(rec["iae"]) and np.isfinite(rec["control_effort"])
+
+
+def test_a_run_written_before_action_limit_loads_with_the_full_range(tmp_path):
+    """A run's config.yaml without ``action_limit`` (written before it existed) acted in
+    Box(-1, 1): it loads so, whatever today's per-algorithm default is."""
+    cfg = TrainConfig(algo="sac").to_dict()
+    cfg.pop("action_limit")
+    path = write_config(tmp_path / "config.yaml", **cfg)
+    assert TrainConfig.from_run(path).action_limit == 1.0
+    assert TrainConfig.from_yaml(path).action_limit == 0.4  # a --config file: the default

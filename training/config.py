@@ -11,6 +11,7 @@ from typing import Any
 
 from mas_envs.config._data import (
     ScenarioError,
+    check_action_limit,
     check_choice,
     check_decision_interval,
     check_range,
@@ -19,18 +20,30 @@ from mas_envs.config._data import (
     to_data,
 )
 
+#: the learners of ``mas-envs train``: SB3's, and sb3-contrib's TQC and CrossQ
+ALGO_NAMES = ("ppo", "sac", "td3", "tqc", "crossq")
+
 
 def _algos() -> dict[str, Any]:
     from stable_baselines3 import PPO, SAC, TD3
 
-    return {"ppo": PPO, "sac": SAC, "td3": TD3}
+    algos = {"ppo": PPO, "sac": SAC, "td3": TD3}
+    try:
+        from sb3_contrib import TQC, CrossQ
+    except ImportError:  # optional: only --algo tqc|crossq needs it
+        pass
+    else:
+        algos.update(tqc=TQC, crossq=CrossQ)
+    return algos
 
 
 class _LazyAlgos(dict):
     def __missing__(self, key: str) -> Any:
         algos = _algos()
         if key not in algos:
-            raise KeyError(f"unknown algo {key!r}; allowed: ppo, sac, td3")
+            if key in ALGO_NAMES:
+                raise KeyError(f"algo {key!r} needs sb3-contrib (pip install sb3-contrib)")
+            raise KeyError(f"unknown algo {key!r}; allowed: {', '.join(ALGO_NAMES)}")
         self.update(algos)
         return algos[key]
 
@@ -40,11 +53,15 @@ ALGOS = _LazyAlgos()
 #: per-algorithm defaults of the fields left as ``None`` (measured: docs/experiments.md)
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {"timesteps": 2_000_000, "n_envs": 32, "batch_size": 2048, "normalize_reward": False,
-            "learning_starts": 0, "eval_freq": 200_000},
-    "sac": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 0, "eval_freq": 25_000},
+            "learning_starts": 0, "eval_freq": 200_000, "action_limit": 1.0},
+    "sac": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
     "td3": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 5_000, "eval_freq": 25_000},
+            "learning_starts": 5_000, "eval_freq": 25_000, "action_limit": 1.0},
+    "tqc": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
+    "crossq": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+               "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
 }  # fmt: skip
 
 
@@ -54,7 +71,8 @@ class TrainConfig:
     docs/experiments.md).
 
     General:
-        algo: ``ppo``, ``sac`` or ``td3``.
+        algo: ``ppo``, ``sac``, ``td3`` (Stable-Baselines3) or ``tqc``, ``crossq``
+            (sb3-contrib; configured like SAC).
         scenario: training scenario (preset name or YAML path).
         timesteps: total environment steps (one per slot per step: an agent-step in shared mode).
         n_envs: batched envs E (shared mode: E·N slots; central mode: E Gymnasium envs).
@@ -71,16 +89,20 @@ class TrainConfig:
         frame_stack: number of recent decisions' observations the policy sees (each holds the
             previous action), 1 = the current one only; > 1 gives the policy a memory, e.g.
             to identify an unknown or switching control direction.
+        action_limit: the action space is ``Box(-s, s)`` with ``s = action_limit`` (commands
+            ``|u| <= s·u_max``; docs/model.md §2). SAC, TQC and CrossQ squash into it, so it
+            sets the range their exploration and critic cover; default 0.4 for them, 1 for
+            PPO and TD3 (:data:`ALGO_DEFAULTS`, measured in docs/experiments.md).
         net_arch: hidden layer sizes of policy and value networks.
-        log_std_init: initial log std of the Gaussian policy (PPO, SAC); -2 gives σ ≈ 0.14 in
+        log_std_init: initial log std of the Gaussian policy (PPO, SAC, TQC, CrossQ); -2 gives σ ≈ 0.14 in
             normalised units, i.e. about 7 in u (u_max = 50): exploration that does not
             throw the plant out of its ±20 box at once.
         normalize_obs, normalize_reward: VecNormalize switches.
         device: torch device (``cpu``).
     PPO: learning_rate, n_steps (rollout length per slot), batch_size, n_epochs, gamma,
         gae_lambda, ent_coef, clip_range.
-    SAC / TD3: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
-        gradient_steps, tau, gamma, action_noise (TD3 Gaussian σ), init_ent_coef (SAC's
+    SAC / TD3 / TQC / CrossQ: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
+        gradient_steps, tau (not CrossQ), gamma, action_noise (TD3 Gaussian σ), init_ent_coef (SAC's
         automatically tuned entropy coefficient starts here; SB3's 1.0 — starting at 0.01 was
         measured worse, docs/experiments.md).
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
@@ -88,7 +110,7 @@ class TrainConfig:
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,
         to ``DIR/eval.jsonl`` (learning curves).
     Fields left ``None`` (timesteps, n_envs, batch_size, normalize_reward, learning_starts,
-    eval_freq) take the algorithm's defaults, :data:`ALGO_DEFAULTS`.
+    eval_freq, action_limit) take the algorithm's defaults, :data:`ALGO_DEFAULTS`.
     Checkpoints: every ``checkpoint_freq`` steps to ``DIR/checkpoints``.
     time_budget_s: stop training (and save) after this much wall time, whatever ``timesteps``
         says — for experiments with a CPU-time budget.
@@ -104,6 +126,7 @@ class TrainConfig:
     residual_scale: float = 0.2
     decision_interval: int = 10
     frame_stack: int = 1
+    action_limit: float | None = None
     net_arch: tuple[int, ...] = (64, 64)
     log_std_init: float = -2.0
     normalize_obs: bool = True
@@ -132,12 +155,13 @@ class TrainConfig:
     time_budget_s: float | None = None
 
     def __post_init__(self) -> None:
-        check_choice("algo", self.algo, ("ppo", "sac", "td3"))
+        check_choice("algo", self.algo, ALGO_NAMES)
         check_choice("mode", self.mode, ("shared", "central"))
         for name, value in ALGO_DEFAULTS[self.algo].items():  # fields left None: per algo
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
         check_decision_interval(self.decision_interval)
+        check_action_limit(self.action_limit)
         for name in ("frame_stack", "timesteps", "n_envs", "batch_size", "n_steps", "n_epochs", "buffer_size",
                      "train_freq", "gradient_steps", "eval_freq", "eval_seeds", "checkpoint_freq"):  # fmt: skip
             value = getattr(self, name)
@@ -185,6 +209,15 @@ class TrainConfig:
     @classmethod
     def from_yaml(cls, path: str | Path) -> TrainConfig:
         return cls.from_dict(cls.yaml_data(path))
+
+    @classmethod
+    def from_run(cls, path: str | Path) -> TrainConfig:
+        """The configuration a run directory's ``config.yaml`` records. A run written before
+        ``action_limit`` existed acted in the full range: its missing limit is 1, not today's
+        per-algorithm default."""
+        data = cls.yaml_data(path)
+        data.setdefault("action_limit", 1.0)
+        return cls.from_dict(data)
 
     @staticmethod
     def yaml_data(path: str | Path) -> dict[str, Any]:

@@ -171,7 +171,7 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
                 f"the whole run directory that `mas-envs train` wrote ({run})"
             )
     try:
-        config = TrainConfig.from_yaml(run / "config.yaml")
+        config = TrainConfig.from_run(run / "config.yaml")
     except (ValueError, TypeError) as exc:
         raise ValueError(f"{run / 'config.yaml'}: {exc}") from exc
     meta = read_meta(run)

@@ -131,7 +131,8 @@ def read_meta(run: Path, formats: tuple[str, ...] = READABLE_FORMATS) -> dict[st
 # ---------------------------------------------------------------------------------- model
 def spaces_env(cfg: TrainConfig, obs_dim: int, n_agents: int) -> Any:
     """A Gymnasium env that has only the observation and action spaces training saw (shared
-    mode: one follower's ``Box(-inf, inf, (k·D,))`` and ``Box(-1, 1, (1,))``; central mode all
+    mode: one follower's ``Box(-inf, inf, (k·D,))`` and ``Box(-s, s, (1,))``, ``s`` =
+    ``action_limit``; central mode all
     ``N`` followers'; ``k`` = ``frame_stack``) — enough to build the model, no simulator."""
     import gymnasium
     from gymnasium import spaces
@@ -141,7 +142,7 @@ def spaces_env(cfg: TrainConfig, obs_dim: int, n_agents: int) -> Any:
 
     class _Spaces(gymnasium.Env):
         observation_space = spaces.Box(-np.inf, np.inf, (cfg.frame_stack * width,), np.float32)
-        action_space = spaces.Box(-1.0, 1.0, (act,), np.float32)
+        action_space = spaces.Box(-cfg.action_limit, cfg.action_limit, (act,), np.float32)
 
     return _Spaces()
 

@@ -22,13 +22,14 @@ import contextlib
 import json
 import signal
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mas_envs.evaluation.outputs import atomic_write, check_out_dir, check_path, write_manifest
-from training.config import ALGOS, TrainConfig
+from training.config import ALGO_NAMES, ALGOS, TrainConfig
 from training.run_dir import (
     RUN_FORMAT,  # noqa: F401  (re-exported: the format this version writes)
     load_model,
@@ -49,8 +50,9 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
         from training.residual import ResidualPolicy
 
         venv = MultiAgentVecEnv(
-            cfg.scenario, n_envs=n_envs, decision_interval=cfg.decision_interval
-        )
+            cfg.scenario, n_envs=n_envs, decision_interval=cfg.decision_interval,
+            action_limit=cfg.action_limit,
+        )  # fmt: skip
         if cfg.residual:
             venv.action_transform = ResidualPolicy.make(
                 cfg.residual, venv.core, cfg.residual_scale, n_envs=n_envs,
@@ -92,7 +94,9 @@ def build_model(cfg: TrainConfig, venv, tb_dir: Path | None):
                                   batch_size=cfg.batch_size, train_freq=cfg.train_freq,
                                   gradient_steps=cfg.gradient_steps, tau=cfg.tau,
                                   policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
-    if cfg.algo == "sac":
+    if cfg.algo == "crossq":  # no target networks (its batch norm replaces them): no tau
+        kwargs.pop("tau")
+    if cfg.algo in ("sac", "tqc", "crossq"):
         kwargs["policy_kwargs"]["log_std_init"] = cfg.log_std_init
         kwargs["ent_coef"] = f"auto_{cfg.init_ent_coef}"
     if cfg.algo == "td3":
@@ -167,46 +171,68 @@ def _callbacks(cfg: TrainConfig, out: Path, venv, stop: dict, wall_offset: float
 
 
 def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
-    """Deterministic rollout of ``model`` on ``cfg.eval_scenario`` for ``cfg.eval_seeds`` seeds."""
+    """Deterministic rollout of ``model`` on ``cfg.eval_scenario`` for ``cfg.eval_seeds`` seeds:
+    the means over seeds of the team metrics (docs/model.md §7). An episode that never settles
+    counts with the scenario's duration as settling time; one that diverged with the worst
+    finite values the scenario allows (SSE ``x_limit``, IAE ``x_limit·duration``, control
+    effort ``u_max·sqrt(duration)``), so a learning curve stays finite and diverging is worst."""
     import mas_envs
     from mas_envs.evaluation.rollout import rollout
     from training.policy import LearnedPolicy
 
     train_sc = mas_envs.make_scenario(cfg.scenario)
-    rms = venv.obs_rms
-    norm = (
-        {"mean": rms.mean, "var": rms.var, "epsilon": venv.epsilon, "clip_obs": venv.clip_obs}
-        if cfg.normalize_obs
-        else None
-    )
+    norm = None
+    if cfg.normalize_obs:
+        rms = venv.obs_rms
+        norm = {
+            "mean": rms.mean,
+            "var": rms.var,
+            "epsilon": venv.epsilon,
+            "clip_obs": venv.clip_obs,
+        }
     pol = LearnedPolicy(model, cfg, norm, train_sc.observation_layout, train_sc, name=cfg.algo)
     eval_sc = mas_envs.make_scenario(cfg.eval_scenario)
     if cfg.eval_random_init:
         eval_sc = eval_sc.replace(random_init=True)
     run = rollout(pol, eval_sc, list(range(1000, 1000 + cfg.eval_seeds)), record_estimates=False)
     m = run.metrics()
-    finite = lambda v: float(np.mean(np.where(np.isfinite(v), v, 20.0)))  # noqa: E731 - inf -> T
+    T, x_lim = float(eval_sc.duration), float(eval_sc.x_limit)
+
+    def mean(v, worst: float) -> float:  # a diverged / never-settling episode counts as `worst`
+        return float(np.mean(np.where(np.isfinite(v), v, worst)))
+
     return {
-        "settling_time": finite(m["team_settling_time"]),
-        "steady_state_error": finite(m["team_steady_state_error"]),
-        "control_effort": finite(m["team_control_effort"]),
-        "iae": finite(m["team_iae"]),
+        "settling_time": mean(m["team_settling_time"], T),  # never settles: the whole episode
+        "steady_state_error": mean(m["team_steady_state_error"], x_lim),  # |e| at divergence
+        "control_effort": mean(m["team_control_effort"], eval_sc.u_max * np.sqrt(T)),  # CE at u_max
+        "iae": mean(m["team_iae"], x_lim * T),
         "diverged": float(np.mean(m["diverged"])),
         "mean_return": float(run.reward.sum(axis=-1).mean()),
     }
 
 
 # ---------------------------------------------------------------------------------- train
+@dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` did: the run directory, the step count reached, this session's
+    wall time and, when SIGINT / SIGTERM ended it early (after saving), the signal's name."""
+
+    out: Path
+    timesteps: int
+    wall_s: float
+    stopped_by: str | None = None
+
+
 def train(
     cfg: TrainConfig, out: str | Path, resume: bool = False, progress_bar: bool = True
-) -> Path:
+) -> TrainResult:
     """Train per ``cfg`` into ``out`` (or continue the run there when ``resume``).
 
     SIGINT or SIGTERM during training stops it at the next step and saves the model,
     normalisation statistics, config and ``meta.json`` (``interrupted``: the signal and step);
     ``--resume`` continues from there, or from the newest complete checkpoint after a hard
-    kill. A second signal acts at once. Returns ``out``; ``train.last_stop`` holds the signal
-    name when one ended the run.
+    kill. A second signal acts at once. Returns a :class:`TrainResult` (``stopped_by``: the
+    signal's name when one ended the run).
     """
     if resume:
         out = check_path(out, "--resume")
@@ -218,13 +244,14 @@ def train(
             raise FileExistsError(
                 f"{out} already holds a trained run; use --resume {out} or another --out"
             )
-    train.last_stop = None
     out.mkdir(parents=True, exist_ok=True)
     with run_lock(out):
         return _train_locked(cfg, out, resume, start, progress_bar)
 
 
-def _train_locked(cfg: TrainConfig, out: Path, resume: bool, start, progress_bar: bool) -> Path:
+def _train_locked(
+    cfg: TrainConfig, out: Path, resume: bool, start, progress_bar: bool
+) -> TrainResult:
     if not resume:
         write_manifest(out, "train")
     atomic_write(out / "config.yaml", cfg.to_yaml)
@@ -239,7 +266,7 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, start, progress_bar
         print(
             f"{out}: already trained for {model.num_timesteps} >= {cfg.timesteps} steps; nothing to do"
         )
-        return out
+        return TrainResult(out, int(model.num_timesteps), 0.0)
     t0 = time.perf_counter()
     run_name = f"{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
     stop: dict[str, Any] = {}
@@ -255,17 +282,13 @@ def _train_locked(cfg: TrainConfig, out: Path, resume: bool, start, progress_bar
     with (out / "train_log.jsonl").open("a") as f:
         f.write(json.dumps(line) + "\n")
     if sig:
-        train.last_stop = sig
         print(f"interrupted by {sig} at step {model.num_timesteps}: saved model.zip, normalisation "
               f"statistics, config.yaml and meta.json in {out}; continue with "
               f"`mas-envs train --resume {out}`")  # fmt: skip
     else:
         print(f"trained {cfg.algo} for {model.num_timesteps} steps in {wall:.0f} s; wrote "
               f"{out / 'model.zip'}")  # fmt: skip
-    return out
-
-
-train.last_stop = None
+    return TrainResult(out, int(model.num_timesteps), wall, sig)
 
 
 @contextlib.contextmanager
@@ -311,7 +334,7 @@ def _wall_so_far(out: Path) -> float:
 
 # ---------------------------------------------------------------------------------- CLI
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--algo", choices=["ppo", "sac", "td3"])
+    p.add_argument("--algo", choices=list(ALGO_NAMES))
     p.add_argument("--scenario")
     p.add_argument("--timesteps", type=int)
     p.add_argument("--n-envs", type=int, dest="n_envs")
@@ -351,17 +374,17 @@ def train_from_args(args: argparse.Namespace) -> int:
                 f"cannot resume: {run / 'config.yaml'} does not exist ({run} is not a run "
                 "directory written by `mas-envs train`)"
             )
-        cfg = TrainConfig.from_yaml(run / "config.yaml").updated(**flags)
-        train(cfg, run, resume=True, progress_bar=not args.no_progress)
-        return _exit_status(train.last_stop)
+        cfg = TrainConfig.from_run(run / "config.yaml").updated(**flags)
+        result = train(cfg, run, resume=True, progress_bar=not args.no_progress)
+        return _exit_status(result.stopped_by)
     data = TrainConfig.yaml_data(args.config) if args.config else {}
     cfg = TrainConfig.from_dict({**data, **{k: v for k, v in flags.items() if v is not None}})
     out = (
         args.out
         or f"runs/{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
     )
-    train(cfg, out, progress_bar=not args.no_progress)
-    return _exit_status(train.last_stop)
+    result = train(cfg, out, progress_bar=not args.no_progress)
+    return _exit_status(result.stopped_by)
 
 
 def _exit_status(stopped_by: str | None) -> int:
