@@ -19,7 +19,7 @@ from tests.test_outputs import one_line_error, run
 
 #: the frozen hash of every suite version; a change to a preset, a default or a suite's
 #: definition must come as a new version (add it here), never as an edit of an old one
-FROZEN = {"v1": "REPLACE_ME"}
+FROZEN = {"v1": "4c8ad35680ea4f69b04e3b004bb9a808aa8d94a55bc253f9a4a19f0cae436690"}
 
 
 def test_every_suite_version_is_frozen():
@@ -142,3 +142,14 @@ def test_the_command_scores_a_policy_from_outside_and_resumes(tmp_path):
                    r"not an output of mas-envs benchmark")  # fmt: skip
     one_line_error(run("benchmark", "--suite", "v0", "--out", str(tmp_path / "n"), cwd=tmp_path),
                    r"unknown suite 'v0'; allowed: v1")  # fmt: skip
+
+
+def test_a_run_records_the_suite_it_was_tuned_against():
+    from training.config import TrainConfig
+    from training.run_dir import _suite_record
+
+    assert TrainConfig(tuned_on_suite="v1").tuned_on_suite == "v1"
+    with pytest.raises(ValueError, match="tuned_on_suite"):
+        TrainConfig(tuned_on_suite="v0")
+    assert _suite_record("v1") == {"suite": "v1", "suite_hash": V1.hash()}
+    assert _suite_record(None) is None

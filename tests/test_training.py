@@ -89,6 +89,7 @@ def test_train_writes_a_complete_run(run):
     assert 3000 <= meta["num_timesteps"] < 3000 + 512  # whole PPO rollouts
     assert meta["observation_layout"]["x_measured"] == [1, 3]
     assert {"stable_baselines3", "torch", "numpy"} <= set(meta["versions"])
+    assert meta["tuned_on_suite"] is None  # tuned on no benchmark task (docs/benchmark.md)
     with np.load(run / "normalize.npz") as z:
         assert z["obs_mean"].shape == (8,) and z["obs_var"].shape == (8,)
         assert np.all(z["obs_var"] > 0) and float(z["clip_obs"]) > 0

@@ -114,6 +114,9 @@ class TrainConfig:
     Checkpoints: every ``checkpoint_freq`` steps to ``DIR/checkpoints``.
     time_budget_s: stop training (and save) after this much wall time, whatever ``timesteps``
         says — for experiments with a CPU-time budget.
+    tuned_on_suite: the benchmark suite (``v1``) whose tasks guided the choice of this
+        configuration, if any; ``meta.json`` records it with the suite's hash (train/test
+        hygiene, docs/benchmark.md). None: tuned on no suite task.
     """
 
     algo: str = "ppo"
@@ -153,6 +156,7 @@ class TrainConfig:
     eval_random_init: bool = True
     checkpoint_freq: int = 250_000
     time_budget_s: float | None = None
+    tuned_on_suite: str | None = None
 
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ALGO_NAMES)
@@ -189,6 +193,10 @@ class TrainConfig:
 
             if self.residual not in controllers.CONTROLLERS:
                 controllers.make(self.residual, None)  # raises the did-you-mean error
+        if self.tuned_on_suite is not None:
+            from mas_envs.evaluation.suite import SUITES
+
+            check_choice("tuned_on_suite", self.tuned_on_suite, tuple(SUITES))
         import mas_envs
 
         mas_envs.make_scenario(self.scenario)  # a bad scenario fails here, before training

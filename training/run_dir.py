@@ -291,6 +291,7 @@ def save_run(
         if stopped in (None, "time budget")
         else {"signal": stopped, "num_timesteps": int(model.num_timesteps)},
         "stopped_by": stopped,
+        "tuned_on_suite": _suite_record(cfg.tuned_on_suite),
         "versions": {
             "mas_envs": mas_envs.__version__,
             "stable_baselines3": stable_baselines3.__version__,
@@ -300,6 +301,15 @@ def save_run(
         },  # fmt: skip
     }
     atomic_write(out / "meta.json", lambda p: p.write_text(json.dumps(meta, indent=2)))
+
+
+def _suite_record(version: str | None) -> dict[str, str] | None:
+    """``{"suite", "suite_hash"}`` of the benchmark suite a run was tuned against, or None."""
+    if version is None:
+        return None
+    from mas_envs.evaluation.suite import get_suite
+
+    return {"suite": version, "suite_hash": get_suite(version).hash()}
 
 
 def save_checkpoint(out: Path, cfg: TrainConfig, model: Any, venv: Any) -> Path:

@@ -354,6 +354,10 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
         dest="frame_stack",
         help="recent decisions the policy sees (memory; default 1)",
     )
+    p.add_argument(
+        "--tuned-on-suite", dest="tuned_on_suite", metavar="VERSION",
+        help="the benchmark suite whose tasks guided this configuration (recorded in meta.json)",
+    )  # fmt: skip
     p.add_argument("--config", help="YAML file of TrainConfig fields (unknown keys rejected)")
     p.add_argument("--out", help="run directory (default runs/<scenario>__<algo>__<seed>__<time>)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
@@ -363,7 +367,7 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
 def train_from_args(args: argparse.Namespace) -> int:
     flags = {k: getattr(args, k) for k in ("algo", "scenario", "timesteps", "n_envs", "seed", "mode",
                                            "residual", "residual_scale", "decision_interval",
-                                           "frame_stack")}  # fmt: skip
+                                           "frame_stack", "tuned_on_suite")}  # fmt: skip
     if args.resume:
         if args.config or args.out:
             raise ValueError("--resume DIR continues the run in DIR with its own config.yaml; "
