@@ -13,6 +13,12 @@ import numpy as np
 
 def validate_action_dict(actions: object, agents: Sequence[str]) -> np.ndarray:
     """``{agent: action}`` for exactly the live ``agents`` -> normalised array ``(N,)``."""
+    if type(actions) is dict and len(actions) == len(agents):  # the common case, checked fast:
+        values = [actions.get(a) for a in agents]  # same size + every agent = the same keys
+        if all(type(v) is np.ndarray and v.shape == (1,) and v.dtype.kind == "f" for v in values):
+            out = np.concatenate(values).astype(float)
+            if np.isfinite(out).all():
+                return out.clip(-1.0, 1.0)
     if not isinstance(actions, Mapping):
         raise TypeError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
     missing = [a for a in agents if a not in actions]
