@@ -5,7 +5,8 @@ An agent-step is one follower's one control step (for MPE2: one agent's one cycl
 Measured:
 
 * ``parallel_env``: the PettingZoo ParallelEnv on ``paper-fault-attack`` stepped with
-  pre-generated action dicts (reset when the episode ends, reset time included);
+  pre-generated action dicts (reset when the episode ends, reset time included), alternated
+  with the ``mpe2`` run three times, the best of each;
 * ``batched``: :class:`mas_envs.BatchedCore` at E in {1, 64, 1024, 4096} envs at the default
   settings (RK4, h = 2.5 ms: 4 substeps per control step, docs/accuracy.md), pre-generated
   ``u`` arrays, done envs reset with a masked reset (included in the time); E = 4096 also at
@@ -151,8 +152,13 @@ def main(argv: list[str] | None = None) -> dict:
 
     import mas_envs  # noqa: F401 - compile / load the kernels before timing
 
-    par = bench_parallel_env(steps)
-    mpe = bench_mpe2(steps)
+    # alternated, the best of 3 each: the ratio is not left to one busy moment of the machine
+    pars, mpes = [], []
+    for _ in range(3):
+        pars.append(bench_parallel_env(steps))
+        mpes.append(bench_mpe2(steps))
+    par = max(pars)
+    mpe = None if mpes[0] is None else max(mpes)
     batched, detail = {}, {}
     for e in BATCH_SIZES:
         rate, n, resets = bench_batched(e, seconds)
