@@ -266,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
         summary |= {"defaults_decisions_per_s": d["fps"], "defaults_env_share": d_share,
                     "defaults_targets_met": d["fps"] >= 5000 and d_share <= TARGET_ENV_SHARE}  # fmt: skip
         print(f"project defaults (PPO, k = 10): {d['fps']:,.0f} decisions/s (target >= 5,000), env "
-              f"share {100 * d_share:.1f} % (target <= 10 %)")  # fmt: skip
+              f"share {100 * d_share:.1f} % (target <= {100 * TARGET_ENV_SHARE:.0f} %)")  # fmt: skip
     if "supersuit" in best:
         ss = best["supersuit"]
         summary["fps_native_over_supersuit"] = native["fps"] / ss["fps"]
