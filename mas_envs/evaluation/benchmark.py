@@ -190,16 +190,9 @@ def scorecard(s: Suite, suite_hash: str, members: dict[str, list[Method]], rows)
     }
 
 
-def _runs_ci(run_scores: np.ndarray, reps: int = 2000) -> tuple[float, float]:
+def _runs_ci(run_scores: np.ndarray) -> tuple[float, float]:
     """CI of the IQM over runs of the per-run mean over tasks; runs resampled per task."""
-    rng = np.random.default_rng(0)
-    R, T = run_scores.shape
-    stats = np.empty(reps)
-    for r in range(reps):
-        idx = rng.integers(0, R, size=(R, T))
-        stats[r] = iqm(np.take_along_axis(run_scores, idx, axis=0).mean(axis=1))
-    lo, hi = np.percentile(stats, [2.5, 97.5])
-    return float(lo), float(hi)
+    return stratified_bootstrap_ci(run_scores, statistic=lambda s: iqm(s.mean(axis=1)))
 
 
 def markdown(card: dict[str, Any], s: Suite) -> str:
@@ -231,4 +224,4 @@ def _bar(total: int, enabled: bool):
     return tqdm(total=total, unit="ep", desc="benchmark")
 
 
-__all__ = ["benchmark", "scorecard", "parse_policies", "stratified_bootstrap_ci"]
+__all__ = ["benchmark", "scorecard", "parse_policies"]

@@ -19,11 +19,13 @@ def iqm(scores: np.ndarray) -> float:
 
 
 def stratified_bootstrap_ci(
-    scores: np.ndarray, reps: int = 2000, level: float = 0.95, seed: int = 0
+    scores: np.ndarray, reps: int = 2000, level: float = 0.95, seed: int = 0, statistic=None
 ) -> tuple[float, float]:
-    """Percentile CI of :func:`iqm` for a ``(runs, tasks)`` matrix: each replicate resamples the
-    runs with replacement independently in every task (column). With one run the tasks are
-    resampled instead (plain bootstrap over evaluation seeds)."""
+    """Percentile CI of ``statistic`` (default :func:`iqm` of all entries) for a ``(runs,
+    tasks)`` matrix: each replicate resamples the runs with replacement independently in every
+    task (column). With one run the tasks are resampled instead (plain bootstrap over
+    evaluation seeds)."""
+    statistic = iqm if statistic is None else statistic
     s = np.asarray(scores, float)
     if s.ndim != 2:
         raise ValueError(f"scores must be (runs, tasks), got shape {s.shape}")
@@ -36,7 +38,7 @@ def stratified_bootstrap_ci(
             sample = np.take_along_axis(s, idx, axis=0)
         else:
             sample = s[:, rng.integers(0, n_tasks, size=n_tasks)]
-        stats[r] = iqm(sample)
+        stats[r] = statistic(sample)
     with np.errstate(invalid="ignore"):
         lo, hi = np.percentile(stats, [50 * (1 - level), 50 * (1 + level)])
     return float(lo), float(hi)
