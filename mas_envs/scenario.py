@@ -90,7 +90,13 @@ class RewardConfig:
     band: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("error_weight", "effort_weight", "rate_weight", "divergence_penalty", "band_weight"):
+        for name in (
+            "error_weight",
+            "effort_weight",
+            "rate_weight",
+            "divergence_penalty",
+            "band_weight",
+        ):
             check_range(f"reward {name}", getattr(self, name), 0.0)
         check_range("reward error_cap", self.error_cap, 0.0, low_open=True)
         check_range("reward band", self.band, 0.0, low_open=True)
