@@ -2,6 +2,9 @@
 
 * :func:`parallel_env` — the PettingZoo ParallelEnv (one agent per follower);
 * ``gymnasium.make("mas_envs/LeaderFollower-v0", scenario=...)`` — the centralised view;
+  ``gymnasium.make_vec(..., num_envs=E, vectorization_mode="vector_entry_point")`` — E of
+  them over one batched core (:mod:`mas_envs.envs.vector`);
+* :func:`torchrl_env` — a TorchRL ``EnvBase`` over the batched core (``clients`` extra);
 * :class:`BatchedCore` — the batched simulation both are built on;
 * :func:`make_scenario`, :func:`list_scenarios`, :class:`Scenario` — configuration.
 """
@@ -24,7 +27,11 @@ def register_envs() -> None:
     import gymnasium
 
     if GYM_ID not in gymnasium.registry:
-        gymnasium.register(id=GYM_ID, entry_point="mas_envs.envs.gym_view:LeaderFollowerEnv")
+        gymnasium.register(
+            id=GYM_ID,
+            entry_point="mas_envs.envs.gym_view:LeaderFollowerEnv",
+            vector_entry_point="mas_envs.envs.vector:make_vector_env",
+        )
 
 
 register_envs()

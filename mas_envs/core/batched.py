@@ -311,19 +311,22 @@ class BatchedCore:
             gamma=gamma, injection=inj, steps_taken=live.astype(np.int64),
         )  # fmt: skip
 
-    def step_held(self, u: np.ndarray, k: int = 1) -> StepResult:
+    def step_held(self, u: np.ndarray, k: int = 1, advance: np.ndarray | None = None) -> StepResult:
         """Hold ``u`` for ``k`` control steps (one decision per ``k·control_dt``).
 
         The reward is summed over the steps each env took. An env that terminates or
         truncates inside the hold stops there (its rows of the result are those of its last
         step, ``steps_taken`` says how many it took); the other envs finish their hold.
-        ``k = 1`` is exactly :meth:`step`.
+        ``advance`` is :meth:`step`'s (the envs that hold still, e.g. one just reset by a
+        next-step autoreset). ``k = 1`` is exactly :meth:`step`.
         """
-        res = self.step(u)
+        res = self.step(u, advance)
         if k == 1:
             return res
         reward = res.reward.copy()
         running = ~(res.terminated | res.truncated)
+        if advance is not None:
+            running &= advance
         for _ in range(k - 1):
             if not running.any():
                 break
