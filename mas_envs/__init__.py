@@ -34,6 +34,14 @@ def register_envs() -> None:
         )
 
 
+def torchrl_env(scenario="paper-fault-attack", n_envs=1, decision_interval=1, device="cpu", **kw):
+    """A TorchRL ``EnvBase`` over the batched core, batch ``(n_envs,)``, group ``"followers"``
+    (:mod:`mas_envs.envs.torchrl_env`; needs the ``clients`` extra, imported on first call)."""
+    from mas_envs.envs.torchrl_env import torchrl_env as make
+
+    return make(scenario, n_envs=n_envs, decision_interval=decision_interval, device=device, **kw)
+
+
 register_envs()
 
 __all__ = [
@@ -49,4 +57,5 @@ __all__ = [
     "make_scenario",
     "parallel_env",
     "register_envs",
+    "torchrl_env",
 ]
