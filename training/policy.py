@@ -156,6 +156,11 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"policy {path} does not exist")
+    if path.is_dir() and not (path / "model.zip").exists():  # a TorchRL / BenchMARL actor?
+        from training.torchrl_policy import is_torchscript_run, load_torchscript_policy
+
+        if is_torchscript_run(path):
+            return load_torchscript_policy(path)
     run = path if path.is_dir() else path.parent
     model_file = run / "model.zip" if path.is_dir() else path
     if path.is_dir() and not model_file.exists():

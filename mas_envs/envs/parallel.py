@@ -81,12 +81,17 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     ``u_commanded``, ``u_applied`` (at the step start), ``diverged``, ``gain_fault`` ρ_i,
     ``bias_fault`` ζ_i, ``channel_gain`` d_i, ``channel_injection`` Ω_i, ``sensor_gain`` Γ_i
     (per state), ``sensor_injection`` a_i (per state), ``links_blocked`` (DoS count).
+    ``lean_info=True`` returns an empty info dict per agent instead (TorchRL's
+    ``PettingZooWrapper`` turns every info key of every agent into a tensor each step, which
+    dominates its step time); the step's arrays stay available as ``env.last_result``
+    (a :class:`~mas_envs.core.batched.StepResult`).
 
     ## Arguments
     ``scenario``: a preset name (``mas_envs.list_scenarios()``), a YAML path or a
     :class:`~mas_envs.Scenario`; ``render_mode``: ``None`` or ``"rgb_array"``;
     ``decision_interval``: control steps per ``step()`` (integer >= 1); ``action_limit``: the
-    action bound as a fraction of ``u_max`` (default 1); ``**overrides``:
+    action bound as a fraction of ``u_max`` (default 1); ``lean_info``: empty per-agent infos
+    (default False, the full infos above); ``**overrides``:
     scenario fields (``make_scenario``).
 
     ## Version history
@@ -106,11 +111,13 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         decision_interval: int = 1,
         action_limit: float = 1.0,
+        lean_info: bool = False,
         **overrides: Any,
     ):
         self.render_mode = check_render_mode(render_mode)
         self.decision_interval = check_decision_interval(decision_interval)
         self.action_limit = check_action_limit(action_limit)
+        self.lean_info = bool(lean_info)
         self.scenario = make_scenario(scenario, **overrides)
         self.core = BatchedCore(self.scenario, 1)
         self.possible_agents = self.scenario.agents
@@ -151,7 +158,14 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         self._recorder.clear()
         if self.render_mode is not None:
             self._record(None)
+        if self.lean_info:
+            return self._split(obs[0]), {a: {} for a in self.agents}
         return self._split(obs[0]), self._reset_infos()
+
+    @property
+    def last_result(self) -> StepResult | None:
+        """The core's arrays of the last ``step()`` (None before the first step of an episode)."""
+        return self._last
 
     def step(self, actions: dict[str, Any]):
         if not self._reset_done:
@@ -169,7 +183,7 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         rewards = dict(zip(agents, res.reward[0].tolist()))
         term = dict.fromkeys(agents, bool(res.terminated[0]))
         trunc = dict.fromkeys(agents, bool(res.truncated[0]))
-        infos = self._infos(res)
+        infos = {a: {} for a in agents} if self.lean_info else self._infos(res)
         if self.render_mode is not None:
             self._record(res)
         if done_all:
@@ -239,9 +253,11 @@ def parallel_env(
     scenario: str | Scenario = "paper-fault-attack",
     render_mode: str | None = None,
     decision_interval: int = 1,
+    lean_info: bool = False,
     **overrides: Any,
 ) -> LeaderFollowerParallelEnv:
     """The PettingZoo parallel env (see :class:`LeaderFollowerParallelEnv`)."""
     return LeaderFollowerParallelEnv(
-        scenario, render_mode=render_mode, decision_interval=decision_interval, **overrides
-    )
+        scenario, render_mode=render_mode, decision_interval=decision_interval,
+        lean_info=lean_info, **overrides,
+    )  # fmt: skip
