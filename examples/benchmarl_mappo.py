@@ -6,7 +6,9 @@
 
 The task is :class:`mas_envs.benchmarl.MasEnvsTask` (a preset, default ``randomized``), the
 algorithm, model and experiment configs are BenchMARL's own YAML defaults with only the budget
-changed here (frames per batch, iterations, minibatches, no evaluation or loggers). The trained
+changed here: iterations, learning rate 3e-4 (BenchMARL: 5e-5), 4 passes of minibatches of
+1000 over each batch of 6000 decisions (BenchMARL: 45 passes of 400, about a minute of
+gradient steps per iteration on 2 CPU cores), no evaluation, loggers or checkpoints. The trained
 policy is exported as ``DIR/policy.pt`` — its deterministic actor traced to TorchScript,
 ``(B, N, D)`` observations -> ``(B, N, 1)`` actions — and ``DIR/meta.json``; ``mas-envs
 compare --policy DIR`` loads it (``training.torchrl_policy``) without BenchMARL and measures it
@@ -43,11 +45,11 @@ def make_experiment(args):
     cfg.max_n_iters, cfg.max_n_frames = args.iterations, None
     cfg.on_policy_collected_frames_per_batch = frames
     cfg.on_policy_n_envs_per_worker = args.n_envs
-    cfg.on_policy_n_minibatch_iters = args.epochs
+    cfg.on_policy_n_minibatch_iters = args.minibatch_iters
     cfg.on_policy_minibatch_size = args.minibatch
     cfg.off_policy_collected_frames_per_batch = frames
     cfg.off_policy_n_envs_per_worker = args.n_envs
-    cfg.off_policy_n_optimizer_steps = args.epochs
+    cfg.off_policy_n_optimizer_steps = args.minibatch_iters
     cfg.off_policy_train_batch_size = args.minibatch
     cfg.off_policy_memory_size = max(10 * frames, 10_000)
     cfg.lr = args.lr
@@ -173,10 +175,11 @@ def main(argv=None) -> int:
     p.add_argument("--scenario", default="randomized")
     p.add_argument("--decision-interval", type=int, default=10)
     p.add_argument("--iterations", type=int, default=20)
-    p.add_argument("--n-envs", type=int, default=20, help="batched envs of the collector")
-    p.add_argument("--frames-per-batch", type=int, default=4000)
-    p.add_argument("--minibatch", type=int, default=400)
-    p.add_argument("--epochs", type=int, default=10, help="minibatch iterations per batch")
+    p.add_argument("--n-envs", type=int, default=30, help="batched envs of the collector")
+    p.add_argument("--frames-per-batch", type=int, default=6000, help="decisions per iteration")
+    p.add_argument("--minibatch", type=int, default=1000)
+    p.add_argument("--minibatch-iters", type=int, default=4,
+                   help="passes over the batch per iteration (on-policy; off-policy: gradient steps)")
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/benchmarl-mappo")
