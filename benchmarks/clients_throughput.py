@@ -11,7 +11,7 @@ speeds on a shared machine vary by tens of per cent):
 Each pair is timed alternately ``--reps`` times; the figure is the median of the per-rep
 ratios. Needs the ``clients`` extra (TorchRL) for the last two; prints a table and writes JSON.
 
-    OMP_NUM_THREADS=1 python benchmarks/clients_throughput.py [--quick] [--out FILE]
+    OMP_NUM_THREADS=1 python benchmarks/clients_throughput.py [--quick] [--json FILE]
 """
 
 from __future__ import annotations
@@ -142,7 +142,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="fewer, shorter repetitions")
     p.add_argument("--reps", type=int, default=None)
-    p.add_argument("--out", type=Path, default=OUT)
+    p.add_argument("--json", type=Path, default=OUT, help=f"where to write (default {OUT.name} in results/)")
     args = p.parse_args(argv)
     reps = args.reps or (2 if args.quick else 5)
     min_s = 0.5 if args.quick else 1.5
@@ -168,9 +168,9 @@ def main(argv=None) -> int:
               f"{w['lean_per_s']:,.0f} steps/s (lean/full {w['lean_over_full']:.1f}x); bare "
               f"ParallelEnv {w['bare_parallel_env_per_s']:,.0f} ({w['bare_over_full']:.0f}x full, "
               f"{w['bare_over_lean']:.0f}x lean)")  # fmt: skip
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2))
-    print(f"wrote {args.out}")
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(results, indent=2))
+    print(f"wrote {args.json}")
     return 0
 
 

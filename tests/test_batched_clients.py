@@ -226,7 +226,7 @@ def test_benchmarl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
     m = res["scenarios"]["paper-fault-attack"]["controllers"][pol.name]
     assert set(m) >= {"settling_time", "steady_state_error", "control_effort"}
     with pytest.raises(ValueError, match="followers"):
-        pol.bind(mas_envs.BatchedCore(mas_envs.make_scenario("paper-nominal", n_agents=3)))
+        pol.bind(mas_envs.BatchedCore(mas_envs.make_scenario("randomized", n_agents=3)))
 
 
 # ------------------------------------------------------------------------------ PettingZoo lean
