@@ -142,7 +142,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="fewer, shorter repetitions")
     p.add_argument("--reps", type=int, default=None)
-    p.add_argument("--json", type=Path, default=OUT, help=f"where to write (default {OUT.name} in results/)")
+    p.add_argument(
+        "--json", type=Path, default=OUT, help=f"where to write (default {OUT.name} in results/)"
+    )
     args = p.parse_args(argv)
     reps = args.reps or (2 if args.quick else 5)
     min_s = 0.5 if args.quick else 1.5
@@ -158,11 +160,15 @@ def main(argv=None) -> int:
     try:
         import torchrl  # noqa: F401
     except ImportError:
-        print("torchrl is not installed: the TorchRL rows are skipped (pip install -e '.[clients]')")
+        print(
+            "torchrl is not installed: the TorchRL rows are skipped (pip install -e '.[clients]')"
+        )
     else:
         results["torchrl_native"] = t = torchrl_native(1024, 20, reps, min_s)
-        print(f"TorchRL native E=1024: rollout {t['a_per_s']:,.0f} vs bare core "
-              f"{t['b_per_s']:,.0f} agent steps/s -> {t['ratio_median']:.0%} (target >= 50 %)")
+        print(
+            f"TorchRL native E=1024: rollout {t['a_per_s']:,.0f} vs bare core "
+            f"{t['b_per_s']:,.0f} agent steps/s -> {t['ratio_median']:.0%} (target >= 50 %)"
+        )
         results["pettingzoo_wrapper"] = w = pettingzoo_wrapper(100, reps, min_s)
         print(f"TorchRL PettingZooWrapper: full infos {w['full_per_s']:,.0f}, lean "
               f"{w['lean_per_s']:,.0f} steps/s (lean/full {w['lean_over_full']:.1f}x); bare "

@@ -87,10 +87,11 @@ def _loc_module(policy: nn.Module, group: str) -> nn.Module:
     from tensordict.nn import ProbabilisticTensorDictModule, TensorDictModuleBase
 
     for mod in policy.modules():
-        if isinstance(mod, TensorDictModuleBase) and not isinstance(
-            mod, ProbabilisticTensorDictModule
-        ) and (group, "loc") in getattr(mod, "out_keys", []) and (group, "action") not in getattr(
-            mod, "out_keys", []
+        if (
+            isinstance(mod, TensorDictModuleBase)
+            and not isinstance(mod, ProbabilisticTensorDictModule)
+            and (group, "loc") in getattr(mod, "out_keys", [])
+            and (group, "action") not in getattr(mod, "out_keys", [])
         ):
             return mod
     raise ValueError("the policy has no module writing (group, 'loc'): not a Tanh-Normal actor")
@@ -123,7 +124,9 @@ def export_policy(experiment, args, log: list) -> Path:
         want = ref.get((GROUP, "action"))
         got = traced(probe)
         if not torch.allclose(got, want, atol=1e-5):
-            raise RuntimeError(f"exported actor differs from the policy by {(got - want).abs().max()}")
+            raise RuntimeError(
+                f"exported actor differs from the policy by {(got - want).abs().max()}"
+            )
     out = Path(args.out)
     traced.save(str(out / "policy.pt"))
     sc = mas_envs.make_scenario(args.scenario)
@@ -178,8 +181,12 @@ def main(argv=None) -> int:
     p.add_argument("--n-envs", type=int, default=30, help="batched envs of the collector")
     p.add_argument("--frames-per-batch", type=int, default=6000, help="decisions per iteration")
     p.add_argument("--minibatch", type=int, default=1000)
-    p.add_argument("--minibatch-iters", type=int, default=4,
-                   help="passes over the batch per iteration (on-policy; off-policy: gradient steps)")
+    p.add_argument(
+        "--minibatch-iters",
+        type=int,
+        default=4,
+        help="passes over the batch per iteration (on-policy; off-policy: gradient steps)",
+    )
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/benchmarl-mappo")

@@ -63,7 +63,7 @@ def test_vector_entry_point_returns_what_sync_mode_returns(mode):
         _same(a, b)
     rng = np.random.default_rng(0)
     ended = {"terminated": 0, "truncated": 0}
-    for t in range(40):
+    for _t in range(40):
         action = rng.uniform(-0.05, 0.05, (6, 4)).astype(np.float32)
         action[:2] = 1.0  # full thrust: envs 0 and 1 diverge before the time limit
         got, want = fast.step(action), sync.step(action)
@@ -127,7 +127,10 @@ def test_torchrl_env_passes_check_env_specs(preset):
     assert env.full_action_spec["followers", "action"].shape == (4, n, 1)
     assert env.full_reward_spec["followers", "reward"].shape == (4, n, 1)
     assert env.full_done_spec["done"].shape == env.full_done_spec["truncated"].shape == (4, 1)
-    assert env.observation_spec["state"].shape == (4, n * env.scenario.order + env.scenario.order + 2)
+    assert env.observation_spec["state"].shape == (
+        4,
+        n * env.scenario.order + env.scenario.order + 2,
+    )
 
 
 def test_torchrl_env_seeds_each_env_like_a_single_env():
@@ -238,7 +241,7 @@ def test_lean_info_parallel_env_under_torchrl_pettingzoo_wrapper():
     full = mas_envs.parallel_env("paper-fault-attack")
     lean = mas_envs.parallel_env("paper-fault-attack", lean_info=True)
     assert not full.lean_info and lean.lean_info
-    (o1, i1), (o2, i2) = full.reset(seed=3), lean.reset(seed=3)
+    (_o1, i1), (_o2, i2) = full.reset(seed=3), lean.reset(seed=3)
     assert i2 == {a: {} for a in lean.possible_agents} and "state" in i1["follower_1"]
     act = {a: np.array([0.2], np.float32) for a in lean.possible_agents}
     s1, s2 = full.step(act), lean.step(act)

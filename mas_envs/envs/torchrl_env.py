@@ -107,7 +107,11 @@ class LeaderFollowerTorchRLEnv(EnvBase):
         )
         flag = Categorical(2, (E, 1), dtype=torch.bool, device=dev)
         self.done_spec = Composite(
-            done=flag.clone(), terminated=flag.clone(), truncated=flag.clone(), shape=(E,), device=dev
+            done=flag.clone(),
+            terminated=flag.clone(),
+            truncated=flag.clone(),
+            shape=(E,),
+            device=dev,
         )
         self._seed: int | None = seed
 
