@@ -120,6 +120,8 @@ def pettingzoo_wrapper(steps: int, reps: int, min_s: float) -> dict:
 
     def bare_run():
         for _ in range(steps):
+            if not bare.agents:  # the time limit: a new episode, as the wrapper's rollout does
+                bare.reset()
             bare.step(zero)
 
     out = {"steps": steps, "unit": "env steps/s"}
