@@ -2,6 +2,9 @@
 
 * :func:`parallel_env` — the PettingZoo ParallelEnv (one agent per follower);
 * ``gymnasium.make("mas_envs/LeaderFollower-v0", scenario=...)`` — the centralised view;
+  ``gymnasium.make_vec(..., num_envs=E, vectorization_mode="vector_entry_point")`` — E of
+  them over one batched core (:mod:`mas_envs.envs.vector`);
+* :func:`torchrl_env` — a TorchRL ``EnvBase`` over the batched core (``clients`` extra);
 * :class:`BatchedCore` — the batched simulation both are built on;
 * :func:`make_scenario`, :func:`list_scenarios`, :class:`Scenario` — configuration.
 """
@@ -24,7 +27,19 @@ def register_envs() -> None:
     import gymnasium
 
     if GYM_ID not in gymnasium.registry:
-        gymnasium.register(id=GYM_ID, entry_point="mas_envs.envs.gym_view:LeaderFollowerEnv")
+        gymnasium.register(
+            id=GYM_ID,
+            entry_point="mas_envs.envs.gym_view:LeaderFollowerEnv",
+            vector_entry_point="mas_envs.envs.vector:make_vector_env",
+        )
+
+
+def torchrl_env(scenario="paper-fault-attack", n_envs=1, decision_interval=1, device="cpu", **kw):
+    """A TorchRL ``EnvBase`` over the batched core, batch ``(n_envs,)``, group ``"followers"``
+    (:mod:`mas_envs.envs.torchrl_env`; needs the ``clients`` extra, imported on first call)."""
+    from mas_envs.envs.torchrl_env import torchrl_env as make
+
+    return make(scenario, n_envs=n_envs, decision_interval=decision_interval, device=device, **kw)
 
 
 register_envs()
@@ -42,4 +57,5 @@ __all__ = [
     "make_scenario",
     "parallel_env",
     "register_envs",
+    "torchrl_env",
 ]
