@@ -87,8 +87,6 @@ from mas_envs.core.terms import (
 )  # fmt: skip
 from mas_envs.core.windowed import in_window_jit as in_window
 
-#: for functions built in a factory (closures): compiled into their cached callers
-_NOCACHE = {k: v for k, v in JIT.items() if k != "cache"}
 #: envs per block (scratch arrays of a block stay in L1/L2)
 BLOCK = 256
 _C = (0.0, 0.5, 0.5, 1.0)  # RK4 stage times (fraction of h)
@@ -157,118 +155,145 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> Kerne
 
 
 # ------------------------------------------------------------------------------ right-hand side
-def _make_deriv(sin, cos):
-    """The right-hand side compiled with the given sin/cos: :func:`fsin` / :func:`fcos` (the
-    vectorised fast path) or libm-checked (the fallback). Built twice so that neither has a
-    branch on the choice inside its loops."""
-
-    @nb.njit(inline="always", **JIT)
-    def plant_terms(p, i, k, xs, tc, n, sc):
-        """``sc[4, :n] += f_ik(x) + w_ik(t)`` for the block's envs (one pass per term)."""
-        for q in range(p.codes.shape[2]):
-            c = p.codes[i, k, q]
-            if c == 0:
-                continue
-            coef = p.terms[i, k, q, P_COEF]
-            fr = p.terms[i, k, q, P_FREQ]
-            j = int(p.terms[i, k, q, P_INPUT])
-            if c == CODE_X_SIN:
-                for e in range(n):
-                    sc[4, e] += plant_term(CODE_X_SIN, coef, xs[j, e], sin(fr * xs[j, e]))
-            elif c == CODE_X_COS:
-                for e in range(n):
-                    sc[4, e] += plant_term(CODE_X_COS, coef, xs[j, e], cos(fr * xs[j, e]))
-            elif c == CODE_LINEAR:
-                for e in range(n):
-                    sc[4, e] += plant_term(CODE_LINEAR, coef, xs[j, e], 0.0)
-            elif c == CODE_SIN:
-                for e in range(n):
-                    sc[4, e] += plant_term(CODE_SIN, coef, xs[j, e], sin(fr * xs[j, e]))
-            elif c == CODE_CUBIC:
-                for e in range(n):
-                    sc[4, e] += plant_term(CODE_CUBIC, coef, xs[j, e], 0.0)
-            elif c == CODE_TANH:
-                for e in range(n):
-                    sc[4, e] += plant_term(CODE_TANH, coef, xs[j, e], math.tanh(fr * xs[j, e]))
-        for q in range(p.dist.shape[2]):
-            a = p.dist[i, k, q, D_AMP]
-            if a != 0.0:
-                w, ph = p.dist[i, k, q, D_FREQ], p.dist[i, k, q, D_PHASE]
-                for e in range(n):
-                    sc[4, e] += a * sin(w * tc[e] + ph)
-
-    @nb.njit(inline="always", **JIT)
-    def actuator(p, i, xs, tc, tw, e0, n, sc):
-        """ρ_i, ζ_i (eq. 2.4) and d_i, Ω_i (eq. 2.3) of the block's envs at stage time ``tc``
-        (windows tested at ``tw``)."""
+@nb.njit(**JIT)
+def _vtrig(a, n, cos, exact):
+    """``a[:n]`` replaced by sin (``cos``: cos) of itself: the branch-free fast versions
+    (vectorised), or libm-checked with ``exact``. One compiled copy of each loop, called by
+    every term of the right-hand side (not inlined at each: that multiplied compile time)."""
+    if exact:
+        if cos:
+            for e in range(n):
+                a[e] = cos_checked(a[e])
+        else:
+            for e in range(n):
+                a[e] = sin_checked(a[e])
+    elif cos:
         for e in range(n):
-            sc[0, e] = 1.0
-            sc[1, e] = 0.0
-            sc[2, e] = 1.0
-            sc[3, e] = 0.0
-        g, b, cg, ij = p.gain, p.bias, p.chgain, p.inj
-        for q in range(g.shape[1]):
-            if not p.gain_on[i, q]:
-                continue
-            for e in range(n):
-                ee = e0 + e
-                t = tc[e]
-                arg = gain_arg(g[i, q, G_STATE_COEF, ee], g[i, q, G_FREQ, ee],
-                               g[i, q, G_PHASE, ee], xs[0, e], t)  # fmt: skip
-                v = gain_term(g[i, q, G_BASE, ee], g[i, q, G_AMP, ee], g[i, q, G_RATE, ee],
-                              g[i, q, G_FLOOR, ee], g[i, q, G_ONSET, ee], t, sin(arg))  # fmt: skip
-                inside = in_window(g[i, q, G_ONSET, ee], g[i, q, G_END, ee], tw[e])
-                sc[0, e] *= v if inside else 1.0
-        for q in range(b.shape[1]):
-            if not p.bias_on[i, q]:
-                continue
-            for e in range(n):
-                ee = e0 + e
-                c = cos(b[i, q, B_FREQ, ee] * tc[e] + b[i, q, B_PHASE, ee])
-                inside = in_window(b[i, q, B_ONSET, ee], b[i, q, B_END, ee], tw[e])
-                sc[1, e] = bias_add(sc[1, e], b[i, q, B_OFFSET, ee], b[i, q, B_AMP, ee], c, inside)
-        for q in range(cg.shape[1]):
-            if not p.chgain_on[i, q]:
-                continue
-            for e in range(n):
-                ee = e0 + e
-                inside = in_window(cg[i, q, C_ONSET, ee], cg[i, q, C_END, ee], tw[e])
-                sc[2, e] *= cg[i, q, C_INSIDE, ee] if inside else cg[i, q, C_OUTSIDE, ee]
-        for q in range(ij.shape[1]):
-            if not p.inj_on[i, q]:
-                continue
-            for e in range(n):
-                ee = e0 + e
-                arg = injection_arg(ij[i, q, J_FREQ, ee], ij[i, q, J_STATE_COEF, ee],
-                                    ij[i, q, J_PHASE, ee], xs[0, e], tc[e])  # fmt: skip
-                w = ij[i, q, J_AMP, ee] * sin(arg)
-                inside = in_window(ij[i, q, J_ONSET, ee], ij[i, q, J_END, ee], tw[e])
-                sc[3, e] += w if inside else 0.0
-
-    @nb.njit(**_NOCACHE)  # called, not inlined: compiled once, not at every call site
-    def deriv(p, i, xs, tc, tw, e0, n, u, kk, sc):
-        """``kk[k, :n]`` = ẋ_ik for the block (eq. 2.1 with the actuator path of eq.
-        2.3-2.4); ``sc`` ``(5, n)`` scratch receives (ρ, ζ, d, Ω) and the plant terms."""
-        m = xs.shape[0]
-        for k in range(m):
-            for e in range(n):
-                sc[4, e] = 0.0
-            plant_terms(p, i, k, xs, tc, n, sc)
-            if k < m - 1:
-                for e in range(n):
-                    kk[k, e] = xs[k + 1, e] + sc[4, e]
-            else:
-                for e in range(n):
-                    kk[k, e] = sc[4, e]
-        actuator(p, i, xs, tc, tw, e0, n, sc)
+            a[e] = fcos(a[e])
+    else:
         for e in range(n):
-            kk[m - 1, e] += applied(sc[0, e], sc[1, e], sc[2, e], sc[3, e], u[e])
-
-    return deriv
+            a[e] = fsin(a[e])
 
 
-_deriv_fast = _make_deriv(fsin, fcos)
-_deriv_exact = _make_deriv(sin_checked, cos_checked)
+@nb.njit(inline="always", **JIT)
+def _plant_terms(p, i, k, xs, tc, n, sc, tr, exact):
+    """``sc[4, :n] += f_ik(x) + w_ik(t)`` for the block's envs (one pass per term; ``tr`` the
+    sin/cos scratch)."""
+    for q in range(p.codes.shape[2]):
+        c = p.codes[i, k, q]
+        if c == 0:
+            continue
+        coef = p.terms[i, k, q, P_COEF]
+        fr = p.terms[i, k, q, P_FREQ]
+        j = int(p.terms[i, k, q, P_INPUT])
+        if c == CODE_X_SIN or c == CODE_SIN or c == CODE_X_COS:
+            for e in range(n):
+                tr[e] = fr * xs[j, e]
+            _vtrig(tr, n, c == CODE_X_COS, exact)
+        if c == CODE_X_SIN:
+            for e in range(n):
+                sc[4, e] += plant_term(CODE_X_SIN, coef, xs[j, e], tr[e])
+        elif c == CODE_X_COS:
+            for e in range(n):
+                sc[4, e] += plant_term(CODE_X_COS, coef, xs[j, e], tr[e])
+        elif c == CODE_LINEAR:
+            for e in range(n):
+                sc[4, e] += plant_term(CODE_LINEAR, coef, xs[j, e], 0.0)
+        elif c == CODE_SIN:
+            for e in range(n):
+                sc[4, e] += plant_term(CODE_SIN, coef, xs[j, e], tr[e])
+        elif c == CODE_CUBIC:
+            for e in range(n):
+                sc[4, e] += plant_term(CODE_CUBIC, coef, xs[j, e], 0.0)
+        elif c == CODE_TANH:
+            for e in range(n):
+                sc[4, e] += plant_term(CODE_TANH, coef, xs[j, e], math.tanh(fr * xs[j, e]))
+    for q in range(p.dist.shape[2]):
+        a = p.dist[i, k, q, D_AMP]
+        if a != 0.0:
+            w, ph = p.dist[i, k, q, D_FREQ], p.dist[i, k, q, D_PHASE]
+            for e in range(n):
+                tr[e] = w * tc[e] + ph
+            _vtrig(tr, n, False, exact)
+            for e in range(n):
+                sc[4, e] += a * tr[e]
+
+
+@nb.njit(inline="always", **JIT)
+def _actuator(p, i, xs, tc, tw, e0, n, sc, tr, exact):
+    """ρ_i, ζ_i (eq. 2.4) and d_i, Ω_i (eq. 2.3) of the block's envs at stage time ``tc``
+    (windows tested at ``tw``)."""
+    for e in range(n):
+        sc[0, e] = 1.0
+        sc[1, e] = 0.0
+        sc[2, e] = 1.0
+        sc[3, e] = 0.0
+    g, b, cg, ij = p.gain, p.bias, p.chgain, p.inj
+    for q in range(g.shape[1]):
+        if not p.gain_on[i, q]:
+            continue
+        for e in range(n):
+            ee = e0 + e
+            tr[e] = gain_arg(g[i, q, G_STATE_COEF, ee], g[i, q, G_FREQ, ee],
+                             g[i, q, G_PHASE, ee], xs[0, e], tc[e])  # fmt: skip
+        _vtrig(tr, n, False, exact)
+        for e in range(n):
+            ee = e0 + e
+            v = gain_term(g[i, q, G_BASE, ee], g[i, q, G_AMP, ee], g[i, q, G_RATE, ee],
+                          g[i, q, G_FLOOR, ee], g[i, q, G_ONSET, ee], tc[e], tr[e])  # fmt: skip
+            inside = in_window(g[i, q, G_ONSET, ee], g[i, q, G_END, ee], tw[e])
+            sc[0, e] *= v if inside else 1.0
+    for q in range(b.shape[1]):
+        if not p.bias_on[i, q]:
+            continue
+        for e in range(n):
+            tr[e] = b[i, q, B_FREQ, e0 + e] * tc[e] + b[i, q, B_PHASE, e0 + e]
+        _vtrig(tr, n, True, exact)
+        for e in range(n):
+            ee = e0 + e
+            inside = in_window(b[i, q, B_ONSET, ee], b[i, q, B_END, ee], tw[e])
+            sc[1, e] = bias_add(sc[1, e], b[i, q, B_OFFSET, ee], b[i, q, B_AMP, ee], tr[e], inside)
+    for q in range(cg.shape[1]):
+        if not p.chgain_on[i, q]:
+            continue
+        for e in range(n):
+            ee = e0 + e
+            inside = in_window(cg[i, q, C_ONSET, ee], cg[i, q, C_END, ee], tw[e])
+            sc[2, e] *= cg[i, q, C_INSIDE, ee] if inside else cg[i, q, C_OUTSIDE, ee]
+    for q in range(ij.shape[1]):
+        if not p.inj_on[i, q]:
+            continue
+        for e in range(n):
+            ee = e0 + e
+            tr[e] = injection_arg(ij[i, q, J_FREQ, ee], ij[i, q, J_STATE_COEF, ee],
+                                  ij[i, q, J_PHASE, ee], xs[0, e], tc[e])  # fmt: skip
+        _vtrig(tr, n, False, exact)
+        for e in range(n):
+            ee = e0 + e
+            w = ij[i, q, J_AMP, ee] * tr[e]
+            inside = in_window(ij[i, q, J_ONSET, ee], ij[i, q, J_END, ee], tw[e])
+            sc[3, e] += w if inside else 0.0
+
+
+@nb.njit(**JIT)  # called, not inlined: compiled once, not at every call site
+def _deriv(p, i, xs, tc, tw, e0, n, u, kk, sc, tr, exact):
+    """``kk[k, :n]`` = ẋ_ik for the block (eq. 2.1 with the actuator path of eq. 2.3-2.4);
+    ``sc`` ``(5, n)`` scratch receives (ρ, ζ, d, Ω) and the plant terms, ``tr`` ``(n,)`` the
+    sin/cos; ``exact``: libm-checked sin/cos (a block outside the fast range), else fast."""
+    m = xs.shape[0]
+    for k in range(m):
+        for e in range(n):
+            sc[4, e] = 0.0
+        _plant_terms(p, i, k, xs, tc, n, sc, tr, exact)
+        if k < m - 1:
+            for e in range(n):
+                kk[k, e] = xs[k + 1, e] + sc[4, e]
+        else:
+            for e in range(n):
+                kk[k, e] = sc[4, e]
+    _actuator(p, i, xs, tc, tw, e0, n, sc, tr, exact)
+    for e in range(n):
+        kk[m - 1, e] += applied(sc[0, e], sc[1, e], sc[2, e], sc[3, e], u[e])
 
 
 # ------------------------------------------------------------------------------ one block
@@ -283,6 +308,7 @@ def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exac
     acc = np.empty((m, n))
     kk = np.empty((m, n))
     sc = np.empty((5, n))
+    tr = np.empty(n)
     ub = np.empty(n)
     tc = np.empty(n)
     tw = np.empty(n)
@@ -309,10 +335,7 @@ def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exac
                 for stage in range(4):
                     for e in range(n):
                         tc[e] = (t0[e0 + e] + s * h) + h * _C[stage]
-                    if exact:
-                        _deriv_exact(p, i, tmp, tc, tw, e0, n, ub, kk, sc)
-                    else:
-                        _deriv_fast(p, i, tmp, tc, tw, e0, n, ub, kk, sc)
+                    _deriv(p, i, tmp, tc, tw, e0, n, ub, kk, sc, tr, exact)
                     if s == 0 and stage == 0:
                         _signals(out_sig, i, e0, n, sc, ub)
                     nxt = h * _A[stage] if stage < 3 else 0.0
@@ -327,10 +350,7 @@ def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exac
             else:
                 for e in range(n):
                     tc[e] = t0[e0 + e] + s * h
-                if exact:
-                    _deriv_exact(p, i, xs, tc, tw, e0, n, ub, kk, sc)
-                else:
-                    _deriv_fast(p, i, xs, tc, tw, e0, n, ub, kk, sc)
+                _deriv(p, i, xs, tc, tw, e0, n, ub, kk, sc, tr, exact)
                 if s == 0:
                     _signals(out_sig, i, e0, n, sc, ub)
                 for k in range(m):
