@@ -156,23 +156,27 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> Kerne
 
 # ------------------------------------------------------------------------------ right-hand side
 @nb.njit(**JIT)
-def _vtrig(a, n, cos, exact):
-    """``a[:n]`` replaced by sin (``cos``: cos) of itself: the branch-free fast versions
-    (vectorised), or libm-checked with ``exact``. One compiled copy of each loop, called by
-    every term of the right-hand side (not inlined at each: that multiplied compile time)."""
+def _vsin(a, n, exact):
+    """``a[:n]`` replaced by its sine: the branch-free fast version (vectorised), or the
+    libm-checked one with ``exact``. One compiled copy of the loops, called by every term of
+    the right-hand side (not inlined at each: that multiplied the compile time)."""
     if exact:
-        if cos:
-            for e in range(n):
-                a[e] = cos_checked(a[e])
-        else:
-            for e in range(n):
-                a[e] = sin_checked(a[e])
-    elif cos:
         for e in range(n):
-            a[e] = fcos(a[e])
+            a[e] = sin_checked(a[e])
     else:
         for e in range(n):
             a[e] = fsin(a[e])
+
+
+@nb.njit(**JIT)
+def _vcos(a, n, exact):
+    """:func:`_vsin` for the cosine."""
+    if exact:
+        for e in range(n):
+            a[e] = cos_checked(a[e])
+    else:
+        for e in range(n):
+            a[e] = fcos(a[e])
 
 
 @nb.njit(inline="always", **JIT)
@@ -189,7 +193,10 @@ def _plant_terms(p, i, k, xs, tc, n, sc, tr, exact):
         if c == CODE_X_SIN or c == CODE_SIN or c == CODE_X_COS:
             for e in range(n):
                 tr[e] = fr * xs[j, e]
-            _vtrig(tr, n, c == CODE_X_COS, exact)
+            if c == CODE_X_COS:
+                _vcos(tr, n, exact)
+            else:
+                _vsin(tr, n, exact)
         if c == CODE_X_SIN:
             for e in range(n):
                 sc[4, e] += plant_term(CODE_X_SIN, coef, xs[j, e], tr[e])
@@ -214,7 +221,7 @@ def _plant_terms(p, i, k, xs, tc, n, sc, tr, exact):
             w, ph = p.dist[i, k, q, D_FREQ], p.dist[i, k, q, D_PHASE]
             for e in range(n):
                 tr[e] = w * tc[e] + ph
-            _vtrig(tr, n, False, exact)
+            _vsin(tr, n, exact)
             for e in range(n):
                 sc[4, e] += a * tr[e]
 
@@ -236,7 +243,7 @@ def _actuator(p, i, xs, tc, tw, e0, n, sc, tr, exact):
             ee = e0 + e
             tr[e] = gain_arg(g[i, q, G_STATE_COEF, ee], g[i, q, G_FREQ, ee],
                              g[i, q, G_PHASE, ee], xs[0, e], tc[e])  # fmt: skip
-        _vtrig(tr, n, False, exact)
+        _vsin(tr, n, exact)
         for e in range(n):
             ee = e0 + e
             v = gain_term(g[i, q, G_BASE, ee], g[i, q, G_AMP, ee], g[i, q, G_RATE, ee],
@@ -248,7 +255,7 @@ def _actuator(p, i, xs, tc, tw, e0, n, sc, tr, exact):
             continue
         for e in range(n):
             tr[e] = b[i, q, B_FREQ, e0 + e] * tc[e] + b[i, q, B_PHASE, e0 + e]
-        _vtrig(tr, n, True, exact)
+        _vcos(tr, n, exact)
         for e in range(n):
             ee = e0 + e
             inside = in_window(b[i, q, B_ONSET, ee], b[i, q, B_END, ee], tw[e])
@@ -267,7 +274,7 @@ def _actuator(p, i, xs, tc, tw, e0, n, sc, tr, exact):
             ee = e0 + e
             tr[e] = injection_arg(ij[i, q, J_FREQ, ee], ij[i, q, J_STATE_COEF, ee],
                                   ij[i, q, J_PHASE, ee], xs[0, e], tc[e])  # fmt: skip
-        _vtrig(tr, n, False, exact)
+        _vsin(tr, n, exact)
         for e in range(n):
             ee = e0 + e
             w = ij[i, q, J_AMP, ee] * tr[e]
@@ -298,21 +305,35 @@ def _deriv(p, i, xs, tc, tw, e0, n, u, kk, sc, tr, exact):
 
 # ------------------------------------------------------------------------------ one block
 @nb.njit(**JIT)
-def _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, e1, time_exact):
-    """Envs ``e0 … e1-1``: state ``(E, N, m)`` read once into env-innermost scratch, integrated
-    there, written back once (the transposes happen here, not in numpy around the call)."""
-    n_agents, m = x.shape[1], x.shape[2]
-    n = e1 - e0
-    xs = np.empty((m, n))
-    tmp = np.empty((m, n))
-    acc = np.empty((m, n))
-    kk = np.empty((m, n))
-    sc = np.empty((5, n))
-    tr = np.empty(n)
-    ub = np.empty(n)
-    tc = np.empty(n)
-    tw = np.empty(n)
+def _blocks(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, b0, b1, time_exact):
+    """Blocks ``b0 … b1-1`` of :data:`BLOCK` envs: each block's state ``(E, N, m)`` read once
+    into env-innermost scratch, integrated there, written back once (the transposes happen
+    here, not in numpy around the call). The serial entry point itself (a wrapper around it
+    would re-optimise all of its code once more when compiled)."""
+    n_env, n_agents, m = x.shape
+    nb_ = min(BLOCK, n_env)
+    xs = np.empty((m, nb_))
+    tmp = np.empty((m, nb_))
+    acc = np.empty((m, nb_))
+    kk = np.empty((m, nb_))
+    sc = np.empty((5, nb_))
+    tr = np.empty(nb_)
+    ub = np.empty(nb_)
+    tc = np.empty(nb_)
+    tw = np.empty(nb_)
     limit = FAST_RANGE / p.x_scale
+    for blk in range(b0, b1):
+        e0 = blk * BLOCK
+        n = min(e0 + BLOCK, n_env) - e0
+        _one_block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, n, time_exact, xs,
+                   tmp, acc, kk, sc, tr, ub, tc, tw, limit)  # fmt: skip
+
+
+@nb.njit(inline="always", **JIT)
+def _one_block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, n, time_exact, xs, tmp,
+               acc, kk, sc, tr, ub, tc, tw, limit):  # fmt: skip
+    """Envs ``e0 … e0+n-1`` of :func:`_blocks` (scratch arrays given)."""
+    n_agents, m = x.shape[1], x.shape[2]
     for i in range(n_agents):
         for e in range(n):
             for k in range(m):
@@ -514,22 +535,10 @@ def control_step_small(x, u, t0, h, n_sub, rk4, params: KernelParams, rows, acti
 
 
 # ------------------------------------------------------------------------------ entry points
-@nb.njit(**JIT)
-def _serial(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, time_exact):
-    n_env = x.shape[0]
-    for b in range((n_env + BLOCK - 1) // BLOCK):
-        e0 = b * BLOCK
-        _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, min(e0 + BLOCK, n_env),
-               time_exact)  # fmt: skip
-
-
 @nb.njit(parallel=True, **JIT)
-def _parallel(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, time_exact):
-    n_env = x.shape[0]
-    for b in nb.prange((n_env + BLOCK - 1) // BLOCK):
-        e0 = b * BLOCK
-        _block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, min(e0 + BLOCK, n_env),
-               time_exact)  # fmt: skip
+def _parallel(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, b0, b1, time_exact):
+    for b in nb.prange(b0, b1):
+        _blocks(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, b, b + 1, time_exact)
 
 
 def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
@@ -539,8 +548,9 @@ def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
     u_applied) at the start of the step."""
     out_x = np.empty_like(x)
     out_sig = np.empty((x.shape[0], x.shape[1], 5))
-    fn = dispatch(_serial, _parallel, x.shape[0])
-    fn(x, u, t0, h, n_sub, rk4, params, active, out_x, out_sig, params.time_exact)
+    fn = dispatch(_blocks, _parallel, x.shape[0])
+    n_blocks = (x.shape[0] + BLOCK - 1) // BLOCK
+    fn(x, u, t0, h, n_sub, rk4, params, active, out_x, out_sig, 0, n_blocks, params.time_exact)
     return out_x, out_sig
 
 
