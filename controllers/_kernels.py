@@ -290,7 +290,7 @@ def _finite(obs, start, n):
     return True
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)  # one call site per build: no extra compile level
 def _af_env(e, obs, fresh, S, aux, centres, prm, iprm):
     """One control step of env ``e`` (all its followers); see :func:`adaptive_fuzzy_step_serial`."""
     n_agents = S.shape[1]
@@ -410,7 +410,7 @@ def adaptive_fuzzy_step_parallel(obs, fresh, S, aux, centres, prm, iprm):
 
 
 # ----------------------------------------------------------------------------- smc-paper
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)
 def _smc_env(e, obs, S, centres, prm, iprm):
     """One control step of env ``e``; see :func:`smc_paper_step_serial`."""
     n_agents, L = S.shape[1], centres.shape[0]
@@ -429,7 +429,7 @@ def _smc_env(e, obs, S, centres, prm, iprm):
         _memberships(x1 / 2 + x2 / 2, centres, prm[SMC_SIGMA], prm[SMC_LO], prm[SMC_HI], phi)
         for j in range(L):
             phi[L + j] = phi[j]
-        f1 = _dot(row, phi, 0, L)
+        f1 = _dot(row, phi, np.int64(0), L)  # int64, not Literal[int]: the one _dot build
         f2 = _dot(row, phi, L, L)
         u = -f2 - lam * (f1 + x2 - y_d) + y_dd - row[c_zeta] - k_s * s / (1.0 + abs(s))
         u = u / row[c_rho]  # (5.6)
@@ -458,7 +458,7 @@ def smc_paper_step_serial(obs, S, centres, prm, iprm):
     """One step of eq. (5.5)–(5.7) for every (env, follower), state rows ``S`` ``(E, N, W)``
     (:func:`smc_columns`) updated in place; ``prm`` / ``iprm``: gains and layout (``SMC_*``).
     Returns False, changing nothing, when a measured state is NaN or inf."""
-    if not _finite(obs, iprm[0], 2):
+    if not _finite(obs, iprm[0], np.int64(2)):  # int64, not Literal[int]: one _finite build
         return False
     for e in range(S.shape[0]):
         _smc_env(e, obs, S, centres, prm, iprm)
@@ -468,7 +468,7 @@ def smc_paper_step_serial(obs, S, centres, prm, iprm):
 @nb.njit(parallel=True, **_JIT)
 def smc_paper_step_parallel(obs, S, centres, prm, iprm):
     """:func:`smc_paper_step_serial` with the envs spread over threads."""
-    if not _finite(obs, iprm[0], 2):
+    if not _finite(obs, iprm[0], np.int64(2)):
         return False
     for e in nb.prange(S.shape[0]):
         _smc_env(e, obs, S, centres, prm, iprm)
