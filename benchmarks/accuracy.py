@@ -33,7 +33,7 @@ from scipy.integrate import solve_ivp
 
 import controllers
 import mas_envs
-from mas_envs.core.batched import BatchedCore
+from mas_envs.batched import BatchedCore
 
 TIGHT = dict(method="DOP853", rtol=1e-10, atol=1e-12)
 TOLERANCE = 1e-6
@@ -41,7 +41,7 @@ TOLERANCE = 1e-6
 RULE = 1e-4
 #: ... relative to max(|m|, METRIC_FLOOR): below the floor the change is held absolute
 METRIC_FLOOR = 1e-3
-#: team metrics compared (mas_envs.evaluation.compare.METRICS, without the 0/1 ``diverged``,
+#: team metrics compared (evaluation.compare.METRICS, without the 0/1 ``diverged``,
 #: which is compared exactly)
 STUDY_METRICS = (
     "team_settling_time", "team_steady_state_error", "team_control_effort",
@@ -162,7 +162,7 @@ def metrics_study(steps, presets, policies, seeds: int, log=print) -> list[dict]
     Every seed must keep its divergence outcome. ``changes`` are over the determined seeds,
     ``changes_all`` over every seed, ``floor`` the h = 0.5 ms changes.
     """
-    from mas_envs.evaluation.rollout import rollout
+    from evaluation.rollout import rollout
     from training.policy import load_policy
 
     names = controllers.list_controllers() + list(policies)

@@ -26,7 +26,7 @@ TARGET_RATIO = 2.0
 
 def timed_compare(cache_dir: str, out_dir: str, extra: list[str]) -> float:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    cmd = [sys.executable, "-m", "mas_envs.cli", "compare", "--out", out_dir, *extra]
+    cmd = [sys.executable, "-m", "cli.main", "compare", "--out", out_dir, *extra]
     t0 = time.perf_counter()
     subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t0
@@ -37,7 +37,7 @@ def compile_split(extra: list[str]) -> list[tuple[str, float]]:
     (call this in a process whose NUMBA_CACHE_DIR is empty)."""
     from numba.core import event
 
-    from mas_envs.evaluation.compare import compare
+    from evaluation.compare import compare
 
     class Listener(event.Listener):
         def __init__(self):

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 def _simulate(args: argparse.Namespace) -> int:
     import mas_envs
-    from mas_envs.evaluation.simulate import simulate
+    from evaluation.simulate import simulate
 
     scenario = mas_envs.make_scenario(args.scenario, **_overrides(args.set))
     paths = simulate(scenario, args.policy, args.seed, args.out)
@@ -26,7 +26,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from mas_envs.evaluation.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
+    from evaluation.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
 
     scenarios = args.scenario or list(DEFAULT_SCENARIOS)
     ctls = (
@@ -44,7 +44,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from mas_envs.evaluation.sweep import DEFAULT_CONTROLLERS, Thresholds, sweep
+    from evaluation.sweep import DEFAULT_CONTROLLERS, Thresholds, sweep
 
     ctls = (
         [c for c in args.controllers.split(",") if c]
@@ -64,7 +64,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _benchmark(args: argparse.Namespace) -> int:
-    from mas_envs.evaluation.benchmark import DEFAULT_CONTROLLERS, benchmark
+    from evaluation.benchmark import DEFAULT_CONTROLLERS, benchmark
 
     ctls = (
         [c for c in args.controllers.split(",") if c]
@@ -78,7 +78,7 @@ def _benchmark(args: argparse.Namespace) -> int:
 
 def _overrides(items: list[str] | None) -> dict:
     """``--set PATH=VALUE`` items (VALUE read as YAML: numbers, lists, true/false)."""
-    from mas_envs.config._data import parse_yaml
+    from mas_envs.config.validation import parse_yaml
 
     out = {}
     for item in items or ():
@@ -164,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-progress", action="store_true")
     c.set_defaults(func=_compare)
 
-    from mas_envs.evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
+    from evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
 
     w = sub.add_parser(
         "sweep", help="robustness maps: controllers over a grid of fault / attack severities"
@@ -231,7 +231,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:  # `mas-envs` alone: the paper's comparison
         args = parser.parse_args(["compare", *(argv or [])])
-    from mas_envs.evaluation.outputs import interrupts
+    from mas_envs.files import interrupts
 
     try:
         with interrupts():  # SIGTERM like Ctrl-C: clean up, keep earlier outputs

@@ -17,7 +17,7 @@ from controllers.adaptive_fuzzy import (
 from controllers.base import Policy, make_from_env
 from controllers.simple import PDController, ZeroController
 from controllers.smc_paper import SMCPaperController
-from mas_envs.config._data import did_you_mean
+from mas_envs.config.validation import did_you_mean
 
 CONTROLLERS: dict[str, type[Policy]] = {
     "adaptive-fuzzy": AdaptiveFuzzyController,

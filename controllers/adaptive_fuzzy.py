@@ -33,7 +33,7 @@ from controllers import _kernels as _k
 from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import clip_kappa, get_nussbaum
-from mas_envs.config._data import ScenarioError, check_range
+from mas_envs.config.validation import ScenarioError, check_range
 from mas_envs.core.jit import dispatch
 
 
@@ -96,7 +96,7 @@ class AdaptiveFuzzyController(StateRowPolicy):
     gains_class = AdaptiveFuzzyGains
 
     def __init__(self, layout, scenario, n_envs: int = 1, **gains):
-        from mas_envs.config._data import from_data
+        from mas_envs.config.validation import from_data
 
         self.gains = (
             gains

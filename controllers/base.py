@@ -202,7 +202,7 @@ def make_from_env(
     """Build policy class ``cls`` for ``env`` (ParallelEnv, Gymnasium env, BatchedCore or a
     wrapper of one) reading its layout and scenario; ``decision_interval`` k makes it a policy
     that is asked every k control steps (its laws step by ``k·control_dt``)."""
-    from mas_envs.config._data import check_decision_interval
+    from mas_envs.config.validation import check_decision_interval
 
     k = check_decision_interval(decision_interval)
     target = getattr(env, "unwrapped", env)

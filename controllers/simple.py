@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.base import Policy
-from mas_envs.config._data import check_range, from_data
+from mas_envs.config.validation import check_range, from_data
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import numpy as np
 from controllers import _kernels as _k
 from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
-from mas_envs.config._data import check_range, from_data
+from mas_envs.config.validation import check_range, from_data
 from mas_envs.core.jit import dispatch
 
 

@@ -1,8 +1,8 @@
-"""``mas-envs benchmark``: every method on a frozen suite (:mod:`mas_envs.evaluation.suite`),
+"""``mas-envs benchmark``: every method on a frozen suite (:mod:`evaluation.suite`),
 one scorecard with a headline score and its confidence interval (docs/benchmark.md).
 
 Each (run, task) is computed with the sweep's own episode code
-(:func:`mas_envs.evaluation.sweep.run_chunk`: the §7 metrics and the §12 success of every
+(:func:`evaluation.sweep.run_chunk`: the §7 metrics and the §12 success of every
 episode, the numbers ``mas-envs compare`` gives for that scenario and seed) and written
 atomically to ``OUT/episodes/<run>/<task>.npy`` as soon as it exists; a re-run skips what is on
 disk, so an interrupted benchmark continues where it stopped.
@@ -23,12 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.evaluation.budget import check_episodes
-from mas_envs.evaluation.compare import _num
-from mas_envs.evaluation.outputs import atomic_write, check_out_dir, safe_name, write_manifest
-from mas_envs.evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
-from mas_envs.evaluation.suite import Suite, get_suite
-from mas_envs.evaluation.sweep import COLUMNS, Method, Thresholds, _methods, plan, run_chunk
+from evaluation.budget import check_episodes
+from evaluation.compare import _num
+from mas_envs.files import atomic_write, check_out_dir, safe_name, write_manifest
+from evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
+from evaluation.suite import Suite, get_suite
+from evaluation.sweep import COLUMNS, Method, Thresholds, _methods, plan, run_chunk
 
 DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional",
                        "pd", "zero")  # fmt: skip
@@ -106,7 +106,7 @@ def benchmark(
     atomic_write(out / "scorecard.json", lambda p: p.write_text(json.dumps(card, indent=1) + "\n"))
     atomic_write(out / "scorecard.md", lambda p: p.write_text(markdown(card, s)))
     if figures:
-        from mas_envs.evaluation.plots import plot_scorecard
+        from evaluation.plots import plot_scorecard
 
         plot_scorecard(card, out / "scorecard.png")
     log(f"wrote {out / 'scorecard.json'}, scorecard.md{' and scorecard.png' if figures else ''}")

@@ -18,10 +18,10 @@ import numpy as np
 
 from controllers.base import PolicyOutputError
 from mas_envs import make_scenario
-from mas_envs.evaluation.budget import check_episodes, check_record
-from mas_envs.evaluation.metrics import check_horizon
-from mas_envs.evaluation.outputs import atomic_dir, check_out_dir, safe_name
-from mas_envs.evaluation.rollout import Rollout, rollout
+from evaluation.budget import check_episodes, check_record
+from evaluation.metrics import check_horizon
+from mas_envs.files import atomic_dir, check_out_dir, safe_name
+from evaluation.rollout import Rollout, rollout
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
 DEFAULT_CONTROLLERS = (
@@ -91,7 +91,7 @@ def compare(
     always run at the rate they were trained at (a different k is an error).
     """
     import controllers as ctl
-    from mas_envs.config._data import check_decision_interval
+    from mas_envs.config.validation import check_decision_interval
 
     k_ctl = 1 if decision_interval is None else check_decision_interval(decision_interval)
 
@@ -195,7 +195,7 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
     _write_csv(out / "results.csv", results)
     (out / "results.md").write_text(markdown_table(results))
     if figures:
-        from mas_envs.evaluation.plots import paper_figures
+        from evaluation.plots import paper_figures
 
         results["figures"] = [str(p.relative_to(out)) for p in paper_figures(runs, out / "figures")]
         _write_json(out / "results.json", results)
@@ -205,7 +205,7 @@ def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
     """One decision and one step of every analytic job at its batch size: compiles (or loads
     from the cache) every kernel the runs will call."""
     from mas_envs import BatchedCore
-    from mas_envs.evaluation.rollout import start_episodes
+    from evaluation.rollout import start_episodes
 
     for scen, pol in jobs:
         if pol in learned:

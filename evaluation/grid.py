@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs import Scenario, make_scenario
-from mas_envs.evaluation.budget import MAX_AXIS_POINTS, check_episodes
+from evaluation.budget import MAX_AXIS_POINTS, check_episodes
 from mas_envs.scenario import read_override
 
 #: fields whose no-effect value is 1 (a multiplicative gain); every other field's is 0

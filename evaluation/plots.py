@@ -47,7 +47,7 @@ from matplotlib.figure import Figure
 from controllers.fuzzy import PAPER_CENTRES, PAPER_SIGMA, gaussian_membership
 from mas_envs import Scenario
 from mas_envs.core.plant import evaluate_f
-from mas_envs.evaluation.rollout import Rollout
+from evaluation.rollout import Rollout
 
 NOMINAL, FAULT_ATTACK = "paper-nominal", "paper-fault-attack"
 DEFAULT_CONTROLLER = "adaptive-fuzzy"

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs import BatchedCore, Scenario, make_scenario
-from mas_envs.config._data import check_decision_interval
+from mas_envs.config.validation import check_decision_interval
 
 #: recorded fault / attack signals over each step: name -> column of StepResult.signals
 SIGNALS = {"gain_fault": 0, "bias_fault": 1, "channel_gain": 2, "channel_injection": 3}
@@ -59,8 +59,8 @@ class Rollout:
         return self.state[:, :, 0]
 
     def metrics(self, delta: float = 0.1, t_ss: float = 10.0) -> dict[str, np.ndarray]:
-        """docs/model.md §7 metrics per seed (and per follower), :func:`mas_envs.evaluation.metrics.compute_all`."""
-        from mas_envs.evaluation.metrics import compute_all
+        """docs/model.md §7 metrics per seed (and per follower), :func:`evaluation.metrics.compute_all`."""
+        from evaluation.metrics import compute_all
 
         return compute_all(
             self.t, self.error, self.output, self.u_commanded, self.u_applied,

@@ -20,7 +20,7 @@ def simulate(
     fault signals, rewards) and ``trajectory.png`` (the directory is replaced only once both
     are written). Returns the paths."""
     import controllers
-    from mas_envs.evaluation.outputs import atomic_dir, check_out_dir
+    from mas_envs.files import atomic_dir, check_out_dir
 
     out = check_out_dir(out_dir, "simulate")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs import Scenario, make_scenario
-from mas_envs.evaluation.grid import Axis, Grid
+from evaluation.grid import Axis, Grid
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ class Task:
 
 
 class _Single:
-    """A one-cell grid (the interface :func:`mas_envs.evaluation.sweep.plan` reads)."""
+    """A one-cell grid (the interface :func:`evaluation.sweep.plan` reads)."""
 
     def __init__(self, scenario: Scenario):
         self._scenario = scenario

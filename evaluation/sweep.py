@@ -26,13 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.core.batched import BatchedCore, shared_part
-from mas_envs.evaluation.budget import check_episodes
-from mas_envs.evaluation.compare import METRICS, _num
-from mas_envs.evaluation.grid import Axis, Grid, SweepError
-from mas_envs.evaluation.metrics import check_horizon, compute_all
-from mas_envs.evaluation.outputs import atomic_write, check_out_dir, safe_name, write_manifest
-from mas_envs.evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
+from mas_envs.batched import BatchedCore, shared_part
+from evaluation.budget import check_episodes
+from evaluation.compare import METRICS, _num
+from evaluation.grid import Axis, Grid, SweepError
+from evaluation.metrics import check_horizon, compute_all
+from mas_envs.files import atomic_write, check_out_dir, safe_name, write_manifest
+from evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
 
 FORMAT = "mas-envs-sweep/1"
 #: per-episode columns of a chunk and of sweep.csv (the compare metrics, then success)
@@ -109,7 +109,7 @@ def plan(grid: Grid, n_methods: int, seeds: Sequence[int], chunk_size: int) -> l
 # ------------------------------------------------------------------------------ one chunk
 def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
     """``(n_episodes, len(COLUMNS))`` float64 metrics of ``chunk``: the numbers
-    :func:`mas_envs.evaluation.rollout.rollout` + ``Rollout.metrics`` give for each episode's
+    :func:`evaluation.rollout.rollout` + ``Rollout.metrics`` give for each episode's
     scenario and seed alone."""
     scs = [grid.scenario(c) for c in chunk.cells]
     sc = scs[0]
@@ -151,7 +151,7 @@ def success(rows: np.ndarray, thr: Thresholds) -> np.ndarray:
 
 @functools.lru_cache(maxsize=8)
 def _load(source: str, digest: str):
-    from mas_envs.evaluation.compare import _load_policies
+    from evaluation.compare import _load_policies
 
     return next(iter(_load_policies([source]).values()))
 
@@ -267,7 +267,7 @@ def sweep(
         rows = np.load(chunk_dir / chunk.file_name(methods))
         for (cell, seed), row in zip(zip(chunk.cells, chunk.seeds), rows):
             results[chunk.method, cell, seed] = row
-    from mas_envs.evaluation import sweep_report as rep
+    from evaluation import sweep_report as rep
 
     data = {
         "format": FORMAT,

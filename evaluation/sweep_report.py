@@ -2,7 +2,7 @@
 summary (success-region area, worst cell, margins) and the maps.
 
 ``results`` arrays are ``(cells, seeds, columns)`` per method (``(methods, …)`` for all), the
-columns :data:`mas_envs.evaluation.sweep.COLUMNS`, cells in the grid's row-major order.
+columns :data:`evaluation.sweep.COLUMNS`, cells in the grid's row-major order.
 
 - *success region*: the cells where at least ``success_fraction`` of the seeds succeed;
 - *area*: the share of the grid's cells in it (every cell counts the same);
@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.evaluation.grid import Grid
-from mas_envs.evaluation.outputs import safe_name
+from evaluation.grid import Grid
+from mas_envs.files import safe_name
 
 _COL = {
     c: j
@@ -167,7 +167,7 @@ def figures(results, grid: Grid, names, thr, diff, out: Path) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
-    from mas_envs.evaluation.outputs import atomic_write
+    from mas_envs.files import atomic_write
 
     out.mkdir(parents=True, exist_ok=True)
     written = []

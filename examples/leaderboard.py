@@ -30,7 +30,7 @@ def training_cost(run: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     import controllers
-    from mas_envs.evaluation.benchmark import benchmark
+    from evaluation.benchmark import benchmark
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--suite", default="v1")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from mas_envs.config._data import ScenarioError, did_you_mean, read_yaml
+from mas_envs.config.validation import ScenarioError, did_you_mean, read_yaml
 from mas_envs.core.attacks import (
     AttackConfig,
     ChannelGain,

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.config._data import (
+from mas_envs.config.validation import (
     ScenarioError,
     UnknownFieldError,
     check_choice,

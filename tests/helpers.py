@@ -35,7 +35,7 @@ ROOT = Path(__file__).resolve().parents[1]
 #: non-interactive shell starts with SIGINT ignored, and the child would inherit that)
 CHILD = (
     "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
-    "from mas_envs.cli import main; sys.exit(main(sys.argv[1:]))"
+    "from cli.main import main; sys.exit(main(sys.argv[1:]))"
 )
 
 

@@ -1,4 +1,4 @@
-"""The benchmark (mas_envs/evaluation/suite.py, benchmark.py): the suite is frozen by its hash,
+"""The benchmark (evaluation/suite.py, benchmark.py): the suite is frozen by its hash,
 the scorecard's numbers are compare's numbers, and ``mas-envs benchmark`` scores a callable
 policy written outside the project, resumes, and follows the output rule."""
 
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from mas_envs import make_scenario
-from mas_envs.evaluation.benchmark import benchmark, parse_policies
-from mas_envs.evaluation.compare import compare
-from mas_envs.evaluation.stats import iqm
-from mas_envs.evaluation.suite import SUITES, V1, Suite, Task
+from evaluation.benchmark import benchmark, parse_policies
+from evaluation.compare import compare
+from evaluation.stats import iqm
+from evaluation.suite import SUITES, V1, Suite, Task
 from tests.test_outputs import one_line_error, run
 
 #: the frozen hash of every suite version; a change to a preset, a default or a suite's

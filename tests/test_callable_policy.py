@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from mas_envs.cli import main
-from mas_envs.evaluation.rollout import rollout
+from cli.main import main
+from evaluation.rollout import rollout
 from training.policy import load_callable
 
 

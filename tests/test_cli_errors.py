@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mas_envs.cli import main
+from cli.main import main
 from tests.test_outputs import one_line_error, run
 
 
@@ -64,7 +64,7 @@ def test_each_bad_input_is_one_line_and_writes_nothing(files, argv, pattern):
 
 
 def test_a_second_train_into_the_same_directory_is_refused(tmp_path):
-    from mas_envs.evaluation.outputs import write_manifest
+    from mas_envs.files import write_manifest
     from training.run_dir import RunError, run_lock
 
     (tmp_path / "run").mkdir()

@@ -9,9 +9,9 @@ import pytest
 
 import controllers
 import mas_envs
-from mas_envs.cli import build_parser, main
-from mas_envs.evaluation.compare import PAPER_TABLE2
-from mas_envs.evaluation.rollout import Rollout, rollout
+from cli.main import build_parser, main
+from evaluation.compare import PAPER_TABLE2
+from evaluation.rollout import Rollout, rollout
 
 
 def test_rollout_matches_parallel_env_step_by_step():

@@ -16,7 +16,7 @@ from controllers import _kernels as K
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import DEFAULT_KAPPA_BOUND
 from mas_envs.core import jit
-from mas_envs.evaluation.rollout import rollout
+from evaluation.rollout import rollout
 
 PAPER = tuple(float(c) for c in range(-5, 6))
 

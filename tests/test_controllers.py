@@ -8,7 +8,7 @@ import pytest
 
 import controllers
 import mas_envs
-from mas_envs.evaluation.rollout import rollout
+from evaluation.rollout import rollout
 
 SEEDS = list(range(10))
 

@@ -11,9 +11,9 @@ import pytest
 import controllers
 import mas_envs
 from mas_envs import make_scenario, parallel_env
-from mas_envs.config._data import ScenarioError
+from mas_envs.config.validation import ScenarioError
 from mas_envs.envs.vec_env import MultiAgentVecEnv
-from mas_envs.evaluation.rollout import rollout
+from evaluation.rollout import rollout
 
 K = 7  # does not divide the 25 steps below: the last hold is cut by the time limit
 SHORT = {"duration": 0.25}  # 25 control steps
@@ -136,7 +136,7 @@ def test_bad_decision_interval_is_rejected_everywhere(bad):
 
 
 def test_compare_cli_rejects_a_bad_decision_interval(tmp_path, capsys):
-    from mas_envs.cli import main
+    from cli.main import main
 
     assert main(["compare", "--decision-interval", "0", "--out", str(tmp_path / "c")]) == 2
     assert "decision_interval = 0 is not allowed" in capsys.readouterr().err

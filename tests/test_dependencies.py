@@ -1,6 +1,6 @@
 """Dependency direction (docs/design-choices.md, "Layout"): mas_envs (but its evaluation layer
 and CLI) imports no SB3/torch/controllers/training; controllers imports no torch/training;
-mas_envs.evaluation imports training only lazily; only training imports torch. Checked at import
+evaluation imports training only lazily; only training imports torch. Checked at import
 time and, for lazy imports too, in the source."""
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def test_no_source_file_imports_upwards(package, forbidden):
 
 
 #: the layer of mas_envs above controllers (evaluation judges controllers; the CLI runs all)
-TOP_LAYER = ("mas_envs/evaluation", "mas_envs/cli.py")
+TOP_LAYER = ("evaluation", "cli/main.py")
 
 
 def _top_layer(rel) -> bool:
@@ -66,7 +66,7 @@ def test_evaluation_imports_no_torch_and_training_only_lazily():
     from pathlib import Path
 
     code = (
-        "import sys, mas_envs.evaluation.compare, mas_envs.evaluation.sweep, mas_envs.cli\n"
+        "import sys, evaluation.compare, evaluation.sweep, cli.main\n"
         "print(','.join(m for m in ('torch', 'training') if m in sys.modules))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -108,7 +108,7 @@ def test_no_module_of_mas_envs_pulls_in_training_code():
     code = (
         "import importlib, pkgutil, sys, mas_envs\n"
         "for m in pkgutil.walk_packages(mas_envs.__path__, 'mas_envs.'):\n"
-        "    if not m.name.startswith(('mas_envs.evaluation', 'mas_envs.cli')):\n"
+        "    if not m.name.startswith(('evaluation', 'cli.main')):\n"
         "        importlib.import_module(m.name)\n"
         "bad = [m for m in ('torch', 'controllers', 'training', 'stable_baselines3.ppo',"
         " 'stable_baselines3.sac') if m in sys.modules]\n"

@@ -9,7 +9,7 @@ import pytest
 
 import mas_envs
 from mas_envs.core import kernel
-from mas_envs.core.batched import BatchedCore
+from mas_envs.batched import BatchedCore
 from tests import reference_kernel as ref
 
 

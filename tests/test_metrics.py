@@ -1,4 +1,4 @@
-"""Known-answer and property tests for mas_envs.evaluation.metrics (docs/model.md §7)."""
+"""Known-answer and property tests for evaluation.metrics (docs/model.md §7)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from mas_envs.evaluation.metrics import (
+from evaluation.metrics import (
     TEAM_REDUCTIONS,
     aggregate,
     compute_all,

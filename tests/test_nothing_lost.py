@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from mas_envs.cli import main
-from mas_envs.evaluation.compare import compare
+from cli.main import main
+from evaluation.compare import compare
 from tests.helpers import siblings, spawn, tree, wait_for
 
 

@@ -1,4 +1,4 @@
-"""The one output rule (mas_envs/evaluation/outputs.py): an ``--out`` directory is new, empty,
+"""The one output rule (mas_envs/files.py): an ``--out`` directory is new, empty,
 or an earlier output of the same command; anything else is refused with exit 2 and left
 byte-for-byte unchanged. Every case runs the real command in a child process."""
 
@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-from mas_envs.evaluation.outputs import MANIFEST, check_out_dir
+from mas_envs.files import MANIFEST, check_out_dir
 from tests.helpers import CHILD, ROOT, tree
 
 SHORT = ["--set", "duration=10.2"]  # the steady-state window starts at 10 s

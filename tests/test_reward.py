@@ -9,7 +9,7 @@ import pytest
 
 import mas_envs
 from mas_envs import make_scenario
-from mas_envs.evaluation.rollout import rollout
+from evaluation.rollout import rollout
 
 
 def _episode_return(policy, scenario, seeds):

@@ -13,12 +13,12 @@ import pytest
 
 import mas_envs
 from mas_envs import BatchedCore
-from mas_envs.cli import main
-from mas_envs.evaluation.compare import METRICS, compare
-from mas_envs.evaluation.grid import Axis, Grid, SweepError
-from mas_envs.evaluation.rollout import rollout
-from mas_envs.evaluation.sweep import COLUMNS, Thresholds, sweep
-from mas_envs.evaluation.sweep_report import summary
+from cli.main import main
+from evaluation.compare import METRICS, compare
+from evaluation.grid import Axis, Grid, SweepError
+from evaluation.rollout import rollout
+from evaluation.sweep import COLUMNS, Thresholds, sweep
+from evaluation.sweep_report import summary
 from tests.helpers import spawn, tree, wait_for
 
 GAIN = "faults.gain[0].amplitude"

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from mas_envs.evaluation.sweep import sweep
+from evaluation.sweep import sweep
 from tests.helpers import tree
 
 ray = pytest.importorskip("ray")

@@ -13,8 +13,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from mas_envs.cli import main  # noqa: E402
-from mas_envs.evaluation.rollout import rollout  # noqa: E402
+from cli.main import main  # noqa: E402
+from evaluation.rollout import rollout  # noqa: E402
 from training.config import TrainConfig  # noqa: E402
 from training.policy import load_policy  # noqa: E402
 
@@ -159,7 +159,7 @@ def test_compare_puts_the_learned_policy_next_to_the_controllers(run, tmp_path):
     ctls = results["scenarios"][SCENARIO]["controllers"]
     assert list(ctls) == ["zero", "ppo:run"]
     direct = rollout(load_policy(run), SCENARIO, [0, 1]).metrics()
-    from mas_envs.evaluation.compare import METRICS
+    from evaluation.compare import METRICS
 
     for key, mkey in METRICS.items():
         got = np.array([float(v) for v in ctls["ppo:run"][key]["per_seed"]])
@@ -205,7 +205,7 @@ def cli_error(argv, capsys) -> str:
 def test_training_into_an_existing_run_without_resume_fails(run, capsys):
     model = (run / "model.zip").read_bytes()
     config = (run / "config.yaml").read_text()
-    # NOTE: mas_envs.cli.main catches ValueError/KeyError/TypeError/FileNotFoundError only, so
+    # NOTE: cli.main.main catches ValueError/KeyError/TypeError/FileNotFoundError only, so
     # this FileExistsError propagates as a traceback instead of "mas-envs train: error: ..."
     try:
         msg = cli_error(train_argv(run, timesteps=6000), capsys)

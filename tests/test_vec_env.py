@@ -310,7 +310,7 @@ def test_bad_actions_raise_and_leave_the_env_unchanged(bad, match):
 
 # ------------------------------------------------------------------------------ residual mode
 def test_residual_mode_with_zero_correction_reproduces_the_analytic_rollout():
-    from mas_envs.evaluation.rollout import rollout
+    from evaluation.rollout import rollout
 
     sc = make_scenario("paper-fault-attack", duration=3.0)  # 300 control steps
     venv = _residual_venv(sc)

@@ -1,6 +1,6 @@
 """RL training (SB3): configs, the training loop, residual policies, trained runs as policies,
 experiment reports. Evaluation (rollout, metrics, compare, sweep, plots) is
-:mod:`mas_envs.evaluation`."""
+:mod:`evaluation`."""
 
 from __future__ import annotations
 

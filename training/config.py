@@ -9,7 +9,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from mas_envs.config._data import (
+from mas_envs.config.validation import (
     ScenarioError,
     check_action_limit,
     check_choice,
@@ -194,7 +194,7 @@ class TrainConfig:
             if self.residual not in controllers.CONTROLLERS:
                 controllers.make(self.residual, None)  # raises the did-you-mean error
         if self.tuned_on_suite is not None:
-            from mas_envs.evaluation.suite import SUITES
+            from evaluation.suite import SUITES
 
             check_choice("tuned_on_suite", self.tuned_on_suite, tuple(SUITES))
         import mas_envs

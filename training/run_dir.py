@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.evaluation.outputs import atomic_write
+from mas_envs.files import atomic_write
 from training.config import TrainConfig
 
 #: the format written by :func:`save_run`
@@ -307,7 +307,7 @@ def _suite_record(version: str | None) -> dict[str, str] | None:
     """``{"suite", "suite_hash"}`` of the benchmark suite a run was tuned against, or None."""
     if version is None:
         return None
-    from mas_envs.evaluation.suite import get_suite
+    from evaluation.suite import get_suite
 
     return {"suite": version, "suite_hash": get_suite(version).hash()}
 

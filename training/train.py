@@ -7,7 +7,7 @@
    VecNormalize;
 3. the SB3 model (PPO / SAC / TD3), TensorBoard logging in ``DIR/tb``;
 4. callbacks: checkpoints, and an evaluation that runs the current policy through the same
-   :func:`~mas_envs.evaluation.rollout.rollout` as the analytic controllers and logs the docs/model.md §7
+   :func:`~evaluation.rollout.rollout` as the analytic controllers and logs the docs/model.md §7
    metrics under ``eval/``;
 5. ``DIR/model.zip``, ``DIR/normalize.npz`` (every normalisation statistic, plain arrays) and
    ``DIR/meta.json`` — the run directory of :mod:`training.run_dir`, read back without pickle.
@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.evaluation.outputs import atomic_write, check_out_dir, check_path, write_manifest
+from mas_envs.files import atomic_write, check_out_dir, check_path, write_manifest
 from training.config import ALGO_NAMES, ALGOS, TrainConfig
 from training.run_dir import (
     RUN_FORMAT,  # noqa: F401  (re-exported: the format this version writes)
@@ -177,7 +177,7 @@ def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
     finite values the scenario allows (SSE ``x_limit``, IAE ``x_limit·duration``, control
     effort ``u_max·sqrt(duration)``), so a learning curve stays finite and diverging is worst."""
     import mas_envs
-    from mas_envs.evaluation.rollout import rollout
+    from evaluation.rollout import rollout
     from training.policy import LearnedPolicy
 
     train_sc = mas_envs.make_scenario(cfg.scenario)

@@ -19,7 +19,7 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from mas_envs.config._data import ScenarioError, check_finite, check_range, register
+from mas_envs.config.validation import ScenarioError, check_finite, check_range, register
 from mas_envs.core.windowed import Windowed, in_window, in_window_jit
 
 SENSOR_GENERIC = ("additive", "amp", "w1", "phase", "w2", "offset", "state_mask", "onset", "end")

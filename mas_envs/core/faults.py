@@ -16,7 +16,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from mas_envs.config._data import ScenarioError, check_finite, check_range, register
+from mas_envs.config.validation import ScenarioError, check_finite, check_range, register
 from mas_envs.core.windowed import Windowed
 
 GAIN_GENERIC = ("base", "amp", "state_coef", "freq", "phase", "rate", "floor", "onset", "end")

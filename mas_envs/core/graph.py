@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mas_envs.config._data import ScenarioError, check_choice
+from mas_envs.config.validation import ScenarioError, check_choice
 
 MODES = ("global", "graph")
 

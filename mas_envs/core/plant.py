@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mas_envs.config._data import check_choice, check_finite, check_range
+from mas_envs.config.validation import check_choice, check_finite, check_range
 
 #: THE table of plant-term kinds: name -> (kernel code, formula, numpy evaluation). The codes
 #: drive the kernel (mas_envs/core/kernel.py reads the ``CODE_*`` constants below), the

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from mas_envs.config._data import check_choice, check_finite, check_range
+from mas_envs.config.validation import check_choice, check_finite, check_range
 
 REFERENCE_KINDS = ("cosine", "sines", "step", "constant")
 

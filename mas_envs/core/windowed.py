@@ -17,7 +17,7 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from mas_envs.config._data import ScenarioError, check_range, did_you_mean
+from mas_envs.config.validation import ScenarioError, check_range, did_you_mean
 
 
 def in_window(onset, end, t):
