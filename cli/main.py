@@ -14,6 +14,12 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from cli.policies import parse_groups, policy_method
+from cli.train import add_train_arguments, train_from_args
+from evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
+from mas_envs.config.validation import parse_yaml
+from mas_envs.files import interrupts
+
 
 def _simulate(args: argparse.Namespace) -> int:
     import mas_envs
@@ -37,7 +43,7 @@ def _compare(args: argparse.Namespace) -> int:
     overrides = _overrides(args.set)
     if args.random_init:
         overrides["random_init"] = True
-    compare(scenarios, ctls, args.seeds, args.out, policies=args.policy or (), figures=not args.no_figures,
+    compare(scenarios, ctls, args.seeds, args.out, policies=_methods(args.policy), figures=not args.no_figures,
             progress=not args.no_progress, overrides=overrides or None,
             decision_interval=args.decision_interval)  # fmt: skip
     return 0
@@ -56,7 +62,7 @@ def _sweep(args: argparse.Namespace) -> int:
         raise ValueError(f"--diff {args.diff!r}: give two methods, A,B")
     thr = Thresholds(st_max=args.st_max, sse_max=args.sse_max,
                      success_fraction=args.success_fraction)  # fmt: skip
-    sweep(args.scenario, args.axis or [], ctls, args.policy or (), args.seeds, args.out,
+    sweep(args.scenario, args.axis or [], ctls, _methods(args.policy), args.seeds, args.out,
           random_init=args.random_init, thresholds=thr, backend=args.backend,
           address=args.address, chunk_size=args.chunk_size, diff=diff,
           figures=not args.no_figures, progress=not args.no_progress)  # fmt: skip
@@ -71,15 +77,20 @@ def _benchmark(args: argparse.Namespace) -> int:
         if args.controllers is not None
         else list(DEFAULT_CONTROLLERS)
     )
-    benchmark(ctls, args.policy or (), suite=args.suite, out_dir=args.out,
+    groups = [(name, [policy_method(r) for r in runs]) if name else policy_method(runs[0])
+              for name, runs in parse_groups(args.policy or ())]  # fmt: skip
+    benchmark(ctls, groups, suite=args.suite, out_dir=args.out,
               progress=not args.no_progress, figures=not args.no_figures)  # fmt: skip
     return 0
 
 
+def _methods(specs: list[str] | None) -> list:
+    """``--policy`` values as :class:`~evaluation.methods.Method` (loaded where they run)."""
+    return [policy_method(s) for s in specs or ()]
+
+
 def _overrides(items: list[str] | None) -> dict:
     """``--set PATH=VALUE`` items (VALUE read as YAML: numbers, lists, true/false)."""
-    from mas_envs.config.validation import parse_yaml
-
     out = {}
     for item in items or ():
         path, sep, text = item.partition("=")
@@ -89,12 +100,6 @@ def _overrides(items: list[str] | None) -> dict:
             )
         out[path.strip()] = parse_yaml(text, f"--set {item!r}: the value")
     return out
-
-
-def _train(args: argparse.Namespace) -> int:
-    from training.train import train_from_args
-
-    return train_from_args(args)
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -164,8 +169,6 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-progress", action="store_true")
     c.set_defaults(func=_compare)
 
-    from evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
-
     w = sub.add_parser(
         "sweep", help="robustness maps: controllers over a grid of fault / attack severities"
     )
@@ -216,10 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_benchmark)
 
     t = sub.add_parser("train", help="train an RL agent with Stable-Baselines3")
-    from training.train import add_train_arguments
-
     add_train_arguments(t)
-    t.set_defaults(func=_train)
+    t.set_defaults(func=train_from_args)
 
     ls = sub.add_parser("list", help="list scenarios and controllers")
     ls.set_defaults(func=_list)
@@ -231,8 +232,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:  # `mas-envs` alone: the paper's comparison
         args = parser.parse_args(["compare", *(argv or [])])
-    from mas_envs.files import interrupts
-
     try:
         with interrupts():  # SIGTERM like Ctrl-C: clean up, keep earlier outputs
             return args.func(args)

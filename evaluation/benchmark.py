@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -25,40 +24,20 @@ import numpy as np
 
 from evaluation.budget import check_episodes
 from evaluation.compare import _num
-from mas_envs.files import atomic_write, check_out_dir, safe_name, write_manifest
+from evaluation.methods import Method
 from evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
 from evaluation.suite import Suite, get_suite
-from evaluation.sweep import COLUMNS, Method, Thresholds, _methods, plan, run_chunk
+from evaluation.sweep import COLUMNS, Thresholds, _methods, plan, run_chunk
+from mas_envs.files import atomic_write, check_out_dir, safe_name, write_manifest
 
 DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional",
                        "pd", "zero")  # fmt: skip
 _COL = {c: j for j, c in enumerate(COLUMNS)}
 
 
-def parse_policies(policies: Sequence[str]) -> list[tuple[str | None, list[str]]]:
-    """``RUN`` or ``NAME=RUN1,RUN2,...`` items -> ``[(NAME or None, [run sources])]``; a plain
-    ``RUN`` is a method of its own, named after its folder."""
-    items, names = [], set()
-    for item in policies:
-        name, sep, rest = str(item).partition("=")
-        if sep and ":" not in name and "/" not in name:
-            runs = [r for r in rest.split(",") if r]
-            if not name or not runs:
-                raise ValueError(
-                    f"--policy {item!r}: write NAME=RUN1,RUN2,... (runs of one method)"
-                )
-            if name in names:
-                raise ValueError(f"--policy {item!r}: the method {name!r} is given twice")
-            names.add(name)
-            items.append((name, runs))
-        else:
-            items.append((None, [str(item)]))
-    return items
-
-
 def benchmark(
     controllers: Sequence[str] = DEFAULT_CONTROLLERS,
-    policies: Sequence[str] = (),
+    policies: Sequence[Any] = (),
     suite: str = "v1",
     out_dir: str | Path = "results/benchmark",
     progress: bool = True,
@@ -66,10 +45,13 @@ def benchmark(
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
     """Score every controller and policy on ``suite``; write ``scorecard.{json,md}`` (and a
-    figure) in ``out_dir``; returns the scorecard."""
+    figure) in ``out_dir``; returns the scorecard.
+
+    ``policies``: policy objects or :class:`~evaluation.methods.Method`, each a method of its
+    own, or ``(NAME, [policies...])``: the runs (training seeds) of one method NAME."""
     out = check_out_dir(out_dir, "benchmark", replace=False)
     s = get_suite(suite)
-    items = parse_policies(policies)
+    items = [(p[0], list(p[1])) if isinstance(p, tuple) else (None, [p]) for p in policies]
     sources = [src for _, runs in items for src in runs]
     first = s.tasks[0].grid()
     methods = _methods(list(controllers), sources, first)  # names, loading, did-you-mean
@@ -90,7 +72,7 @@ def benchmark(
         rows[m.name] = {}
         folder = out / "episodes" / safe_name(m.name)
         folder.mkdir(parents=True, exist_ok=True)
-        ident = {"suite": s.version, "suite_hash": suite_hash, "method": asdict(m)}
+        ident = {"suite": s.version, "suite_hash": suite_hash, "method": m.to_dict()}
         ident_file = folder / "method.json"
         if ident_file.exists() and json.loads(ident_file.read_text()) != ident:
             raise ValueError(
@@ -224,4 +206,4 @@ def _bar(total: int, enabled: bool):
     return tqdm(total=total, unit="ep", desc="benchmark")
 
 
-__all__ = ["benchmark", "scorecard", "parse_policies"]
+__all__ = ["benchmark", "scorecard"]

@@ -17,11 +17,13 @@ from typing import Any
 import numpy as np
 
 from controllers.base import PolicyOutputError
-from mas_envs import make_scenario
 from evaluation.budget import check_episodes, check_record
+from evaluation.methods import Method, resolve
 from evaluation.metrics import check_horizon
-from mas_envs.files import atomic_dir, check_out_dir, safe_name
 from evaluation.rollout import Rollout, rollout
+from mas_envs import make_scenario
+from mas_envs.config.validation import check_decision_interval
+from mas_envs.files import atomic_dir, check_out_dir, safe_name
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
 DEFAULT_CONTROLLERS = (
@@ -90,9 +92,6 @@ def compare(
     (action held in between) for a comparison at a learned policy's rate; learned policies
     always run at the rate they were trained at (a different k is an error).
     """
-    import controllers as ctl
-    from mas_envs.config.validation import check_decision_interval
-
     k_ctl = 1 if decision_interval is None else check_decision_interval(decision_interval)
 
     # ---- validate everything before computing or writing anything
@@ -103,18 +102,14 @@ def compare(
         )
     if not scenarios:
         raise ValueError("no scenario to compare on; give at least one --scenario")
-    if not controllers and not policies:
-        raise ValueError("nothing to compare: give --controllers and/or --policy")
-    for name in controllers:
-        if name not in ctl.CONTROLLERS:
-            ctl.make(name, None)  # raises the did-you-mean error before any work
+    methods = resolve(controllers, policies, "compare")
     built = {s: make_scenario(s, **(overrides or {})) for s in scenarios}
     n_methods = len(controllers) + len(policies)
     check_episodes(seeds * len(built) * n_methods, f"compare with {seeds:,} seeds")
     for name, sc in built.items():  # one (scenario, method) job records every seed at once
         check_record(seeds, sc.max_steps, sc.n_agents, f"compare on {name}")
         check_horizon(sc.duration, f"scenario {name}")
-    learned = _load_policies(policies)
+    learned = _load_policies([m for m in methods if m.kind == "policy"])
     for name, pol in learned.items():
         if decision_interval is not None and pol.decision_interval != k_ctl:
             raise ValueError(
@@ -204,8 +199,8 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
 def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
     """One decision and one step of every analytic job at its batch size: compiles (or loads
     from the cache) every kernel the runs will call."""
-    from mas_envs import BatchedCore
     from evaluation.rollout import start_episodes
+    from mas_envs import BatchedCore
 
     for scen, pol in jobs:
         if pol in learned:
@@ -219,19 +214,11 @@ def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
         core.step(a.reshape(core.n_envs, core.n_agents) * core.scenario.u_max)
 
 
-def _load_policies(paths: Sequence[str | Path]) -> dict[str, Any]:
-    if not paths:
-        return {}
-    from training.policy import load_callable, load_policy
-
+def _load_policies(methods: Sequence[Method]) -> dict[str, Any]:
+    """The policies, built now and named as they name themselves (``algo:folder`` for a run)."""
     out = {}
-    for p in paths:
-        if hasattr(p, "act_batch"):  # a policy object (e.g. training.policy.CallablePolicy)
-            pol = p
-        elif ":" in str(p) and not Path(p).exists():
-            pol = load_callable(str(p))
-        else:
-            pol = load_policy(p)
+    for m in methods:
+        pol = m.load()  # a fresh object per --policy (each is renamed below)
         name, k = pol.name, 2
         while name in out:  # two runs whose folders share a name
             name, k = f"{pol.name}#{k}", k + 1

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs import Scenario, make_scenario
 from evaluation.budget import MAX_AXIS_POINTS, check_episodes
+from mas_envs import Scenario, make_scenario
 from mas_envs.scenario import read_override
 
 #: fields whose no-effect value is 1 (a multiplicative gain); every other field's is 0

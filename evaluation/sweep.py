@@ -15,8 +15,6 @@ same way wherever it runs). docs/robustness.md shows the maps and the commands t
 
 from __future__ import annotations
 
-import functools
-import hashlib
 import json
 import platform
 from collections.abc import Callable, Sequence
@@ -26,13 +24,14 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.batched import BatchedCore, shared_part
 from evaluation.budget import check_episodes
 from evaluation.compare import METRICS, _num
 from evaluation.grid import Axis, Grid, SweepError
+from evaluation.methods import Method, policy_of, resolve
 from evaluation.metrics import check_horizon, compute_all
-from mas_envs.files import atomic_write, check_out_dir, safe_name, write_manifest
 from evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
+from mas_envs.batched import BatchedCore, shared_part
+from mas_envs.files import atomic_write, check_out_dir, safe_name, write_manifest
 
 FORMAT = "mas-envs-sweep/1"
 #: per-episode columns of a chunk and of sweep.csv (the compare metrics, then success)
@@ -59,17 +58,6 @@ class Thresholds:
                 raise SweepError(f"{name} = {v!r} is not allowed; a number > 0")
         if self.success_fraction > 1:
             raise SweepError(f"success_fraction = {self.success_fraction} is not in (0, 1]")
-
-
-@dataclass(frozen=True)
-class Method:
-    """A controller (``kind="controller"``, ``source`` its name) or a learned / callable policy
-    (``kind="policy"``, ``source`` a run directory, ``model.zip`` or ``module:function``)."""
-
-    name: str
-    kind: str
-    source: str
-    digest: str = ""  # sha256 of a run's model.zip: a retrained run is a different sweep
 
 
 @dataclass(frozen=True)
@@ -114,7 +102,7 @@ def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.n
     scs = [grid.scenario(c) for c in chunk.cells]
     sc = scs[0]
     core = BatchedCore.from_scenarios(scs)
-    pol, k_hold, obs = start_episodes(_policy(method), core, list(chunk.seeds))
+    pol, k_hold, obs = start_episodes(policy_of(method), core, list(chunk.seeds))
     E, N, T = core.n_envs, core.n_agents, sc.max_steps
     # the records Rollout.metrics reads, laid out as rollout lays them (time last, contiguous)
     y = np.full((E, N, T + 1), np.nan)
@@ -147,19 +135,6 @@ def success(rows: np.ndarray, thr: Thresholds) -> np.ndarray:
             & (rows[:, col["steady_state_error"]] <= thr.sse_max)
         )
     return ok.astype(float)
-
-
-@functools.lru_cache(maxsize=8)
-def _load(source: str, digest: str):
-    from evaluation.compare import _load_policies
-
-    return next(iter(_load_policies([source]).values()))
-
-
-def _policy(method: Method):
-    """What :func:`_build_policy` takes: a controller name or the loaded policy (loaded once
-    per process; a Ray worker loads it on its first chunk)."""
-    return method.source if method.kind == "controller" else _load(method.source, method.digest)
 
 
 def _ray_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
@@ -221,7 +196,7 @@ def sweep(
         "format": FORMAT,
         "scenario": grid.base.to_dict(),
         "axes": [a.to_dict() for a in grid.axes],
-        "methods": [asdict(m) for m in methods],
+        "methods": [m.to_dict() for m in methods],
         "seeds": seed_list,
         "random_init": bool(random_init),
         "thresholds": asdict(thr),
@@ -289,45 +264,20 @@ def sweep(
     return data
 
 
-def _methods(controllers: Sequence[str], policies: Sequence[str], grid: Grid) -> list[Method]:
-    import controllers as ctl
-
-    if not controllers and not policies:
-        raise SweepError("nothing to sweep: give --controllers and/or --policy")
-    methods = []
-    for name in controllers:
-        if name not in ctl.CONTROLLERS:
-            try:
-                ctl.make(name, None)
-            except ValueError as exc:  # the did-you-mean message
-                raise SweepError(str(exc)) from None
-        methods.append(Method(name, "controller", name))
-    for src in policies:
-        src = str(src)
-        path = Path(src)
-        if ":" in src and not path.exists():
-            methods.append(Method(src.rsplit(":", 1)[-1], "policy", src))
-            continue
-        if not path.exists():
-            raise SweepError(f"--policy {src}: no such run directory or model file")
-        zip_path = path / "model.zip" if path.is_dir() else path
-        digest = hashlib.sha256(zip_path.read_bytes()).hexdigest() if zip_path.exists() else ""
-        name = path.name if path.is_dir() else path.parent.name
-        methods.append(Method(name, "policy", str(path.resolve()), digest))
-    seen: dict[str, int] = {}
-    for i, m in enumerate(methods):  # two runs whose folders share a name
-        if m.name in seen:
-            seen[m.name] += 1
-            methods[i] = Method(f"{m.name}#{seen[m.name]}", m.kind, m.source, m.digest)
-        else:
-            seen[m.name] = 1
+def _methods(controllers: Sequence[str], policies: Sequence[Any], grid: Grid) -> list[Method]:
+    """The sweep's methods (:func:`evaluation.methods.resolve`), each tried on one env of every
+    core of the grid: a method that cannot run on a cell fails now, before any work."""
+    try:
+        methods = resolve(controllers, policies, "sweep")
+    except ValueError as exc:  # the did-you-mean message
+        raise SweepError(str(exc)) from None
     # every method must run on every core of the grid: find out now, on one env
     for sc in {json.dumps(shared_part(grid.scenario(c)), sort_keys=True, default=str):
                grid.scenario(c) for c in range(grid.n_cells)}.values():  # fmt: skip
         core = BatchedCore(sc, 1)
         for m in methods:
             try:
-                pol = _build_policy(_policy(m), core, None)
+                pol = _build_policy(policy_of(m), core, None)
                 pol.act_batch(core.reset(seeds=[0]))
             except (ValueError, TypeError, KeyError) as exc:
                 raise SweepError(f"{m.kind} {m.name} cannot run on {sc.name}: {exc}") from None

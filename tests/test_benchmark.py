@@ -10,11 +10,11 @@ import math
 import numpy as np
 import pytest
 
-from mas_envs import make_scenario
 from evaluation.benchmark import benchmark, parse_policies
 from evaluation.compare import compare
 from evaluation.stats import iqm
 from evaluation.suite import SUITES, V1, Suite, Task
+from mas_envs import make_scenario
 from tests.test_outputs import one_line_error, run
 
 #: the frozen hash of every suite version; a change to a preset, a default or a suite's

@@ -15,8 +15,8 @@ import mas_envs
 from controllers import _kernels as K
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import DEFAULT_KAPPA_BOUND
-from mas_envs.core import jit
 from evaluation.rollout import rollout
+from mas_envs.core import jit
 
 PAPER = tuple(float(c) for c in range(-5, 6))
 

@@ -10,10 +10,10 @@ import pytest
 
 import controllers
 import mas_envs
+from evaluation.rollout import rollout
 from mas_envs import make_scenario, parallel_env
 from mas_envs.config.validation import ScenarioError
 from mas_envs.envs.vec_env import MultiAgentVecEnv
-from evaluation.rollout import rollout
 
 K = 7  # does not divide the 25 steps below: the last hold is cut by the time limit
 SHORT = {"duration": 0.25}  # 25 control steps

@@ -1,118 +1,228 @@
-"""Dependency direction (docs/design-choices.md, "Layout"): mas_envs (but its evaluation layer
-and CLI) imports no SB3/torch/controllers/training; controllers imports no torch/training;
-evaluation imports training only lazily; only training imports torch. Checked at import
-time and, for lazy imports too, in the source."""
+"""The layers (docs/design-choices.md, "Layout"): an ordered list, each layer importing only
+itself and the layers before it — checked on every import statement of every module, those
+inside functions included, with no exemption; and no import cycle between modules at all."""
 
 from __future__ import annotations
 
+import ast
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("mas_envs", "controllers", "evaluation", "training", "cli")
+
+#: bottom to top; a module belongs to the layer of its longest matching prefix
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("files and validation", ("mas_envs.files", "mas_envs.config")),
+    ("model components and kernels", ("mas_envs.core",)),
+    ("scenario", ("mas_envs.scenario", "mas_envs.presets")),
+    ("batched simulation", ("mas_envs.sharing", "mas_envs.batched")),
+    ("views and public API", ("mas_envs.envs", "mas_envs")),
+    ("controllers", ("controllers",)),
+    ("evaluation", ("evaluation",)),
+    ("training", ("training",)),
+    ("command line", ("cli",)),
+)
+#: third-party packages and the layers allowed to import them (only training trains)
+THIRD_PARTY = {
+    "torch": ("training",),
+    "sb3_contrib": ("training",),
+    # the views offer SB3's VecEnv interface (mas_envs.envs.vec_env subclasses its base class)
+    "stable_baselines3": ("views and public API", "training"),
+}
+
+
+def layer_of(module: str) -> int:
+    best, depth = None, -1
+    for i, (_, prefixes) in enumerate(LAYERS):
+        for p in prefixes:
+            if (module == p or module.startswith(p + ".")) and len(p) > depth:
+                best, depth = i, len(p)
+    if best is None:
+        raise AssertionError(f"module {module} is in no layer; add its package to LAYERS")
+    return best
+
+
+def modules(root: Path = ROOT) -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for path in (root / pkg).rglob("*.py"):
+            name = ".".join(path.relative_to(root).with_suffix("").parts)
+            out[name.removesuffix(".__init__")] = path
+    return out
+
+
+def imports(name: str, source: str, is_package: bool) -> list[tuple[int, str]]:
+    """``(line, imported module)`` of every import statement of ``source`` (in functions too)."""
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = name.split(".")
+                base = base[: len(base) - node.level + (1 if is_package else 0)]
+                prefix = ".".join(base + ([node.module] if node.module else []))
+            else:
+                prefix = node.module or ""
+            out += [(node.lineno, f"{prefix}.{a.name}") for a in node.names]
+    return out
+
+
+def graph(sources: dict[str, tuple[str, bool]]) -> dict[str, dict[str, int]]:
+    """module -> {project module it imports: line}; ``from pkg import submodule`` and
+    ``from module import name`` both resolve to the module."""
+    known = set(sources)
+    edges: dict[str, dict[str, int]] = {m: {} for m in sources}
+    for m, (src, is_pkg) in sources.items():
+        for line, target in imports(m, src, is_pkg):
+            while target not in known and "." in target:
+                target = target.rsplit(".", 1)[0]
+            if target in known:
+                edges[m].setdefault(target, line)
+    return edges
+
+
+def back_arrows(sources: dict[str, tuple[str, bool]]) -> list[str]:
+    """Every import of a module from a higher layer, and every module importing itself."""
+    bad = []
+    for m, targets in graph(sources).items():
+        for t, line in targets.items():
+            if t == m:
+                bad.append(f"{m}:{line} imports itself")
+            elif layer_of(t) > layer_of(m):
+                bad.append(f"{m}:{line} ({LAYERS[layer_of(m)][0]}) imports {t} "
+                           f"({LAYERS[layer_of(t)][0]})")  # fmt: skip
+    return bad
+
+
+def cycles(sources: dict[str, tuple[str, bool]]) -> list[list[str]]:
+    """The import cycles: strongly connected components of more than one module (Tarjan)."""
+    edges = {m: [t for t in ts if t != m] for m, ts in graph(sources).items()}
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found: list[list[str]] = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in edges[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                found.append(sorted(comp))
+
+    for v in edges:
+        if v not in index:
+            visit(v)
+    return found
+
+
+def project_sources() -> dict[str, tuple[str, bool]]:
+    return {m: (p.read_text(), p.name == "__init__.py") for m, p in modules().items()}
+
+
+def test_every_import_points_down_the_layers():
+    """Not even a lazy import inside a function points up."""
+    assert back_arrows(project_sources()) == []
+
+
+def test_no_import_cycle_between_modules():
+    assert cycles(project_sources()) == []
+
+
+def test_the_check_fails_on_a_back_arrow_and_on_a_cycle():
+    """The rule itself: a lazy upward import and a two-module cycle are both found."""
+    fake = {
+        "mas_envs.core.kernel": ("def f():\n    from evaluation.rollout import rollout\n", False),
+        "evaluation.rollout": ("import mas_envs.core.kernel\n", False),
+        "evaluation.compare": ("from evaluation import sweep\n", False),
+        "evaluation.sweep": ("from . import compare\n", False),
+    }
+    assert back_arrows(fake) == [
+        "mas_envs.core.kernel:2 (model components and kernels) imports evaluation.rollout "
+        "(evaluation)"
+    ]
+    assert sorted(cycles(fake)) == [
+        ["evaluation.compare", "evaluation.sweep"],
+        ["evaluation.rollout", "mas_envs.core.kernel"],
+    ]
+
+
+def test_third_party_heavyweights_stay_in_their_layers():
+    """torch (and SB3's algorithms) only in training: evaluating never trains."""
+    for m, (src, is_pkg) in project_sources().items():
+        for line, target in imports(m, src, is_pkg):
+            allowed = THIRD_PARTY.get(target.split(".")[0])
+            if allowed is not None:
+                assert LAYERS[layer_of(m)][0] in allowed, f"{m}:{line} imports {target}"
+
+
+def test_every_package_module_is_in_a_layer():
+    for m in modules():
+        layer_of(m)
+
+
+def _loaded_after(code: str, names: tuple[str, ...]) -> list[str]:
+    probe = f"{code}\nimport sys\nprint(','.join(m for m in {names!r} if m in sys.modules))\n"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return [m for m in (out.stdout.strip().splitlines() or [""])[-1].split(",") if m]
+
 
 @pytest.mark.parametrize(
-    "module, forbidden",
+    "code, forbidden",
     [
-        ("mas_envs", ["torch", "stable_baselines3", "controllers", "training"]),
-        ("controllers", ["torch", "stable_baselines3", "training"]),
+        ("import mas_envs", ("torch", "stable_baselines3", "controllers", "evaluation", "training")),
+        ("import controllers", ("torch", "stable_baselines3", "evaluation", "training")),
+        ("import evaluation.compare, evaluation.sweep, evaluation.benchmark",
+         ("torch", "stable_baselines3", "training")),
+        # `mas-envs list` and `--help` build every subparser, train's included
+        ("from cli.main import main\nmain(['list'])", ("torch", "stable_baselines3")),
     ],
-)
-def test_import_does_not_pull(module, forbidden):
-    code = (
-        f"import sys, {module}\n"
-        f"bad = [m for m in {forbidden!r} if m in sys.modules]\n"
-        "print(','.join(bad))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "", f"importing {module} pulled in {out.stdout.strip()}"
-
-
-@pytest.mark.parametrize(
-    "package, forbidden",
-    [("mas_envs", ("controllers", "training")), ("controllers", ("training",))],
-)
-def test_no_source_file_imports_upwards(package, forbidden):
-    """Not even a lazy import inside a function: the arrows only point down."""
-    import ast
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1] / package
-    for path in root.rglob("*.py"):
-        if _top_layer(path.relative_to(root.parent)):
-            continue
-        for node in ast.walk(ast.parse(path.read_text())):
-            names = []
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom) and node.module:
-                names = [node.module]
-            for name in names:
-                assert name.split(".")[0] not in forbidden, f"{path}: imports {name}"
-
-
-#: the layer of mas_envs above controllers (evaluation judges controllers; the CLI runs all)
-TOP_LAYER = ("evaluation", "cli/main.py")
-
-
-def _top_layer(rel) -> bool:
-    return any(str(rel).startswith(p) for p in TOP_LAYER)
-
-
-def test_evaluation_imports_no_torch_and_training_only_lazily():
-    """Evaluating analytic controllers never imports torch or training; training is reached
-    only from inside functions (to load a trained run)."""
-    import ast
-    from pathlib import Path
-
-    code = (
-        "import sys, evaluation.compare, evaluation.sweep, cli.main\n"
-        "print(','.join(m for m in ('torch', 'training') if m in sys.modules))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "", f"evaluation pulled in {out.stdout.strip()}"
-    root = Path(__file__).resolve().parents[1]
-    for p in TOP_LAYER:
-        for path in sorted((root / p).rglob("*.py")) if (root / p).is_dir() else [root / p]:
-            tree = ast.parse(path.read_text())
-            for node in tree.body:  # module level only: lazy imports inside functions are fine
-                if isinstance(node, (ast.Import, ast.ImportFrom)):
-                    names = (
-                        [a.name for a in node.names]
-                        if isinstance(node, ast.Import)
-                        else [node.module or ""]
-                    )
-                    for name in names:
-                        assert name.split(".")[0] not in ("training", "torch"), f"{path}: {name}"
-
-
-def test_the_repository_stands_alone():
-    """No docstring, doc or test points at files outside the repository (the shared spec,
-    design or style notes the project started from): docs/ holds what they said."""
-    import re
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[1]
-    notes = "|".join(("DESIGN", "STYLE", "MODEL"))  # spelled apart: this file is scanned too
-    outside = re.compile(r"\.\./shared|\.\./paper|\b(" + notes + r")\.md")
-    for path in root.rglob("*"):
-        if path.suffix not in (".py", ".md", ".yaml", ".sh", ".toml") or ".ci-venv" in str(path):
-            continue
-        for n, line in enumerate(path.read_text(errors="ignore").splitlines(), 1):
-            assert not outside.search(line), f"{path.relative_to(root)}:{n}: {line.strip()}"
+)  # fmt: skip
+def test_import_does_not_pull(code, forbidden):
+    assert _loaded_after(code, forbidden) == []
 
 
 def test_no_module_of_mas_envs_pulls_in_training_code():
     """Every module of mas_envs (the VecEnv included), imported: still no torch, SB3's
     algorithms, controllers or training (the SB3 VecEnv base class is the one SB3 import)."""
     code = (
-        "import importlib, pkgutil, sys, mas_envs\n"
+        "import importlib, pkgutil, mas_envs\n"
         "for m in pkgutil.walk_packages(mas_envs.__path__, 'mas_envs.'):\n"
-        "    if not m.name.startswith(('evaluation', 'cli.main')):\n"
-        "        importlib.import_module(m.name)\n"
-        "bad = [m for m in ('torch', 'controllers', 'training', 'stable_baselines3.ppo',"
-        " 'stable_baselines3.sac') if m in sys.modules]\n"
-        "print(','.join(bad))\n"
+        "    importlib.import_module(m.name)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "", f"mas_envs modules pulled in {out.stdout.strip()}"
+    forbidden = ("torch", "controllers", "evaluation", "training", "stable_baselines3.ppo",
+                 "stable_baselines3.sac")  # fmt: skip
+    assert _loaded_after(code, forbidden) == []
+
+
+def test_the_repository_stands_alone():
+    """No docstring, doc or test points at files outside the repository (the shared spec,
+    design or style notes the project started from): docs/ holds what they said."""
+    import re
+
+    notes = "|".join(("DESIGN", "STYLE", "MODEL"))  # spelled apart: this file is scanned too
+    outside = re.compile(r"\.\./shared|/work/" + "shared" + r"|\.\./paper|\b(" + notes + r")\.md")
+    for path in ROOT.rglob("*"):
+        if path.suffix not in (".py", ".md", ".yaml", ".sh", ".toml") or ".ci-venv" in str(path):
+            continue
+        for n, line in enumerate(path.read_text(errors="ignore").splitlines(), 1):
+            assert not outside.search(line), f"{path.relative_to(ROOT)}:{n}: {line.strip()}"

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import mas_envs
-from mas_envs.core import kernel
 from mas_envs.batched import BatchedCore
+from mas_envs.core import kernel
 from tests import reference_kernel as ref
 
 

@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 
 import mas_envs
-from mas_envs import BatchedCore
 from cli.main import main
 from evaluation.compare import METRICS, compare
 from evaluation.grid import Axis, Grid, SweepError
 from evaluation.rollout import rollout
 from evaluation.sweep import COLUMNS, Thresholds, sweep
 from evaluation.sweep_report import summary
+from mas_envs import BatchedCore
 from tests.helpers import spawn, tree, wait_for
 
 GAIN = "faults.gain[0].amplitude"

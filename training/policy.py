@@ -2,7 +2,7 @@
 controllers' interface (``act``, ``act_batch``, ``predict``, ``reset``), so a trained run
 sits in the same rollouts, tables and figures as ``adaptive-fuzzy``.
 
-A run directory (:mod:`training.run_dir`) holds ``config.yaml`` (the exact
+A run directory (:mod:`training.run_dir`, its format and checks in one place) holds ``config.yaml`` (the exact
 :class:`~training.config.TrainConfig`), ``model.zip`` (SB3), ``normalize.npz`` (normalisation
 statistics) and ``meta.json`` (observation layout, control step, decision interval, package
 versions). Loading one never unpickles anything from it: the model is rebuilt from
@@ -22,15 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import Policy, PolicyOutputError
+from controllers.base import Policy
+from mas_envs.presets import make_scenario
 from training.config import TrainConfig
-from training.run_dir import (
-    check_archive,
-    load_model,
-    observation_normalizer,
-    read_meta,
-    spaces_env,
-)
+from training.run_dir import load_run
 
 
 class LearnedPolicy(Policy):
@@ -148,147 +143,14 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
     """Load a training run directory (or its ``model.zip``) as a policy.
 
     Raises ``FileNotFoundError`` for a missing run, ``ValueError`` for a corrupt or mismatched
-    file (naming the file and what is wrong). ``scenario`` (default: the training scenario)
-    binds the policy to another scenario with the same observation layout.
+    file (naming the file and what is wrong; :func:`training.run_dir.load_run` reads and checks
+    the files). ``scenario`` (default: the training scenario) binds the policy to another
+    scenario with the same observation layout.
     """
-    import mas_envs
-
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"policy {path} does not exist")
-    run = path if path.is_dir() else path.parent
-    model_file = run / "model.zip" if path.is_dir() else path
-    if path.is_dir() and not model_file.exists():
-        raise FileNotFoundError(
-            f"{run} holds no model.zip: not a mas-envs training run (or one that never saved; "
-            "an interrupted or killed run can be continued with `mas-envs train --resume`)"
-        )
-    check_archive(model_file)
-    for f in (run / "config.yaml", run / "meta.json"):
-        if not f.exists():
-            raise FileNotFoundError(
-                f"{model_file} is an SB3 model, but {f.name} is missing beside it: mas-envs needs "
-                f"the whole run directory that `mas-envs train` wrote ({run})"
-            )
-    try:
-        config = TrainConfig.from_run(run / "config.yaml")
-    except (ValueError, TypeError) as exc:
-        raise ValueError(f"{run / 'config.yaml'}: {exc}") from exc
-    meta = read_meta(run)
-    if meta.get("decision_interval") != config.decision_interval:
-        raise ValueError(
-            f"{run}: meta.json says decision_interval {meta.get('decision_interval')!r} but "
-            f"config.yaml says {config.decision_interval}; the files come from different runs"
-        )
-    layout = {k: slice(*v) for k, v in meta["observation_layout"].items()}
-    # the spaces the model was trained on, rebuilt from the run's own config (never unpickled)
-    spaces = spaces_env(config, meta["obs_dim"], meta["n_agents"])
-    model = load_model(model_file, config, spaces, device=device)
-    expected = config.obs_size(meta["obs_dim"], meta["n_agents"])
-    if model.observation_space.shape != (expected,):
-        raise ValueError(
-            f"{model_file}: model observation shape {model.observation_space.shape} does not match "
-            f"the run's config ({expected},); the files come from different runs"
-        )
-    norm = observation_normalizer(run / "normalize.npz")
-    train_scenario = mas_envs.make_scenario(config.scenario)
-    pol = LearnedPolicy(
-        model, config, norm, layout, train_scenario, name=f"{config.algo}:{run.name}"
-    )
-    if not np.isclose(train_scenario.control_dt, meta.get("control_dt", np.nan), rtol=1e-9):
-        raise ValueError(
-            f"{run / 'meta.json'}: control_dt {meta.get('control_dt')!r} differs from its training "
-            f"scenario's ({train_scenario.control_dt}); the files come from different runs"
-        )
-    target = mas_envs.make_scenario(scenario) if scenario is not None else train_scenario
+    run = load_run(path, device=device)
+    pol = LearnedPolicy(run.model, run.config, run.norm, run.layout, run.scenario,
+                        name=f"{run.config.algo}:{run.path.name}")  # fmt: skip
+    target = make_scenario(scenario) if scenario is not None else run.scenario
     # bind to the scenario's metadata only: no simulator is built to read a layout
     return pol.bind(SimpleNamespace(observation_layout=target.observation_layout, scenario=target,
                                     n_envs=1))  # fmt: skip
-
-
-class CallablePolicy(Policy):
-    """Any Python callable as a policy, on the same metrics as the analytic controllers.
-
-    ``fn(obs) -> actions`` with ``obs`` ``(E, N, D)`` float32 (every env, every follower;
-    layout ``env.observation_layout``) and actions ``(E, N)`` normalised to [-1, 1]. A callable
-    with ``per_agent = True`` is called per follower instead: ``fn(obs_i (E, D)) -> (E,)``.
-    Optional attributes: ``reset(mask)`` (called with the envs whose episode starts),
-    ``decision_interval`` (control steps per decision, default 1). On the command line:
-    ``mas-envs compare --policy package.module:function``. A wrong shape, NaN/inf or an
-    action outside [-1, 1] raises ``ValueError`` naming the follower, env and step.
-    """
-
-    def __init__(self, fn: Any, name: str, scenario: Any = None):
-        self.fn = fn
-        self.name = name
-        self.decision_interval = int(getattr(fn, "decision_interval", 1))
-        self._calls = 0
-        if scenario is not None:
-            super().__init__(scenario.observation_layout, scenario, 1)
-
-    def bind(self, env: Any) -> CallablePolicy:
-        target = getattr(env, "unwrapped", env)
-        layout = getattr(target, "observation_layout", None) or getattr(target, "layout", None)
-        Policy.__init__(self, layout, target.scenario, getattr(target, "n_envs", 1))
-        return self
-
-    def _reset_state(self, mask: np.ndarray) -> None:
-        self._calls = 0 if mask.all() else self._calls
-        if hasattr(self.fn, "reset"):
-            self.fn.reset(mask)
-
-    def _act(self, obs: np.ndarray) -> np.ndarray:
-        E, N = obs.shape[:2]
-        obs32 = np.asarray(obs, np.float32)
-        if getattr(self.fn, "per_agent", False):
-            cols = [np.asarray(self.fn(obs32[:, i]), float).reshape(-1) for i in range(N)]
-            if any(c.shape != (E,) for c in cols):
-                bad = next(i for i, c in enumerate(cols) if c.shape != (E,))
-                raise PolicyOutputError(
-                    f"policy {self.name} returned shape {cols[bad].shape} for follower_{bad + 1} "
-                    f"at step {self._calls}; expected ({E},)"
-                )
-            a = np.stack(cols, axis=1)
-        else:
-            a = np.asarray(self.fn(obs32), float)
-            if a.shape != (E, N):
-                raise PolicyOutputError(
-                    f"policy {self.name} returned shape {a.shape} at step {self._calls}; "
-                    f"expected (E, N) = ({E}, {N})"
-                )
-        bad = ~np.isfinite(a) | (np.abs(a) > 1.0)
-        if bad.any():
-            e, i = map(int, np.argwhere(bad)[0])
-            what = "NaN/inf" if not np.isfinite(a[e, i]) else f"{a[e, i]:g} (outside [-1, 1])"
-            raise PolicyOutputError(
-                f"policy {self.name} returned {what} for follower_{i + 1} of env {e} at decision "
-                f"{self._calls}; actions must be finite and in [-1, 1]"
-            )
-        self._calls += 1
-        return a
-
-
-def load_callable(spec: str, scenario: Any = None) -> CallablePolicy:
-    """``"package.module:function"`` (or ``:attribute`` of an object) as a :class:`CallablePolicy`."""
-    import importlib
-
-    module_name, _, attr = spec.partition(":")
-    if not module_name or not attr:
-        raise ValueError(f"policy {spec!r} is not of the form package.module:function")
-    import os
-    import sys
-
-    if os.getcwd() not in sys.path:  # as `python -m` and uvicorn: a module beside you imports
-        sys.path.insert(0, os.getcwd())
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"policy {spec}: cannot import module {module_name!r} ({exc})") from exc
-    obj = module
-    for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ValueError(f"policy {spec}: module {module_name!r} has no {attr!r}")
-        obj = getattr(obj, part)
-    if not callable(obj):
-        raise ValueError(f"policy {spec}: {attr!r} is not callable")
-    return CallablePolicy(obj, name=spec, scenario=scenario)

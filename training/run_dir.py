@@ -30,13 +30,16 @@ import json
 import os
 import zipfile
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mas_envs.files import atomic_write
+from mas_envs.presets import make_scenario
 from training.config import TrainConfig
+from training.model import build_model
 
 #: the format written by :func:`save_run`
 RUN_FORMAT = "mas-envs-run/3"
@@ -189,14 +192,12 @@ def _counters(model_file: Path) -> dict[str, Any]:
 
 def load_model(model_file: Path, cfg: TrainConfig, venv: Any, device: str = "cpu",
                tb_dir: Path | None = None) -> Any:  # fmt: skip
-    """A model built by :func:`training.train.build_model` from ``cfg`` on ``venv`` (the
+    """A model built by :func:`training.model.build_model` from ``cfg`` on ``venv`` (the
     training env, or :func:`spaces_env` to evaluate),
     with the weights (and optimiser states, SAC's entropy coefficient) of ``model_file`` —
     read with ``torch.load(weights_only=True)``; nothing in the archive is unpickled."""
     from stable_baselines3.common.save_util import load_from_zip_file
     from stable_baselines3.common.utils import get_device
-
-    from training.train import build_model
 
     check_archive(model_file)
     try:
@@ -228,6 +229,74 @@ def load_model(model_file: Path, cfg: TrainConfig, venv: Any, device: str = "cpu
     for key, value in _counters(model_file).items():
         setattr(model, key, value)
     return model
+
+
+# ---------------------------------------------------------------------------------- loading
+@dataclass(frozen=True)
+class LoadedRun:
+    """A run directory read back and checked: the model with its weights, the config, the
+    observation statistics (or None), the observation layout and the training scenario."""
+
+    path: Path
+    model: Any
+    config: TrainConfig
+    norm: dict[str, np.ndarray] | None
+    layout: dict[str, slice]
+    scenario: Any
+    meta: dict[str, Any]
+
+
+def load_run(path: str | Path, device: str = "cpu") -> LoadedRun:
+    """Read the run directory ``path`` (or the one of its ``model.zip``) without unpickling.
+
+    Raises ``FileNotFoundError`` for a missing run or file, :class:`RunError` (a
+    ``ValueError``) for a corrupt or mismatched file, naming the file and what is wrong.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"policy {path} does not exist")
+    run = path if path.is_dir() else path.parent
+    model_file = run / "model.zip" if path.is_dir() else path
+    if path.is_dir() and not model_file.exists():
+        raise FileNotFoundError(
+            f"{run} holds no model.zip: not a mas-envs training run (or one that never saved; "
+            "an interrupted or killed run can be continued with `mas-envs train --resume`)"
+        )
+    check_archive(model_file)
+    for f in (run / "config.yaml", run / "meta.json"):
+        if not f.exists():
+            raise FileNotFoundError(
+                f"{model_file} is an SB3 model, but {f.name} is missing beside it: mas-envs needs "
+                f"the whole run directory that `mas-envs train` wrote ({run})"
+            )
+    try:
+        config = TrainConfig.from_run(run / "config.yaml")
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{run / 'config.yaml'}: {exc}") from exc
+    meta = read_meta(run)
+    if meta.get("decision_interval") != config.decision_interval:
+        raise ValueError(
+            f"{run}: meta.json says decision_interval {meta.get('decision_interval')!r} but "
+            f"config.yaml says {config.decision_interval}; the files come from different runs"
+        )
+    layout = {k: slice(*v) for k, v in meta["observation_layout"].items()}
+    # the spaces the model was trained on, rebuilt from the run's own config (never unpickled)
+    spaces = spaces_env(config, meta["obs_dim"], meta["n_agents"])
+    model = load_model(model_file, config, spaces, device=device)
+    expected = config.obs_size(meta["obs_dim"], meta["n_agents"])
+    if model.observation_space.shape != (expected,):
+        raise ValueError(
+            f"{model_file}: model observation shape {model.observation_space.shape} does not match "
+            f"the run's config ({expected},); the files come from different runs"
+        )
+    norm = observation_normalizer(run / "normalize.npz")
+    train_scenario = make_scenario(config.scenario)
+    if not np.isclose(train_scenario.control_dt, meta.get("control_dt", np.nan), rtol=1e-9):
+        raise ValueError(
+            f"{run / 'meta.json'}: control_dt {meta.get('control_dt')!r} differs from its training "
+            f"scenario's ({train_scenario.control_dt}); the files come from different runs"
+        )
+    return LoadedRun(run, model, config, norm, layout, train_scenario, meta)
 
 
 # ---------------------------------------------------------------------------------- lock
@@ -271,7 +340,7 @@ def save_run(
 
     import mas_envs
 
-    core_sc = mas_envs.make_scenario(cfg.scenario)
+    core_sc = make_scenario(cfg.scenario)
     atomic_write(out / "model.zip", lambda p: model.save(p))
     save_normalization(out / "normalize.npz", venv)
     stale = out / "vecnormalize.pkl"  # written by format 2; never read

@@ -17,7 +17,6 @@
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import signal
@@ -29,9 +28,9 @@ from typing import Any
 import numpy as np
 
 from mas_envs.files import atomic_write, check_out_dir, check_path, write_manifest
-from training.config import ALGO_NAMES, ALGOS, TrainConfig
+from training.config import TrainConfig
+from training.model import build_model
 from training.run_dir import (
-    RUN_FORMAT,  # noqa: F401  (re-exported: the format this version writes)
     load_model,
     restore_normalization,
     resume_point,
@@ -80,31 +79,6 @@ def _wrap(cfg: TrainConfig, venv, stats: Path | None = None):
         gamma=cfg.gamma,
     )  # fmt: skip
     return venv if stats is None else restore_normalization(venv, stats)
-
-
-def build_model(cfg: TrainConfig, venv, tb_dir: Path | None):
-    algo = ALGOS[cfg.algo]
-    common = dict(policy="MlpPolicy", env=venv, learning_rate=cfg.learning_rate, gamma=cfg.gamma, seed=cfg.seed,
-                  device=cfg.device, verbose=0, tensorboard_log=str(tb_dir) if tb_dir else None)  # fmt: skip
-    if cfg.algo == "ppo":
-        return algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
-                    gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
-                    policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init})  # fmt: skip
-    kwargs: dict[str, Any] = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
-                                  batch_size=cfg.batch_size, train_freq=cfg.train_freq,
-                                  gradient_steps=cfg.gradient_steps, tau=cfg.tau,
-                                  policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
-    if cfg.algo == "crossq":  # no target networks (its batch norm replaces them): no tau
-        kwargs.pop("tau")
-    if cfg.algo in ("sac", "tqc", "crossq"):
-        kwargs["policy_kwargs"]["log_std_init"] = cfg.log_std_init
-        kwargs["ent_coef"] = f"auto_{cfg.init_ent_coef}"
-    if cfg.algo == "td3":
-        from stable_baselines3.common.noise import NormalActionNoise
-
-        dim = venv.action_space.shape[0]
-        kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), cfg.action_noise * np.ones(dim))
-    return algo(**common, **kwargs)
 
 
 # ---------------------------------------------------------------------------------- callbacks
@@ -330,67 +304,3 @@ def _wall_so_far(out: Path) -> float:
     if not log.exists():
         return 0.0
     return sum(json.loads(line).get("wall_s", 0.0) for line in log.read_text().splitlines() if line)
-
-
-# ---------------------------------------------------------------------------------- CLI
-def add_train_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--algo", choices=list(ALGO_NAMES))
-    p.add_argument("--scenario")
-    p.add_argument("--timesteps", type=int)
-    p.add_argument("--n-envs", type=int, dest="n_envs")
-    p.add_argument("--seed", type=int)
-    p.add_argument("--mode", choices=["shared", "central"])
-    p.add_argument("--residual", help="analytic controller to correct, e.g. adaptive-fuzzy")
-    p.add_argument("--residual-scale", type=float, dest="residual_scale")
-    p.add_argument(
-        "--decision-interval",
-        type=int,
-        dest="decision_interval",
-        help="control steps per decision (default 10: one decision per 0.1 s)",
-    )
-    p.add_argument(
-        "--frame-stack",
-        type=int,
-        dest="frame_stack",
-        help="recent decisions the policy sees (memory; default 1)",
-    )
-    p.add_argument(
-        "--tuned-on-suite", dest="tuned_on_suite", metavar="VERSION",
-        help="the benchmark suite whose tasks guided this configuration (recorded in meta.json)",
-    )  # fmt: skip
-    p.add_argument("--config", help="YAML file of TrainConfig fields (unknown keys rejected)")
-    p.add_argument("--out", help="run directory (default runs/<scenario>__<algo>__<seed>__<time>)")
-    p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
-    p.add_argument("--no-progress", action="store_true")
-
-
-def train_from_args(args: argparse.Namespace) -> int:
-    flags = {k: getattr(args, k) for k in ("algo", "scenario", "timesteps", "n_envs", "seed", "mode",
-                                           "residual", "residual_scale", "decision_interval",
-                                           "frame_stack", "tuned_on_suite")}  # fmt: skip
-    if args.resume:
-        if args.config or args.out:
-            raise ValueError("--resume DIR continues the run in DIR with its own config.yaml; "
-                             "--config and --out cannot be combined with it")  # fmt: skip
-        run = Path(args.resume)
-        if not (run / "config.yaml").exists():
-            raise FileNotFoundError(
-                f"cannot resume: {run / 'config.yaml'} does not exist ({run} is not a run "
-                "directory written by `mas-envs train`)"
-            )
-        cfg = TrainConfig.from_run(run / "config.yaml").updated(**flags)
-        result = train(cfg, run, resume=True, progress_bar=not args.no_progress)
-        return _exit_status(result.stopped_by)
-    data = TrainConfig.yaml_data(args.config) if args.config else {}
-    cfg = TrainConfig.from_dict({**data, **{k: v for k, v in flags.items() if v is not None}})
-    out = (
-        args.out
-        or f"runs/{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
-    )
-    result = train(cfg, out, progress_bar=not args.no_progress)
-    return _exit_status(result.stopped_by)
-
-
-def _exit_status(stopped_by: str | None) -> int:
-    """0, or the shell's 128 + signal number when a signal ended training (after saving)."""
-    return 0 if stopped_by is None else 128 + int(getattr(signal, stopped_by))

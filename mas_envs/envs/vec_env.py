@@ -32,8 +32,8 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.batched import BatchedCore
+from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.envs.actions import validate_action_array
 from mas_envs.presets import make_scenario
 

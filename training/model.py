@@ -1,0 +1,37 @@
+"""The SB3 model of a :class:`~training.config.TrainConfig`: one constructor for training,
+resuming and loading a run (:func:`training.run_dir.load_model`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from training.config import ALGOS, TrainConfig
+
+
+def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
+    """A fresh ``cfg.algo`` model on ``venv`` (TensorBoard logs in ``tb_dir`` if given)."""
+    algo = ALGOS[cfg.algo]
+    common = dict(policy="MlpPolicy", env=venv, learning_rate=cfg.learning_rate, gamma=cfg.gamma, seed=cfg.seed,
+                  device=cfg.device, verbose=0, tensorboard_log=str(tb_dir) if tb_dir else None)  # fmt: skip
+    if cfg.algo == "ppo":
+        return algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+                    gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
+                    policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init})  # fmt: skip
+    kwargs: dict[str, Any] = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
+                                  batch_size=cfg.batch_size, train_freq=cfg.train_freq,
+                                  gradient_steps=cfg.gradient_steps, tau=cfg.tau,
+                                  policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
+    if cfg.algo == "crossq":  # no target networks (its batch norm replaces them): no tau
+        kwargs.pop("tau")
+    if cfg.algo in ("sac", "tqc", "crossq"):
+        kwargs["policy_kwargs"]["log_std_init"] = cfg.log_std_init
+        kwargs["ent_coef"] = f"auto_{cfg.init_ent_coef}"
+    if cfg.algo == "td3":
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        dim = venv.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), cfg.action_noise * np.ones(dim))
+    return algo(**common, **kwargs)
