@@ -9,7 +9,7 @@ training that outgrows one machine).
         --policy examples.rllib_ppo:policy
 
 :func:`load_checkpoint` turns the saved checkpoint into a policy for ``mas-envs compare``
-(``training.policy.CallablePolicy``: deterministic action = the Gaussian's mean, clipped to
+(``controllers.callable.CallablePolicy``: deterministic action = the Gaussian's mean, clipped to
 [-1, 1]), measured on exactly the same metrics, scenarios and seeds as the analytic controllers.
 """
 
@@ -89,7 +89,7 @@ def load_checkpoint(path: str | Path):
     import torch
     from ray.rllib.core.rl_module.rl_module import RLModule
 
-    from training.policy import CallablePolicy
+    from controllers.callable import CallablePolicy
 
     path = Path(path).resolve()
     meta = json.loads((path / "mas_envs.json").read_text())

@@ -8,7 +8,7 @@ the clipped PPO loss — the recipe of TorchRL's multi-agent PPO tutorial, uncha
     mas-envs compare --random-init --policy examples.torchrl_mappo:policy   # (see below)
 
 The trained actor is saved as ``DIR/actor.pt``; :func:`load_actor` turns it into a policy for
-``mas-envs compare`` (``training.policy.CallablePolicy``), so it is measured on exactly the same
+``mas-envs compare`` (``controllers.callable.CallablePolicy``), so it is measured on exactly the same
 metrics, scenarios and seeds as the analytic controllers. ``examples.torchrl_mappo:policy``
 loads ``$MAS_ENVS_TORCHRL_ACTOR`` (default ``runs/torchrl-mappo/actor.pt``).
 """
@@ -133,7 +133,7 @@ def load_actor(path: str | Path):
     """The saved actor as a ``mas-envs compare`` policy: ``(E, N, D)`` observations ->
     deterministic actions ``tanh(loc)`` in [-1, 1] ``(E, N)``, deciding every
     ``decision_interval`` control steps as in training."""
-    from training.policy import CallablePolicy
+    from controllers.callable import CallablePolicy
 
     saved = torch.load(path, weights_only=True)
     net = build_actor(saved["obs_dim"], saved["n_agents"])

@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from evaluation.benchmark import benchmark, parse_policies
+from cli.policies import parse_groups, policy_method
+from evaluation.benchmark import benchmark
 from evaluation.compare import compare
 from evaluation.stats import iqm
 from evaluation.suite import SUITES, V1, Suite, Task
@@ -92,12 +93,12 @@ def test_the_scorecard_is_compares_numbers(tmp_path):
 
 def test_runs_of_one_method_aggregate_with_the_iqm(tmp_path):
     spec = "prop=tests.callable_policies:proportional,tests.callable_policies:proportional"
-    assert parse_policies([spec, "x.mod:fn"]) == [
+    assert parse_groups([spec, "x.mod:fn"]) == [
         ("prop", ["tests.callable_policies:proportional"] * 2),
         (None, ["x.mod:fn"]),
     ]
     with pytest.raises(ValueError, match="NAME=RUN1,RUN2"):
-        parse_policies(["name="])
+        parse_groups(["name="])
 
 
 def test_a_callable_policy_from_outside_the_project_is_scored(tmp_path, monkeypatch):
@@ -105,7 +106,7 @@ def test_a_callable_policy_from_outside_the_project_is_scored(tmp_path, monkeypa
         "import numpy as np\n\ndef act(obs):\n    return np.clip(-2.0 * obs[..., 0], -1, 1)\n"
     )
     monkeypatch.chdir(tmp_path)  # a module beside the user imports, as with `python -m`
-    card = benchmark(["pd"], ["outside_policy:act"], suite=tiny_suite((0, 1)),
+    card = benchmark(["pd"], [policy_method("outside_policy:act")], suite=tiny_suite((0, 1)),
                      out_dir=tmp_path / "b", progress=False, figures=True, log=lambda s: None)  # fmt: skip
     assert list(card["methods"]) == sorted(
         card["methods"], key=lambda n: -card["methods"][n]["score"]

@@ -8,7 +8,7 @@ import pytest
 
 from cli.main import main
 from evaluation.rollout import rollout
-from training.policy import load_callable
+from controllers.callable import load_callable
 
 
 def test_a_callable_runs_on_the_same_metrics_as_a_controller(tmp_path):

@@ -181,9 +181,9 @@ def test_every_package_module_is_in_a_layer():
 
 
 def _loaded_after(code: str, names: tuple[str, ...]) -> list[str]:
-    probe = f"{code}\nimport sys\nprint(','.join(m for m in {names!r} if m in sys.modules))\n"
+    probe = f"{code}\nimport sys\nprint('loaded:' + ','.join(m for m in {names!r} if m in sys.modules))\n"
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
-    return [m for m in (out.stdout.strip().splitlines() or [""])[-1].split(",") if m]
+    return [m for m in out.stdout.splitlines()[-1].removeprefix("loaded:").split(",") if m]
 
 
 @pytest.mark.parametrize(

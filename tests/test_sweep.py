@@ -334,10 +334,11 @@ def test_one_axis_draws_lines_and_three_axes_write_data_only(tmp_path):
 def test_a_learned_run_sweeps_like_its_compare_run(tmp_path):
     from pathlib import Path
 
+    from cli.policies import policy_method
     from training import load_policy
 
     run = Path(__file__).resolve().parents[1] / "examples" / "runs" / "ppo-randomized-s0"
-    sweep("paper-fault-attack", [f"{SENSOR}=0,0.3"], [], policies=[str(run)], seeds=2,
+    sweep("paper-fault-attack", [f"{SENSOR}=0,0.3"], [], policies=[policy_method(run)], seeds=2,
           random_init=True, out_dir=tmp_path / "p", figures=False, progress=False,
           log=lambda s: None)  # fmt: skip
     rows = read_rows(tmp_path / "p" / "sweep.csv")
