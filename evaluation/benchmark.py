@@ -23,12 +23,19 @@ from typing import Any
 import numpy as np
 
 from evaluation.budget import check_episodes
-from evaluation.compare import _num
 from evaluation.methods import Method
+from evaluation.metrics import COLUMNS
 from evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
 from evaluation.suite import Suite, get_suite
-from evaluation.sweep import COLUMNS, Thresholds, _methods, plan, run_chunk
-from mas_envs.files import atomic_write, check_out_dir, safe_name, write_manifest
+from evaluation.sweep import Thresholds, _methods, plan, run_chunk
+from mas_envs.files import (
+    atomic_write,
+    check_out_dir,
+    safe_name,
+    strict_number,
+    write_json,
+    write_manifest,
+)
 
 DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional",
                        "pd", "zero")  # fmt: skip
@@ -79,13 +86,13 @@ def benchmark(
                 f"--out {out} holds a benchmark of another {m.name!r} (a different run or suite); "
                 "choose another --out"
             )
-        atomic_write(ident_file, lambda p, d=ident: p.write_text(json.dumps(d, indent=1)))
+        write_json(ident_file, ident, newline=False)
         for task in s.tasks:
             rows[m.name][task.name] = _task_rows(task, m, thr, folder, bar)
     if bar is not None:
         bar.close()
     card = scorecard(s, suite_hash, members, rows)
-    atomic_write(out / "scorecard.json", lambda p: p.write_text(json.dumps(card, indent=1) + "\n"))
+    write_json(out / "scorecard.json", card)
     atomic_write(out / "scorecard.md", lambda p: p.write_text(markdown(card, s)))
     if figures:
         from evaluation.plots import plot_scorecard
@@ -123,9 +130,9 @@ def _task_entry(task, data: np.ndarray | str) -> dict[str, Any]:
         return {"success_rate": 0.0, "n_episodes": task.n_episodes(), "error": data}
     return {
         "success_rate": float(data[:, _COL["success"]].mean()),
-        "sse_iqm": _num(iqm(data[:, _COL["steady_state_error"]])),
-        "settling_time_iqm": _num(iqm(data[:, _COL["settling_time"]])),
-        "control_effort_iqm": _num(iqm(data[:, _COL["control_effort"]])),
+        "sse_iqm": strict_number(iqm(data[:, _COL["steady_state_error"]])),
+        "settling_time_iqm": strict_number(iqm(data[:, _COL["settling_time"]])),
+        "control_effort_iqm": strict_number(iqm(data[:, _COL["control_effort"]])),
         "diverged_rate": float(data[:, _COL["diverged"]].mean()),
         "n_episodes": int(len(data)),
     }

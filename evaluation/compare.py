@@ -8,7 +8,6 @@ recorded runs (``runs/<scenario>__<policy>.npz``).
 from __future__ import annotations
 
 import csv
-import json
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -19,11 +18,11 @@ import numpy as np
 from controllers.base import PolicyOutputError
 from evaluation.budget import check_episodes, check_record
 from evaluation.methods import Method, resolve
-from evaluation.metrics import check_horizon
+from evaluation.metrics import METRICS, check_horizon
 from evaluation.rollout import Rollout, rollout
 from mas_envs import make_scenario
 from mas_envs.config.validation import check_decision_interval
-from mas_envs.files import atomic_dir, check_out_dir, safe_name
+from mas_envs.files import atomic_dir, check_out_dir, safe_name, strict_number, write_json
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
 DEFAULT_CONTROLLERS = (
@@ -34,19 +33,6 @@ DEFAULT_CONTROLLERS = (
     "pd",
     "zero",
 )
-#: team metrics reported (docs/model.md §7): results key -> compute_all key
-METRICS = {
-    "settling_time": "team_settling_time",
-    "steady_state_error": "team_steady_state_error",
-    "control_effort": "team_control_effort",
-    "control_effort_applied": "team_control_effort_applied",
-    "iae": "team_iae",
-    "itae": "team_itae",
-    "rmse": "team_rmse",
-    "max_u": "team_max_u",
-    "disagreement": "disagreement",
-    "diverged": "diverged",
-}
 #: the paper's Table 2 (fault + attack), as printed — a reference, never a result
 PAPER_TABLE2 = {
     "proposed (paper)": {"settling_time": 6.2, "steady_state_error": 0.078, "control_effort": 12.5},
@@ -65,13 +51,8 @@ def summarise(values: np.ndarray) -> dict[str, Any]:
     with np.errstate(invalid="ignore"):
         mean = float(np.mean(v))
         std = float(np.std(v)) if np.all(np.isfinite(v)) else math.inf
-    return {"mean": _num(mean), "std": _num(std), "per_seed": [_num(x) for x in v]}
-
-
-def _num(x: float) -> float | str:
-    return (
-        float(x) if math.isfinite(x) else ("nan" if math.isnan(x) else ("inf" if x > 0 else "-inf"))
-    )
+    return {"mean": strict_number(mean), "std": strict_number(std),
+            "per_seed": [strict_number(x) for x in v]}  # fmt: skip
 
 
 def compare(
@@ -186,14 +167,14 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
     finally:
         if bar:
             bar.close()
-    _write_json(out / "results.json", results)
+    write_json(out / "results.json", results, indent=2, newline=False)
     _write_csv(out / "results.csv", results)
     (out / "results.md").write_text(markdown_table(results))
     if figures:
         from evaluation.plots import paper_figures
 
         results["figures"] = [str(p.relative_to(out)) for p in paper_figures(runs, out / "figures")]
-        _write_json(out / "results.json", results)
+        write_json(out / "results.json", results, indent=2, newline=False)
 
 
 def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
@@ -233,12 +214,6 @@ def _progress_bar(total: int, enabled: bool):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, unit="step", desc="compare", smoothing=0.05)
-
-
-def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False))
-    tmp.replace(path)
 
 
 def _write_csv(path: Path, results: dict) -> None:

@@ -32,6 +32,23 @@ TEAM_REDUCTIONS: dict[str, str] = {
     "max_u": "max",
 }
 
+#: team metrics reported (docs/model.md §7): results key -> compute_all key
+METRICS = {
+    "settling_time": "team_settling_time",
+    "steady_state_error": "team_steady_state_error",
+    "control_effort": "team_control_effort",
+    "control_effort_applied": "team_control_effort_applied",
+    "iae": "team_iae",
+    "itae": "team_itae",
+    "rmse": "team_rmse",
+    "max_u": "team_max_u",
+    "disagreement": "disagreement",
+    "diverged": "diverged",
+}
+#: per-episode columns of a sweep chunk, sweep.csv and a benchmark task: the reported
+#: metrics, then success (docs/model.md §12)
+COLUMNS = (*METRICS, "success")
+
 
 def _time(t: npt.ArrayLike, name: str = "t", min_len: int = 1) -> FloatArray:
     arr = np.asarray(t, dtype=float)

@@ -19,6 +19,7 @@ import numpy as np
 
 from mas_envs import BatchedCore, Scenario, make_scenario
 from mas_envs.config.validation import check_decision_interval
+from mas_envs.files import atomic_write
 
 #: recorded fault / attack signals over each step: name -> column of StepResult.signals
 SIGNALS = {"gain_fault": 0, "bias_fault": 1, "channel_gain": 2, "channel_injection": 3}
@@ -81,10 +82,8 @@ class Rollout:
         meta = json.dumps(
             {"format": "mas-envs-rollout/1", "scenario": self.scenario, "policy": self.policy}
         )
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(tmp, __meta__=np.array(meta), **arrays)
-        tmp.replace(path)  # atomic: an interrupted save never leaves a half-written run
-        return path
+        # atomic: an interrupted save never leaves a half-written run
+        return atomic_write(path, lambda p: np.savez_compressed(p, __meta__=np.array(meta), **arrays))
 
     @classmethod
     def load(cls, path: str | Path) -> Rollout:

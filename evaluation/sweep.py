@@ -25,17 +25,21 @@ from typing import Any
 import numpy as np
 
 from evaluation.budget import check_episodes
-from evaluation.compare import METRICS, _num
 from evaluation.grid import Axis, Grid, SweepError
 from evaluation.methods import Method, policy_of, resolve
-from evaluation.metrics import check_horizon, compute_all
+from evaluation.metrics import COLUMNS, METRICS, check_horizon, compute_all
 from evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
 from mas_envs.batched import BatchedCore, shared_part
-from mas_envs.files import atomic_write, check_out_dir, safe_name, write_manifest
+from mas_envs.files import (
+    atomic_write,
+    check_out_dir,
+    json_text,
+    safe_name,
+    write_json,
+    write_manifest,
+)
 
 FORMAT = "mas-envs-sweep/1"
-#: per-episode columns of a chunk and of sweep.csv (the compare metrics, then success)
-COLUMNS = (*METRICS, "success")
 DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "conventional", "pd")
 BACKENDS = ("local", "ray")
 
@@ -209,7 +213,7 @@ def sweep(
     out.mkdir(parents=True, exist_ok=True)
     write_manifest(out, "sweep")
     chunk_dir.mkdir(exist_ok=True)
-    atomic_write(chunk_dir / "manifest.json", lambda p: p.write_text(_dumps(manifest)))
+    atomic_write(chunk_dir / "manifest.json", lambda p: p.write_text(json_text(manifest)))
     todo = [c for c in chunks if not (chunk_dir / c.file_name(methods)).exists()]
     n_eps = sum(len(c.cells) for c in chunks)
     if len(todo) < len(chunks):
@@ -259,7 +263,7 @@ def sweep(
     atomic_write(out / "summary.md", lambda p: p.write_text(rep.markdown(data, grid)))
     if figures:
         data["figures"] = rep.figures(results, grid, names, thr, diff, out / "figures")
-    atomic_write(out / "sweep.json", lambda p: p.write_text(_dumps(data)))
+    write_json(out / "sweep.json", data)
     log(f"wrote {out / 'sweep.csv'}, sweep.json, summary.md and figures/ in {out}")
     return data
 
@@ -362,21 +366,6 @@ def _versions() -> dict[str, str]:
             "python": platform.python_version()}  # fmt: skip
 
 
-def _dumps(data: dict) -> str:
-    return json.dumps(_finite(data), indent=1, allow_nan=False) + "\n"
-
-
 def _canonical(data: dict) -> dict:
     """``data`` as it reads back from its JSON (tuples as lists, ``inf`` as ``"inf"``)."""
-    return json.loads(_dumps(data))
-
-
-def _finite(x: Any) -> Any:
-    """Strict-JSON form: non-finite floats as the strings "inf" / "-inf" / "nan"."""
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    if isinstance(x, np.generic):
-        x = x.item()
-    return _num(x) if isinstance(x, float) else x
+    return json.loads(json_text(data))

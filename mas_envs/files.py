@@ -1,4 +1,5 @@
-"""Outputs that are written completely or not at all, and interrupts that lose nothing.
+"""File helpers below every layer: outputs written completely or not at all, strict JSON, safe
+names, and interrupts that lose nothing.
 
 * :func:`check_out_dir` — the one rule for every ``--out``: new, empty, or an earlier output
   of the same command (recognised by the manifest it wrote, :data:`MANIFEST`); anything else
@@ -9,6 +10,9 @@
   writes its artefact under a temporary name).
 * :func:`atomic_write` — one file, written to a temporary name in the same directory and
   renamed over the target (``os.replace`` is atomic on POSIX).
+* :func:`write_json` — strict JSON (non-finite numbers as the strings ``"inf"``, ``"-inf"``,
+  ``"nan"``: :func:`strict_json`), written atomically; every JSON file of a command.
+* :func:`safe_name` — any method or task name as a file name.
 * :func:`interrupts` — within it, SIGTERM is raised as ``KeyboardInterrupt`` like SIGINT, so
   one ``except KeyboardInterrupt`` cleans up after both.
 """
@@ -17,12 +21,16 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import shutil
 import signal
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 
 def safe_name(name: str) -> str:
@@ -64,7 +72,7 @@ def write_manifest(out: Path, command: str, files: list[str] | None = None) -> N
     """Mark ``out`` as ``command``'s output (``files``: every entry it wrote, when it replaces
     the directory whole)."""
     data = {"command": command} | ({"files": files} if files is not None else {})
-    atomic_write(out / MANIFEST, lambda p: p.write_text(json.dumps(data, indent=1) + "\n"))
+    write_json(out / MANIFEST, data)
 
 
 def check_path(path: str | Path, flag: str) -> Path:
@@ -183,6 +191,35 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
         if tmp.exists():
             tmp.unlink()
     return path
+
+
+def strict_number(x: float) -> float | str:
+    """``x``, or ``"inf"`` / ``"-inf"`` / ``"nan"`` when it is not finite (strict JSON)."""
+    if math.isfinite(x):
+        return float(x)
+    return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
+
+
+def strict_json(x: Any) -> Any:
+    """``x`` with every non-finite float as :func:`strict_number` writes it, numpy scalars as
+    Python numbers and tuples as lists: what strict JSON can hold."""
+    if isinstance(x, dict):
+        return {k: strict_json(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [strict_json(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    return strict_number(x) if isinstance(x, float) else x
+
+
+def json_text(data: Any, indent: int | None = 1, newline: bool = True) -> str:
+    """``data`` as strict JSON text (:func:`strict_json`; a NaN that slipped through raises)."""
+    return json.dumps(strict_json(data), indent=indent, allow_nan=False) + ("\n" if newline else "")
+
+
+def write_json(path: str | Path, data: Any, indent: int | None = 1, newline: bool = True) -> Path:
+    """:func:`json_text` of ``data`` written atomically to ``path``; returns ``path``."""
+    return atomic_write(path, lambda p: p.write_text(json_text(data, indent, newline)))
 
 
 @contextlib.contextmanager

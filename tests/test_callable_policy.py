@@ -7,8 +7,8 @@ import json
 import pytest
 
 from cli.main import main
-from evaluation.rollout import rollout
 from controllers.callable import load_callable
+from evaluation.rollout import rollout
 
 
 def test_a_callable_runs_on_the_same_metrics_as_a_controller(tmp_path):

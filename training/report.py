@@ -28,20 +28,10 @@ _RUN = re.compile(r"^(?P<method>.+)-s(?P<seed>\d+)$")
 
 # the statistics live with the evaluation (the benchmark's scorecard uses them too)
 from evaluation.stats import iqm, stratified_bootstrap_ci  # noqa: E402, F401
+from mas_envs.files import atomic_write, write_json  # noqa: E402
 
 
 # ---------------------------------------------------------------------------------- inputs
-def _strict(obj: Any) -> Any:
-    """Non-finite floats as the strings "inf" / "nan" (strict JSON, as compare writes)."""
-    if isinstance(obj, dict):
-        return {k: _strict(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_strict(v) for v in obj]
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return "nan" if np.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    return obj
-
-
 def score_matrices(results: dict, metric: str) -> dict[str, dict[str, np.ndarray]]:
     """``{scenario: {method: (runs, eval seeds)}}`` from a compare ``results.json``; learned
     policies named ``algo:<method>-s<seed>`` are grouped by method."""
@@ -218,12 +208,12 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     table = aggregate(results)
     cost = training_cost(args.runs)
-    payload = _strict({"table": table, "cost": cost})
-    (args.out / "aggregate.json").write_text(json.dumps(payload, indent=2, allow_nan=False))
-    (args.out / "aggregate.md").write_text(markdown(table, cost))
+    payload = {"table": table, "cost": cost}
+    write_json(args.out / "aggregate.json", payload, indent=2, newline=False)
+    atomic_write(args.out / "aggregate.md", lambda p: p.write_text(markdown(table, cost)))
     sw = switch_metrics(args.compare)
     payload["direction_switch"] = sw
-    (args.out / "aggregate.json").write_text(json.dumps(_strict(payload), indent=2))
+    write_json(args.out / "aggregate.json", payload, indent=2, newline=False)
     lines = ["", "### direction-switch: after the switch at t = 10 s", "",
              "| policy | peak |e| after the switch | recovery time (median, s) | recovered |",
              "|---|---|---|---|"]  # fmt: skip

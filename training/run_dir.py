@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.files import atomic_write
+from mas_envs.files import atomic_write, write_json
 from mas_envs.presets import make_scenario
 from training.config import TrainConfig
 from training.model import build_model
@@ -369,7 +369,7 @@ def save_run(
             "numpy": np.__version__,
         },  # fmt: skip
     }
-    atomic_write(out / "meta.json", lambda p: p.write_text(json.dumps(meta, indent=2)))
+    write_json(out / "meta.json", meta, indent=2, newline=False)
 
 
 def _suite_record(version: str | None) -> dict[str, str] | None:
@@ -392,7 +392,7 @@ def save_checkpoint(out: Path, cfg: TrainConfig, model: Any, venv: Any) -> Path:
     model_file = atomic_write(d / f"{cfg.algo}_{n}_steps.zip", lambda p: model.save(p))
     stats = save_normalization(d / f"{cfg.algo}_normalize_{n}_steps.npz", venv)
     marker = {"num_timesteps": n, "model": model_file.name, "normalize": stats.name}
-    return atomic_write(d / f"ckpt_{n}.json", lambda p: p.write_text(json.dumps(marker)))
+    return write_json(d / f"ckpt_{n}.json", marker, indent=None, newline=False)
 
 
 def resume_point(out: Path) -> tuple[int, Path, Path]:
