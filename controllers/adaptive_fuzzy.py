@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from controllers import _kernels as _k
 from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import clip_kappa, get_nussbaum
-from mas_envs.config.validation import ScenarioError, check_range
+from mas_envs.config.validation import GainsError, check_range
 from mas_envs.core.jit import dispatch
 
 
@@ -48,6 +49,8 @@ class AdaptiveFuzzyGains:
     ``nussbaum``: None (known direction) or a Nussbaum function name (``exp-cos``,
     ``square-cos``); ``kappa_bound``: |κ| bound (None: the function's own).
     """
+
+    config_error: ClassVar[type] = GainsError  # what from_data raises for a bad gain
 
     c: float = 3.0
     c_f: float = 1.0
@@ -71,15 +74,15 @@ class AdaptiveFuzzyGains:
 
     def __post_init__(self) -> None:
         for name in ("c", "tau", "mf_sigma"):
-            check_range(name, getattr(self, name), 0.0, low_open=True)
+            check_range(name, getattr(self, name), 0.0, low_open=True, error=GainsError)
         for name in ("c_f", "gamma_H", "gamma_rho", "gamma_zeta", "gamma_kappa"):
-            check_range(name, getattr(self, name), 0.0)
+            check_range(name, getattr(self, name), 0.0, error=GainsError)
         for name in ("sigma_H", "sigma_rho", "sigma_zeta"):
-            check_range(name, getattr(self, name), 0.0)
-        check_range("p", self.p, 0.0, 1.0, low_open=True)
-        check_range("rho_min", self.rho_min, 0.0, low_open=True)
+            check_range(name, getattr(self, name), 0.0, error=GainsError)
+        check_range("p", self.p, 0.0, 1.0, low_open=True, error=GainsError)
+        check_range("rho_min", self.rho_min, 0.0, low_open=True, error=GainsError)
         if self.rho_max <= self.rho_min:
-            raise ScenarioError(f"rho_max = {self.rho_max} must exceed rho_min = {self.rho_min}")
+            raise GainsError(f"rho_max = {self.rho_max} must exceed rho_min = {self.rho_min}")
         if self.nussbaum is not None:
             get_nussbaum(self.nussbaum)
 

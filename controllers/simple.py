@@ -3,23 +3,26 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from controllers.base import Policy
-from mas_envs.config.validation import check_range, from_data
+from mas_envs.config.validation import GainsError, check_range, from_data
 
 
 @dataclass(frozen=True)
 class PDGains:
     """``u = ÿ_r - kp·e - kd·ė`` with ė from measured signals."""
 
+    config_error: ClassVar[type] = GainsError  # what from_data raises for a bad gain
+
     kp: float = 25.0
     kd: float = 10.0
 
     def __post_init__(self) -> None:
-        check_range("kp", self.kp, 0.0)
-        check_range("kd", self.kd, 0.0)
+        check_range("kp", self.kp, 0.0, error=GainsError)
+        check_range("kd", self.kd, 0.0, error=GainsError)
 
 
 class PDController(Policy):

@@ -14,19 +14,22 @@ from the OCR of (5.6), is included. Known defect kept on purpose: on s = 0 the e
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from controllers import _kernels as _k
 from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
-from mas_envs.config.validation import check_range, from_data
+from mas_envs.config.validation import GainsError, check_range, from_data
 from mas_envs.core.jit import dispatch
 
 
 @dataclass(frozen=True)
 class SMCPaperGains:
     """Paper gains: λ = 2.5, k = 3.5, γ_ρ = 0.2, γ_ζ = 0.1, γ_H = 0.3."""
+
+    config_error: ClassVar[type] = GainsError  # what from_data raises for a bad gain
 
     lam: float = 2.5
     k: float = 3.5
@@ -40,10 +43,10 @@ class SMCPaperGains:
 
     def __post_init__(self) -> None:
         for name in ("lam", "k", "mf_sigma", "rho_min"):
-            check_range(name, getattr(self, name), 0.0, low_open=True)
+            check_range(name, getattr(self, name), 0.0, low_open=True, error=GainsError)
         for name in ("gamma_rho", "gamma_zeta", "gamma_H"):
-            check_range(name, getattr(self, name), 0.0)
-        check_range("rho_max", self.rho_max, self.rho_min, low_open=True)
+            check_range(name, getattr(self, name), 0.0, error=GainsError)
+        check_range("rho_max", self.rho_max, self.rho_min, low_open=True, error=GainsError)
 
 
 class SMCPaperController(StateRowPolicy):

@@ -83,7 +83,9 @@ class Rollout:
             {"format": "mas-envs-rollout/1", "scenario": self.scenario, "policy": self.policy}
         )
         # atomic: an interrupted save never leaves a half-written run
-        return atomic_write(path, lambda p: np.savez_compressed(p, __meta__=np.array(meta), **arrays))
+        return atomic_write(
+            path, lambda p: np.savez_compressed(p, __meta__=np.array(meta), **arrays)
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> Rollout:

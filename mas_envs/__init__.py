@@ -9,7 +9,7 @@
 from __future__ import annotations
 
 from mas_envs.batched import BatchedCore, StepResult
-from mas_envs.config.validation import ScenarioError, ScenarioTypeError
+from mas_envs.config.validation import ConfigError, ScenarioError, ScenarioTypeError
 from mas_envs.envs.gym_view import LeaderFollowerEnv
 from mas_envs.envs.parallel import LeaderFollowerParallelEnv, parallel_env
 from mas_envs.presets import list_scenarios, make_scenario
@@ -35,6 +35,7 @@ __all__ = [
     "LeaderFollowerEnv",
     "LeaderFollowerParallelEnv",
     "Scenario",
+    "ConfigError",
     "ScenarioError",
     "ScenarioTypeError",
     "StepResult",

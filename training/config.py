@@ -7,10 +7,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from mas_envs.config.validation import (
-    ScenarioError,
+    TrainConfigError,
     check_action_limit,
     check_choice,
     check_decision_interval,
@@ -119,6 +119,8 @@ class TrainConfig:
         hygiene, docs/benchmark.md). None: tuned on no suite task.
     """
 
+    config_error: ClassVar[type] = TrainConfigError  # what from_data raises for a bad value
+
     algo: str = "ppo"
     scenario: str = "randomized"
     timesteps: int | None = None
@@ -159,33 +161,39 @@ class TrainConfig:
     tuned_on_suite: str | None = None
 
     def __post_init__(self) -> None:
-        check_choice("algo", self.algo, ALGO_NAMES)
-        check_choice("mode", self.mode, ("shared", "central"))
+        check_choice("algo", self.algo, ALGO_NAMES, error=TrainConfigError)
+        check_choice("mode", self.mode, ("shared", "central"), error=TrainConfigError)
         for name, value in ALGO_DEFAULTS[self.algo].items():  # fields left None: per algo
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
-        check_decision_interval(self.decision_interval)
-        check_action_limit(self.action_limit)
+        check_decision_interval(self.decision_interval, error=TrainConfigError)
+        check_action_limit(self.action_limit, error=TrainConfigError)
         for name in ("frame_stack", "timesteps", "n_envs", "batch_size", "n_steps", "n_epochs", "buffer_size",
                      "train_freq", "gradient_steps", "eval_freq", "eval_seeds", "checkpoint_freq"):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ScenarioError(f"{name} = {value!r} is not allowed; allowed: an integer >= 1")
-        check_range("learning_starts", self.learning_starts, 0)
-        check_range("learning_rate", self.learning_rate, 0.0, low_open=True)
-        check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
-        check_range("gae_lambda", self.gae_lambda, 0.0, 1.0)
-        check_range("clip_range", self.clip_range, 0.0, low_open=True)
-        check_range("ent_coef", self.ent_coef, 0.0)
-        check_range("tau", self.tau, 0.0, 1.0, low_open=True)
-        check_range("action_noise", self.action_noise, 0.0)
-        check_range("init_ent_coef", self.init_ent_coef, 0.0, low_open=True)
-        check_range("residual_scale", self.residual_scale, 0.0, 2.0, low_open=True)
+                raise TrainConfigError(
+                    f"{name} = {value!r} is not allowed; allowed: an integer >= 1"
+                )
+        check_range("learning_starts", self.learning_starts, 0, error=TrainConfigError)
+        check_range("learning_rate", self.learning_rate, 0.0, low_open=True, error=TrainConfigError)
+        check_range("gamma", self.gamma, 0.0, 1.0, low_open=True, error=TrainConfigError)
+        check_range("gae_lambda", self.gae_lambda, 0.0, 1.0, error=TrainConfigError)
+        check_range("clip_range", self.clip_range, 0.0, low_open=True, error=TrainConfigError)
+        check_range("ent_coef", self.ent_coef, 0.0, error=TrainConfigError)
+        check_range("tau", self.tau, 0.0, 1.0, low_open=True, error=TrainConfigError)
+        check_range("action_noise", self.action_noise, 0.0, error=TrainConfigError)
+        check_range("init_ent_coef", self.init_ent_coef, 0.0, low_open=True, error=TrainConfigError)
+        check_range(
+            "residual_scale", self.residual_scale, 0.0, 2.0, low_open=True, error=TrainConfigError
+        )
         if self.time_budget_s is not None:
-            check_range("time_budget_s", self.time_budget_s, 0.0, low_open=True)
-        check_range("log_std_init", self.log_std_init, -10.0, 2.0)
+            check_range(
+                "time_budget_s", self.time_budget_s, 0.0, low_open=True, error=TrainConfigError
+            )
+        check_range("log_std_init", self.log_std_init, -10.0, 2.0, error=TrainConfigError)
         if not self.net_arch or any(n < 1 for n in self.net_arch):
-            raise ScenarioError(
+            raise TrainConfigError(
                 f"net_arch = {self.net_arch} is not allowed; allowed: positive layer sizes"
             )
         if self.residual is not None:
@@ -196,7 +204,9 @@ class TrainConfig:
         if self.tuned_on_suite is not None:
             from evaluation.suite import SUITES
 
-            check_choice("tuned_on_suite", self.tuned_on_suite, tuple(SUITES))
+            check_choice(
+                "tuned_on_suite", self.tuned_on_suite, tuple(SUITES), error=TrainConfigError
+            )
         import mas_envs
 
         mas_envs.make_scenario(self.scenario)  # a bad scenario fails here, before training
@@ -230,7 +240,7 @@ class TrainConfig:
     @staticmethod
     def yaml_data(path: str | Path) -> dict[str, Any]:
         """The mapping in a YAML config file (not yet validated)."""
-        data = read_yaml(path, "config file")
+        data = read_yaml(path, "config file", TrainConfigError)
         if not isinstance(data, dict):
             raise ValueError(f"{path} must hold a mapping of training settings")
         return data

@@ -21,12 +21,52 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
-class ScenarioError(ValueError):
-    """A scenario value is invalid; the message names the field, the value and what is allowed."""
+class ConfigError(ValueError):
+    """A configuration value is invalid — of a scenario, controller gains or a training
+    config; the message names the field, the value and what is allowed."""
 
 
-class ScenarioTypeError(ScenarioError, TypeError):
-    """A scenario value has the wrong type (a config error, and a ``TypeError``)."""
+class ConfigTypeError(ConfigError, TypeError):
+    """A configuration value has the wrong type (a config error, and a ``TypeError``)."""
+
+
+class ScenarioError(ConfigError):
+    """A scenario value is invalid."""
+
+
+class ScenarioTypeError(ScenarioError, ConfigTypeError):
+    """A scenario value has the wrong type."""
+
+
+class GainsError(ConfigError):
+    """A controller gain is invalid."""
+
+
+class GainsTypeError(GainsError, ConfigTypeError):
+    """A controller gain has the wrong type."""
+
+
+class TrainConfigError(ConfigError):
+    """A training-config value is invalid."""
+
+
+class TrainConfigTypeError(TrainConfigError, ConfigTypeError):
+    """A training-config value has the wrong type."""
+
+
+#: the type-error class of each config error (a wrong type is both)
+TYPE_ERRORS: dict[type[ConfigError], type[ConfigError]] = {
+    ConfigError: ConfigTypeError,
+    ScenarioError: ScenarioTypeError,
+    GainsError: GainsTypeError,
+    TrainConfigError: TrainConfigTypeError,
+}
+
+
+def error_of(cls: type) -> type[ConfigError]:
+    """The error a bad value of the config dataclass ``cls`` raises (its ``config_error``
+    class attribute; scenario components default to :class:`ScenarioError`)."""
+    return getattr(cls, "config_error", ScenarioError)
 
 
 def _yaml_problem(exc: Exception) -> str:
@@ -52,33 +92,34 @@ def _loader() -> type:
     return Loader
 
 
-def parse_yaml(text: str, where: str) -> Any:
-    """``text`` read as YAML (safe loader), or a :class:`ScenarioError` naming ``where``."""
+def parse_yaml(text: str, where: str, error: type[ConfigError] = ScenarioError) -> Any:
+    """``text`` read as YAML (safe loader), or ``error`` naming ``where``."""
     import yaml
 
     try:
         return yaml.load(text, Loader=_loader())  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{where} is not valid YAML ({_yaml_problem(exc)})") from None
+        raise error(f"{where} is not valid YAML ({_yaml_problem(exc)})") from None
 
 
-def read_yaml(path: Any, what: str = "scenario file") -> Any:
-    """The YAML content of the file ``path``, or a :class:`ScenarioError` saying in one line
+def read_yaml(path: Any, what: str = "scenario file",
+              error: type[ConfigError] = ScenarioError) -> Any:  # fmt: skip
+    """The YAML content of the file ``path``, or ``error`` saying in one line
     why not (missing, a folder, unreadable, not text, not YAML)."""
     from pathlib import Path
 
     p = Path(path)
     if not p.exists():
-        raise ScenarioError(f"{what} {path} does not exist")
+        raise error(f"{what} {path} does not exist")
     if p.is_dir():
-        raise ScenarioError(f"{what} {path} is a folder, not a YAML file")
+        raise error(f"{what} {path} is a folder, not a YAML file")
     try:
         text = p.read_text()
     except UnicodeDecodeError:
-        raise ScenarioError(f"{what} {path} is not a text file") from None
+        raise error(f"{what} {path} is not a text file") from None
     except OSError as exc:
-        raise ScenarioError(f"{what} {path} cannot be read ({exc.strerror})") from None
-    return parse_yaml(text, f"{what} {path}")
+        raise error(f"{what} {path} cannot be read ({exc.strerror})") from None
+    return parse_yaml(text, f"{what} {path}", error)
 
 
 def did_you_mean(word: str, options: Sequence[str]) -> str:
@@ -94,42 +135,46 @@ class UnknownFieldError(ScenarioError, TypeError):
     keywords like ``frameskip`` an env does not take)."""
 
 
-def unknown_key_error(where: str, key: str, allowed: Sequence[str]) -> ScenarioError:
-    return UnknownFieldError(
+def unknown_key_error(where: str, key: str, allowed: Sequence[str],
+                      error: type[ConfigError] = ScenarioError) -> ConfigError:  # fmt: skip
+    cls = UnknownFieldError if error is ScenarioError else TYPE_ERRORS[error]
+    return cls(
         f"unknown {where} field '{key}'{did_you_mean(key, allowed)} "
         f"(allowed: {', '.join(sorted(allowed))})"
     )
 
 
 # --------------------------------------------------------------------------- checks
-def check_decision_interval(value: object, name: str = "decision_interval") -> int:
-    """``value`` as an int ``k >= 1`` (control steps per decision), or a ``ScenarioError``."""
+def check_decision_interval(value: object, name: str = "decision_interval",
+                            error: type[ConfigError] = ScenarioError) -> int:  # fmt: skip
+    """``value`` as an int ``k >= 1`` (control steps per decision), or ``error``."""
     allowed = "allowed: an integer >= 1 (control steps per decision)"
     try:
         k = operator.index(value)  # ints and numpy integers; not floats, bools are refused below
     except TypeError:
         k = None
     if k is None or isinstance(value, bool) or k < 1:
-        raise ScenarioError(f"{name} = {value!r} is not allowed; {allowed}")
+        raise error(f"{name} = {value!r} is not allowed; {allowed}")
     return k
 
 
-def check_action_limit(value: object, name: str = "action_limit") -> float:
-    """``value`` as a float in (0, 1] (the views' action bound, a fraction of ``u_max``), or a
-    ``ScenarioError``."""
+def check_action_limit(value: object, name: str = "action_limit",
+                       error: type[ConfigError] = ScenarioError) -> float:  # fmt: skip
+    """``value`` as a float in (0, 1] (the views' action bound, a fraction of ``u_max``), or
+    ``error``."""
     allowed = "allowed: a number in (0, 1] (the largest |action|, as a fraction of u_max)"
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{name} = {value!r} is not allowed; {allowed}")
+        raise error(f"{name} = {value!r} is not allowed; {allowed}")
     if not (math.isfinite(float(value)) and 0.0 < float(value) <= 1.0):
-        raise ScenarioError(f"{name} = {value!r} is not allowed; {allowed}")
+        raise error(f"{name} = {value!r} is not allowed; {allowed}")
     return float(value)
 
 
-def check_finite(name: str, value: float) -> None:
+def check_finite(name: str, value: float, error: type[ConfigError] = ScenarioError) -> None:
     if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise ScenarioTypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+        raise TYPE_ERRORS[error](f"{name} must be a number, got {value!r} ({type(value).__name__})")
     if not math.isfinite(value):
-        raise ScenarioError(f"{name} = {value!r} is not allowed: it must be finite")
+        raise error(f"{name} = {value!r} is not allowed: it must be finite")
 
 
 def check_range(
@@ -141,24 +186,26 @@ def check_range(
     low_open: bool = False,
     high_open: bool = False,
     allow_inf: bool = False,
+    error: type[ConfigError] = ScenarioError,
 ) -> None:
-    """Raise a ``ScenarioError`` unless ``low <= value <= high`` (or open bounds)."""
+    """Raise ``error`` unless ``low <= value <= high`` (or open bounds)."""
     if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise ScenarioTypeError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+        raise TYPE_ERRORS[error](f"{name} must be a number, got {value!r} ({type(value).__name__})")
     if math.isnan(value) or (not allow_inf and math.isinf(value)):
-        raise ScenarioError(f"{name} = {value!r} is not allowed: it must be finite")
+        raise error(f"{name} = {value!r} is not allowed: it must be finite")
     bad_low = value <= low if low_open else value < low
     bad_high = value >= high if high_open else value > high
     if bad_low or bad_high:
         lb = "(" if low_open else "["
         hb = ")" if high_open else "]"
-        raise ScenarioError(f"{name} = {value!r} is out of range; allowed: {lb}{low}, {high}{hb}")
+        raise error(f"{name} = {value!r} is out of range; allowed: {lb}{low}, {high}{hb}")
 
 
-def check_choice(name: str, value: Any, allowed: Sequence[str]) -> None:
+def check_choice(name: str, value: Any, allowed: Sequence[str],
+                 error: type[ConfigError] = ScenarioError) -> None:  # fmt: skip
     if value not in allowed:
         hint = did_you_mean(str(value), allowed) if isinstance(value, str) else ""
-        raise ScenarioError(
+        raise error(
             f"{name} = {value!r} is not allowed{hint}; allowed: {', '.join(map(repr, allowed))}"
         )
 
@@ -182,7 +229,8 @@ def registry(base: type) -> dict[str, type]:
     return _REGISTRIES.setdefault(base, {})
 
 
-def _convert(tp: Any, value: Any, path: str) -> Any:
+def _convert(tp: Any, value: Any, path: str, error: type[ConfigError] = ScenarioError) -> Any:
+    type_error = TYPE_ERRORS[error]
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if tp is Any:
@@ -194,26 +242,31 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
         errors = []
         for a in non_none:
             try:
-                return _convert(a, value, path)
+                return _convert(a, value, path, error)
             except (TypeError, ValueError) as exc:
                 errors.append(exc)
         raise errors[-1]
     if origin is typing.Literal:
-        check_choice(path, value, args)
+        check_choice(path, value, args, error)
         return value
     if origin is dict:
         if not isinstance(value, Mapping):
-            raise ScenarioTypeError(f"{path} must be a mapping, got {value!r}")
+            raise type_error(f"{path} must be a mapping, got {value!r}")
         kt, vt = args
-        return {_convert(kt, k, path): _convert(vt, v, f"{path}.{k}") for k, v in value.items()}
+        return {
+            _convert(kt, k, path, error): _convert(vt, v, f"{path}.{k}", error)
+            for k, v in value.items()
+        }
     if origin is tuple:
         if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-            raise ScenarioTypeError(f"{path} must be a list, got {value!r}")
+            raise type_error(f"{path} must be a list, got {value!r}")
         if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, f"{path}[{i}]") for i, v in enumerate(value))
+            return tuple(_convert(args[0], v, f"{path}[{i}]", error) for i, v in enumerate(value))
         if len(value) != len(args):
-            raise ScenarioError(f"{path} must have {len(args)} entries, got {len(value)}")
-        return tuple(_convert(a, v, f"{path}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+            raise error(f"{path} must have {len(args)} entries, got {len(value)}")
+        return tuple(
+            _convert(a, v, f"{path}[{i}]", error) for i, (a, v) in enumerate(zip(args, value))
+        )
     if isinstance(tp, type) and tp in _REGISTRIES:
         return build_kind(tp, value, path)
     if dataclasses.is_dataclass(tp):
@@ -225,21 +278,21 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
             if isinstance(value, str) and value.strip().lower().lstrip("+-") in ("inf", "infinity"):
                 return float(value)  # YAML writes ".inf" but users write "inf"
             hint = " (a string: write the number without quotes)" if isinstance(value, str) else ""
-            raise ScenarioTypeError(f"{path} must be a number, got {value!r}{hint}")
+            raise type_error(f"{path} must be a number, got {value!r}{hint}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             if isinstance(value, float) and value.is_integer():
                 return int(value)
-            raise ScenarioTypeError(f"{path} must be an integer, got {value!r}")
+            raise type_error(f"{path} must be an integer, got {value!r}")
         return value
     if tp is bool:
         if not isinstance(value, bool):
-            raise ScenarioTypeError(f"{path} must be true or false, got {value!r}")
+            raise type_error(f"{path} must be true or false, got {value!r}")
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise ScenarioTypeError(f"{path} must be a string, got {value!r}")
+            raise type_error(f"{path} must be a string, got {value!r}")
         return value
     return value
 
@@ -264,11 +317,13 @@ def build_kind(base: type, value: Any, path: str) -> Any:
 
 
 def from_data(cls: type[T], data: Mapping[str, Any] | None, path: str = "") -> T:
-    """Build the dataclass ``cls`` from ``data``, validating every key."""
+    """Build the dataclass ``cls`` from ``data``, validating every key; a bad value raises
+    :func:`error_of` ``(cls)``."""
+    error = error_of(cls)
     if data is None:
         data = {}
     if not isinstance(data, Mapping):
-        raise ScenarioTypeError(f"{path or cls.__name__} must be a mapping, got {data!r}")
+        raise TYPE_ERRORS[error](f"{path or cls.__name__} must be a mapping, got {data!r}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     kwargs = {}
@@ -276,13 +331,13 @@ def from_data(cls: type[T], data: Mapping[str, Any] | None, path: str = "") -> T
         where = f"{path}.{key}" if path else str(key)
         if key not in fields:
             label = path or cls.__name__
-            raise unknown_key_error(f"{label}", str(key), list(fields))
-        kwargs[key] = _convert(hints[key], value, where)
+            raise unknown_key_error(f"{label}", str(key), list(fields), error)
+        kwargs[key] = _convert(hints[key], value, where, error)
     try:
         return cls(**kwargs)
-    except ScenarioError as exc:
+    except error as exc:
         if path and not str(exc).startswith(path):
-            raise ScenarioError(f"{path}: {exc}") from None
+            raise error(f"{path}: {exc}") from None
         raise
 
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mas_envs.config.validation import check_choice, check_finite, check_range
+from mas_envs.config.validation import ScenarioError, check_choice, check_finite, check_range
 
 #: THE table of plant-term kinds: name -> (kernel code, formula, numpy evaluation). The codes
 #: drive the kernel (mas_envs/core/kernel.py reads the ``CODE_*`` constants below), the
@@ -97,7 +97,7 @@ class PlantConfig:
 
     def __post_init__(self) -> None:
         if not isinstance(self.order, int) or self.order < 2:
-            raise ValueError(
+            raise ScenarioError(
                 f"plant.order = {self.order!r} is not allowed; allowed: an integer >= 2"
             )
         _check_f("plant.f", self.f, self.order)
@@ -105,7 +105,7 @@ class PlantConfig:
             _check_f(f"plant.heterogeneous[agent={h.agent}].f", h.f, self.order)
         for d in self.disturbances:
             if d.state > self.order:
-                raise ValueError(
+                raise ScenarioError(
                     f"plant.disturbances state = {d.state} is out of range; allowed: 1..{self.order}"
                 )
 
@@ -119,14 +119,14 @@ class PlantConfig:
 
 def _check_f(name: str, f: tuple, order: int) -> None:
     if len(f) != order:
-        raise ValueError(
+        raise ScenarioError(
             f"{name} has {len(f)} entries but plant.order = {order}; give one list of terms per state"
         )
     for k, terms in enumerate(f, start=1):
         for term in terms:
             limit = order if k == order else k
             if term.input > limit:
-                raise ValueError(
+                raise ScenarioError(
                     f"{name}[{k - 1}] reads x_{term.input} but f_i{k} may only depend on "
                     f"x_1..x_{limit} (strict-feedback form, eq. 2.1)"
                 )
@@ -139,7 +139,7 @@ def compile_plant(cfg: PlantConfig, n_agents: int) -> tuple[np.ndarray, np.ndarr
     m = cfg.order
     for h in cfg.heterogeneous:
         if h.agent > n_agents:
-            raise ValueError(
+            raise ScenarioError(
                 f"plant.heterogeneous agent = {h.agent} is out of range; allowed: 1..{n_agents}"
             )
     per_agent = [cfg.functions_for(i + 1) for i in range(n_agents)]
@@ -158,7 +158,7 @@ def compile_plant(cfg: PlantConfig, n_agents: int) -> tuple[np.ndarray, np.ndarr
         agents = d.agents or tuple(range(1, n_agents + 1))
         for a in agents:
             if not 1 <= a <= n_agents:
-                raise ValueError(f"disturbance agents contains {a}; allowed: 1..{n_agents}")
+                raise ScenarioError(f"disturbance agents contains {a}; allowed: 1..{n_agents}")
             i, k = a - 1, d.state - 1
             dist[i, k, fill[i, k]] = (d.amplitude, d.freq, d.phase)
             fill[i, k] += 1

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from mas_envs.config.validation import check_choice, check_finite, check_range
+from mas_envs.config.validation import ScenarioError, check_choice, check_finite, check_range
 
 REFERENCE_KINDS = ("cosine", "sines", "step", "constant")
 
@@ -44,7 +44,7 @@ class ReferenceConfig:
             check_finite(f"reference {name}", getattr(self, name))
         check_range("reference step_time", self.step_time, 0.0)
         if not (len(self.amplitudes) == len(self.freqs) == len(self.phases)):
-            raise ValueError(
+            raise ScenarioError(
                 "reference amplitudes, freqs and phases must have the same length, got "
                 f"{len(self.amplitudes)}, {len(self.freqs)}, {len(self.phases)}"
             )
