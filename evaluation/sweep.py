@@ -29,7 +29,7 @@ from evaluation.grid import Axis, Grid, SweepError
 from evaluation.methods import Method, policy_of, resolve
 from evaluation.metrics import COLUMNS, METRICS, check_horizon, compute_all
 from evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
-from mas_envs.batched import BatchedCore, shared_part
+from mas_envs.batched import BatchedCore
 from mas_envs.files import (
     atomic_write,
     check_out_dir,
@@ -38,6 +38,7 @@ from mas_envs.files import (
     write_json,
     write_manifest,
 )
+from mas_envs.sharing import shared_part
 
 FORMAT = "mas-envs-sweep/1"
 DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "conventional", "pd")

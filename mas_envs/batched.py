@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -36,6 +35,7 @@ from mas_envs.core.plant import compile_plant
 from mas_envs.core.reward import reward_params, step_reward
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
+from mas_envs.sharing import check_env_scenarios
 
 #: StepResult fields that a held step takes from each env's last step
 _HELD_FIELDS = ("obs", "terminated", "truncated", "diverged", "time", "state", "tracking_error",
@@ -53,58 +53,6 @@ def _components(sc: Scenario) -> tuple:
         ("chgain", channel_gains, CHANNEL_GAIN_NEUTRAL),
         ("inj", injections, INJECTION_NEUTRAL),
     )
-
-
-#: the parts of a scenario that envs of one core may differ in (dotted paths of its data)
-PER_ENV_FIELDS = ("name", "description", "random_init", "initial_state", "faults",
-                  "attacks.sensor", "attacks.channel", "attacks.dos.duty_cycle",
-                  "attacks.dos.mean_duration", "attacks.dos.intervals", "attacks.dos.onset",
-                  "attacks.dos.end")  # fmt: skip
-
-
-def shared_part(sc: Scenario) -> dict:
-    """``sc``'s data without :data:`PER_ENV_FIELDS`: what envs of one core must share."""
-    data = sc.to_dict()
-    for path in PER_ENV_FIELDS:
-        *parents, last = path.split(".")
-        node = data
-        for p in parents:
-            node = node.get(p) if isinstance(node, dict) else None
-        if isinstance(node, dict):
-            node.pop(last, None)
-    return data
-
-
-def check_env_scenarios(sc: Scenario, env_scenarios: Sequence[Scenario], n_envs: int):
-    """``env_scenarios`` as a tuple after checking there is one per env and each shares
-    everything but :data:`PER_ENV_FIELDS` with ``sc``."""
-    scs = tuple(env_scenarios)
-    if len(scs) != n_envs:
-        raise ValueError(f"got {len(scs)} env scenarios for {n_envs} envs; need one per env")
-    ref = shared_part(sc)
-    seen = {id(sc)}
-    for e, s in enumerate(scs):
-        if not isinstance(s, Scenario):
-            raise TypeError(f"env_scenarios[{e}] is {type(s).__name__}, not a Scenario")
-        if id(s) in seen:
-            continue
-        seen.add(id(s))
-        other = shared_part(s)
-        if other != ref:
-            where = _first_difference(ref, other)
-            raise ValueError(
-                f"env_scenarios[{e}] ({s.name}) differs from {sc.name} in {where}; envs of one "
-                "core may differ only in faults, attacks and the initial state"
-            )
-    return scs
-
-
-def _first_difference(a: Any, b: Any, path: str = "") -> str:
-    if isinstance(a, dict) and isinstance(b, dict):
-        for k in list(a) + [k for k in b if k not in a]:
-            if a.get(k) != b.get(k):
-                return _first_difference(a.get(k), b.get(k), f"{path}.{k}" if path else k)
-    return path or "its data"
 
 
 @dataclass
@@ -176,14 +124,21 @@ class BatchedCore:
         self._components = [_components(s) for s in distinct]
         self._randomised = [any(c.is_random() for _, items, _ in comp for c in items)
                             for comp in self._components]  # fmt: skip
-        self._k: dict[str, int] = {}  # term slots per follower: the most any env needs
+        self._slots: dict[str, int] = {}  # term slots per follower: the most any env needs
+        rows: dict[str, np.ndarray] = {}
         for j, (name, _, _) in enumerate(self._components[0]):
             # placeholder rows (randomised components are redrawn per env at reset), padded
             # with the neutral row to the most slots any distinct scenario needs
             raw = [self._rows(comp[j], np.random.default_rng(0)) for comp in self._components]
-            self._k[name] = max(r.shape[2] for r in raw)
-            rows = np.concatenate([self._pad(comp[j], r) for comp, r in zip(self._components, raw)])
-            setattr(self, name, rows[self._which])
+            self._slots[name] = max(r.shape[2] for r in raw)
+            padded = [self._pad(comp[j], r) for comp, r in zip(self._components, raw)]
+            rows[name] = np.concatenate(padded)[self._which]
+        # per-env, per-follower parameter rows (E, N, slots, P) of each component, kernel order
+        self.gain: np.ndarray = rows["gain"]  # gain (loss-of-effectiveness) faults
+        self.bias: np.ndarray = rows["bias"]  # bias faults
+        self.sensor: np.ndarray = rows["sensor"]  # sensor deception
+        self.chgain: np.ndarray = rows["chgain"]  # channel-gain attacks (reversal, direction)
+        self.inj: np.ndarray = rows["inj"]  # bounded injections into the channel
         self._has_sensor = any(bool(s.attacks.sensor) for s in distinct)
         self._x0 = [None if s.random_init else np.asarray(s.initial_state.values, float)
                     for s in distinct]  # fmt: skip
@@ -217,7 +172,7 @@ class BatchedCore:
     def _pad(self, component: tuple, rows: np.ndarray) -> np.ndarray:
         """``rows`` padded with the component's neutral row to the core's slot count."""
         name, _, neutral = component
-        k = self._k[name]
+        k = self._slots[name]
         if rows.shape[2] < k:
             pad = np.broadcast_to(neutral, rows.shape[:2] + (k - rows.shape[2], len(neutral)))
             rows = np.concatenate([rows, pad], axis=2)
@@ -364,7 +319,7 @@ class BatchedCore:
                 t_max=sc.duration + sc.control_dt,
             )  # fmt: skip
         rk4 = sc.integrator == "rk4"
-        if self.n_envs < kernel.SMALL_MAX_ENVS:
+        if self.n_envs < kernel.BLOCK_MIN_ENVS:
             rows = (self.gain, self.bias, self.chgain, self.inj)
             return kernel.control_step_small(
                 self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._kparams,

@@ -94,7 +94,7 @@ def test_one_step_matches_solve_ivp_on_every_preset(preset):
 
 @pytest.mark.parametrize("preset", mas_envs.list_scenarios())
 def test_small_batch_kernel_gives_the_block_kernels_bits(preset):
-    """Below SMALL_MAX_ENVS the core integrates env by env on its own layout; it must give the
+    """Below BLOCK_MIN_ENVS the core integrates env by env on its own layout; it must give the
     block kernel's results bit for bit (so a ParallelEnv equals its env in any batch)."""
     sc = mas_envs.make_scenario(preset, random_init=True)
     core = BatchedCore(sc, 3)

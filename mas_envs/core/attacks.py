@@ -168,6 +168,18 @@ class RandomDirection(ChannelAttack):
         for name in ("reversed_probability", "switch_probability"):
             check_range(f"random-direction {name}", getattr(self, name), 0.0, 1.0)
         check_range("random-direction latest", self.latest, self.onset)
+        # the inherited window fields that would otherwise be ignored: refuse them
+        if self.end != math.inf:
+            raise ScenarioError(
+                f"random-direction end = {self.end} is not allowed: the drawn direction holds to the "
+                "end of the episode (the switch time is drawn in [onset, latest])"
+            )
+        if self.randomize:
+            raise ScenarioError(
+                f"random-direction randomize {sorted(self.randomize)} is not allowed: it draws its "
+                "own parameters every episode (reversed_probability, switch_probability, "
+                "[onset, latest])"
+            )
 
     def is_random(self) -> bool:
         return True

@@ -478,9 +478,9 @@ def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, o
                 out_x[e, i, k] = xs[k] if active[e] else x[e, i, k]
 
 
-#: batches below this many envs use :func:`_small` (measured: the block kernel's per-call set-up
-#: dominates there)
-SMALL_MAX_ENVS = 8
+#: batches of at least this many envs take the block kernel; smaller ones
+#: :func:`control_step_small` (measured: the block kernel's per-call set-up dominates there)
+BLOCK_MIN_ENVS = 8
 
 
 def control_step_small(x, u, t0, h, n_sub, rk4, params: KernelParams, rows, active):
