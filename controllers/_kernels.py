@@ -34,7 +34,7 @@ from mas_envs.core.jit import JIT as _JIT  # one set of numba settings for every
 # Adaptive fuzzy: float parameters ``prm`` (AF_*), int parameters ``iprm`` = (offset of
 # x_measured, of ref, of error_measured in the observation, flag bits, m, then the m + 1
 # rule offsets of the bases in the state row), and the per-follower state row (af_columns).
-AF_C, AF_CF, AF_P, AF_TAU, AF_AGAIN, AF_GH, AF_GRHO, AF_GZETA = range(8)
+AF_C, AF_CF, AF_P, AF_TAU, AF_ALPHA_GAIN, AF_GH, AF_GRHO, AF_GZETA = range(8)
 AF_SH, AF_SRHO, AF_SZETA, AF_GKAPPA, AF_RMIN, AF_RMAX, AF_DT, AF_UMAX, AF_KBOUND = range(8, 17)
 AF_SIGMA, AF_LO, AF_HI = range(17, 20)  # basis width and input clip range
 AF_N_PRM = 20
@@ -302,7 +302,7 @@ def _af_env(e, obs, fresh, S, aux, centres, prm, iprm):
     c_z = c_r + max(m - 1, 1)
     c_f = c_z + m
     c_u = c_f + m
-    c, c_f_gain, p, tau, again = prm[AF_C], prm[AF_CF], prm[AF_P], prm[AF_TAU], prm[AF_AGAIN]
+    c, c_f_gain, p, tau, again = prm[AF_C], prm[AF_CF], prm[AF_P], prm[AF_TAU], prm[AF_ALPHA_GAIN]
     dt, u_max = prm[AF_DT], prm[AF_UMAX]
     sigma, lo, hi = prm[AF_SIGMA], prm[AF_LO], prm[AF_HI]
     graph = (flags & AF_GRAPH) != 0

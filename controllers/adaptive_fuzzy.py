@@ -17,7 +17,7 @@ Adaptive laws with σ-modification (3.14, 3.24, 3.31–3.33), Euler steps of len
     ρ̂̇  = γ_ρ z_m u − σ_ρ (ρ̂ − 1),  projected onto [ρ_min, ρ_max]
     ζ̂̇  = γ_ζ z_m − σ_ζ ζ̂
 
-f̂_1 uses a 1-D basis over x̄_1; f̂_k (k >= 2) a grid basis over x̄_1..x̄_k. The filters are
+f̂_1 uses a 1-D basis over x̄_1; f̂_k (k >= 2) a grid basis over x̄_1..x̄kernels. The filters are
 discretised exactly for a held input: ``r += (1 - exp(-Δ/τ))(α - r)``. ``conventional``
 (§6.4) is this controller with ρ̂ ≡ 1, ζ̂ ≡ 0 and no Nussbaum gain.
 """
@@ -30,7 +30,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from controllers import _kernels as _k
+from controllers import _kernels as kernels
 from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import clip_kappa, get_nussbaum
@@ -122,24 +122,24 @@ class AdaptiveFuzzyController(StateRowPolicy):
         b0 = self.bases[0]  # every grid basis shares the per-input sets, width and clip range
         self._centres = np.array(b0.centres, dtype=np.float64)
         lo, hi = b0._clip
-        self._prm = _k.params(_k.AF_N_PRM, {
-            _k.AF_C: g.c, _k.AF_CF: g.c_f, _k.AF_P: g.p, _k.AF_TAU: g.tau,
-            _k.AF_AGAIN: self._alpha_gain, _k.AF_GH: g.gamma_H, _k.AF_GRHO: g.gamma_rho,
-            _k.AF_GZETA: g.gamma_zeta, _k.AF_SH: g.sigma_H, _k.AF_SRHO: g.sigma_rho,
-            _k.AF_SZETA: g.sigma_zeta, _k.AF_GKAPPA: g.gamma_kappa, _k.AF_RMIN: g.rho_min,
-            _k.AF_RMAX: g.rho_max, _k.AF_DT: scenario.control_dt, _k.AF_UMAX: scenario.u_max,
-            _k.AF_KBOUND: self._kappa_bound, _k.AF_SIGMA: b0._basis_sigma, _k.AF_LO: lo,
-            _k.AF_HI: hi,
+        self._prm = kernels.params(kernels.AF_N_PRM, {
+            kernels.AF_C: g.c, kernels.AF_CF: g.c_f, kernels.AF_P: g.p, kernels.AF_TAU: g.tau,
+            kernels.AF_ALPHA_GAIN: self._alpha_gain, kernels.AF_GH: g.gamma_H, kernels.AF_GRHO: g.gamma_rho,
+            kernels.AF_GZETA: g.gamma_zeta, kernels.AF_SH: g.sigma_H, kernels.AF_SRHO: g.sigma_rho,
+            kernels.AF_SZETA: g.sigma_zeta, kernels.AF_GKAPPA: g.gamma_kappa, kernels.AF_RMIN: g.rho_min,
+            kernels.AF_RMAX: g.rho_max, kernels.AF_DT: scenario.control_dt, kernels.AF_UMAX: scenario.u_max,
+            kernels.AF_KBOUND: self._kappa_bound, kernels.AF_SIGMA: b0._basis_sigma, kernels.AF_LO: lo,
+            kernels.AF_HI: hi,
         })  # fmt: skip
         flags = (
-            _k.AF_GRAPH * self.graph_mode
-            + _k.AF_COMPENSATE * bool(g.compensate_faults)
-            + _k.AF_EST_RHO * bool(estimate_rho)
-            + _k.AF_NUSSBAUM * (self._nussbaum is not None)
-            + _k.AF_KAPPA_NORM * bool(g.kappa_normalised)
+            kernels.AF_GRAPH * self.graph_mode
+            + kernels.AF_COMPENSATE * bool(g.compensate_faults)
+            + kernels.AF_EST_RHO * bool(estimate_rho)
+            + kernels.AF_NUSSBAUM * (self._nussbaum is not None)
+            + kernels.AF_KAPPA_NORM * bool(g.kappa_normalised)
         )
         offsets = np.cumsum([0] + [b.n_rules for b in self.bases])
-        self._cols = _k.af_columns(m, int(offsets[-1]))
+        self._cols = kernels.af_columns(m, int(offsets[-1]))
         self._h_slices = [slice(int(offsets[k]), int(offsets[k + 1])) for k in range(m)]
         lay = layout
         self._iprm = np.array(
@@ -187,15 +187,15 @@ class AdaptiveFuzzyController(StateRowPolicy):
         self._H_views = tuple(self._S[..., sl] for sl in self._h_slices)
         self.H = list(self._H_views)
 
-    rho_hat = _k.state_property("rho_hat")
-    zeta_hat = _k.state_property("zeta_hat")
-    kappa = _k.state_property("kappa")
+    rho_hat = kernels.state_property("rho_hat")
+    zeta_hat = kernels.state_property("zeta_hat")
+    kappa = kernels.state_property("kappa")
     #: filtered virtual controls r_1..r_{m-1} (E, N, max(m - 1, 1))
-    r = _k.state_property("r")
-    z = _k.state_property("z")
-    f_hat = _k.state_property("f_hat")
+    r = kernels.state_property("r")
+    z = kernels.state_property("z")
+    f_hat = kernels.state_property("f_hat")
     #: the saturated command of the last call [physical units] (E, N)
-    u_last = _k.state_property("u_last")
+    u_last = kernels.state_property("u_last")
 
     # ------------------------------------------------------------------ law
     def _graph_terms(self, obs: np.ndarray) -> None:
@@ -207,19 +207,21 @@ class AdaptiveFuzzyController(StateRowPolicy):
         neigh = self.obs_field(obs, "neighbour_states").reshape(
             obs.shape[0], self.n_agents, self.n_agents, self.m
         )
-        self._aux[..., _k.AUX_COUP] = (a * neigh[..., 1]).sum(-1) + b * ref[..., 1]
-        self._aux[..., _k.AUX_D] = a.sum(-1) + b
+        self._aux[..., kernels.AUX_COUP] = (a * neigh[..., 1]).sum(-1) + b * ref[..., 1]
+        self._aux[..., kernels.AUX_D] = a.sum(-1) + b
 
     def _step(self, obs: np.ndarray) -> None:
         """Advance the law one step (state and ``u_last`` updated in place)."""
-        obs = _k.kernel_obs(obs)
+        obs = kernels.kernel_obs(obs)
         self._sync_H()
         if self.graph_mode:
             self._graph_terms(obs)
         if self._nussbaum is not None:
-            self._aux[..., _k.AUX_NUSS] = self._nussbaum(self.kappa)
-        fn = dispatch(_k.adaptive_fuzzy_step_serial, _k.adaptive_fuzzy_step_parallel, obs.shape[0])
-        _k.check_finite(
+            self._aux[..., kernels.AUX_NUSS] = self._nussbaum(self.kappa)
+        fn = dispatch(
+            kernels.adaptive_fuzzy_step_serial, kernels.adaptive_fuzzy_step_parallel, obs.shape[0]
+        )
+        kernels.check_finite(
             fn(obs, self._fresh, self._S, self._aux, self._centres, self._prm, self._iprm),
             self.name,
         )

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.core.observation import field
+from mas_envs.core.observation import observation_field
 
 
 class PolicyOutputError(ValueError):
@@ -71,7 +71,7 @@ class Policy:
     # -------------------------------------------------------------- helpers
     def obs_field(self, obs: np.ndarray, name: str) -> np.ndarray:
         """``obs[..., layout[name]]`` as float64 (a fresh array unless ``obs`` is float64)."""
-        return field(obs, self.layout, name).astype(np.float64, copy=False)
+        return observation_field(obs, self.layout, name).astype(np.float64, copy=False)
 
     def _control(self, obs: np.ndarray) -> np.ndarray:
         """Commanded inputs ``u`` ``(E, N)`` in physical units from ``obs`` ``(E, N, D)``."""
@@ -183,7 +183,7 @@ class StateRowPolicy(Policy):
         return self.u_last.copy()
 
 
-class DecisionRate:
+class DecisionStepScenario:
     """A scenario seen by a policy that decides every ``k`` control steps: every attribute is
     the scenario's, except ``control_dt``, which is ``k·control_dt`` (the policy's own step)."""
 
@@ -219,6 +219,6 @@ def make_from_env(
         n_envs = getattr(target, "n_envs", 1)
     if k == 1:
         return cls(layout, scenario, n_envs=n_envs, **gains)
-    pol = cls(layout, DecisionRate(scenario, k), n_envs=n_envs, **gains)
+    pol = cls(layout, DecisionStepScenario(scenario, k), n_envs=n_envs, **gains)
     pol.decision_interval = k
     return pol

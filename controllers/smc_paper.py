@@ -18,7 +18,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from controllers import _kernels as _k
+from controllers import _kernels as kernels
 from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
 from mas_envs.config.validation import GainsError, check_range, from_data
@@ -66,33 +66,33 @@ class SMCPaperController(StateRowPolicy):
         b = self.basis  # the diagonal basis is the 1-D basis at mean(x̄), width σ/√2
         self._centres = np.array(b.centres, dtype=np.float64)
         lo, hi = b._clip
-        self._prm = _k.params(_k.SMC_N_PRM, {
-            _k.SMC_LAM: g.lam, _k.SMC_K: g.k, _k.SMC_GRHO: g.gamma_rho,
-            _k.SMC_GZETA: g.gamma_zeta, _k.SMC_GH: g.gamma_H, _k.SMC_RMIN: g.rho_min,
-            _k.SMC_RMAX: g.rho_max, _k.SMC_DT: scenario.control_dt, _k.SMC_UMAX: scenario.u_max,
-            _k.SMC_SIGMA: b._basis_sigma, _k.SMC_LO: lo, _k.SMC_HI: hi,
+        self._prm = kernels.params(kernels.SMC_N_PRM, {
+            kernels.SMC_LAM: g.lam, kernels.SMC_K: g.k, kernels.SMC_GRHO: g.gamma_rho,
+            kernels.SMC_GZETA: g.gamma_zeta, kernels.SMC_GH: g.gamma_H, kernels.SMC_RMIN: g.rho_min,
+            kernels.SMC_RMAX: g.rho_max, kernels.SMC_DT: scenario.control_dt, kernels.SMC_UMAX: scenario.u_max,
+            kernels.SMC_SIGMA: b._basis_sigma, kernels.SMC_LO: lo, kernels.SMC_HI: hi,
         })  # fmt: skip
-        self._cols = _k.smc_columns(b.n_rules)
+        self._cols = kernels.smc_columns(b.n_rules)
         self._iprm = np.array([layout["x_measured"].start, layout["ref"].start], dtype=np.int64)
         super().__init__(layout, scenario, n_envs)
 
     # Every per-follower quantity lives in one row of ``_S`` (E, N, W) (columns:
     # ``_kernels.smc_columns``); the public arrays are views of it.
-    H1 = _k.state_property("H1")
-    H2 = _k.state_property("H2")
-    rho_hat = _k.state_property("rho_hat")
-    zeta_hat = _k.state_property("zeta_hat")
-    s = _k.state_property("s")
-    f_hat = _k.state_property("f_hat")
+    H1 = kernels.state_property("H1")
+    H2 = kernels.state_property("H2")
+    rho_hat = kernels.state_property("rho_hat")
+    zeta_hat = kernels.state_property("zeta_hat")
+    s = kernels.state_property("s")
+    f_hat = kernels.state_property("f_hat")
     #: the saturated command of the last call [physical units] (E, N)
-    u_last = _k.state_property("u_last")
+    u_last = kernels.state_property("u_last")
 
     def _step(self, obs: np.ndarray) -> None:
         """Advance the law one step (compiled, :mod:`controllers._kernels`, state updated in
         place)."""
-        obs = _k.kernel_obs(obs)
-        fn = dispatch(_k.smc_paper_step_serial, _k.smc_paper_step_parallel, obs.shape[0])
-        _k.check_finite(fn(obs, self._S, self._centres, self._prm, self._iprm), self.name)
+        obs = kernels.kernel_obs(obs)
+        fn = dispatch(kernels.smc_paper_step_serial, kernels.smc_paper_step_parallel, obs.shape[0])
+        kernels.check_finite(fn(obs, self._S, self._centres, self._prm, self._iprm), self.name)
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:

@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from mas_envs.config.validation import ScenarioError, check_finite, check_range, register
-from mas_envs.core.windowed import Windowed, in_window, in_window_jit
+from mas_envs.core.windowed import WindowedComponent, in_window, in_window_jit
 
 SENSOR_GENERIC = ("additive", "amp", "w1", "phase", "w2", "offset", "state_mask", "onset", "end")
 CHANNEL_GAIN_GENERIC = ("outside", "inside", "onset", "end")
@@ -34,13 +34,13 @@ def _mask(states: tuple[int, ...]) -> float:
     return float(sum(1 << (k - 1) for k in states)) if states else -1.0  # -1: every state
 
 
-class SensorAttack(Windowed):
+class SensorAttack(WindowedComponent):
     """Base of the deception attacks on measured / transmitted states."""
 
     generic: ClassVar[tuple[str, ...]] = SENSOR_GENERIC
 
 
-class ChannelAttack(Windowed):
+class ChannelAttack(WindowedComponent):
     """Base of the deception attacks on the control channel."""
 
 

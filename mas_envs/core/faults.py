@@ -17,7 +17,7 @@ from typing import ClassVar
 import numpy as np
 
 from mas_envs.config.validation import ScenarioError, check_finite, check_range, register
-from mas_envs.core.windowed import Windowed
+from mas_envs.core.windowed import WindowedComponent
 
 GAIN_GENERIC = ("base", "amp", "state_coef", "freq", "phase", "rate", "floor", "onset", "end")
 BIAS_GENERIC = ("offset", "amp", "freq", "phase", "onset", "end")
@@ -26,13 +26,13 @@ GAIN_NEUTRAL = np.array([1.0, 0, 0, 0, 0, 0, 0, 0, np.inf])
 BIAS_NEUTRAL = np.array([0.0, 0, 0, 0, 0, np.inf])
 
 
-class GainFault(Windowed):
+class GainFault(WindowedComponent):
     """Base of the multiplicative actuator faults ρ_i(x, t)."""
 
     generic: ClassVar[tuple[str, ...]] = GAIN_GENERIC
 
 
-class BiasFault(Windowed):
+class BiasFault(WindowedComponent):
     """Base of the additive actuator faults ζ_i(t)."""
 
     generic: ClassVar[tuple[str, ...]] = BIAS_GENERIC

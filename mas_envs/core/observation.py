@@ -46,7 +46,7 @@ def observation_size(layout: dict[str, slice]) -> int:
     return max(s.stop for s in layout.values())
 
 
-def field(obs: np.ndarray, layout: dict[str, slice], name: str) -> np.ndarray:
+def observation_field(obs: np.ndarray, layout: dict[str, slice], name: str) -> np.ndarray:
     """``obs[..., layout[name]]`` with a clear error for an unknown name."""
     if name not in layout:
         raise KeyError(f"observation has no field {name!r}; fields: {', '.join(layout)}")

@@ -38,7 +38,7 @@ in_window_jit = nb.njit(inline="always", cache=True, nogil=True)(in_window)
 
 
 @dataclass(frozen=True)
-class Windowed:
+class WindowedComponent:
     """Base: ``agents`` (1-based; empty = every follower), window ``[onset, end)``."""
 
     agents: tuple[int, ...] = ()
@@ -114,7 +114,7 @@ class Windowed:
 
 
 def compile_terms(
-    items: tuple[Windowed, ...],
+    items: tuple[WindowedComponent, ...],
     width: int,
     n_env: int,
     n_agents: int,
