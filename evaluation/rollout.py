@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 
 from mas_envs import BatchedCore, Scenario, make_scenario
+from mas_envs.batched import FAULT_SIGNALS, SIGNALS
 from mas_envs.config.validation import check_decision_interval
 from mas_envs.files import atomic_write
 
 #: recorded fault / attack signals over each step: name -> column of StepResult.signals
-SIGNALS = {"gain_fault": 0, "bias_fault": 1, "channel_gain": 2, "channel_injection": 3}
 
 
 @dataclass
@@ -153,7 +153,7 @@ def rollout(
     rec["state"].append(core.x.copy())
     rec["x_meas"].append(obs[..., xs].astype(float))
     rec["gamma"].append(core.measured()[1])
-    sig_cols = list(SIGNALS.values())
+    sig_cols = [SIGNALS[name] for name in FAULT_SIGNALS]
     div = DivergenceMask(n_env)
     for k, res in drive(pol, core, obs, k_hold, T):
         obs = res.obs
@@ -183,7 +183,7 @@ def rollout(
     gamma = stacked(rec["gamma"], T + 1, 0.0)
     u_cmd, u_app, reward = (stacked(rec[k], T, 0.0) for k in ("u_cmd", "u_app", "reward"))
     sig_all = stacked(rec["sig"], T, 0.0)  # (S, N, n_signals, T)
-    sig = {name: sig_all[:, :, j] for j, name in enumerate(SIGNALS)}
+    sig = {name: sig_all[:, :, j] for j, name in enumerate(FAULT_SIGNALS)}
     estimates = {key: stacked(vals, T, np.nan) for key, vals in est_rec.items()}
     y_r = sc.reference.derivatives(t, m)[:, 0]
     error = state[:, :, 0] - y_r

@@ -55,6 +55,15 @@ def _components(sc: Scenario) -> tuple:
     )
 
 
+#: the columns of :attr:`StepResult.signals` (docs/model.md §3–4), each over the step, at its
+#: start: ρ_i the gain fault, ζ_i the bias fault, d_i the channel gain, Ω_i the channel
+#: injection, and the input the actuator applied
+SIGNALS = {"gain_fault": 0, "bias_fault": 1, "channel_gain": 2, "channel_injection": 3,
+           "u_applied": 4}  # fmt: skip
+#: the fault and attack signals among :data:`SIGNALS` (what a rollout records as ``signals``)
+FAULT_SIGNALS = ("gain_fault", "bias_fault", "channel_gain", "channel_injection")
+
+
 @dataclass
 class StepResult:
     """Arrays of one batched step (fresh arrays every step).
@@ -62,7 +71,7 @@ class StepResult:
     ``obs`` ``(E, N, D)`` float32, ``reward`` ``(E, N)``, ``terminated`` / ``truncated`` /
     ``diverged`` ``(E,)``, ``time`` ``(E,)`` after the step, true ``state`` ``(E, N, m)`` and
     ``tracking_error`` ``(E, N)`` after the step, ``u_commanded`` / ``u_applied`` ``(E, N)``
-    and ``signals`` ``(E, N, 5)`` = (ρ, ζ, d, Ω, u_applied) over the step (at its start),
+    and ``signals`` ``(E, N, 5)``, columns named by :data:`SIGNALS` (ρ, ζ, d, Ω, u_applied),
     ``gamma`` / ``injection`` ``(E, N, m)`` the sensor deception at the new time.
     """
 

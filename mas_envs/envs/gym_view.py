@@ -14,37 +14,84 @@ from gymnasium import spaces
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.envs.actions import validate_action_array
+from mas_envs.envs.info import step_info
 from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
 
 
 class LeaderFollowerEnv(gym.Env):
-    """Centralised Gymnasium env over the same core as :class:`LeaderFollowerParallelEnv`.
+    """Leader-follower tracking under actuator faults and cyber attacks, one centralised agent
+    commanding every follower (docs/model.md); the same core as
+    :class:`~mas_envs.envs.parallel.LeaderFollowerParallelEnv`.
+
+    ## Description
+    ``N`` nonlinear followers in strict-feedback form (eq. 2.1; paper example eq. 5.1:
+    ``ẋ_i1 = x_i2 + x_i1 sin(3x_i1)``, ``ẋ_i2 = x_i2 cos(x_i2) + u_i^applied``) must track the
+    leader ``y_r(t)`` (paper: ``0.5 cos(0.5 t)``) while their actuators suffer gain and bias
+    faults (``u^applied = ρ(x,t)·(d·u + Ω) + ζ(t)``) and an attacker deceives sensors,
+    tampers with the control channel or jams links (DoS). One control step is ``control_dt``
+    (default 0.01 s) integrated with ``control_dt/sim_dt`` RK4 substeps (default 4). Made by
+    ``gymnasium.make("mas_envs/LeaderFollower-v0", scenario=...)`` after ``import mas_envs``.
 
     ## Action space
-    ``Box(-1, 1, (N,), float32)``: ``a_i`` is follower i's normalised command
-    (``u_i = a_i·u_max``); finite out-of-range values are clipped, NaN/inf and wrong shapes
-    raise without changing the env. ``action_limit=s`` (0 < s <= 1, default 1) makes it
-    ``Box(-s, s)`` (``|u_i| <= s·u_max``, clipped there; docs/model.md §2).
+    ``Box(-1, 1, (N,), float32)``: ``a_i`` is follower i's normalised command, ``u_i =
+    a_i·u_max`` (default ``u_max = 50``). Finite out-of-range values are clipped; NaN/inf and a
+    wrong shape raise and leave the env unchanged. ``action_limit=s`` (0 < s <= 1, default 1)
+    makes it ``Box(-s, s)``: ``|u_i| <= s·u_max``, actions clipped to ``±s`` (docs/model.md §2).
 
     ## Observation space
     ``Box(-inf, inf, (N·D,), float32)``: the per-follower observations of the parallel env
-    concatenated in follower order; ``observation_layout`` gives one follower's slices and
-    ``agent_slices[i]`` the block of follower i.
+    concatenated in follower order (``agent_slices[i]`` is follower i's block). Within a
+    block, ``observation_layout`` (name -> slice) gives the fields; global mode (D = 2m + 4;
+    m = 2 gives 8):
+
+    | index      | name            | meaning                                          | unit  |
+    |------------|-----------------|--------------------------------------------------|-------|
+    | 0          | time            | time after the step                              | s     |
+    | 1..m       | x_measured      | measured (possibly deceived) x̄_i1..x̄_im         | state |
+    | m+1..2m+1  | ref             | received y_r, ẏ_r, …, y_r^(m)                    |       |
+    | 2m+2       | error_measured  | x̄_i1 - y_r (graph mode: ε_i, eq. 3.1)           |       |
+    | 2m+3       | u_prev          | previous command / u_max                         | -     |
+
+    Graph mode appends ``neighbour_states``, ``neighbour_weights``, ``leader_weight`` and
+    ``link_fresh`` to every block, as in the parallel env. The observation never contains the
+    true state or fault values; those are in ``info`` (for evaluation only).
 
     ## Rewards
-    The mean over followers of the per-follower rewards (see the parallel env).
+    The mean over followers of the parallel env's per-follower rewards (docs/model.md §10:
+    tracking error, effort and effort-rate costs; on divergence each follower pays what the
+    rest of the episode could cost at most, so crashing never pays).
+
+    ## Starting state
+    Paper presets: x(0) = (0.8, 0), (-0.6, 0), (0.3, 0), (-1, 0); with ``random_init``
+    uniform x_1 ∈ [-1, 1], x_2 ∈ [-0.5, 0.5]. Random fault/attack parameters (``randomize``)
+    are drawn at reset from the generator ``reset(seed=)`` seeds.
 
     ## Decision interval
     ``decision_interval=k`` (default 1, also ``gymnasium.make(..., decision_interval=k)``):
-    one ``step()`` holds the action for ``k`` control steps and returns the summed reward.
+    one ``step()`` holds the action for ``k`` control steps (one decision per
+    ``k·control_dt``) and returns the summed reward; an episode that ends inside the hold ends
+    there. ``info`` describes the last control step.
 
     ## Episode end
-    ``terminated`` on divergence (any |x| > x_limit or non-finite), ``truncated`` at
-    ``duration``. ``info`` holds arrays over followers: ``time``, ``state`` (N, m),
-    ``tracking_error``, ``u_commanded``, ``u_applied``, ``diverged``, ``gain_fault``,
-    ``bias_fault``, ``channel_gain``, ``channel_injection``, ``sensor_gain``.
+    ``terminated`` when any state leaves ``[-x_limit, x_limit]`` (default 20) or is not
+    finite (``info["diverged"]``); ``truncated`` at ``duration`` (default 20 s = 2000 steps).
+    Observations stay finite. ``step()`` before ``reset()`` or after the end raises.
+
+    ## Info
+    The keys of :data:`mas_envs.envs.info.INFO_KEYS`, the parallel env's, as arrays over
+    followers: ``time``, ``state`` (N, m), ``tracking_error``, ``u_commanded``,
+    ``u_applied``, ``diverged``, ``gain_fault`` ρ_i, ``bias_fault`` ζ_i, ``channel_gain``
+    d_i, ``channel_injection`` Ω_i, ``sensor_gain`` Γ_i (N, m), ``sensor_injection`` a_i
+    (N, m), ``links_blocked`` (DoS count per follower). ``reset()`` returns the same keys.
+
+    ## Arguments
+    ``scenario``: a preset name (``mas_envs.list_scenarios()``), a YAML path or a
+    :class:`~mas_envs.Scenario`; ``render_mode``: ``None`` or ``"rgb_array"``;
+    ``decision_interval``: control steps per ``step()`` (integer >= 1); ``action_limit``: the
+    action bound as a fraction of ``u_max`` (default 1); ``**overrides``: scenario fields
+    (``make_scenario``).
 
     ## Version history
     * v0: initial release.
@@ -82,7 +129,9 @@ class LeaderFollowerEnv(gym.Env):
         core = self.core
         if self.render_mode is not None:
             self._recorder.add(core.time[0], core.reference()[0, 0], core.x[0, :, 0], None)
-        return obs[0].reshape(-1).copy(), self._info(core.initial_result())  # step()'s keys too
+        return obs[0].reshape(-1).copy(), step_info(
+            core, core.initial_result()
+        )  # step()'s keys too
 
     def step(self, action):
         if not self._ready:
@@ -94,7 +143,7 @@ class LeaderFollowerEnv(gym.Env):
         a = validate_action_array(action, (self.scenario.n_agents,))
         a = np.clip(a, -self.action_limit, self.action_limit)
         res = self.core.step_held(a[None] * self.scenario.u_max, self.decision_interval)
-        info = self._info(res)
+        info = step_info(self.core, res)
         if self.render_mode is not None:
             self._recorder.add(
                 res.time[0], self.core.reference()[0, 0], res.state[0, :, 0], res.u_applied[0]
@@ -107,23 +156,6 @@ class LeaderFollowerEnv(gym.Env):
             bool(res.truncated[0]),
             info,
         )
-
-    @staticmethod
-    def _info(res) -> dict:
-        sig = res.signals[0]
-        return {
-            "time": float(res.time[0]),
-            "state": res.state[0].copy(),  # copies: never the simulator's own arrays
-            "tracking_error": res.tracking_error[0].copy(),
-            "u_commanded": res.u_commanded[0].copy(),
-            "u_applied": sig[:, 4].copy(),
-            "diverged": bool(res.diverged[0]),
-            "gain_fault": sig[:, 0].copy(),
-            "bias_fault": sig[:, 1].copy(),
-            "channel_gain": sig[:, 2].copy(),
-            "channel_injection": sig[:, 3].copy(),
-            "sensor_gain": res.gamma[0].copy(),
-        }
 
     def render(self, mode: str | None = None):
         """The episode so far as an RGB array (``render_mode="rgb_array"``)."""

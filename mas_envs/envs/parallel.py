@@ -11,6 +11,7 @@ from pettingzoo import ParallelEnv
 from mas_envs.batched import BatchedCore, StepResult
 from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.envs.actions import validate_action_dict
+from mas_envs.envs.info import agent_info, step_info
 from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
@@ -77,10 +78,11 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     (``info["diverged"]``). Observations stay finite.
 
     ## Info (per agent)
-    ``time``, ``state`` (true x_i), ``tracking_error`` (true y_i - y_r), ``y_r``,
-    ``u_commanded``, ``u_applied`` (at the step start), ``diverged``, ``gain_fault`` ρ_i,
-    ``bias_fault`` ζ_i, ``channel_gain`` d_i, ``channel_injection`` Ω_i, ``sensor_gain`` Γ_i
-    (per state), ``sensor_injection`` a_i (per state), ``links_blocked`` (DoS count).
+    ``time``, ``state`` (true x_i), ``tracking_error`` (true y_i - y_r), ``u_commanded``,
+    ``u_applied`` (at the step start), ``diverged``, ``gain_fault`` ρ_i, ``bias_fault`` ζ_i,
+    ``channel_gain`` d_i, ``channel_injection`` Ω_i, ``sensor_gain`` Γ_i (per state),
+    ``sensor_injection`` a_i (per state), ``links_blocked`` (DoS count) — the keys of
+    :data:`mas_envs.envs.info.INFO_KEYS`, the Gymnasium view's too.
 
     ## Arguments
     ``scenario``: a preset name (``mas_envs.list_scenarios()``), a YAML path or a
@@ -180,31 +182,8 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         return dict(zip(self.possible_agents, obs.copy()))  # the caller's to mutate
 
     def _infos(self, res: StepResult) -> dict[str, dict]:
-        t = float(res.time[0])
-        rho, zeta, d, om, u_app = res.signals[0].T.tolist()
-        err = res.tracking_error[0].tolist()
-        u_cmd = res.u_commanded[0].tolist()
-        diverged = bool(res.diverged[0])
-        net = self.core.network
-        blocked = (net.exists & ~net.fresh[0]).sum(axis=1).tolist()
-        return {
-            agent: {
-                "time": t,
-                "state": res.state[0, i].copy(),  # never the simulator's own x
-                "tracking_error": err[i],
-                "u_commanded": u_cmd[i],
-                "u_applied": u_app[i],
-                "diverged": diverged,
-                "gain_fault": rho[i],
-                "bias_fault": zeta[i],
-                "channel_gain": d[i],
-                "channel_injection": om[i],
-                "sensor_gain": res.gamma[0, i].copy(),
-                "sensor_injection": res.injection[0, i].copy(),
-                "links_blocked": blocked[i],
-            }
-            for i, agent in enumerate(self.agents)
-        }
+        info = step_info(self.core, res)
+        return {agent: agent_info(info, i) for i, agent in enumerate(self.agents)}
 
     def _reset_infos(self) -> dict[str, dict]:
         """The same keys as every step's info (clients such as TorchRL build their specs from
@@ -213,8 +192,9 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         return self._infos(self.core.initial_result())
 
     def state(self) -> np.ndarray:
-        """Global state: true x of every follower (row-major), time, y_r..y_r^(m-1)... see
-        ``state_space``: ``[x_11..x_Nm, t, y_r, ẏ_r, …, y_r^(m)]``."""
+        """The global state ``[x_11..x_Nm, t, y_r, ẏ_r, …, y_r^(m)]`` (``state_space``,
+        ``N·m + m + 2`` values): the true x of every follower row-major, the time, the leader's
+        signal and its first m derivatives."""
         if not self._reset_done:
             raise RuntimeError("state() called before reset()")
         core = self.core

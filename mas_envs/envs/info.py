@@ -1,0 +1,52 @@
+"""The ``info`` of a step, one rule for every view: the keys, in this order, and their values
+for one env of the core (arrays over followers; the ParallelEnv hands each agent its row).
+
+``time``, ``state`` (true x_i, per state), ``tracking_error`` (true y_i - y_r),
+``u_commanded``, ``u_applied`` (at the step start), ``diverged``, the fault and attack
+signals of :data:`mas_envs.batched.FAULT_SIGNALS` (``gain_fault`` ρ_i, ``bias_fault`` ζ_i,
+``channel_gain`` d_i, ``channel_injection`` Ω_i), ``sensor_gain`` Γ_i and
+``sensor_injection`` a_i (per state), ``links_blocked`` (links the DoS attack holds stale).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mas_envs.batched import FAULT_SIGNALS, SIGNALS, BatchedCore, StepResult
+
+#: the info keys, in order
+INFO_KEYS = ("time", "state", "tracking_error", "u_commanded", "u_applied", "diverged",
+             *FAULT_SIGNALS, "sensor_gain", "sensor_injection", "links_blocked")  # fmt: skip
+
+
+def step_info(core: BatchedCore, res: StepResult, e: int = 0) -> dict[str, Any]:
+    """The info of env ``e`` after ``res`` (fresh arrays: never the simulator's own)."""
+    sig = res.signals[e]
+    net = core.network
+    info: dict[str, Any] = {
+        "time": float(res.time[e]),
+        "state": res.state[e].copy(),
+        "tracking_error": res.tracking_error[e].copy(),
+        "u_commanded": res.u_commanded[e].copy(),
+        "u_applied": sig[:, SIGNALS["u_applied"]].copy(),
+        "diverged": bool(res.diverged[e]),
+    }
+    for name in FAULT_SIGNALS:
+        info[name] = sig[:, SIGNALS[name]].copy()
+    info["sensor_gain"] = res.gamma[e].copy()
+    info["sensor_injection"] = res.injection[e].copy()
+    info["links_blocked"] = (net.exists & ~net.fresh[e]).sum(axis=1)
+    return info
+
+
+def agent_info(info: dict[str, Any], i: int) -> dict[str, Any]:
+    """Follower ``i``'s part of :func:`step_info`: its row of every per-follower entry (a
+    Python number for a scalar per follower)."""
+    out = {}
+    for key, value in info.items():
+        if isinstance(value, np.ndarray):
+            value = value[i].copy() if value.ndim > 1 else value[i].item()
+        out[key] = value
+    return out
