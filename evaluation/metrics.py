@@ -251,8 +251,6 @@ def team_metrics(per_follower: Mapping[str, npt.ArrayLike]) -> dict[str, FloatAr
     return out
 
 
-aggregate = team_metrics
-
 
 def compute_all(
     t: npt.ArrayLike,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import subprocess
 import sys
 import time
@@ -11,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from tests.conftest import ROOT
 
 
 def assert_same_snapshot(s1: dict, s2: dict) -> None:
@@ -30,7 +33,6 @@ def assert_same_snapshot(s1: dict, s2: dict) -> None:
 
 
 # ---- running the real CLI in a child process (tests of interrupts and resumes)
-ROOT = Path(__file__).resolve().parents[1]
 #: the CLI in a child process with Python's own SIGINT handler restored (a background job of a
 #: non-interactive shell starts with SIGINT ignored, and the child would inherit that)
 CHILD = (
@@ -68,3 +70,15 @@ def wait_for(predicate, timeout: float = 120.0, proc: subprocess.Popen | None = 
         if time.monotonic() - t0 > timeout:
             pytest.fail("timed out waiting")
         time.sleep(0.05)
+
+
+def run(*argv: str, cwd=ROOT) -> subprocess.CompletedProcess:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-c", CHILD, *argv], cwd=cwd, env=env, text=True,
+                          capture_output=True, timeout=600)  # fmt: skip
+
+
+def one_line_error(proc: subprocess.CompletedProcess, pattern: str) -> None:
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert re.search(pattern, proc.stderr), proc.stderr

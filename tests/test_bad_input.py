@@ -10,9 +10,8 @@ import pytest
 
 import mas_envs
 from mas_envs import BatchedCore, make_scenario, parallel_env
+from tests.conftest import AGENTS
 from tests.helpers import assert_same_snapshot
-
-AGENTS = [f"follower_{i}" for i in range(1, 5)]
 
 
 def acts(value=0.2, agents=AGENTS):

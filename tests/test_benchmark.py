@@ -16,7 +16,7 @@ from evaluation.compare import compare
 from evaluation.stats import iqm
 from evaluation.suite import SUITES, V1, Suite, Task
 from mas_envs import make_scenario
-from tests.test_outputs import one_line_error, run
+from tests.helpers import one_line_error, run
 
 #: the frozen hash of every suite version; a change to a preset, a default or a suite's
 #: definition must come as a new version (add it here), never as an edit of an old one

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cli.main import main
-from tests.test_outputs import one_line_error, run
+from tests.helpers import one_line_error, run
 
 
 @pytest.fixture

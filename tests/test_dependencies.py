@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.conftest import ROOT  # noqa: E402
+
 PACKAGES = ("mas_envs", "controllers", "evaluation", "training", "cli")
 
 #: bottom to top; a module belongs to the layer of its longest matching prefix

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from mas_envs import BatchedCore, make_scenario, parallel_env
+from tests.conftest import AGENTS
 
-AGENTS = [f"follower_{i}" for i in range(1, 5)]
 STEPS = 300
 
 

@@ -14,10 +14,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import mas_envs
 from mas_envs import make_scenario, parallel_env
-
-PRESETS = mas_envs.list_scenarios()
-AGENTS = [f"follower_{i}" for i in range(1, 5)]
-PAPER_X0 = np.array([[0.8, 0.0], [-0.6, 0.0], [0.3, 0.0], [-1.0, 0.0]])
+from tests.conftest import AGENTS, PAPER_X0, PRESETS
 
 
 def const_actions(env, value):

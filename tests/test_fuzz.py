@@ -142,9 +142,14 @@ def test_bad_actions_are_rejected_on_every_view_without_change(value, who):
     snap = env.core.snapshot()
     acts = {a: np.zeros(1, np.float32) for a in env.agents}
     acts[env.agents[who]] = value
-    with pytest.raises((ValueError, TypeError, KeyError)) as info:
+    if isinstance(value, float):  # NaN / inf
+        error, why = ValueError, "is NaN or inf"
+    elif isinstance(value, np.ndarray) and value.dtype.kind == "f":  # a number of entries != 1
+        error, why = ValueError, r"has shape \(\d*,\); expected \(1,\)"
+    else:  # a string, None, complex
+        error, why = TypeError, "must be numeric"
+    with pytest.raises(error, match=rf"^action of follower_{who + 1} {why}"):
         env.step(acts)
-    assert f"follower_{who + 1}" in str(info.value) or "action" in str(info.value)
     assert_same_snapshot(env.core.snapshot(), snap)
 
     genv = gymnasium.make(mas_envs.GYM_ID, scenario="paper-fault-attack")

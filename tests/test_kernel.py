@@ -11,6 +11,7 @@ import mas_envs
 from mas_envs.batched import BatchedCore
 from mas_envs.core import kernel
 from tests import reference_kernel as ref
+from tests.conftest import ROOT
 
 
 def _both(core: BatchedCore, x, u, t0, active, integrator="rk4"):
@@ -74,10 +75,9 @@ def test_one_step_matches_solve_ivp_on_every_preset(preset):
     """One control step of every preset against solve_ivp(DOP853, rtol 1e-10) on a numpy
     right-hand side built from the same term tables (benchmarks/accuracy.py's ScipyCore)."""
     import importlib.util
-    from pathlib import Path
 
     pytest.importorskip("scipy")
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "accuracy.py"
+    path = ROOT / "benchmarks" / "accuracy.py"
     spec = importlib.util.spec_from_file_location("mas_accuracy", path)
     acc = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(acc)

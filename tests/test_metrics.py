@@ -12,7 +12,6 @@ from hypothesis.extra import numpy as hnp
 
 from evaluation.metrics import (
     TEAM_REDUCTIONS,
-    aggregate,
     compute_all,
     control_effort,
     detect_divergence,
@@ -225,11 +224,18 @@ def test_compute_all_keys_shapes_and_team_rules() -> None:
     assert out["diverged"].dtype == np.bool_
 
 
-def test_team_metrics_and_aggregate_alias() -> None:
+def test_team_metrics_reduce_every_metric_over_the_followers() -> None:
     res = team_metrics({"settling_time": [[1.0, np.inf], [2.0, 3.0]], "iae": [[1.0, 3.0]]})
     np.testing.assert_array_equal(res["team_settling_time"], [np.inf, 3.0])
     np.testing.assert_array_equal(res["team_iae"], [2.0])
-    assert aggregate is team_metrics
+    # every metric with its stated reduction, over the last (follower) axis only
+    per_follower = np.array([[1.0, 4.0, 2.0], [6.0, 0.5, 0.5]])  # 2 seeds x 3 followers
+    res = team_metrics({name: per_follower for name in TEAM_REDUCTIONS})
+    expected = {"max": [4.0, 6.0], "mean": [7.0 / 3.0, 7.0 / 3.0]}
+    for name, how in TEAM_REDUCTIONS.items():
+        np.testing.assert_allclose(res[f"team_{name}"], expected[how], err_msg=name)
+        np.testing.assert_array_equal(res[name], per_follower)
+    assert set(TEAM_REDUCTIONS.values()) == {"max", "mean"}
     with pytest.raises(ValueError, match="per_follower.*unknown metric 'bogus'"):
         team_metrics({"bogus": [1.0]})
 

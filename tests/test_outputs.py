@@ -7,13 +7,11 @@ from __future__ import annotations
 import json
 import os
 import stat
-import subprocess
-import sys
 
 import pytest
 
 from mas_envs.files import MANIFEST, check_out_dir
-from tests.helpers import CHILD, ROOT, tree
+from tests.helpers import one_line_error, run, tree
 
 SHORT = ["--set", "duration=10.2"]  # the steady-state window starts at 10 s
 COMMANDS = {
@@ -43,26 +41,12 @@ COMMANDS = {
 }
 
 
-def run(*argv: str, cwd=ROOT) -> subprocess.CompletedProcess:
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-c", CHILD, *argv], cwd=cwd, env=env, text=True,
-                          capture_output=True, timeout=600)  # fmt: skip
-
-
 def user_folder(path):
     """A folder holding a user's files: the thesis and a sub-folder with a figure."""
     (path / "sub").mkdir(parents=True)
     (path / "thesis.tex").write_text("\\documentclass{article}")
     (path / "sub" / "fig.png").write_bytes(b"\x89PNG")
     return path
-
-
-def one_line_error(proc: subprocess.CompletedProcess, pattern: str) -> None:
-    import re
-
-    assert proc.returncode == 2, (proc.stdout, proc.stderr)
-    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr, proc.stderr
-    assert re.search(pattern, proc.stderr), proc.stderr
 
 
 def leftovers(parent) -> list[str]:

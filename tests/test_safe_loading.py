@@ -15,10 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.helpers import ROOT
-from tests.test_outputs import one_line_error, run
-
-EXAMPLE = ROOT / "examples" / "runs" / "ppo-randomized-s0"
+from tests.conftest import EXAMPLE_RUN
+from tests.helpers import one_line_error, run
 
 
 class Payload:
@@ -56,7 +54,7 @@ def crafted_data(run: Path, marker: Path) -> bytes:
 @pytest.fixture
 def crafted(tmp_path) -> tuple[Path, Path]:
     run_dir = tmp_path / "evil-run"
-    shutil.copytree(EXAMPLE, run_dir)
+    shutil.copytree(EXAMPLE_RUN, run_dir)
     marker = tmp_path / "PWNED"
     rewrite_zip(run_dir / "model.zip", {"data": crafted_data(run_dir, marker)})
     return run_dir, marker
@@ -93,8 +91,8 @@ def test_the_safe_loader_acts_exactly_as_sb3_load():
 
     from training import load_policy
 
-    pol = load_policy(EXAMPLE)
-    ref = PPO.load(EXAMPLE / "model.zip", device="cpu")  # the committed run is trusted
+    pol = load_policy(EXAMPLE_RUN)
+    ref = PPO.load(EXAMPLE_RUN / "model.zip", device="cpu")  # the committed run is trusted
     obs = np.random.default_rng(0).normal(size=(64, pol.model.observation_space.shape[0]))
     a, _ = pol.model.predict(obs.astype(np.float32), deterministic=True)
     b, _ = ref.predict(obs.astype(np.float32), deterministic=True)
@@ -106,7 +104,7 @@ def test_a_pickle_program_as_weights_is_refused(tmp_path):
     import torch
 
     run_dir = tmp_path / "evil-weights"
-    shutil.copytree(EXAMPLE, run_dir)
+    shutil.copytree(EXAMPLE_RUN, run_dir)
     marker = tmp_path / "PWNED"
     buf = io.BytesIO()
     torch.save(Payload(marker), buf)
@@ -119,7 +117,7 @@ def test_a_pickle_program_as_weights_is_refused(tmp_path):
 
 def test_a_run_of_the_previous_format_evaluates_but_does_not_resume(tmp_path):
     run_dir = tmp_path / "old"
-    shutil.copytree(EXAMPLE, run_dir)
+    shutil.copytree(EXAMPLE_RUN, run_dir)
     assert json.loads((run_dir / "meta.json").read_text())["format"] == "mas-envs-run/2"
     marker = tmp_path / "PWNED"
     import pickle

@@ -11,8 +11,7 @@ import pytest
 import mas_envs
 from mas_envs import Scenario, ScenarioError, make_scenario
 from mas_envs.core.faults import LossOfEffectiveness, SinusoidalBias, SinusoidalGain
-
-PRESETS = mas_envs.list_scenarios()
+from tests.conftest import PRESETS, ROOT
 
 
 # --------------------------------------------------------------------------- presets
@@ -375,11 +374,10 @@ def test_from_dict_of_non_mapping_and_bad_yaml():
 
 def test_the_term_table_is_what_the_docs_list():
     """docs/model.md §1 lists every plant-term kind of TERM_KINDS with its code and formula."""
-    from pathlib import Path
 
     from mas_envs.core.plant import TERM_KINDS
 
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text()
+    doc = (ROOT / "docs" / "model.md").read_text()
     for kind, (code, formula, _) in TERM_KINDS.items():
         assert f"| `{kind}` | {code} | `{formula}` |" in doc, kind
 

@@ -19,10 +19,9 @@ from evaluation.rollout import rollout
 from evaluation.sweep import COLUMNS, Thresholds, sweep
 from evaluation.sweep_report import summary
 from mas_envs import BatchedCore
+from tests.conftest import EXAMPLE_RUN, GAIN, SENSOR
 from tests.helpers import spawn, tree, wait_for
 
-GAIN = "faults.gain[0].amplitude"
-SENSOR = "attacks.sensor[0].amplitude"
 #: a small grid whose cells span success and failure for the analytic laws
 SMALL = dict(scenario="paper-fault-attack", axes=[f"{GAIN}=0:0.6:3", f"{SENSOR}=0,0.4"],
              controllers=["adaptive-fuzzy", "pd"], seeds=2, random_init=True)  # fmt: skip
@@ -332,12 +331,11 @@ def test_one_axis_draws_lines_and_three_axes_write_data_only(tmp_path):
 
 
 def test_a_learned_run_sweeps_like_its_compare_run(tmp_path):
-    from pathlib import Path
 
     from cli.policies import policy_method
     from training import load_policy
 
-    run = Path(__file__).resolve().parents[1] / "examples" / "runs" / "ppo-randomized-s0"
+    run = EXAMPLE_RUN
     sweep("paper-fault-attack", [f"{SENSOR}=0,0.3"], [], policies=[policy_method(run)], seeds=2,
           random_init=True, out_dir=tmp_path / "p", figures=False, progress=False,
           log=lambda s: None)  # fmt: skip
