@@ -265,7 +265,7 @@ def _one_step(cls, sc, x, u, k) -> np.ndarray:
 
 def one_step_study(steps, presets, n_cases: int = 24, seed: int = 0, log=print) -> list[dict]:
     """Largest |x_h - x_ref| after ONE control step, per preset and h, from random states
-    |x| <= 1.5 and commands |u| <= u_max at random control instants (tests/test_accuracy.py's
+    |x| <= 1.5 and commands |u| <= u_max at random control instants (tests/test_kernel_accuracy.py's
     cases), plus the near-divergence states |x| <= 5 of that file at full command."""
     rng = np.random.default_rng(seed)
     large = np.array([[[3.0, -2.0], [-4.0, 5.0], [2.5, 2.5], [-0.1, 0.0]]])

@@ -1,4 +1,4 @@
-"""Policies as plain callables, for tests/test_callable_policy.py (``--policy module:function``)."""
+"""Policies as plain callables, for tests/test_callable.py (``--policy module:function``)."""
 
 from __future__ import annotations
 
