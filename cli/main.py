@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from cli.policies import parse_groups, policy_method
 from cli.train import add_train_arguments, train_from_args
 from evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
+from evaluation.sweep import Thresholds
 from mas_envs.config.validation import parse_yaml
 from mas_envs.files import interrupts
 
@@ -119,6 +120,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {msg} (see {self.prog} --help)\n")
 
 
+_THRESHOLDS = Thresholds()  # the defaults of --st-max, --sse-max, --success-fraction
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mas-envs", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command")
@@ -185,10 +189,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--policy", action="append", help="a trained run (repeatable), as for compare")
     w.add_argument("--seeds", type=int, default=10, help="seeds 0..K-1 per cell (default 10)")
     w.add_argument("--random-init", action="store_true", help="random initial states per seed")
-    w.add_argument("--st-max", type=float, default=5.0, help="success: settling time <= (s)")
-    w.add_argument("--sse-max", type=float, default=0.15, help="success: steady-state error <=")
+    w.add_argument("--st-max", type=float, default=_THRESHOLDS.st_max,
+                   help="success: settling time <= (s)")  # fmt: skip
+    w.add_argument("--sse-max", type=float, default=_THRESHOLDS.sse_max,
+                   help="success: steady-state error <=")  # fmt: skip
     w.add_argument(
-        "--success-fraction", type=float, default=0.9,
+        "--success-fraction", type=float, default=_THRESHOLDS.success_fraction,
         help="a cell is in the success region when this share of seeds succeeds (0.9)",
     )  # fmt: skip
     w.add_argument("--diff", metavar="A,B", help="the difference map's two methods")

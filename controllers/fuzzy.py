@@ -32,7 +32,6 @@ and multiplied: the same ``phi`` with ``n L`` exponentials instead of ``L**n``.
 
 from __future__ import annotations
 
-import difflib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -40,6 +39,8 @@ from operator import index
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from mas_envs.config.validation import did_you_mean
 
 LAYOUTS = ("grid", "diagonal")
 MAX_GRID_RULES = 1_000_000
@@ -194,8 +195,7 @@ class FuzzyBasis:
         if n_inputs < 1:
             raise ValueError(f"n_inputs must be an integer >= 1; got {self.n_inputs!r}")
         if self.layout not in LAYOUTS:
-            close = difflib.get_close_matches(str(self.layout), LAYOUTS, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
+            hint = did_you_mean(str(self.layout), LAYOUTS)
             raise ValueError(f"unknown layout {self.layout!r}; allowed: {LAYOUTS}{hint}")
 
         n_centres = len(centres)

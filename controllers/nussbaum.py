@@ -29,13 +29,14 @@ controller whose kappa sits at the bound is outside the theory (measure it, don'
 
 from __future__ import annotations
 
-import difflib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from mas_envs.config.validation import did_you_mean
 
 FloatArray = NDArray[np.float64]
 
@@ -116,8 +117,7 @@ def get_nussbaum(name: str = DEFAULT_NUSSBAUM) -> NussbaumFunction:
         return NUSSBAUM_FUNCTIONS[name]
     except (KeyError, TypeError):
         allowed = sorted(NUSSBAUM_FUNCTIONS)
-        close = difflib.get_close_matches(str(name), allowed, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
+        hint = did_you_mean(str(name), allowed)
         raise ValueError(f"unknown Nussbaum function {name!r}; allowed: {allowed}{hint}") from None
 
 

@@ -21,7 +21,7 @@ from evaluation.methods import Method, resolve
 from evaluation.metrics import METRICS, check_horizon
 from evaluation.rollout import Rollout, rollout
 from mas_envs import make_scenario
-from mas_envs.config.validation import check_decision_interval
+from mas_envs.config.validation import check_decision_interval, check_integer
 from mas_envs.files import atomic_dir, check_out_dir, safe_name, strict_number, write_json
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
@@ -77,10 +77,7 @@ def compare(
 
     # ---- validate everything before computing or writing anything
     out = check_out_dir(out_dir, "compare")
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise ValueError(
-            f"seeds = {seeds!r} is not allowed; allowed: an integer >= 1 (seeds 0..K-1)"
-        )
+    check_integer("seeds", seeds, 1, "seeds 0..K-1")
     if not scenarios:
         raise ValueError("no scenario to compare on; give at least one --scenario")
     methods = resolve(controllers, policies, "compare")

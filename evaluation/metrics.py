@@ -251,7 +251,6 @@ def team_metrics(per_follower: Mapping[str, npt.ArrayLike]) -> dict[str, FloatAr
     return out
 
 
-
 def compute_all(
     t: npt.ArrayLike,
     e: npt.ArrayLike,

@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 
 import mas_envs
+from evaluation.methods import check_controllers
+from mas_envs.config.validation import check_integer
 
 
 def simulate(
@@ -23,10 +25,9 @@ def simulate(
     from mas_envs.files import atomic_dir, check_out_dir
 
     out = check_out_dir(out_dir, "simulate")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed = {seed!r} is not allowed; allowed: an integer >= 0")
-    if policy not in ("zero", "random") and policy not in controllers.CONTROLLERS:
-        controllers.make(policy, None)  # the did-you-mean error, before anything runs
+    check_integer("seed", seed, 0)
+    if policy != "random":
+        check_controllers([policy])  # the did-you-mean error, before anything runs
     env = mas_envs.parallel_env(scenario, render_mode="rgb_array")
     obs, infos = env.reset(seed=seed)
     agents = env.possible_agents

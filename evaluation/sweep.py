@@ -30,6 +30,7 @@ from evaluation.methods import Method, policy_of, resolve
 from evaluation.metrics import COLUMNS, METRICS, check_horizon, compute_all
 from evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
 from mas_envs.batched import BatchedCore
+from mas_envs.config.validation import check_integer
 from mas_envs.files import (
     atomic_write,
     check_out_dir,
@@ -176,10 +177,8 @@ def sweep(
     """
     # ---- validate everything before computing or writing anything
     out = check_out_dir(out_dir, "sweep", replace=False)
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise SweepError(f"seeds = {seeds!r} is not allowed; an integer >= 1 (seeds 0..K-1)")
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise SweepError(f"chunk_size = {chunk_size!r} is not allowed; an integer >= 1")
+    check_integer("seeds", seeds, 1, "seeds 0..K-1", SweepError)
+    check_integer("chunk_size", chunk_size, 1, error=SweepError)
     if backend not in BACKENDS:
         raise SweepError(f"backend {backend!r} is not one of {', '.join(BACKENDS)}")
     if address is not None and backend != "ray":

@@ -145,6 +145,16 @@ def unknown_key_error(where: str, key: str, allowed: Sequence[str],
 
 
 # --------------------------------------------------------------------------- checks
+def check_integer(name: str, value: object, minimum: int, meaning: str = "",
+                  error: type[Exception] = ConfigError) -> int:  # fmt: skip
+    """``value`` as an int ``>= minimum`` (not a bool), or ``error`` saying what is allowed
+    (``meaning`` in parentheses, e.g. ``"seeds 0..K-1"``): every count and seed argument."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        note = f" ({meaning})" if meaning else ""
+        raise error(f"{name} = {value!r} is not allowed; allowed: an integer >= {minimum}{note}")
+    return value
+
+
 def check_decision_interval(value: object, name: str = "decision_interval",
                             error: type[ConfigError] = ScenarioError) -> int:  # fmt: skip
     """``value`` as an int ``k >= 1`` (control steps per decision), or ``error``."""
