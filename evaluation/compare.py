@@ -177,7 +177,7 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
 def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
     """One decision and one step of every analytic job at its batch size: compiles (or loads
     from the cache) every kernel the runs will call."""
-    from evaluation.rollout import start_episodes
+    from evaluation.episodes import start_episodes
     from mas_envs import BatchedCore
 
     for scen, pol in jobs:

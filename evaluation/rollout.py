@@ -17,12 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from evaluation.episodes import Recorder, drive, start_episodes
 from mas_envs import BatchedCore, Scenario, make_scenario
-from mas_envs.batched import FAULT_SIGNALS, SIGNALS
+from mas_envs.batched import FAULT_SIGNALS
 from mas_envs.config.validation import check_decision_interval
 from mas_envs.files import atomic_write
-
-#: recorded fault / attack signals over each step: name -> column of StepResult.signals
 
 
 @dataclass
@@ -143,133 +142,18 @@ def rollout(
     pol, k_hold, obs = start_episodes(policy, core, seed_list, decision_interval, **gains)
     name = getattr(pol, "name", type(pol).__name__)
     t = np.arange(T + 1) * sc.control_dt
-    lay = core.layout
-    xs = lay["x_measured"]
-    # per-step records, time-major (contiguous appends), stacked once at the end
-    rec: dict[str, list[np.ndarray]] = {
-        k: [] for k in ("state", "x_meas", "gamma", "u_cmd", "u_app", "reward", "sig")
-    }
-    est_rec: dict[str, list[np.ndarray]] = {}
-    rec["state"].append(core.x.copy())
-    rec["x_meas"].append(obs[..., xs].astype(float))
-    rec["gamma"].append(core.measured()[1])
-    sig_cols = [SIGNALS[name] for name in FAULT_SIGNALS]
-    div = DivergenceMask(n_env)
+    rec = Recorder(core, obs, T)
     for k, res in drive(pol, core, obs, k_hold, T):
-        obs = res.obs
-        rec["u_cmd"].append(res.u_commanded)
-        rec["u_app"].append(res.u_applied)
-        rec["reward"].append(res.reward)
-        rec["sig"].append(res.signals[..., sig_cols])
-        rec["gamma"].append(res.gamma)
-        if record_estimates:
-            for key, val in getattr(pol, "estimates", {}).items():
-                est_rec.setdefault(key, []).append(val)
-        keep_state, alive = div.update(res, k)
-        rec["state"].append(np.where(keep_state[:, None, None], res.state, np.nan))
-        rec["x_meas"].append(np.where(alive[:, None, None], obs[..., xs].astype(float), np.nan))
+        rec.add(k, res, getattr(pol, "estimates", {}) if record_estimates else None)
         if progress is not None:
             progress(k + 1)
-    alive, div_step = div.alive, div.step
-
-    def stacked(items: list[np.ndarray], length: int, fill: float) -> np.ndarray:
-        """Time axis last, padded with ``fill`` when every seed diverged early."""
-        out = np.full(items[0].shape + (length,), fill)
-        out[..., : len(items)] = np.stack(items, axis=-1)
-        return out
-
-    state = stacked(rec["state"], T + 1, np.nan)
-    x_meas = stacked(rec["x_meas"], T + 1, np.nan)
-    gamma = stacked(rec["gamma"], T + 1, 0.0)
-    u_cmd, u_app, reward = (stacked(rec[k], T, 0.0) for k in ("u_cmd", "u_app", "reward"))
-    sig_all = stacked(rec["sig"], T, 0.0)  # (S, N, n_signals, T)
-    sig = {name: sig_all[:, :, j] for j, name in enumerate(FAULT_SIGNALS)}
-    estimates = {key: stacked(vals, T, np.nan) for key, vals in est_rec.items()}
     y_r = sc.reference.derivatives(t, m)[:, 0]
-    error = state[:, :, 0] - y_r
-    sig["sensor_gain"] = gamma
+    sig = {name: rec.fault_signals[:, :, j] for j, name in enumerate(FAULT_SIGNALS)}
+    sig["sensor_gain"] = rec.sensor_gain
     return Rollout(
-        scenario=sc.to_dict(), policy=name, seeds=np.array(seed_list), t=t, y_r=y_r, state=state,
-        error=error, x_measured=x_meas, u_commanded=u_cmd, u_applied=u_app, signals=sig,
-        estimates=estimates, diverged=~alive, diverged_step=div_step, reward=reward,
+        scenario=sc.to_dict(), policy=name, seeds=np.array(seed_list), t=t, y_r=y_r,
+        state=rec.state, error=rec.state[:, :, 0] - y_r, x_measured=rec.x_measured,
+        u_commanded=rec.u_commanded, u_applied=rec.u_applied, signals=sig,
+        estimates=rec.estimates, diverged=~rec.divergence.alive,
+        diverged_step=rec.divergence.step, reward=rec.reward,
     )  # fmt: skip
-
-
-def start_episodes(
-    policy: Any, core: BatchedCore, seeds: list[int], decision_interval: int | None = None,
-    **gains: Any,
-) -> tuple[Any, int, np.ndarray]:  # fmt: skip
-    """Build ``policy`` for ``core`` and reset both: ``(policy, k_hold, obs)`` with ``k_hold``
-    the control steps per decision (a policy object must decide at ``decision_interval`` when
-    one is given)."""
-    pol = _build_policy(policy, core, decision_interval, **gains)
-    k_hold = int(getattr(pol, "decision_interval", 1))
-    if decision_interval is not None and k_hold != decision_interval:
-        raise ValueError(
-            f"policy {getattr(pol, 'name', pol)!r} decides every {k_hold} control steps; "
-            f"decision_interval = {decision_interval} would evaluate it at another rate"
-        )
-    obs = core.reset(seeds=seeds)
-    if hasattr(pol, "reset"):
-        pol.reset()
-    return pol, k_hold, obs
-
-
-def drive(pol: Any, core: BatchedCore, obs: np.ndarray, k_hold: int, n_steps: int):
-    """Run ``pol`` on ``core`` (just reset, observations ``obs``): yields ``(k, StepResult)``
-    for control steps ``k = 0 … n_steps-1``, stopping early once every env has diverged.
-
-    The policy is asked every ``k_hold`` control steps and its action held in between; actions
-    pass through float32 exactly as on the env's ``Box(-1, 1, (1,), float32)``, so env ``e``
-    reset with seed ``s`` reproduces a step-by-step ParallelEnv run reset with ``s`` bit for
-    bit. Every evaluation (rollout, compare, sweep) steps through here.
-    """
-    n_env, n_agents, u_max = core.n_envs, core.n_agents, core.scenario.u_max
-    for k in range(n_steps):
-        if k % k_hold == 0:  # a decision; held for k_hold control steps
-            a = np.asarray(pol.act_batch(obs), dtype=np.float32).astype(float)
-            a = a.reshape(n_env, n_agents)
-        res = core.step(a * u_max)
-        obs = res.obs
-        yield k, res
-        if res.diverged.all():
-            return
-
-
-class DivergenceMask:
-    """Which envs' records stay finite: an env that diverges in step ``k`` keeps that step's
-    (out-of-bounds) state, later samples are NaN; ``step`` ``(E,)`` the step count at
-    divergence (-1: never)."""
-
-    def __init__(self, n_env: int):
-        self.alive = np.ones(n_env, bool)
-        self.step = np.full(n_env, -1)
-
-    def update(self, res, k: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(keep_state, alive)`` masks after step ``k`` (``res`` its StepResult)."""
-        if not res.diverged.any():
-            return self.alive, self.alive
-        newly = res.diverged & self.alive
-        self.step[newly] = k + 1
-        self.alive = self.alive & ~res.diverged
-        return self.alive | newly, self.alive
-
-
-def _build_policy(policy: Any, core: BatchedCore, decision_interval: int | None, **gains: Any):
-    if isinstance(policy, str):
-        import controllers
-
-        return controllers.make(
-            policy, core, n_envs=core.n_envs, decision_interval=decision_interval or 1, **gains
-        )
-    if gains:
-        raise ValueError("gains can only be given with a controller name")
-    if hasattr(policy, "act_batch"):
-        if hasattr(policy, "bind"):
-            policy.bind(core)
-        return policy
-    if callable(policy):
-        return policy(core.scenario, core.n_envs)
-    raise TypeError(
-        f"policy must be a controller name, a policy object or a factory, got {policy!r}"
-    )

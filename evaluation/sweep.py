@@ -25,10 +25,10 @@ from typing import Any
 import numpy as np
 
 from evaluation.budget import check_episodes
+from evaluation.episodes import Recorder, build_policy, drive, start_episodes
 from evaluation.grid import Axis, Grid, SweepError
 from evaluation.methods import Method, policy_of, resolve
 from evaluation.metrics import COLUMNS, METRICS, check_horizon, compute_all
-from evaluation.rollout import DivergenceMask, _build_policy, drive, start_episodes
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_integer
 from mas_envs.files import (
@@ -109,22 +109,17 @@ def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.n
     sc = scs[0]
     core = BatchedCore.from_scenarios(scs)
     pol, k_hold, obs = start_episodes(policy_of(method), core, list(chunk.seeds))
-    E, N, T = core.n_envs, core.n_agents, sc.max_steps
-    # the records Rollout.metrics reads, laid out as rollout lays them (time last, contiguous)
-    y = np.full((E, N, T + 1), np.nan)
-    y[..., 0] = core.x[..., 0]
-    u_cmd, u_app = np.zeros((E, N, T)), np.zeros((E, N, T))
-    div = DivergenceMask(E)
+    T = sc.max_steps
+    rec = Recorder(core, obs, T, full=False)  # what the metrics read: outputs and inputs
     for k, res in drive(pol, core, obs, k_hold, T):
-        u_cmd[..., k] = res.u_commanded
-        u_app[..., k] = res.u_applied
-        keep, _ = div.update(res, k)
-        y[..., k + 1] = np.where(keep[:, None], res.state[..., 0], np.nan)
+        rec.add(k, res)
     t = np.arange(T + 1) * sc.control_dt
+    y = rec.output
     error = y - sc.reference.derivatives(t, sc.order)[:, 0]
-    m = compute_all(t, error, y, u_cmd, u_app, diverged=~div.alive, delta=thr.delta,
-                    t_ss=thr.t_ss, t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
-    out = np.empty((E, len(COLUMNS)))
+    m = compute_all(t, error, y, rec.u_commanded, rec.u_applied,
+                    diverged=~rec.divergence.alive, delta=thr.delta, t_ss=thr.t_ss,
+                    t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
+    out = np.empty((core.n_envs, len(COLUMNS)))
     for j, key in enumerate(METRICS.values()):
         out[:, j] = m[key]
     out[:, -1] = success(out, thr)
@@ -281,7 +276,7 @@ def _methods(controllers: Sequence[str], policies: Sequence[Any], grid: Grid) ->
         core = BatchedCore(sc, 1)
         for m in methods:
             try:
-                pol = _build_policy(policy_of(m), core, None)
+                pol = build_policy(policy_of(m), core, None)
                 pol.act_batch(core.reset(seeds=[0]))
             except (ValueError, TypeError, KeyError) as exc:
                 raise SweepError(f"{m.kind} {m.name} cannot run on {sc.name}: {exc}") from None
