@@ -25,7 +25,7 @@ import math
 import numba as nb
 import numpy as np
 
-from mas_envs.core.jit import JIT as _JIT  # one set of numba settings for every kernel
+from mas_envs.core.jit import JIT as _JIT  # the project's numba settings (mas_envs.core.jit)
 
 # The parallel builds run for batches of at least mas_envs.core.jit.PARALLEL_MIN_ENVS envs.
 # The law costs ~1-1.5 µs per follower, so smaller batches cannot amortise a parallel launch

@@ -1,6 +1,6 @@
 """Fuzzy logic system: Gaussian memberships and the normalised fuzzy basis.
 
-Paper eq. (2.26)–(2.27) and (5.3)–(5.4); project ``spec/docs/model.md`` §6.1.
+Paper eq. (2.26)–(2.27) and (5.3)–(5.4); project ``docs/model.md`` §6.1.
 
 Each input ``v_k`` has ``L`` Gaussian membership functions (eq. 5.3)::
 

@@ -21,7 +21,6 @@ from mas_envs.core.attacks import (
     INJECTION_NEUTRAL,
     SENSOR_NEUTRAL,
     BoundedInjection,
-    sensor_signals,
 )
 from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
 from mas_envs.core.network import Network
@@ -33,6 +32,7 @@ from mas_envs.core.observation import (
 )
 from mas_envs.core.plant import compile_plant
 from mas_envs.core.reward import reward_params, step_reward
+from mas_envs.core.sensor_signals import sensor_signals
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
 from mas_envs.sharing import check_env_scenarios

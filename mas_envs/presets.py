@@ -9,11 +9,11 @@ from mas_envs.config.validation import ScenarioError, did_you_mean, read_yaml
 from mas_envs.core.attacks import (
     AttackConfig,
     ChannelGain,
-    DoSAttack,
     MultiplicativeDeception,
     RandomDirection,
     SignSwitch,
 )
+from mas_envs.core.dos import DoSAttack
 from mas_envs.core.faults import (
     ConstantBias,
     FaultConfig,

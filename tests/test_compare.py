@@ -134,8 +134,9 @@ def test_simulate_command(tmp_path, capsys):
     )
     assert rc == 0
     assert "trajectory.npz" in capsys.readouterr().out
-    z = np.load(tmp_path / "trajectory.npz")
-    assert z["state"].shape[1:] == (4, 2) and z["t"][-1] == pytest.approx(20.0)
+    run = Rollout.load(tmp_path / "trajectory.npz")  # the one trajectory format
+    assert run.state.shape == (1, 4, 2, 2001) and run.t[-1] == pytest.approx(20.0)
+    assert run.policy == "random" and list(run.seeds) == [3]
     import matplotlib.image
 
     img = matplotlib.image.imread(tmp_path / "trajectory.png")

@@ -448,7 +448,7 @@ def test_cli_set_overrides(tmp_path, capsys):
 def test_dos_lookup_by_bisection_equals_the_scan(duty, mean):
     """The O(log K) lookup of drawn (sorted, disjoint) DoS intervals gives the scan's answer at
     random times and exactly at interval starts and ends (half-open windows)."""
-    from mas_envs.core.attacks import DoSAttack, dos_blocked, intervals_ordered
+    from mas_envs.core.dos import DoSAttack, dos_blocked, intervals_ordered
 
     rng = np.random.default_rng(7)
     iv = DoSAttack(duty_cycle=duty, mean_duration=mean).draw_intervals(32, 2, 20.0, rng)

@@ -24,6 +24,8 @@ import math
 
 import numba as nb
 
+from mas_envs.core.jit import JIT_INLINE
+
 #: |x| up to which the fast path is used (2^19·π/2, fdlibm's "medium" reduction range)
 FAST_RANGE = 823549.6
 
@@ -46,23 +48,21 @@ _C4 = -2.75573143513906633035e-07
 _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
 
-_JIT = dict(cache=True, nogil=True, inline="always", error_model="numpy")
 
-
-@nb.njit(**_JIT)
+@nb.njit(**JIT_INLINE)
 def _reduce(x):
     n = math.floor(x * _INVPIO2 + 0.5)
     r = ((x - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_3
     return r, int(n) & 3
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT_INLINE)
 def _ksin(r):
     z = r * r
     return r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT_INLINE)
 def _kcos(r):
     z = r * r
     hz = 0.5 * z
@@ -73,7 +73,7 @@ def _kcos(r):
     )
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT_INLINE)
 def fsin(x):
     """sin(x) for ``|x| <= FAST_RANGE``, branch-free (vectorisable); undefined beyond it and
     for NaN / ±inf (use :func:`sin_checked` there)."""
@@ -83,7 +83,7 @@ def fsin(x):
     return -v if q & 2 else v
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT_INLINE)
 def fcos(x):
     """cos(x) for ``|x| <= FAST_RANGE``, branch-free (vectorisable); undefined beyond it and
     for NaN / ±inf (use :func:`cos_checked` there)."""
@@ -93,13 +93,13 @@ def fcos(x):
     return -v if (q + 1) & 2 else v
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT_INLINE)
 def sin_checked(x):
     """:func:`fsin`, or libm's sin beyond ``FAST_RANGE`` (a branch: not for inner loops)."""
     return fsin(x) if abs(x) <= FAST_RANGE else math.sin(x)
 
 
-@nb.njit(**_JIT)
+@nb.njit(**JIT_INLINE)
 def cos_checked(x):
     """:func:`fcos`, or libm's cos beyond ``FAST_RANGE``."""
     return fcos(x) if abs(x) <= FAST_RANGE else math.cos(x)

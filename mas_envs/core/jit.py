@@ -1,8 +1,12 @@
 """The numba settings and the serial / parallel dispatch, in one place for every kernel.
 
-``JIT`` is the keyword set of every compiled function (cached on disk, no GIL, numpy's error
-model: a division by zero gives inf/NaN like numpy, not an exception). :func:`dispatch` picks
-the parallel build only when the batch is large enough to pay for the threads.
+``JIT`` is the keyword set every compiled function starts from (cached on disk, no GIL,
+numpy's error model: a division by zero gives inf/NaN like numpy, not an exception);
+``JIT_INLINE`` adds ``inline="always"`` for the small helpers inlined at their call sites
+(windows, plant terms, fast sin/cos, observation fields). The one departure: the env kernel
+compiles its per-scenario steppers from closures, which cannot be cached on disk, with ``JIT``
+minus ``cache`` (:mod:`mas_envs.core.kernel`). :func:`dispatch` picks the parallel build only
+when the batch is large enough to pay for the threads.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 JIT = dict(cache=True, nogil=True, error_model="numpy")
+JIT_INLINE = dict(JIT, inline="always")
 
 #: batches of at least this many envs run the threaded builds (env kernel and controllers):
 #: two blocks of the env kernel (mas_envs.core.kernel.BLOCK = 256); below it a thread launch

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mas_envs.core.attacks import DoSAttack, dos_blocked, intervals_ordered
+from mas_envs.core.dos import DoSAttack, dos_blocked, intervals_ordered
 
 
 class Network:

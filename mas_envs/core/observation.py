@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from mas_envs.core.jit import JIT
+from mas_envs.core.jit import JIT, JIT_INLINE
 
 #: observations (and the measured states they carry) stay finite even after divergence
 OBS_CLIP = 1e6
@@ -53,7 +53,7 @@ def observation_field(obs: np.ndarray, layout: dict[str, slice], name: str) -> n
     return obs[..., layout[name]]
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def bounded(v):
     """``v`` clipped to ``±OBS_CLIP`` (NaN kept: the float32 clip of the numpy path)."""
     if v > OBS_CLIP:
@@ -63,7 +63,7 @@ def bounded(v):
     return v
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def sanitized(v):
     """A true state as the sensor sees it: NaN -> 0, clipped to ``±OBS_CLIP`` (a diverged env's
     observations stay finite)."""

@@ -14,6 +14,7 @@ import numba as nb
 import numpy as np
 
 from mas_envs.config.validation import ScenarioError, check_choice, check_finite, check_range
+from mas_envs.core.jit import JIT
 
 REFERENCE_KINDS = ("cosine", "sines", "step", "constant")
 
@@ -69,7 +70,7 @@ class ReferenceConfig:
         return out
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(**JIT)
 def _reference_kernel(t, sines, step, step_time, offset, out):
     order = out.shape[1] - 1
     for e in range(t.shape[0]):

@@ -15,7 +15,7 @@ import numba as nb
 
 from mas_envs.core.attacks import CHANNEL_GAIN_GENERIC, INJECTION_GENERIC, SENSOR_GENERIC
 from mas_envs.core.faults import BIAS_GENERIC, GAIN_GENERIC
-from mas_envs.core.jit import JIT
+from mas_envs.core.jit import JIT_INLINE
 from mas_envs.core.plant import CODE_CUBIC, CODE_LINEAR, CODE_SIN, CODE_TANH, CODE_X_COS, CODE_X_SIN
 
 # gain fault row ρ (eq. 2.4, faults.py)
@@ -48,7 +48,7 @@ D_AMP, D_FREQ, D_PHASE = 0, 1, 2
 SIG_RHO, SIG_ZETA, SIG_D, SIG_OMEGA, SIG_U_APPLIED = range(5)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def plant_term(code, coef, xj, trig):
     """One term of f_ik (§1): ``trig`` is sin(fr·xj) (x_sin, sin), cos(fr·xj) (x_cos) or
     tanh(fr·xj) (tanh), unused by the others."""
@@ -63,13 +63,13 @@ def plant_term(code, coef, xj, trig):
     return 0.0
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def gain_arg(state_coef, freq, phase, x1, t):
     """Argument of the gain fault's sine: ``state_coef·x_i1 + freq·t + phase``."""
     return state_coef * x1 + freq * t + phase
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def gain_term(base, amp, rate, floor, onset, t, s):
     """ρ term = ``max(floor, base + rate·(t - onset) + amp·s)``, ``s`` = sin(:func:`gain_arg`)."""
     v = base + rate * (t - onset)
@@ -77,7 +77,7 @@ def gain_term(base, amp, rate, floor, onset, t, s):
     return max(floor, v)
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def bias_add(zeta, offset, amp, c, inside):
     """ζ + (offset + amp·c) inside the window, ``c`` = cos(freq·t + phase)."""
     zeta += offset if inside else 0.0
@@ -85,13 +85,13 @@ def bias_add(zeta, offset, amp, c, inside):
     return zeta
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def injection_arg(freq, state_coef, phase, x1, t):
     """Argument of the channel injection's sine: ``freq·t + state_coef·x_i1 + phase``."""
     return freq * t + state_coef * x1 + phase
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def applied(rho, zeta, d, om, u):
     """``u^app = ρ·(d·u + Ω) + ζ`` (eq. 2.3-2.4)."""
     return rho * (d * u + om) + zeta

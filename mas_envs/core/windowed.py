@@ -18,6 +18,7 @@ import numba as nb
 import numpy as np
 
 from mas_envs.config.validation import ScenarioError, check_range, did_you_mean
+from mas_envs.core.jit import JIT_INLINE
 
 
 def in_window(onset, end, t):
@@ -34,7 +35,7 @@ def in_window(onset, end, t):
 
 
 #: :func:`in_window` compiled for the numba kernels (inlined: vectorises inside env loops)
-in_window_jit = nb.njit(inline="always", cache=True, nogil=True)(in_window)
+in_window_jit = nb.njit(**JIT_INLINE)(in_window)
 
 
 @dataclass(frozen=True)
