@@ -16,8 +16,8 @@ from collections.abc import Sequence
 
 from cli.policies import parse_groups, policy_method
 from cli.train import add_train_arguments, train_from_args
+from evaluation.chunks import Thresholds
 from evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
-from evaluation.sweep import Thresholds
 from mas_envs.config.validation import parse_yaml
 from mas_envs.files import interrupts
 
@@ -51,7 +51,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from evaluation.sweep import DEFAULT_CONTROLLERS, Thresholds, sweep
+    from evaluation.sweep import DEFAULT_CONTROLLERS, sweep
 
     ctls = (
         [c for c in args.controllers.split(",") if c]

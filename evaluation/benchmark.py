@@ -2,7 +2,7 @@
 one scorecard with a headline score and its confidence interval (docs/benchmark.md).
 
 Each (run, task) is computed with the sweep's own episode code
-(:func:`evaluation.sweep.run_chunk`: the §7 metrics and the §12 success of every
+(:func:`evaluation.chunks.run_chunk`: the §7 metrics and the §12 success of every
 episode, the numbers ``mas-envs compare`` gives for that scenario and seed) and written
 atomically to ``OUT/episodes/<run>/<task>.npy`` as soon as it exists; a re-run skips what is on
 disk, so an interrupted benchmark continues where it stopped.
@@ -23,11 +23,12 @@ from typing import Any
 import numpy as np
 
 from evaluation.budget import check_episodes
+from evaluation.chunks import Thresholds, plan, run_chunk
 from evaluation.methods import Method
 from evaluation.metrics import COLUMNS
 from evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
 from evaluation.suite import Suite, get_suite
-from evaluation.sweep import Thresholds, _methods, plan, run_chunk
+from evaluation.sweep import _methods
 from mas_envs.files import (
     atomic_write,
     check_out_dir,

@@ -71,7 +71,7 @@ class Task:
 
 
 class _Single:
-    """A one-cell grid (the interface :func:`evaluation.sweep.plan` reads)."""
+    """A one-cell grid (the interface :func:`evaluation.chunks.plan` reads)."""
 
     def __init__(self, scenario: Scenario):
         self._scenario = scenario

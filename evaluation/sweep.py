@@ -18,24 +18,25 @@ from __future__ import annotations
 import json
 import platform
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from evaluation.budget import check_episodes
-from evaluation.episodes import Recorder, build_policy, drive, start_episodes
+from evaluation.chunks import Chunk, Thresholds, plan, run_chunk
+from evaluation.episodes import build_policy
 from evaluation.grid import Axis, Grid, SweepError
 from evaluation.methods import Method, policy_of, resolve
-from evaluation.metrics import COLUMNS, METRICS, check_horizon, compute_all
+from evaluation.metrics import COLUMNS, check_horizon
+from evaluation.ray_backend import connect, run_on_ray
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_integer
 from mas_envs.files import (
     atomic_write,
     check_out_dir,
     json_text,
-    safe_name,
     write_json,
     write_manifest,
 )
@@ -44,105 +45,6 @@ from mas_envs.sharing import shared_part
 FORMAT = "mas-envs-sweep/1"
 DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "conventional", "pd")
 BACKENDS = ("local", "ray")
-
-
-@dataclass(frozen=True)
-class Thresholds:
-    """Success of an episode: no divergence, settling time ≤ ``st_max`` (band ``delta``) and
-    steady-state error (from ``t_ss``) ≤ ``sse_max``. A cell is in the success region when at
-    least ``success_fraction`` of its seeds succeed."""
-
-    st_max: float = 5.0
-    sse_max: float = 0.15
-    success_fraction: float = 0.9
-    delta: float = 0.1
-    t_ss: float = 10.0
-
-    def __post_init__(self) -> None:
-        for name, v in asdict(self).items():
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-                raise SweepError(f"{name} = {v!r} is not allowed; a number > 0")
-        if self.success_fraction > 1:
-            raise SweepError(f"success_fraction = {self.success_fraction} is not in (0, 1]")
-
-
-@dataclass(frozen=True)
-class Chunk:
-    """Episodes ``(cells[j], seeds[j])`` of one method on one core."""
-
-    method: int
-    group: int
-    start: int
-    cells: tuple[int, ...]
-    seeds: tuple[int, ...]
-
-    def file_name(self, methods: Sequence[Method]) -> str:
-        name = safe_name(methods[self.method].name)
-        return f"{self.method:02d}-{name}__g{self.group:03d}__{self.start:07d}.npy"
-
-
-# ------------------------------------------------------------------------------ planning
-def plan(grid: Grid, n_methods: int, seeds: Sequence[int], chunk_size: int) -> list[Chunk]:
-    """The chunks of a sweep: per method, the cells grouped by what their cores must share
-    (all of them, unless an axis changes the plant, timing or graph), cut at ``chunk_size``."""
-    groups: dict[str, list[int]] = {}
-    for cell in range(grid.n_cells):
-        key = json.dumps(shared_part(grid.scenario(cell)), sort_keys=True, default=str)
-        groups.setdefault(key, []).append(cell)
-    chunks = []
-    for m in range(n_methods):
-        for g, cells in enumerate(groups.values()):
-            items = [(c, s) for c in cells for s in seeds]
-            for start in range(0, len(items), chunk_size):
-                part = items[start : start + chunk_size]
-                chunks.append(Chunk(m, g, start, tuple(c for c, _ in part),
-                                    tuple(s for _, s in part)))  # fmt: skip
-    return chunks
-
-
-# ------------------------------------------------------------------------------ one chunk
-def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
-    """``(n_episodes, len(COLUMNS))`` float64 metrics of ``chunk``: the numbers
-    :func:`evaluation.rollout.rollout` + ``Rollout.metrics`` give for each episode's
-    scenario and seed alone."""
-    scs = [grid.scenario(c) for c in chunk.cells]
-    sc = scs[0]
-    core = BatchedCore.from_scenarios(scs)
-    pol, k_hold, obs = start_episodes(policy_of(method), core, list(chunk.seeds))
-    T = sc.max_steps
-    rec = Recorder(core, obs, T, full=False)  # what the metrics read: outputs and inputs
-    for k, res in drive(pol, core, obs, k_hold, T):
-        rec.add(k, res)
-    t = np.arange(T + 1) * sc.control_dt
-    y = rec.output
-    error = y - sc.reference.derivatives(t, sc.order)[:, 0]
-    m = compute_all(t, error, y, rec.u_commanded, rec.u_applied,
-                    diverged=~rec.divergence.alive, delta=thr.delta, t_ss=thr.t_ss,
-                    t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
-    out = np.empty((core.n_envs, len(COLUMNS)))
-    for j, key in enumerate(METRICS.values()):
-        out[:, j] = m[key]
-    out[:, -1] = success(out, thr)
-    return out
-
-
-def success(rows: np.ndarray, thr: Thresholds) -> np.ndarray:
-    """1.0 where an episode (a row of :data:`COLUMNS`) succeeded, else 0.0."""
-    col = {c: j for j, c in enumerate(COLUMNS)}
-    with np.errstate(invalid="ignore"):
-        ok = (
-            (rows[:, col["diverged"]] == 0)
-            & (rows[:, col["settling_time"]] <= thr.st_max)
-            & (rows[:, col["steady_state_error"]] <= thr.sse_max)
-        )
-    return ok.astype(float)
-
-
-def _ray_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
-    import numba
-
-    numba.set_num_threads(1)  # one core per task: Ray runs a task per CPU
-    return run_chunk(grid, chunk, method, thr)
 
 
 # ------------------------------------------------------------------------------ the sweep
@@ -190,7 +92,7 @@ def sweep(
     check_horizon(grid.scenario(shortest).duration, f"sweep cell {shortest} of {grid.base.name}")
     seed_list = list(range(seeds))
     chunks = plan(grid, len(methods), seed_list, chunk_size)
-    ray = _ray(address) if backend == "ray" else None  # the extra is there, or a clear error
+    ray = connect(address) if backend == "ray" else None  # the extra is there, or a clear error
     manifest = _canonical({
         "format": FORMAT,
         "scenario": grid.base.to_dict(),
@@ -225,7 +127,7 @@ def sweep(
             for chunk in todo:
                 save(chunk, run_chunk(grid, chunk, methods[chunk.method], thr))
         else:
-            _run_ray(ray, grid, todo, methods, thr, save)
+            run_on_ray(ray, grid, todo, methods, thr, save)
     except KeyboardInterrupt:
         left = sum(1 for c in chunks if not (chunk_dir / c.file_name(methods)).exists())
         log(f"sweep interrupted: {len(chunks) - left} of {len(chunks)} chunks are in "
@@ -316,32 +218,6 @@ def _check_same_sweep(out: Path, manifest: dict) -> None:
             f"--out {out} holds a different sweep (it differs in {', '.join(differ)}); choose "
             "another --out, or re-run with that sweep's arguments to continue it"
         )
-
-
-def _ray(address: str | None):
-    try:
-        import ray
-    except ImportError:
-        raise SweepError(
-            '--backend ray needs Ray, the optional extra "ray": pip install -e ".[ray]"'
-        ) from None
-    if not ray.is_initialized():
-        ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    return ray
-
-
-def _run_ray(ray, grid, todo, methods, thr, save) -> None:
-    task = ray.remote(num_cpus=1)(_ray_chunk)
-    grid_ref, thr_ref = ray.put(grid), ray.put(thr)
-    pending = {task.remote(grid_ref, c, methods[c.method], thr_ref): c for c in todo}
-    try:
-        while pending:
-            done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                save(pending.pop(ref), ray.get(ref))
-    finally:
-        for ref in pending:
-            ray.cancel(ref, force=True)
 
 
 def _bar(total: int, initial: int, enabled: bool):

@@ -13,10 +13,12 @@ import pytest
 
 import mas_envs
 from cli.main import main
+from evaluation.chunks import Thresholds
 from evaluation.compare import METRICS, compare
 from evaluation.grid import Axis, Grid, SweepError
+from evaluation.metrics import COLUMNS
 from evaluation.rollout import rollout
-from evaluation.sweep import COLUMNS, Thresholds, sweep
+from evaluation.sweep import sweep
 from evaluation.sweep_report import summary
 from mas_envs import BatchedCore
 from tests.conftest import EXAMPLE_RUN, GAIN, SENSOR

@@ -1,0 +1,112 @@
+"""A sweep's work in chunks: :class:`Thresholds` (what an episode's success is),
+:func:`plan` (the cells grouped by what their cores share, cut into chunks) and
+:func:`run_chunk` (one chunk's per-episode metrics, computed the same way wherever it runs:
+this process, a Ray worker, a benchmark task)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from evaluation.episodes import Recorder, drive, start_episodes
+from evaluation.grid import Grid, SweepError
+from evaluation.methods import Method, policy_of
+from evaluation.metrics import COLUMNS, METRICS, compute_all
+from mas_envs.batched import BatchedCore
+from mas_envs.files import safe_name
+from mas_envs.sharing import shared_part
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Success of an episode: no divergence, settling time ≤ ``st_max`` (band ``delta``) and
+    steady-state error (from ``t_ss``) ≤ ``sse_max``. A cell is in the success region when at
+    least ``success_fraction`` of its seeds succeed."""
+
+    st_max: float = 5.0
+    sse_max: float = 0.15
+    success_fraction: float = 0.9
+    delta: float = 0.1
+    t_ss: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name, v in asdict(self).items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                raise SweepError(f"{name} = {v!r} is not allowed; a number > 0")
+        if self.success_fraction > 1:
+            raise SweepError(f"success_fraction = {self.success_fraction} is not in (0, 1]")
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Episodes ``(cells[j], seeds[j])`` of one method on one core."""
+
+    method: int
+    group: int
+    start: int
+    cells: tuple[int, ...]
+    seeds: tuple[int, ...]
+
+    def file_name(self, methods: Sequence[Method]) -> str:
+        name = safe_name(methods[self.method].name)
+        return f"{self.method:02d}-{name}__g{self.group:03d}__{self.start:07d}.npy"
+
+
+# ------------------------------------------------------------------------------ planning
+def plan(grid: Grid, n_methods: int, seeds: Sequence[int], chunk_size: int) -> list[Chunk]:
+    """The chunks of a sweep: per method, the cells grouped by what their cores must share
+    (all of them, unless an axis changes the plant, timing or graph), cut at ``chunk_size``."""
+    groups: dict[str, list[int]] = {}
+    for cell in range(grid.n_cells):
+        key = json.dumps(shared_part(grid.scenario(cell)), sort_keys=True, default=str)
+        groups.setdefault(key, []).append(cell)
+    chunks = []
+    for m in range(n_methods):
+        for g, cells in enumerate(groups.values()):
+            items = [(c, s) for c in cells for s in seeds]
+            for start in range(0, len(items), chunk_size):
+                part = items[start : start + chunk_size]
+                chunks.append(Chunk(m, g, start, tuple(c for c, _ in part),
+                                    tuple(s for _, s in part)))  # fmt: skip
+    return chunks
+
+
+# ------------------------------------------------------------------------------ one chunk
+def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
+    """``(n_episodes, len(COLUMNS))`` float64 metrics of ``chunk``: the numbers
+    :func:`evaluation.rollout.rollout` + ``Rollout.metrics`` give for each episode's
+    scenario and seed alone."""
+    scs = [grid.scenario(c) for c in chunk.cells]
+    sc = scs[0]
+    core = BatchedCore.from_scenarios(scs)
+    pol, k_hold, obs = start_episodes(policy_of(method), core, list(chunk.seeds))
+    T = sc.max_steps
+    rec = Recorder(core, obs, T, full=False)  # what the metrics read: outputs and inputs
+    for k, res in drive(pol, core, obs, k_hold, T):
+        rec.add(k, res)
+    t = np.arange(T + 1) * sc.control_dt
+    y = rec.output
+    error = y - sc.reference.derivatives(t, sc.order)[:, 0]
+    m = compute_all(t, error, y, rec.u_commanded, rec.u_applied,
+                    diverged=~rec.divergence.alive, delta=thr.delta, t_ss=thr.t_ss,
+                    t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
+    out = np.empty((core.n_envs, len(COLUMNS)))
+    for j, key in enumerate(METRICS.values()):
+        out[:, j] = m[key]
+    out[:, -1] = success(out, thr)
+    return out
+
+
+def success(rows: np.ndarray, thr: Thresholds) -> np.ndarray:
+    """1.0 where an episode (a row of :data:`COLUMNS`) succeeded, else 0.0."""
+    col = {c: j for j, c in enumerate(COLUMNS)}
+    with np.errstate(invalid="ignore"):
+        ok = (
+            (rows[:, col["diverged"]] == 0)
+            & (rows[:, col["settling_time"]] <= thr.st_max)
+            & (rows[:, col["steady_state_error"]] <= thr.sse_max)
+        )
+    return ok.astype(float)
