@@ -36,11 +36,7 @@ def _compare(args: argparse.Namespace) -> int:
     from evaluation.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
 
     scenarios = args.scenario or list(DEFAULT_SCENARIOS)
-    ctls = (
-        [c for c in args.controllers.split(",") if c]
-        if args.controllers is not None
-        else list(DEFAULT_CONTROLLERS)
-    )
+    ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
     overrides = _overrides(args.set)
     if args.random_init:
         overrides["random_init"] = True
@@ -53,11 +49,7 @@ def _compare(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from evaluation.sweep import DEFAULT_CONTROLLERS, sweep
 
-    ctls = (
-        [c for c in args.controllers.split(",") if c]
-        if args.controllers is not None
-        else list(DEFAULT_CONTROLLERS)
-    )
+    ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
     diff = tuple(args.diff.split(",")) if args.diff else None
     if diff is not None and len(diff) != 2:
         raise ValueError(f"--diff {args.diff!r}: give two methods, A,B")
@@ -73,16 +65,17 @@ def _sweep(args: argparse.Namespace) -> int:
 def _benchmark(args: argparse.Namespace) -> int:
     from evaluation.benchmark import DEFAULT_CONTROLLERS, benchmark
 
-    ctls = (
-        [c for c in args.controllers.split(",") if c]
-        if args.controllers is not None
-        else list(DEFAULT_CONTROLLERS)
-    )
+    ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
     groups = [(name, [policy_method(r) for r in runs]) if name else policy_method(runs[0])
               for name, runs in parse_groups(args.policy or ())]  # fmt: skip
     benchmark(ctls, groups, suite=args.suite, out_dir=args.out,
               progress=not args.no_progress, figures=not args.no_figures)  # fmt: skip
     return 0
+
+
+def _controllers(text: str | None, defaults: Sequence[str]) -> list[str]:
+    """``--controllers a,b,...`` as a list (``""``: none), or the command's defaults."""
+    return [c for c in text.split(",") if c] if text is not None else list(defaults)
 
 
 def _methods(specs: list[str] | None) -> list:

@@ -24,7 +24,7 @@ import numpy as np
 
 from evaluation.budget import check_episodes
 from evaluation.chunks import Thresholds, plan, run_chunk
-from evaluation.methods import Method
+from evaluation.methods import ALL_CONTROLLERS, Method
 from evaluation.metrics import COLUMNS
 from evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
 from evaluation.suite import Suite, get_suite
@@ -38,8 +38,7 @@ from mas_envs.files import (
     write_manifest,
 )
 
-DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional",
-                       "pd", "zero")  # fmt: skip
+DEFAULT_CONTROLLERS = ALL_CONTROLLERS
 _COL = {c: j for j, c in enumerate(COLUMNS)}
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from controllers.base import PolicyOutputError
 from evaluation.budget import check_episodes, check_record
-from evaluation.methods import Method, resolve
+from evaluation.methods import ALL_CONTROLLERS, Method, resolve
 from evaluation.metrics import METRICS, check_horizon
 from evaluation.rollout import Rollout, rollout
 from mas_envs import make_scenario
@@ -25,14 +25,7 @@ from mas_envs.config.validation import check_decision_interval, check_integer
 from mas_envs.files import atomic_dir, check_out_dir, safe_name, strict_number, write_json
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
-DEFAULT_CONTROLLERS = (
-    "adaptive-fuzzy",
-    "adaptive-fuzzy-nussbaum",
-    "smc-paper",
-    "conventional",
-    "pd",
-    "zero",
-)
+DEFAULT_CONTROLLERS = ALL_CONTROLLERS
 #: the paper's Table 2 (fault + attack), as printed — a reference, never a result
 PAPER_TABLE2 = {
     "proposed (paper)": {"settling_time": 6.2, "steady_state_error": 0.078, "control_effort": 12.5},

@@ -19,6 +19,8 @@ from mas_envs.config.validation import check_choice
 
 #: the kinds of :class:`Method`
 KINDS = ("controller", "policy")
+#: every registered analytic controller (compare's and benchmark's default methods)
+ALL_CONTROLLERS = tuple(ctl.CONTROLLERS)
 
 
 @dataclass(frozen=True)
