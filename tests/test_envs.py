@@ -530,6 +530,28 @@ def test_reset_and_step_infos_have_the_same_keys_and_types():
     assert g0["gain_fault"] == pytest.approx(1.0 + 0.3 * np.sin(g0["state"][:, 0]))
 
 
+def test_both_views_give_the_same_info_keys_and_values():
+    """One info rule (mas_envs.envs.info): the Gymnasium view's arrays over followers are the
+    parallel env's per-agent values, key for key."""
+    import gymnasium
+
+    from mas_envs.envs.info import INFO_KEYS
+
+    env = parallel_env("dos")
+    genv = gymnasium.make(mas_envs.GYM_ID, scenario="dos")
+    _, inf = env.reset(seed=3)
+    _, ginf = genv.reset(seed=3)
+    for _ in range(30):  # into the DoS schedule
+        _, _, _, _, inf = env.step(const_actions(env, 0.2))
+        _, _, _, _, ginf = genv.step(np.full(4, 0.2, np.float32))
+    assert tuple(ginf) == INFO_KEYS
+    for i, agent in enumerate(env.possible_agents):
+        assert tuple(inf[agent]) == INFO_KEYS
+        for key in INFO_KEYS:
+            mine = ginf[key] if np.ndim(ginf[key]) == 0 else ginf[key][i]
+            np.testing.assert_array_equal(inf[agent][key], mine, err_msg=key)
+
+
 def test_unknown_keyword_is_a_type_error_too():
     """TorchRL's GymEnv passes frameskip=1 and drops it on TypeError."""
     import gymnasium

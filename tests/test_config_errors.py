@@ -1,0 +1,55 @@
+"""The error contract (mas_envs.config.validation): every bad configuration value — of a
+scenario, controller gains or a training config — raises a ``ConfigError`` (a ``ValueError``)
+of its own kind, naming the field."""
+
+from __future__ import annotations
+
+import pytest
+
+import controllers
+import mas_envs
+from mas_envs.config.validation import (
+    ConfigError,
+    ConfigTypeError,
+    GainsError,
+    ScenarioError,
+    TrainConfigError,
+)
+from training.config import TrainConfig
+
+
+@pytest.mark.parametrize(
+    "override, match",
+    [
+        ({"plant.order": 1}, r"plant.order = 1 is not allowed"),
+        ({"reference.kind": "square"}, r"reference"),
+        ({"attacks.channel": [{"kind": "random-direction", "end": 12.0}]}, r"random-direction end"),
+        ({"attacks.channel": [{"kind": "random-direction", "randomize": {"latest": [10, 12]}}]},
+         r"random-direction randomize \['latest'\] is not allowed"),
+    ],
+)  # fmt: skip
+def test_a_bad_scenario_value_is_a_scenario_error(override, match):
+    with pytest.raises(ScenarioError, match=match) as info:
+        mas_envs.make_scenario("paper-fault-attack", **override)
+    assert isinstance(info.value, ConfigError) and isinstance(info.value, ValueError)
+
+
+def test_a_bad_gain_is_a_gains_error_not_a_scenario_error():
+    env = mas_envs.parallel_env("paper-fault-attack")
+    with pytest.raises(GainsError, match="kp = -1.0 is out of range") as info:
+        controllers.make("pd", env, kp=-1.0)
+    assert not isinstance(info.value, ScenarioError)
+    with pytest.raises(GainsError, match="unknown gains field 'kpp'; did you mean 'kp'"):
+        controllers.make("pd", env, kpp=1.0)
+    with pytest.raises(GainsError, match="rho_max"):
+        controllers.make("adaptive-fuzzy", env, rho_min=2.0, rho_max=1.0)
+
+
+def test_a_bad_training_value_is_a_train_config_error():
+    with pytest.raises(TrainConfigError, match="gamma = 1.5 is out of range") as info:
+        TrainConfig(gamma=1.5)
+    assert not isinstance(info.value, ScenarioError)
+    with pytest.raises(TrainConfigError, match="did you mean 'n_steps'"):
+        TrainConfig.from_dict({"n_step": 64})
+    with pytest.raises(ConfigTypeError, match="learning_rate must be a number"):
+        TrainConfig.from_dict({"learning_rate": "fast"})
