@@ -30,6 +30,7 @@ def training_cost(run: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     import controllers
+    from cli.policies import policy_method
     from evaluation.benchmark import benchmark
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -39,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     runs = sorted(d for d in (ROOT / "examples" / "runs").iterdir() if (d / "model.zip").exists())
     t0 = time.perf_counter()
-    card = benchmark(controllers.list_controllers(), [str(r) for r in runs], suite=args.suite,
+    card = benchmark(controllers.list_controllers(), [policy_method(r) for r in runs], suite=args.suite,
                      out_dir=args.out, progress=False)  # fmt: skip
     wall = time.perf_counter() - t0
     cost = {r.name: training_cost(r) for r in runs}
