@@ -4,7 +4,7 @@ mas-envs simulate --scenario NAME [--policy zero|random|CONTROLLER] [--seed K] -
 mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--policy PATH ...] [--out DIR]
 mas-envs sweep --scenario S --axis PATH=LO:HI:N [--axis PATH=v1,v2,...] [--controllers a,b] [--policy RUN ...] [--seeds K] --out DIR
 mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1] --out DIR
-mas-envs train --algo ppo|sac|td3|tqc|crossq --scenario S --timesteps N ... --out DIR
+mas-envs train [--algo ALGO] [--scenario S] [--timesteps N] ... [--out DIR]   (ALGO: training.config.ALGO_NAMES)
 mas-envs list
 """
 
