@@ -183,6 +183,7 @@ def test_unseeded_reset_continues_the_generator(name):
     assert not np.array_equal(fresh["obs"], second["obs"])
 
 
+@pytest.mark.slow
 def test_parallel_kernel_build_matches_serial():
     """Two blocks or more run the threaded kernel (envs vectorised in blocks); an env at the
     start, inside, at the edge of a block or in the partial last block equals its own E = 1 run

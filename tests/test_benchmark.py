@@ -62,6 +62,7 @@ def tiny_suite(seeds=(0, 1, 2)) -> Suite:
                  thresholds=dict(V1.thresholds))  # fmt: skip
 
 
+@pytest.mark.slow
 def test_the_scorecard_is_compares_numbers(tmp_path):
     card = benchmark(["pd", "smc-paper"], suite=tiny_suite(), out_dir=tmp_path / "b",
                      progress=False, figures=False, log=lambda s: None)  # fmt: skip
@@ -101,6 +102,7 @@ def test_runs_of_one_method_aggregate_with_the_iqm(tmp_path):
         parse_groups(["name="])
 
 
+@pytest.mark.slow
 def test_a_callable_policy_from_outside_the_project_is_scored(tmp_path, monkeypatch):
     (tmp_path / "outside_policy.py").write_text(
         "import numpy as np\n\ndef act(obs):\n    return np.clip(-2.0 * obs[..., 0], -1, 1)\n"
@@ -145,6 +147,7 @@ def test_the_command_scores_a_policy_from_outside_and_resumes(tmp_path):
                    r"unknown suite 'v0'; allowed: v1")  # fmt: skip
 
 
+@pytest.mark.slow
 def test_a_run_records_the_suite_it_was_tuned_against():
     from training.config import TrainConfig
     from training.run_dir import _suite_record

@@ -49,7 +49,15 @@ CASES = [
 ]  # fmt: skip
 
 
-@pytest.mark.parametrize(("argv", "pattern"), CASES, ids=[" ".join(a)[:50] for a, _ in CASES])
+#: the first cases run by default; the rest with ``-m slow`` (each starts a child process)
+QUICK_CASES = 4
+
+
+@pytest.mark.parametrize(
+    ("argv", "pattern"),
+    [pytest.param(a, p, id=" ".join(a)[:50], marks=() if i < QUICK_CASES else pytest.mark.slow)
+     for i, (a, p) in enumerate(CASES)],
+)  # fmt: skip
 def test_each_bad_input_is_one_line_and_writes_nothing(files, argv, pattern):
     out = files / "out"
     proc = run(

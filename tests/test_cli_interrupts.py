@@ -84,6 +84,7 @@ def test_bad_train_arguments_fail_before_writing(tmp_path, capsys):
 
 # ------------------------------------------------------------------------------ interrupted compare
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.slow
 def test_interrupted_compare_leaves_the_previous_output_untouched(good_compare, sig):
     before = tree(good_compare)
     proc = spawn("compare", "--scenario", "paper-fault-attack", "--scenario", "severe-fault",
@@ -118,6 +119,7 @@ def _markers(run: Path) -> list[int]:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.slow
 def test_signal_during_train_saves_a_resumable_run(tmp_path, sig):
     run = tmp_path / "run"
     proc = spawn(*TRAIN, "--config", str(_quick_config(tmp_path)), "--out", str(run))
@@ -142,6 +144,7 @@ def test_signal_during_train_saves_a_resumable_run(tmp_path, sig):
     assert meta["complete"] and meta["num_timesteps"] >= target
 
 
+@pytest.mark.slow
 def test_resume_after_sigkill_continues_from_the_newest_complete_checkpoint(tmp_path):
     run = tmp_path / "run"
     proc = spawn(*TRAIN, "--config", str(_quick_config(tmp_path)), "--out", str(run))

@@ -59,6 +59,7 @@ def test_diverged_seed_gives_inf_metrics():
     assert np.isinf(m["team_settling_time"][0]) and np.isinf(m["team_steady_state_error"][0])
 
 
+@pytest.mark.slow
 def test_compare_command_writes_results(tmp_path):
     out = tmp_path / "cmp"
     rc = main(["compare", "--scenario", "paper-fault-attack", "--scenario", "paper-nominal",

@@ -230,6 +230,7 @@ def _random_obs(core, n, rng):
     [("adaptive-fuzzy", "paper-fault-attack"), ("adaptive-fuzzy-nussbaum", "reversed-direction"),
      ("conventional", "dos"), ("smc-paper", "severe-fault")],
 )  # fmt: skip
+@pytest.mark.slow
 def test_serial_and_parallel_builds_identical(name, preset, monkeypatch):
     core = mas_envs.BatchedCore(mas_envs.make_scenario(preset), 20)
     obs = _random_obs(core, 8, np.random.default_rng(5))

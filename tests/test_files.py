@@ -82,6 +82,7 @@ def test_out_dot_is_refused_cleanly_and_leaves_no_temporary_folder(tmp_path):
 
 
 @pytest.mark.parametrize("command", ["simulate", "compare"])
+@pytest.mark.slow
 def test_new_empty_and_own_outputs_are_written_and_replaced(tmp_path, command):
     out = tmp_path / "out"
     (tmp_path / "empty").mkdir()

@@ -216,6 +216,7 @@ def _run_parallel_env(n_steps: int) -> list[float]:
 
 
 @pytest.mark.skipif(not __import__("os").path.exists("/proc/self/statm"), reason="needs /proc")
+@pytest.mark.slow
 def test_memory_stays_flat_over_a_long_run():
     rss = _run_parallel_env(50_000)  # 25 episodes
     assert rss[-1] - rss[1] < 5.0, rss  # MB, after the first episode warmed everything up

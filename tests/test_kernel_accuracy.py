@@ -236,6 +236,7 @@ def leader(t):
     )
 
 
+@pytest.mark.slow
 def test_closed_loop_20s_matches_scipy():
     sc = make_scenario("paper-fault-attack")
     core = BatchedCore(sc, 1)

@@ -73,6 +73,7 @@ def test_the_crafted_archive_would_run_code_under_sb3_load(crafted):
     assert marker.exists()
 
 
+@pytest.mark.slow
 def test_compare_evaluates_a_crafted_run_without_running_it(crafted, tmp_path):
     run_dir, marker = crafted
     proc = run("compare", "--controllers", "", "--policy", str(run_dir), "--scenario",
@@ -115,6 +116,7 @@ def test_a_pickle_program_as_weights_is_refused(tmp_path):
     assert not marker.exists() and not (tmp_path / "cmp").exists()
 
 
+@pytest.mark.slow
 def test_a_run_of_the_previous_format_evaluates_but_does_not_resume(tmp_path):
     run_dir = tmp_path / "old"
     shutil.copytree(EXAMPLE_RUN, run_dir)

@@ -162,6 +162,7 @@ def test_every_sweep_episode_equals_a_single_rollout_of_its_cell_and_seed(small_
             assert float(r[col]) == float(np.asarray(m[key])[0]), (r["method"], col)
 
 
+@pytest.mark.slow
 def test_a_sweep_cell_equals_a_compare_run_of_that_cell(small_sweep, tmp_path):
     out, _ = small_sweep
     res = compare(["paper-fault-attack"], ["adaptive-fuzzy"], seeds=2, out_dir=tmp_path / "c",
@@ -175,6 +176,7 @@ def test_a_sweep_cell_equals_a_compare_run_of_that_cell(small_sweep, tmp_path):
         assert [float(r[col]) for r in rows] == [float(v) for v in got[col]["per_seed"]], col
 
 
+@pytest.mark.slow
 def test_a_dos_duty_cycle_axis_shares_one_core_and_matches_single_runs(tmp_path):
     data = sweep("dos", ["attacks.dos.duty_cycle=0.1,0.6", "attacks.dos.mean_duration=0.2,1.0"],
                  controllers=["adaptive-fuzzy"], seeds=2, out_dir=tmp_path / "d",
@@ -303,6 +305,7 @@ RESUME_ARGS = ["sweep", "--axis", f"{GAIN}=0:0.6:4", "--axis", f"{SENSOR}=0,0.4"
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_to_exactly_the_uninterrupted_files(tmp_path, sig):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     assert main([*RESUME_ARGS, "--out", str(whole)]) == 0
@@ -319,6 +322,7 @@ def test_an_interrupted_sweep_resumes_to_exactly_the_uninterrupted_files(tmp_pat
     assert tree(cut) == tree(whole)
 
 
+@pytest.mark.slow
 def test_one_axis_draws_lines_and_three_axes_write_data_only(tmp_path):
     one = sweep("paper-fault-attack", [f"{GAIN}=0:0.6:3"], ["pd"], seeds=1,
                 out_dir=tmp_path / "one", progress=False, log=lambda s: None)  # fmt: skip
@@ -332,6 +336,7 @@ def test_one_axis_draws_lines_and_three_axes_write_data_only(tmp_path):
     assert len(read_rows(tmp_path / "three" / "sweep.csv")) == 8
 
 
+@pytest.mark.slow
 def test_a_learned_run_sweeps_like_its_compare_run(tmp_path):
 
     from cli.policies import policy_method

@@ -150,6 +150,7 @@ def test_load_policy_acts_through_every_call_form_deterministically(run):
     assert np.abs(r1.u_commanded).max() > 0
 
 
+@pytest.mark.slow
 def test_compare_puts_the_learned_policy_next_to_the_controllers(run, tmp_path):
     out = tmp_path / "cmp"
     argv = ["compare", "--scenario", SCENARIO, "--controllers", "zero", "--seeds", "2",
@@ -169,6 +170,7 @@ def test_compare_puts_the_learned_policy_next_to_the_controllers(run, tmp_path):
     assert (out / "runs" / f"{SCENARIO}__ppo_run.npz").is_file()
 
 
+@pytest.mark.slow
 def test_resume_continues_to_more_timesteps_with_the_same_config(run, tmp_path):
     resumed = copy_run(run, tmp_path)
     before = json.loads((resumed / "meta.json").read_text())["num_timesteps"]
@@ -202,6 +204,7 @@ def cli_error(argv, capsys) -> str:
     return capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_training_into_an_existing_run_without_resume_fails(run, capsys):
     model = (run / "model.zip").read_bytes()
     config = (run / "config.yaml").read_text()
@@ -268,6 +271,7 @@ def test_configuration_errors_are_clear_and_come_before_training(
         pytest.param(0, r"model\.zip is not a Stable-Baselines3 model", id="empty"),
     ],
 )
+@pytest.mark.slow
 def test_load_policy_errors_name_the_file(run, tmp_path, keep, match):
     with pytest.raises(FileNotFoundError, match=r"policy .*nowhere does not exist"):
         load_policy(tmp_path / "nowhere")
@@ -284,6 +288,7 @@ def test_load_policy_errors_name_the_file(run, tmp_path, keep, match):
 
 
 @pytest.mark.parametrize("how", ["graph-layout", "renamed-field", "format"])
+@pytest.mark.slow
 def test_load_policy_rejects_a_meta_json_of_another_layout(run, tmp_path, how):
     import mas_envs
 
@@ -314,6 +319,7 @@ def short_config(**changes) -> TrainConfig:
     ).updated(**changes)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_residual_run_trains_loads_and_acts(tmp_path):
     import controllers
     import mas_envs
@@ -340,6 +346,7 @@ def test_residual_run_trains_loads_and_acts(tmp_path):
     assert not run.diverged.any() and np.abs(run.u_commanded).max() > 0
 
 
+@pytest.mark.slow
 def test_same_seed_gives_identical_runs(tmp_path):
     """Same seed, same steps -> identical evaluations, normalisation statistics and parameters.
     PyTorch MLPs on the CPU are deterministic run to run (same process, same thread count),
@@ -394,6 +401,7 @@ def _replay_in_training_env(run_dir: Path, seed: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("stack", [1, 3])
+@pytest.mark.slow
 def test_evaluation_replays_the_held_actions_of_training(tmp_path, stack):
     """rollout(load_policy(run)) asks the policy every decision_interval steps and holds its
     action (with the frame stack of training): the trajectory of the training env itself."""
@@ -411,6 +419,7 @@ def test_evaluation_replays_the_held_actions_of_training(tmp_path, stack):
     np.testing.assert_array_equal(u[:100].reshape(20, 5), np.repeat(u[:100:5, None], 5, axis=1))
 
 
+@pytest.mark.slow
 def test_a_run_is_not_evaluated_at_another_rate_or_time_step(run, tmp_path, capsys):
     from mas_envs import make_scenario
 
@@ -425,6 +434,7 @@ def test_a_run_is_not_evaluated_at_another_rate_or_time_step(run, tmp_path, caps
     assert not (tmp_path / "c" / "results.json").exists()
 
 
+@pytest.mark.slow
 def test_load_errors_say_what_is_wrong_with_which_file(run, tmp_path):
     import zipfile
 
@@ -478,6 +488,7 @@ def test_off_policy_defaults_bound_the_action_space():
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3", "tqc", "crossq"])
+@pytest.mark.slow
 def test_off_policy_run_trains_loads_and_acts_within_its_limit(tmp_path, algo):
     """A tiny SAC / TD3 / TQC / CrossQ run through the CLI: the model's action space is the
     configured Box(-s, s), the loaded policy's actions stay inside it, and it evaluates."""
@@ -502,6 +513,7 @@ def test_off_policy_run_trains_loads_and_acts_within_its_limit(tmp_path, algo):
     assert len((out / "eval.jsonl").read_text().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_evaluation_counts_a_diverged_episode_with_the_scenario_limits(tmp_path):
     """train.evaluate: a policy that diverges scores the evaluation scenario's duration as
     settling time and its x_limit as SSE (not a fixed 20)."""
@@ -523,6 +535,7 @@ def test_evaluation_counts_a_diverged_episode_with_the_scenario_limits(tmp_path)
     assert np.isfinite(rec["iae"]) and np.isfinite(rec["control_effort"])
 
 
+@pytest.mark.slow
 def test_a_run_written_before_action_limit_loads_with_the_full_range(tmp_path):
     """A run's config.yaml without ``action_limit`` (written before it existed) acted in
     Box(-1, 1): it loads so, whatever today's per-algorithm default is."""

@@ -207,6 +207,7 @@ def test_vec_monitor_reports_episodes_of_length_200():
         assert info["TimeLimit.truncated"] is True
 
 
+@pytest.mark.slow
 def test_vec_normalize_training_updates_statistics():
     base = MultiAgentVecEnv("randomized", n_envs=E)
     venv = VecNormalize(base, norm_obs=True, norm_reward=True, gamma=0.99)
@@ -229,6 +230,7 @@ def test_vec_normalize_training_updates_statistics():
     assert not np.allclose(venv.get_original_reward(), r)  # rewards are scaled
 
 
+@pytest.mark.slow
 def test_eval_callback_during_ppo_learn(tmp_path):
     train_env = VecMonitor(MultiAgentVecEnv("paper-fault-attack", n_envs=E, **SHORT))
     eval_env = VecMonitor(MultiAgentVecEnv("paper-fault-attack", n_envs=E, **SHORT))
@@ -253,6 +255,7 @@ def test_eval_callback_during_ppo_learn(tmp_path):
         np.testing.assert_array_equal(z["results"], cb.evaluations_results)
 
 
+@pytest.mark.slow
 def test_ppo_learns_on_the_native_vecenv():
     venv = MultiAgentVecEnv("randomized", n_envs=E)
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=128, n_epochs=2, seed=0, verbose=0)
@@ -262,6 +265,7 @@ def test_ppo_learns_on_the_native_vecenv():
     assert actions.shape == (SLOTS, 1)
 
 
+@pytest.mark.slow
 def test_sac_learns_on_the_native_vecenv():
     venv = VecNormalize(MultiAgentVecEnv("randomized", n_envs=E))
     model = SAC("MlpPolicy", venv, learning_starts=64, batch_size=64, buffer_size=5_000, train_freq=1,
@@ -406,6 +410,7 @@ def test_supersuit_path_steps_and_documents_its_defects():
     assert np.all(obs[:, 0] == 0.0)  # auto-reset
 
 
+@pytest.mark.slow
 def test_ppo_learns_on_the_supersuit_path():
     venv = _supersuit_venv()
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, verbose=0)
@@ -414,6 +419,7 @@ def test_ppo_learns_on_the_supersuit_path():
 
 
 # ------------------------------------------------------------------------------ central mode
+@pytest.mark.slow
 def test_central_mode_trains_on_the_gymnasium_view():
     from training.config import TrainConfig
     from training.train import make_vec_env
