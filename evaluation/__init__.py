@@ -1,14 +1,16 @@
 """Evaluation: every policy — analytic controller, trained run or any callable — on the same
-scenarios, seeds and metrics (docs/model.md §7).
+scenarios, seeds and metrics (docs/model.md §7). The layer above ``controllers`` and below
+``training``: it builds controllers by name and takes every other policy as an object (or an
+:class:`~evaluation.methods.Method` that builds it); it never imports ``training`` or torch.
 
-- :mod:`~evaluation.rollout` runs a policy over seeds on the batched core;
-- :mod:`~evaluation.metrics` the §7 metrics (pure numpy);
+- :mod:`~evaluation.episodes` starts, drives and records batches of episodes;
+- :mod:`~evaluation.rollout` runs a policy over seeds (:class:`~evaluation.rollout.Rollout`);
+- :mod:`~evaluation.metrics` the §7 metrics (pure numpy) and the reported columns;
+- :mod:`~evaluation.methods` what an evaluation runs: controllers by name, policies;
 - :mod:`~evaluation.compare` ``mas-envs compare`` (tables, figures, recorded runs);
-- :mod:`~evaluation.sweep` ``mas-envs sweep`` (robustness maps over fault × attack grids);
-- :mod:`~evaluation.plots`, :mod:`~evaluation.simulate`,
-  :mod:`~mas_envs.files` (files written atomically, interrupts lose nothing).
-
-This is the one layer of ``mas_envs`` above ``controllers``: it builds controllers by name and
-loads trained runs through :func:`training.load_policy` (lazily, so evaluating analytic
-controllers never imports torch).
+- :mod:`~evaluation.sweep` ``mas-envs sweep`` (robustness maps), with
+  :mod:`~evaluation.grid`, :mod:`~evaluation.chunks` and :mod:`~evaluation.ray_backend`;
+- :mod:`~evaluation.benchmark` ``mas-envs benchmark`` on a frozen :mod:`~evaluation.suite`;
+- :mod:`~evaluation.plots`, :mod:`~evaluation.simulate`, :mod:`~evaluation.stats`,
+  :mod:`~evaluation.budget` (work bounds).
 """
