@@ -34,7 +34,9 @@ def policy_method(spec: str | Path) -> Method:
                       functools.partial(load_callable, spec))  # fmt: skip
     path = Path(spec)
     if not path.exists():
-        raise ValueError(f"--policy {spec}: no such run directory or model file")
+        raise FileNotFoundError(
+            f"policy {spec} does not exist (no run directory, model file or package.module:function)"
+        )
     zip_path = path / "model.zip" if path.is_dir() else path
     digest = hashlib.sha256(zip_path.read_bytes()).hexdigest() if zip_path.exists() else ""
     name = path.name if path.is_dir() else path.parent.name

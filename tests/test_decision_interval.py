@@ -12,7 +12,7 @@ import controllers
 import mas_envs
 from evaluation.rollout import rollout
 from mas_envs import make_scenario, parallel_env
-from mas_envs.config.validation import ScenarioError
+from mas_envs.config.validation import ScenarioError, TrainConfigError
 from mas_envs.envs.vec_env import MultiAgentVecEnv
 
 K = 7  # does not divide the 25 steps below: the last hold is cut by the time limit
@@ -128,7 +128,7 @@ def test_bad_decision_interval_is_rejected_everywhere(bad):
         gymnasium.make(mas_envs.GYM_ID, decision_interval=bad)
     with pytest.raises(ScenarioError, match="decision_interval"):
         MultiAgentVecEnv("paper-nominal", n_envs=1, decision_interval=bad)
-    with pytest.raises(ScenarioError, match="decision_interval"):
+    with pytest.raises(TrainConfigError, match="decision_interval"):  # a ConfigError too
         TrainConfig(decision_interval=bad)
     if bad is not None:  # None: the policy's own rate
         with pytest.raises(ScenarioError, match="decision_interval"):

@@ -54,6 +54,7 @@ def _check_png(path):
     assert np.ptp(flat, axis=0).max() > 0.1, f"{path.name} is a single colour"
 
 
+@pytest.mark.slow
 def test_all_paper_figures(runs, tmp_path):
     written = paper_figures(runs, tmp_path)
     names = sorted(p.name for p in written)
@@ -77,6 +78,7 @@ def test_missing_controllers_and_scenarios_are_skipped(runs, tmp_path):
     assert [p.name for p in paper_figures({}, tmp_path / "empty")] == ["fig03_membership.png"]
 
 
+@pytest.mark.slow
 def test_diverged_seed_does_not_crash(runs, tmp_path):
     # a tiny divergence bound makes the uncontrolled run diverge and leave NaN behind
     sc = mas_envs.make_scenario("paper-fault-attack", duration=2.0, x_limit=1.05)
