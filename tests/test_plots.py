@@ -65,6 +65,7 @@ def test_all_paper_figures(runs, tmp_path):
         _check_png(path)
 
 
+@pytest.mark.slow
 def test_missing_controllers_and_scenarios_are_skipped(runs, tmp_path):
     partial = {"paper-fault-attack": {"zero": runs["paper-fault-attack"]["zero"]}, "dos": {}}
     written = paper_figures(partial, tmp_path)

@@ -101,6 +101,7 @@ def test_the_safe_loader_acts_exactly_as_sb3_load():
     assert pol.model.num_timesteps == ref.num_timesteps
 
 
+@pytest.mark.slow
 def test_a_pickle_program_as_weights_is_refused(tmp_path):
     import torch
 

@@ -147,10 +147,7 @@ def test_a_core_refuses_envs_that_differ_in_shared_parts():
 
 
 # ------------------------------------------------------------------------------ equal to single runs
-def test_every_sweep_episode_equals_a_single_rollout_of_its_cell_and_seed(small_sweep):
-    out, _ = small_sweep
-    rows = read_rows(out / "sweep.csv")
-    assert len(rows) == 2 * 6 * 2  # methods × cells × seeds
+def assert_rows_equal_single_rollouts(rows: list[dict]) -> None:
     for r in rows:
         sc = mas_envs.make_scenario(
             "paper-fault-attack",
@@ -160,6 +157,20 @@ def test_every_sweep_episode_equals_a_single_rollout_of_its_cell_and_seed(small_
         m = rollout(r["method"], sc, [int(r["seed"])]).metrics()
         for col, key in METRICS.items():
             assert float(r[col]) == float(np.asarray(m[key])[0]), (r["method"], col)
+
+
+def test_sweep_episodes_equal_single_rollouts_of_their_cell_and_seed(small_sweep):
+    """One episode per method and sensor-attack level (the slow test checks all 24)."""
+    out, _ = small_sweep
+    rows = read_rows(out / "sweep.csv")
+    assert len(rows) == 2 * 6 * 2  # methods × cells × seeds
+    assert_rows_equal_single_rollouts(rows[::7])
+
+
+@pytest.mark.slow
+def test_every_sweep_episode_equals_a_single_rollout_of_its_cell_and_seed(small_sweep):
+    out, _ = small_sweep
+    assert_rows_equal_single_rollouts(read_rows(out / "sweep.csv"))
 
 
 @pytest.mark.slow
@@ -247,7 +258,10 @@ def test_summary_area_worst_cell_and_margins_on_a_known_map():
         (["--axis", f"{GAIN}=0.6:0:3"], "LO = 0.6 > HI = 0"),
         (["--axis", "faults.gain[0].kind=0:1:3"], "not a number"),
         (["--axis", f"{GAIN}=0:0.6:3", "--controllers", "adaptive-fuzy"], "adaptive-fuzzy"),
-        (["--axis", f"{GAIN}=0:0.6:3", "--policy", "no/such/run"], "no such run"),
+        (
+            ["--axis", f"{GAIN}=0:0.6:3", "--policy", "no/such/run"],
+            "policy no/such/run does not exist",
+        ),
         (["--axis", f"{GAIN}=0:0.6:3", "--seeds", "0"], "seeds = 0"),
         (["--axis", f"{GAIN}=0:0.6:3", "--scenario", "nope"], "nope"),
         (["--axis", f"{GAIN}=0:0.6:3", "--diff", "pd,zero"], "--diff 'zero'"),
