@@ -214,7 +214,8 @@ def test_benchmarl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
     import json
 
     from examples import benchmarl_mappo
-    from mas_envs.evaluation.compare import compare
+    from cli.policies import policy_method
+    from evaluation.compare import compare
     from training.policy import load_policy
 
     run = tmp_path / "benchmarl-mappo"
@@ -224,7 +225,7 @@ def test_benchmarl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
     assert meta["frames"] == 2400 and meta["algorithm"] == "mappo"
     pol = load_policy(run)
     assert pol.decision_interval == 10 and pol.name == "benchmarl-mappo:benchmarl-mappo"
-    res = compare(["paper-fault-attack"], ["zero"], 2, tmp_path / "cmp", policies=[run],
+    res = compare(["paper-fault-attack"], ["zero"], 2, tmp_path / "cmp", policies=[policy_method(run)],
                   figures=False, progress=False, log=lambda s: None)  # fmt: skip
     m = res["scenarios"]["paper-fault-attack"]["controllers"][pol.name]
     assert set(m) >= {"settling_time", "steady_state_error", "control_effort"}

@@ -1,4 +1,4 @@
-"""The benchmark (mas_envs/evaluation/suite.py, benchmark.py): the suite is frozen by its hash,
+"""The benchmark (evaluation/suite.py, benchmark.py): the suite is frozen by its hash,
 the scorecard's numbers are compare's numbers, and ``mas-envs benchmark`` scores a callable
 policy written outside the project, resumes, and follows the output rule."""
 
@@ -10,12 +10,13 @@ import math
 import numpy as np
 import pytest
 
+from cli.policies import parse_groups, policy_method
+from evaluation.benchmark import benchmark
+from evaluation.compare import compare
+from evaluation.stats import iqm
+from evaluation.suite import SUITES, V1, Suite, Task
 from mas_envs import make_scenario
-from mas_envs.evaluation.benchmark import benchmark, parse_policies
-from mas_envs.evaluation.compare import compare
-from mas_envs.evaluation.stats import iqm
-from mas_envs.evaluation.suite import SUITES, V1, Suite, Task
-from tests.test_outputs import one_line_error, run
+from tests.helpers import one_line_error, run
 
 #: the frozen hash of every suite version; a change to a preset, a default or a suite's
 #: definition must come as a new version (add it here), never as an edit of an old one
@@ -61,6 +62,7 @@ def tiny_suite(seeds=(0, 1, 2)) -> Suite:
                  thresholds=dict(V1.thresholds))  # fmt: skip
 
 
+@pytest.mark.slow
 def test_the_scorecard_is_compares_numbers(tmp_path):
     card = benchmark(["pd", "smc-paper"], suite=tiny_suite(), out_dir=tmp_path / "b",
                      progress=False, figures=False, log=lambda s: None)  # fmt: skip
@@ -92,20 +94,21 @@ def test_the_scorecard_is_compares_numbers(tmp_path):
 
 def test_runs_of_one_method_aggregate_with_the_iqm(tmp_path):
     spec = "prop=tests.callable_policies:proportional,tests.callable_policies:proportional"
-    assert parse_policies([spec, "x.mod:fn"]) == [
+    assert parse_groups([spec, "x.mod:fn"]) == [
         ("prop", ["tests.callable_policies:proportional"] * 2),
         (None, ["x.mod:fn"]),
     ]
     with pytest.raises(ValueError, match="NAME=RUN1,RUN2"):
-        parse_policies(["name="])
+        parse_groups(["name="])
 
 
+@pytest.mark.slow
 def test_a_callable_policy_from_outside_the_project_is_scored(tmp_path, monkeypatch):
     (tmp_path / "outside_policy.py").write_text(
         "import numpy as np\n\ndef act(obs):\n    return np.clip(-2.0 * obs[..., 0], -1, 1)\n"
     )
     monkeypatch.chdir(tmp_path)  # a module beside the user imports, as with `python -m`
-    card = benchmark(["pd"], ["outside_policy:act"], suite=tiny_suite((0, 1)),
+    card = benchmark(["pd"], [policy_method("outside_policy:act")], suite=tiny_suite((0, 1)),
                      out_dir=tmp_path / "b", progress=False, figures=True, log=lambda s: None)  # fmt: skip
     assert list(card["methods"]) == sorted(
         card["methods"], key=lambda n: -card["methods"][n]["score"]
@@ -144,6 +147,7 @@ def test_the_command_scores_a_policy_from_outside_and_resumes(tmp_path):
                    r"unknown suite 'v0'; allowed: v1")  # fmt: skip
 
 
+@pytest.mark.slow
 def test_a_run_records_the_suite_it_was_tuned_against():
     from training.config import TrainConfig
     from training.run_dir import _suite_record

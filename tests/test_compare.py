@@ -9,9 +9,9 @@ import pytest
 
 import controllers
 import mas_envs
-from mas_envs.cli import build_parser, main
-from mas_envs.evaluation.compare import PAPER_TABLE2
-from mas_envs.evaluation.rollout import Rollout, rollout
+from cli.main import build_parser, main
+from evaluation.compare import PAPER_TABLE2
+from evaluation.rollout import Rollout, rollout
 
 
 def test_rollout_matches_parallel_env_step_by_step():
@@ -59,6 +59,7 @@ def test_diverged_seed_gives_inf_metrics():
     assert np.isinf(m["team_settling_time"][0]) and np.isinf(m["team_steady_state_error"][0])
 
 
+@pytest.mark.slow
 def test_compare_command_writes_results(tmp_path):
     out = tmp_path / "cmp"
     rc = main(["compare", "--scenario", "paper-fault-attack", "--scenario", "paper-nominal",
@@ -134,8 +135,9 @@ def test_simulate_command(tmp_path, capsys):
     )
     assert rc == 0
     assert "trajectory.npz" in capsys.readouterr().out
-    z = np.load(tmp_path / "trajectory.npz")
-    assert z["state"].shape[1:] == (4, 2) and z["t"][-1] == pytest.approx(20.0)
+    run = Rollout.load(tmp_path / "trajectory.npz")  # the one trajectory format
+    assert run.state.shape == (1, 4, 2, 2001) and run.t[-1] == pytest.approx(20.0)
+    assert run.policy == "random" and list(run.seeds) == [3]
     import matplotlib.image
 
     img = matplotlib.image.imread(tmp_path / "trajectory.png")

@@ -10,10 +10,10 @@ import pytest
 
 import controllers
 import mas_envs
+from evaluation.rollout import rollout
 from mas_envs import make_scenario, parallel_env
-from mas_envs.config._data import ScenarioError
+from mas_envs.config.validation import ScenarioError, TrainConfigError
 from mas_envs.envs.vec_env import MultiAgentVecEnv
-from mas_envs.evaluation.rollout import rollout
 
 K = 7  # does not divide the 25 steps below: the last hold is cut by the time limit
 SHORT = {"duration": 0.25}  # 25 control steps
@@ -128,7 +128,7 @@ def test_bad_decision_interval_is_rejected_everywhere(bad):
         gymnasium.make(mas_envs.GYM_ID, decision_interval=bad)
     with pytest.raises(ScenarioError, match="decision_interval"):
         MultiAgentVecEnv("paper-nominal", n_envs=1, decision_interval=bad)
-    with pytest.raises(ScenarioError, match="decision_interval"):
+    with pytest.raises(TrainConfigError, match="decision_interval"):  # a ConfigError too
         TrainConfig(decision_interval=bad)
     if bad is not None:  # None: the policy's own rate
         with pytest.raises(ScenarioError, match="decision_interval"):
@@ -136,7 +136,7 @@ def test_bad_decision_interval_is_rejected_everywhere(bad):
 
 
 def test_compare_cli_rejects_a_bad_decision_interval(tmp_path, capsys):
-    from mas_envs.cli import main
+    from cli.main import main
 
     assert main(["compare", "--decision-interval", "0", "--out", str(tmp_path / "c")]) == 2
     assert "decision_interval = 0 is not allowed" in capsys.readouterr().err

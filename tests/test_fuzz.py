@@ -142,9 +142,14 @@ def test_bad_actions_are_rejected_on_every_view_without_change(value, who):
     snap = env.core.snapshot()
     acts = {a: np.zeros(1, np.float32) for a in env.agents}
     acts[env.agents[who]] = value
-    with pytest.raises((ValueError, TypeError, KeyError)) as info:
+    if isinstance(value, float):  # NaN / inf
+        error, why = ValueError, "is NaN or inf"
+    elif isinstance(value, np.ndarray) and value.dtype.kind == "f":  # a number of entries != 1
+        error, why = ValueError, r"has shape \(\d*,\); expected \(1,\)"
+    else:  # a string, None, complex
+        error, why = TypeError, "must be numeric"
+    with pytest.raises(error, match=rf"^action of follower_{who + 1} {why}"):
         env.step(acts)
-    assert f"follower_{who + 1}" in str(info.value) or "action" in str(info.value)
     assert_same_snapshot(env.core.snapshot(), snap)
 
     genv = gymnasium.make(mas_envs.GYM_ID, scenario="paper-fault-attack")
@@ -211,6 +216,7 @@ def _run_parallel_env(n_steps: int) -> list[float]:
 
 
 @pytest.mark.skipif(not __import__("os").path.exists("/proc/self/statm"), reason="needs /proc")
+@pytest.mark.slow
 def test_memory_stays_flat_over_a_long_run():
     rss = _run_parallel_env(50_000)  # 25 episodes
     assert rss[-1] - rss[1] < 5.0, rss  # MB, after the first episode warmed everything up

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 import mas_envs
+from mas_envs.batched import BatchedCore
 from mas_envs.core import kernel
-from mas_envs.core.batched import BatchedCore
 from tests import reference_kernel as ref
+from tests.conftest import ROOT
 
 
 def _both(core: BatchedCore, x, u, t0, active, integrator="rk4"):
@@ -74,10 +75,9 @@ def test_one_step_matches_solve_ivp_on_every_preset(preset):
     """One control step of every preset against solve_ivp(DOP853, rtol 1e-10) on a numpy
     right-hand side built from the same term tables (benchmarks/accuracy.py's ScipyCore)."""
     import importlib.util
-    from pathlib import Path
 
     pytest.importorskip("scipy")
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "accuracy.py"
+    path = ROOT / "benchmarks" / "accuracy.py"
     spec = importlib.util.spec_from_file_location("mas_accuracy", path)
     acc = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(acc)
@@ -94,7 +94,7 @@ def test_one_step_matches_solve_ivp_on_every_preset(preset):
 
 @pytest.mark.parametrize("preset", mas_envs.list_scenarios())
 def test_small_batch_kernel_gives_the_block_kernels_bits(preset):
-    """Below SMALL_MAX_ENVS the core integrates env by env on its own layout; it must give the
+    """Below BLOCK_MIN_ENVS the core integrates env by env on its own layout; it must give the
     block kernel's results bit for bit (so a ParallelEnv equals its env in any batch)."""
     sc = mas_envs.make_scenario(preset, random_init=True)
     core = BatchedCore(sc, 3)

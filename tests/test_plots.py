@@ -1,4 +1,4 @@
-"""mas_envs.evaluation.plots: every paper figure is written as a valid, non-blank PNG; gaps are skipped."""
+"""evaluation.plots: every paper figure is written as a valid, non-blank PNG; gaps are skipped."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from matplotlib.image import imread
 
 import mas_envs
-from mas_envs.evaluation.plots import paper_figures
-from mas_envs.evaluation.rollout import rollout
+from evaluation.plots import paper_figures
+from evaluation.rollout import rollout
 
 CONTROLLERS = ("adaptive-fuzzy", "smc-paper", "zero")
 SCENARIOS = ("paper-nominal", "paper-fault-attack")
@@ -54,6 +54,7 @@ def _check_png(path):
     assert np.ptp(flat, axis=0).max() > 0.1, f"{path.name} is a single colour"
 
 
+@pytest.mark.slow
 def test_all_paper_figures(runs, tmp_path):
     written = paper_figures(runs, tmp_path)
     names = sorted(p.name for p in written)
@@ -64,6 +65,7 @@ def test_all_paper_figures(runs, tmp_path):
         _check_png(path)
 
 
+@pytest.mark.slow
 def test_missing_controllers_and_scenarios_are_skipped(runs, tmp_path):
     partial = {"paper-fault-attack": {"zero": runs["paper-fault-attack"]["zero"]}, "dos": {}}
     written = paper_figures(partial, tmp_path)
@@ -77,6 +79,7 @@ def test_missing_controllers_and_scenarios_are_skipped(runs, tmp_path):
     assert [p.name for p in paper_figures({}, tmp_path / "empty")] == ["fig03_membership.png"]
 
 
+@pytest.mark.slow
 def test_diverged_seed_does_not_crash(runs, tmp_path):
     # a tiny divergence bound makes the uncontrolled run diverge and leave NaN behind
     sc = mas_envs.make_scenario("paper-fault-attack", duration=2.0, x_limit=1.05)

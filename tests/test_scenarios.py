@@ -11,8 +11,7 @@ import pytest
 import mas_envs
 from mas_envs import Scenario, ScenarioError, make_scenario
 from mas_envs.core.faults import LossOfEffectiveness, SinusoidalBias, SinusoidalGain
-
-PRESETS = mas_envs.list_scenarios()
+from tests.conftest import PRESETS, ROOT
 
 
 # --------------------------------------------------------------------------- presets
@@ -375,11 +374,10 @@ def test_from_dict_of_non_mapping_and_bad_yaml():
 
 def test_the_term_table_is_what_the_docs_list():
     """docs/model.md §1 lists every plant-term kind of TERM_KINDS with its code and formula."""
-    from pathlib import Path
 
     from mas_envs.core.plant import TERM_KINDS
 
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "model.md").read_text()
+    doc = (ROOT / "docs" / "model.md").read_text()
     for kind, (code, formula, _) in TERM_KINDS.items():
         assert f"| `{kind}` | {code} | `{formula}` |" in doc, kind
 
@@ -428,14 +426,14 @@ def test_yaml_base_with_overrides(tmp_path):
 def test_cli_set_overrides(tmp_path, capsys):
     import json
 
-    from mas_envs.cli import main
+    from cli.main import main
 
     out = tmp_path / "c"
     argv = ["compare", "--scenario", "severe-fault", "--controllers", "zero", "--seeds", "1",
             "--set", "faults.gain[0].value=0.2", "--set", "duration=12", "--no-figures",
             "--no-progress", "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
-    from mas_envs.evaluation.rollout import Rollout
+    from evaluation.rollout import Rollout
 
     run = Rollout.load(out / "runs" / "severe-fault__zero.npz")
     assert run.scenario["faults"]["gain"][0]["value"] == 0.2 and run.t[-1] == 12.0
@@ -450,7 +448,7 @@ def test_cli_set_overrides(tmp_path, capsys):
 def test_dos_lookup_by_bisection_equals_the_scan(duty, mean):
     """The O(log K) lookup of drawn (sorted, disjoint) DoS intervals gives the scan's answer at
     random times and exactly at interval starts and ends (half-open windows)."""
-    from mas_envs.core.attacks import DoSAttack, dos_blocked, intervals_ordered
+    from mas_envs.core.dos import DoSAttack, dos_blocked, intervals_ordered
 
     rng = np.random.default_rng(7)
     iv = DoSAttack(duty_cycle=duty, mean_duration=mean).draw_intervals(32, 2, 20.0, rng)

@@ -12,17 +12,18 @@ import numpy as np
 import pytest
 
 import mas_envs
+from cli.main import main
+from evaluation.chunks import Thresholds
+from evaluation.compare import METRICS, compare
+from evaluation.grid import Axis, Grid, SweepError
+from evaluation.metrics import COLUMNS
+from evaluation.rollout import rollout
+from evaluation.sweep import sweep
+from evaluation.sweep_report import summary
 from mas_envs import BatchedCore
-from mas_envs.cli import main
-from mas_envs.evaluation.compare import METRICS, compare
-from mas_envs.evaluation.grid import Axis, Grid, SweepError
-from mas_envs.evaluation.rollout import rollout
-from mas_envs.evaluation.sweep import COLUMNS, Thresholds, sweep
-from mas_envs.evaluation.sweep_report import summary
+from tests.conftest import EXAMPLE_RUN, GAIN, SENSOR
 from tests.helpers import spawn, tree, wait_for
 
-GAIN = "faults.gain[0].amplitude"
-SENSOR = "attacks.sensor[0].amplitude"
 #: a small grid whose cells span success and failure for the analytic laws
 SMALL = dict(scenario="paper-fault-attack", axes=[f"{GAIN}=0:0.6:3", f"{SENSOR}=0,0.4"],
              controllers=["adaptive-fuzzy", "pd"], seeds=2, random_init=True)  # fmt: skip
@@ -146,10 +147,7 @@ def test_a_core_refuses_envs_that_differ_in_shared_parts():
 
 
 # ------------------------------------------------------------------------------ equal to single runs
-def test_every_sweep_episode_equals_a_single_rollout_of_its_cell_and_seed(small_sweep):
-    out, _ = small_sweep
-    rows = read_rows(out / "sweep.csv")
-    assert len(rows) == 2 * 6 * 2  # methods × cells × seeds
+def assert_rows_equal_single_rollouts(rows: list[dict]) -> None:
     for r in rows:
         sc = mas_envs.make_scenario(
             "paper-fault-attack",
@@ -161,6 +159,21 @@ def test_every_sweep_episode_equals_a_single_rollout_of_its_cell_and_seed(small_
             assert float(r[col]) == float(np.asarray(m[key])[0]), (r["method"], col)
 
 
+def test_sweep_episodes_equal_single_rollouts_of_their_cell_and_seed(small_sweep):
+    """One episode per method and sensor-attack level (the slow test checks all 24)."""
+    out, _ = small_sweep
+    rows = read_rows(out / "sweep.csv")
+    assert len(rows) == 2 * 6 * 2  # methods × cells × seeds
+    assert_rows_equal_single_rollouts(rows[::7])
+
+
+@pytest.mark.slow
+def test_every_sweep_episode_equals_a_single_rollout_of_its_cell_and_seed(small_sweep):
+    out, _ = small_sweep
+    assert_rows_equal_single_rollouts(read_rows(out / "sweep.csv"))
+
+
+@pytest.mark.slow
 def test_a_sweep_cell_equals_a_compare_run_of_that_cell(small_sweep, tmp_path):
     out, _ = small_sweep
     res = compare(["paper-fault-attack"], ["adaptive-fuzzy"], seeds=2, out_dir=tmp_path / "c",
@@ -174,6 +187,7 @@ def test_a_sweep_cell_equals_a_compare_run_of_that_cell(small_sweep, tmp_path):
         assert [float(r[col]) for r in rows] == [float(v) for v in got[col]["per_seed"]], col
 
 
+@pytest.mark.slow
 def test_a_dos_duty_cycle_axis_shares_one_core_and_matches_single_runs(tmp_path):
     data = sweep("dos", ["attacks.dos.duty_cycle=0.1,0.6", "attacks.dos.mean_duration=0.2,1.0"],
                  controllers=["adaptive-fuzzy"], seeds=2, out_dir=tmp_path / "d",
@@ -244,7 +258,10 @@ def test_summary_area_worst_cell_and_margins_on_a_known_map():
         (["--axis", f"{GAIN}=0.6:0:3"], "LO = 0.6 > HI = 0"),
         (["--axis", "faults.gain[0].kind=0:1:3"], "not a number"),
         (["--axis", f"{GAIN}=0:0.6:3", "--controllers", "adaptive-fuzy"], "adaptive-fuzzy"),
-        (["--axis", f"{GAIN}=0:0.6:3", "--policy", "no/such/run"], "no such run"),
+        (
+            ["--axis", f"{GAIN}=0:0.6:3", "--policy", "no/such/run"],
+            "policy no/such/run does not exist",
+        ),
         (["--axis", f"{GAIN}=0:0.6:3", "--seeds", "0"], "seeds = 0"),
         (["--axis", f"{GAIN}=0:0.6:3", "--scenario", "nope"], "nope"),
         (["--axis", f"{GAIN}=0:0.6:3", "--diff", "pd,zero"], "--diff 'zero'"),
@@ -302,6 +319,7 @@ RESUME_ARGS = ["sweep", "--axis", f"{GAIN}=0:0.6:4", "--axis", f"{SENSOR}=0,0.4"
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_to_exactly_the_uninterrupted_files(tmp_path, sig):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     assert main([*RESUME_ARGS, "--out", str(whole)]) == 0
@@ -318,6 +336,7 @@ def test_an_interrupted_sweep_resumes_to_exactly_the_uninterrupted_files(tmp_pat
     assert tree(cut) == tree(whole)
 
 
+@pytest.mark.slow
 def test_one_axis_draws_lines_and_three_axes_write_data_only(tmp_path):
     one = sweep("paper-fault-attack", [f"{GAIN}=0:0.6:3"], ["pd"], seeds=1,
                 out_dir=tmp_path / "one", progress=False, log=lambda s: None)  # fmt: skip
@@ -331,13 +350,14 @@ def test_one_axis_draws_lines_and_three_axes_write_data_only(tmp_path):
     assert len(read_rows(tmp_path / "three" / "sweep.csv")) == 8
 
 
+@pytest.mark.slow
 def test_a_learned_run_sweeps_like_its_compare_run(tmp_path):
-    from pathlib import Path
 
+    from cli.policies import policy_method
     from training import load_policy
 
-    run = Path(__file__).resolve().parents[1] / "examples" / "runs" / "ppo-randomized-s0"
-    sweep("paper-fault-attack", [f"{SENSOR}=0,0.3"], [], policies=[str(run)], seeds=2,
+    run = EXAMPLE_RUN
+    sweep("paper-fault-attack", [f"{SENSOR}=0,0.3"], [], policies=[policy_method(run)], seeds=2,
           random_init=True, out_dir=tmp_path / "p", figures=False, progress=False,
           log=lambda s: None)  # fmt: skip
     rows = read_rows(tmp_path / "p" / "sweep.csv")

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from training.policy import CallablePolicy
+from controllers.callable import CallablePolicy
 
 FORMAT = "mas-envs/torchscript-actor-v1"
 

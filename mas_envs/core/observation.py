@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from mas_envs.core.jit import JIT
+from mas_envs.core.jit import JIT, JIT_INLINE
 
 #: observations (and the measured states they carry) stay finite even after divergence
 OBS_CLIP = 1e6
@@ -46,14 +46,14 @@ def observation_size(layout: dict[str, slice]) -> int:
     return max(s.stop for s in layout.values())
 
 
-def field(obs: np.ndarray, layout: dict[str, slice], name: str) -> np.ndarray:
+def observation_field(obs: np.ndarray, layout: dict[str, slice], name: str) -> np.ndarray:
     """``obs[..., layout[name]]`` with a clear error for an unknown name."""
     if name not in layout:
         raise KeyError(f"observation has no field {name!r}; fields: {', '.join(layout)}")
     return obs[..., layout[name]]
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def bounded(v):
     """``v`` clipped to ``±OBS_CLIP`` (NaN kept: the float32 clip of the numpy path)."""
     if v > OBS_CLIP:
@@ -63,7 +63,7 @@ def bounded(v):
     return v
 
 
-@nb.njit(inline="always", **JIT)
+@nb.njit(**JIT_INLINE)
 def sanitized(v):
     """A true state as the sensor sees it: NaN -> 0, clipped to ``±OBS_CLIP`` (a diverged env's
     observations stay finite)."""

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
-from mas_envs.config._data import check_choice, check_finite, check_range
+from mas_envs.config.validation import ScenarioError, check_choice, check_finite, check_range
+from mas_envs.core.jit import JIT
 
 REFERENCE_KINDS = ("cosine", "sines", "step", "constant")
 
@@ -44,7 +45,7 @@ class ReferenceConfig:
             check_finite(f"reference {name}", getattr(self, name))
         check_range("reference step_time", self.step_time, 0.0)
         if not (len(self.amplitudes) == len(self.freqs) == len(self.phases)):
-            raise ValueError(
+            raise ScenarioError(
                 "reference amplitudes, freqs and phases must have the same length, got "
                 f"{len(self.amplitudes)}, {len(self.freqs)}, {len(self.phases)}"
             )
@@ -69,7 +70,7 @@ class ReferenceConfig:
         return out
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(**JIT)
 def _reference_kernel(t, sines, step, step_time, offset, out):
     order = out.shape[1] - 1
     for e in range(t.shape[0]):

@@ -17,7 +17,8 @@ from typing import ClassVar
 import numba as nb
 import numpy as np
 
-from mas_envs.config._data import ScenarioError, check_range, did_you_mean
+from mas_envs.config.validation import ScenarioError, check_range, did_you_mean
+from mas_envs.core.jit import JIT_INLINE
 
 
 def in_window(onset, end, t):
@@ -34,11 +35,11 @@ def in_window(onset, end, t):
 
 
 #: :func:`in_window` compiled for the numba kernels (inlined: vectorises inside env loops)
-in_window_jit = nb.njit(inline="always", cache=True, nogil=True)(in_window)
+in_window_jit = nb.njit(**JIT_INLINE)(in_window)
 
 
 @dataclass(frozen=True)
-class Windowed:
+class WindowedComponent:
     """Base: ``agents`` (1-based; empty = every follower), window ``[onset, end)``."""
 
     agents: tuple[int, ...] = ()
@@ -114,7 +115,7 @@ class Windowed:
 
 
 def compile_terms(
-    items: tuple[Windowed, ...],
+    items: tuple[WindowedComponent, ...],
     width: int,
     n_env: int,
     n_agents: int,

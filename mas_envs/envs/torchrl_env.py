@@ -1,6 +1,6 @@
 """A native TorchRL ``EnvBase`` over the batched core (``mas_envs.torchrl_env``).
 
-``E`` envs of ``N`` followers in one :class:`~mas_envs.core.batched.BatchedCore`, batch size
+``E`` envs of ``N`` followers in one :class:`~mas_envs.batched.BatchedCore`, batch size
 ``(E,)``, one agent group ``"followers"`` (TorchRL's multi-agent layout, as its VMAS env):
 
 * ``("followers", "observation")`` ``(E, N, D)`` float32 — each follower's own observation
@@ -33,8 +33,8 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from mas_envs.config._data import check_action_limit, check_decision_interval
-from mas_envs.core.batched import BatchedCore
+from mas_envs.config.validation import check_action_limit, check_decision_interval
+from mas_envs.batched import BatchedCore
 from mas_envs.envs.actions import validate_action_array
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario

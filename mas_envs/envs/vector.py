@@ -3,7 +3,7 @@
 ``gymnasium.make_vec("mas_envs/LeaderFollower-v0", num_envs=E,
 vectorization_mode="vector_entry_point")`` builds :class:`LeaderFollowerVectorEnv`: ``E``
 copies of the centralised view (:class:`~mas_envs.envs.gym_view.LeaderFollowerEnv`) stepped
-by one :class:`~mas_envs.core.batched.BatchedCore` call instead of ``E`` Python envs.
+by one :class:`~mas_envs.batched.BatchedCore` call instead of ``E`` Python envs.
 
 It returns what ``vectorization_mode="sync"`` returns for the same seeds and actions:
 
@@ -34,8 +34,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from mas_envs.config._data import check_action_limit, check_decision_interval
-from mas_envs.core.batched import BatchedCore, StepResult
+from mas_envs.config.validation import check_action_limit, check_decision_interval
+from mas_envs.batched import BatchedCore, StepResult
 from mas_envs.envs.actions import validate_action_array
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from mas_envs.cli import main
-from mas_envs.evaluation.rollout import rollout
-from training.policy import load_callable
+from cli.main import main
+from controllers.callable import load_callable
+from evaluation.rollout import rollout
 
 
 def test_a_callable_runs_on_the_same_metrics_as_a_controller(tmp_path):

@@ -8,7 +8,6 @@ recorded runs (``runs/<scenario>__<policy>.npz``).
 from __future__ import annotations
 
 import csv
-import json
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -17,34 +16,16 @@ from typing import Any
 import numpy as np
 
 from controllers.base import PolicyOutputError
+from evaluation.budget import check_episodes, check_record
+from evaluation.methods import ALL_CONTROLLERS, Method, resolve
+from evaluation.metrics import METRICS, check_horizon
+from evaluation.rollout import Rollout, rollout
 from mas_envs import make_scenario
-from mas_envs.evaluation.budget import check_episodes, check_record
-from mas_envs.evaluation.metrics import check_horizon
-from mas_envs.evaluation.outputs import atomic_dir, check_out_dir, safe_name
-from mas_envs.evaluation.rollout import Rollout, rollout
+from mas_envs.config.validation import check_decision_interval, check_integer
+from mas_envs.files import atomic_dir, check_out_dir, safe_name, strict_number, write_json
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
-DEFAULT_CONTROLLERS = (
-    "adaptive-fuzzy",
-    "adaptive-fuzzy-nussbaum",
-    "smc-paper",
-    "conventional",
-    "pd",
-    "zero",
-)
-#: team metrics reported (docs/model.md §7): results key -> compute_all key
-METRICS = {
-    "settling_time": "team_settling_time",
-    "steady_state_error": "team_steady_state_error",
-    "control_effort": "team_control_effort",
-    "control_effort_applied": "team_control_effort_applied",
-    "iae": "team_iae",
-    "itae": "team_itae",
-    "rmse": "team_rmse",
-    "max_u": "team_max_u",
-    "disagreement": "disagreement",
-    "diverged": "diverged",
-}
+DEFAULT_CONTROLLERS = ALL_CONTROLLERS
 #: the paper's Table 2 (fault + attack), as printed — a reference, never a result
 PAPER_TABLE2 = {
     "proposed (paper)": {"settling_time": 6.2, "steady_state_error": 0.078, "control_effort": 12.5},
@@ -63,13 +44,8 @@ def summarise(values: np.ndarray) -> dict[str, Any]:
     with np.errstate(invalid="ignore"):
         mean = float(np.mean(v))
         std = float(np.std(v)) if np.all(np.isfinite(v)) else math.inf
-    return {"mean": _num(mean), "std": _num(std), "per_seed": [_num(x) for x in v]}
-
-
-def _num(x: float) -> float | str:
-    return (
-        float(x) if math.isfinite(x) else ("nan" if math.isnan(x) else ("inf" if x > 0 else "-inf"))
-    )
+    return {"mean": strict_number(mean), "std": strict_number(std),
+            "per_seed": [strict_number(x) for x in v]}  # fmt: skip
 
 
 def compare(
@@ -90,31 +66,21 @@ def compare(
     (action held in between) for a comparison at a learned policy's rate; learned policies
     always run at the rate they were trained at (a different k is an error).
     """
-    import controllers as ctl
-    from mas_envs.config._data import check_decision_interval
-
     k_ctl = 1 if decision_interval is None else check_decision_interval(decision_interval)
 
     # ---- validate everything before computing or writing anything
     out = check_out_dir(out_dir, "compare")
-    if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
-        raise ValueError(
-            f"seeds = {seeds!r} is not allowed; allowed: an integer >= 1 (seeds 0..K-1)"
-        )
+    check_integer("seeds", seeds, 1, "seeds 0..K-1")
     if not scenarios:
         raise ValueError("no scenario to compare on; give at least one --scenario")
-    if not controllers and not policies:
-        raise ValueError("nothing to compare: give --controllers and/or --policy")
-    for name in controllers:
-        if name not in ctl.CONTROLLERS:
-            ctl.make(name, None)  # raises the did-you-mean error before any work
+    methods = resolve(controllers, policies, "compare")
     built = {s: make_scenario(s, **(overrides or {})) for s in scenarios}
     n_methods = len(controllers) + len(policies)
     check_episodes(seeds * len(built) * n_methods, f"compare with {seeds:,} seeds")
     for name, sc in built.items():  # one (scenario, method) job records every seed at once
         check_record(seeds, sc.max_steps, sc.n_agents, f"compare on {name}")
         check_horizon(sc.duration, f"scenario {name}")
-    learned = _load_policies(policies)
+    learned = _load_policies([m for m in methods if m.kind == "policy"])
     for name, pol in learned.items():
         if decision_interval is not None and pol.decision_interval != k_ctl:
             raise ValueError(
@@ -191,21 +157,21 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
     finally:
         if bar:
             bar.close()
-    _write_json(out / "results.json", results)
+    write_json(out / "results.json", results, indent=2, newline=False)
     _write_csv(out / "results.csv", results)
     (out / "results.md").write_text(markdown_table(results))
     if figures:
-        from mas_envs.evaluation.plots import paper_figures
+        from evaluation.plots import paper_figures
 
         results["figures"] = [str(p.relative_to(out)) for p in paper_figures(runs, out / "figures")]
-        _write_json(out / "results.json", results)
+        write_json(out / "results.json", results, indent=2, newline=False)
 
 
 def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
     """One decision and one step of every analytic job at its batch size: compiles (or loads
     from the cache) every kernel the runs will call."""
+    from evaluation.episodes import start_episodes
     from mas_envs import BatchedCore
-    from mas_envs.evaluation.rollout import start_episodes
 
     for scen, pol in jobs:
         if pol in learned:
@@ -219,19 +185,11 @@ def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
         core.step(a.reshape(core.n_envs, core.n_agents) * core.scenario.u_max)
 
 
-def _load_policies(paths: Sequence[str | Path]) -> dict[str, Any]:
-    if not paths:
-        return {}
-    from training.policy import load_callable, load_policy
-
+def _load_policies(methods: Sequence[Method]) -> dict[str, Any]:
+    """The policies, built now and named as they name themselves (``algo:folder`` for a run)."""
     out = {}
-    for p in paths:
-        if hasattr(p, "act_batch"):  # a policy object (e.g. training.policy.CallablePolicy)
-            pol = p
-        elif ":" in str(p) and not Path(p).exists():
-            pol = load_callable(str(p))
-        else:
-            pol = load_policy(p)
+    for m in methods:
+        pol = m.load()  # a fresh object per --policy (each is renamed below)
         name, k = pol.name, 2
         while name in out:  # two runs whose folders share a name
             name, k = f"{pol.name}#{k}", k + 1
@@ -246,12 +204,6 @@ def _progress_bar(total: int, enabled: bool):
     from tqdm.auto import tqdm
 
     return tqdm(total=total, unit="step", desc="compare", smoothing=0.05)
-
-
-def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(data, indent=2, allow_nan=False))
-    tmp.replace(path)
 
 
 def _write_csv(path: Path, results: dict) -> None:

@@ -1,8 +1,8 @@
-"""``mas-envs benchmark``: every method on a frozen suite (:mod:`mas_envs.evaluation.suite`),
+"""``mas-envs benchmark``: every method on a frozen suite (:mod:`evaluation.suite`),
 one scorecard with a headline score and its confidence interval (docs/benchmark.md).
 
 Each (run, task) is computed with the sweep's own episode code
-(:func:`mas_envs.evaluation.sweep.run_chunk`: the §7 metrics and the §12 success of every
+(:func:`evaluation.chunks.run_chunk`: the §7 metrics and the §12 success of every
 episode, the numbers ``mas-envs compare`` gives for that scenario and seed) and written
 atomically to ``OUT/episodes/<run>/<task>.npy`` as soon as it exists; a re-run skips what is on
 disk, so an interrupted benchmark continues where it stopped.
@@ -17,48 +17,34 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from mas_envs.evaluation.budget import check_episodes
-from mas_envs.evaluation.compare import _num
-from mas_envs.evaluation.outputs import atomic_write, check_out_dir, safe_name, write_manifest
-from mas_envs.evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
-from mas_envs.evaluation.suite import Suite, get_suite
-from mas_envs.evaluation.sweep import COLUMNS, Method, Thresholds, _methods, plan, run_chunk
+from evaluation.budget import check_episodes
+from evaluation.chunks import Thresholds, plan, run_chunk
+from evaluation.methods import ALL_CONTROLLERS, Method
+from evaluation.metrics import COLUMNS
+from evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
+from evaluation.suite import Suite, get_suite
+from evaluation.sweep import _methods
+from mas_envs.files import (
+    atomic_write,
+    check_out_dir,
+    safe_name,
+    strict_number,
+    write_json,
+    write_manifest,
+)
 
-DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional",
-                       "pd", "zero")  # fmt: skip
+DEFAULT_CONTROLLERS = ALL_CONTROLLERS
 _COL = {c: j for j, c in enumerate(COLUMNS)}
-
-
-def parse_policies(policies: Sequence[str]) -> list[tuple[str | None, list[str]]]:
-    """``RUN`` or ``NAME=RUN1,RUN2,...`` items -> ``[(NAME or None, [run sources])]``; a plain
-    ``RUN`` is a method of its own, named after its folder."""
-    items, names = [], set()
-    for item in policies:
-        name, sep, rest = str(item).partition("=")
-        if sep and ":" not in name and "/" not in name:
-            runs = [r for r in rest.split(",") if r]
-            if not name or not runs:
-                raise ValueError(
-                    f"--policy {item!r}: write NAME=RUN1,RUN2,... (runs of one method)"
-                )
-            if name in names:
-                raise ValueError(f"--policy {item!r}: the method {name!r} is given twice")
-            names.add(name)
-            items.append((name, runs))
-        else:
-            items.append((None, [str(item)]))
-    return items
 
 
 def benchmark(
     controllers: Sequence[str] = DEFAULT_CONTROLLERS,
-    policies: Sequence[str] = (),
+    policies: Sequence[Any] = (),
     suite: str = "v1",
     out_dir: str | Path = "results/benchmark",
     progress: bool = True,
@@ -66,10 +52,13 @@ def benchmark(
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
     """Score every controller and policy on ``suite``; write ``scorecard.{json,md}`` (and a
-    figure) in ``out_dir``; returns the scorecard."""
+    figure) in ``out_dir``; returns the scorecard.
+
+    ``policies``: policy objects or :class:`~evaluation.methods.Method`, each a method of its
+    own, or ``(NAME, [policies...])``: the runs (training seeds) of one method NAME."""
     out = check_out_dir(out_dir, "benchmark", replace=False)
     s = get_suite(suite)
-    items = parse_policies(policies)
+    items = [(p[0], list(p[1])) if isinstance(p, tuple) else (None, [p]) for p in policies]
     sources = [src for _, runs in items for src in runs]
     first = s.tasks[0].grid()
     methods = _methods(list(controllers), sources, first)  # names, loading, did-you-mean
@@ -90,23 +79,23 @@ def benchmark(
         rows[m.name] = {}
         folder = out / "episodes" / safe_name(m.name)
         folder.mkdir(parents=True, exist_ok=True)
-        ident = {"suite": s.version, "suite_hash": suite_hash, "method": asdict(m)}
+        ident = {"suite": s.version, "suite_hash": suite_hash, "method": m.to_dict()}
         ident_file = folder / "method.json"
         if ident_file.exists() and json.loads(ident_file.read_text()) != ident:
             raise ValueError(
                 f"--out {out} holds a benchmark of another {m.name!r} (a different run or suite); "
                 "choose another --out"
             )
-        atomic_write(ident_file, lambda p, d=ident: p.write_text(json.dumps(d, indent=1)))
+        write_json(ident_file, ident, newline=False)
         for task in s.tasks:
             rows[m.name][task.name] = _task_rows(task, m, thr, folder, bar)
     if bar is not None:
         bar.close()
     card = scorecard(s, suite_hash, members, rows)
-    atomic_write(out / "scorecard.json", lambda p: p.write_text(json.dumps(card, indent=1) + "\n"))
+    write_json(out / "scorecard.json", card)
     atomic_write(out / "scorecard.md", lambda p: p.write_text(markdown(card, s)))
     if figures:
-        from mas_envs.evaluation.plots import plot_scorecard
+        from evaluation.plots import plot_scorecard
 
         plot_scorecard(card, out / "scorecard.png")
     log(f"wrote {out / 'scorecard.json'}, scorecard.md{' and scorecard.png' if figures else ''}")
@@ -141,9 +130,9 @@ def _task_entry(task, data: np.ndarray | str) -> dict[str, Any]:
         return {"success_rate": 0.0, "n_episodes": task.n_episodes(), "error": data}
     return {
         "success_rate": float(data[:, _COL["success"]].mean()),
-        "sse_iqm": _num(iqm(data[:, _COL["steady_state_error"]])),
-        "settling_time_iqm": _num(iqm(data[:, _COL["settling_time"]])),
-        "control_effort_iqm": _num(iqm(data[:, _COL["control_effort"]])),
+        "sse_iqm": strict_number(iqm(data[:, _COL["steady_state_error"]])),
+        "settling_time_iqm": strict_number(iqm(data[:, _COL["settling_time"]])),
+        "control_effort_iqm": strict_number(iqm(data[:, _COL["control_effort"]])),
         "diverged_rate": float(data[:, _COL["diverged"]].mean()),
         "n_episodes": int(len(data)),
     }
@@ -224,4 +213,4 @@ def _bar(total: int, enabled: bool):
     return tqdm(total=total, unit="ep", desc="benchmark")
 
 
-__all__ = ["benchmark", "scorecard", "parse_policies"]
+__all__ = ["benchmark", "scorecard"]

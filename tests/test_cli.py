@@ -12,8 +12,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mas_envs.cli import main
-from tests.test_outputs import one_line_error, run
+from cli.main import main
+from tests.helpers import one_line_error, run
 
 
 @pytest.fixture
@@ -49,7 +49,15 @@ CASES = [
 ]  # fmt: skip
 
 
-@pytest.mark.parametrize(("argv", "pattern"), CASES, ids=[" ".join(a)[:50] for a, _ in CASES])
+#: the first cases run by default; the rest with ``-m slow`` (each starts a child process)
+QUICK_CASES = 4
+
+
+@pytest.mark.parametrize(
+    ("argv", "pattern"),
+    [pytest.param(a, p, id=" ".join(a)[:50], marks=() if i < QUICK_CASES else pytest.mark.slow)
+     for i, (a, p) in enumerate(CASES)],
+)  # fmt: skip
 def test_each_bad_input_is_one_line_and_writes_nothing(files, argv, pattern):
     out = files / "out"
     proc = run(
@@ -64,7 +72,7 @@ def test_each_bad_input_is_one_line_and_writes_nothing(files, argv, pattern):
 
 
 def test_a_second_train_into_the_same_directory_is_refused(tmp_path):
-    from mas_envs.evaluation.outputs import write_manifest
+    from mas_envs.files import write_manifest
     from training.run_dir import RunError, run_lock
 
     (tmp_path / "run").mkdir()

@@ -4,7 +4,7 @@ mas-envs simulate --scenario NAME [--policy zero|random|CONTROLLER] [--seed K] -
 mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--policy PATH ...] [--out DIR]
 mas-envs sweep --scenario S --axis PATH=LO:HI:N [--axis PATH=v1,v2,...] [--controllers a,b] [--policy RUN ...] [--seeds K] --out DIR
 mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1] --out DIR
-mas-envs train --algo ppo|sac|td3|tqc|crossq --scenario S --timesteps N ... --out DIR
+mas-envs train [--algo ALGO] [--scenario S] [--timesteps N] ... [--out DIR]   (ALGO: training.config.ALGO_NAMES)
 mas-envs list
 """
 
@@ -14,10 +14,17 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from cli.policies import parse_groups, policy_method
+from cli.train import add_train_arguments, train_from_args
+from evaluation.chunks import Thresholds
+from evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
+from mas_envs.config.validation import parse_yaml
+from mas_envs.files import interrupts
+
 
 def _simulate(args: argparse.Namespace) -> int:
     import mas_envs
-    from mas_envs.evaluation.simulate import simulate
+    from evaluation.simulate import simulate
 
     scenario = mas_envs.make_scenario(args.scenario, **_overrides(args.set))
     paths = simulate(scenario, args.policy, args.seed, args.out)
@@ -26,37 +33,29 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from mas_envs.evaluation.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
+    from evaluation.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
 
     scenarios = args.scenario or list(DEFAULT_SCENARIOS)
-    ctls = (
-        [c for c in args.controllers.split(",") if c]
-        if args.controllers is not None
-        else list(DEFAULT_CONTROLLERS)
-    )
+    ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
     overrides = _overrides(args.set)
     if args.random_init:
         overrides["random_init"] = True
-    compare(scenarios, ctls, args.seeds, args.out, policies=args.policy or (), figures=not args.no_figures,
+    compare(scenarios, ctls, args.seeds, args.out, policies=_methods(args.policy), figures=not args.no_figures,
             progress=not args.no_progress, overrides=overrides or None,
             decision_interval=args.decision_interval)  # fmt: skip
     return 0
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from mas_envs.evaluation.sweep import DEFAULT_CONTROLLERS, Thresholds, sweep
+    from evaluation.sweep import DEFAULT_CONTROLLERS, sweep
 
-    ctls = (
-        [c for c in args.controllers.split(",") if c]
-        if args.controllers is not None
-        else list(DEFAULT_CONTROLLERS)
-    )
+    ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
     diff = tuple(args.diff.split(",")) if args.diff else None
     if diff is not None and len(diff) != 2:
         raise ValueError(f"--diff {args.diff!r}: give two methods, A,B")
     thr = Thresholds(st_max=args.st_max, sse_max=args.sse_max,
                      success_fraction=args.success_fraction)  # fmt: skip
-    sweep(args.scenario, args.axis or [], ctls, args.policy or (), args.seeds, args.out,
+    sweep(args.scenario, args.axis or [], ctls, _methods(args.policy), args.seeds, args.out,
           random_init=args.random_init, thresholds=thr, backend=args.backend,
           address=args.address, chunk_size=args.chunk_size, diff=diff,
           figures=not args.no_figures, progress=not args.no_progress)  # fmt: skip
@@ -64,22 +63,28 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _benchmark(args: argparse.Namespace) -> int:
-    from mas_envs.evaluation.benchmark import DEFAULT_CONTROLLERS, benchmark
+    from evaluation.benchmark import DEFAULT_CONTROLLERS, benchmark
 
-    ctls = (
-        [c for c in args.controllers.split(",") if c]
-        if args.controllers is not None
-        else list(DEFAULT_CONTROLLERS)
-    )
-    benchmark(ctls, args.policy or (), suite=args.suite, out_dir=args.out,
+    ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
+    groups = [(name, [policy_method(r) for r in runs]) if name else policy_method(runs[0])
+              for name, runs in parse_groups(args.policy or ())]  # fmt: skip
+    benchmark(ctls, groups, suite=args.suite, out_dir=args.out,
               progress=not args.no_progress, figures=not args.no_figures)  # fmt: skip
     return 0
 
 
+def _controllers(text: str | None, defaults: Sequence[str]) -> list[str]:
+    """``--controllers a,b,...`` as a list (``""``: none), or the command's defaults."""
+    return [c for c in text.split(",") if c] if text is not None else list(defaults)
+
+
+def _methods(specs: list[str] | None) -> list:
+    """``--policy`` values as :class:`~evaluation.methods.Method` (loaded where they run)."""
+    return [policy_method(s) for s in specs or ()]
+
+
 def _overrides(items: list[str] | None) -> dict:
     """``--set PATH=VALUE`` items (VALUE read as YAML: numbers, lists, true/false)."""
-    from mas_envs.config._data import parse_yaml
-
     out = {}
     for item in items or ():
         path, sep, text = item.partition("=")
@@ -89,12 +94,6 @@ def _overrides(items: list[str] | None) -> dict:
             )
         out[path.strip()] = parse_yaml(text, f"--set {item!r}: the value")
     return out
-
-
-def _train(args: argparse.Namespace) -> int:
-    from training.train import train_from_args
-
-    return train_from_args(args)
 
 
 def _list(args: argparse.Namespace) -> int:
@@ -112,6 +111,9 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
         msg = " ".join(message.split())
         self.exit(2, f"{self.prog}: error: {msg} (see {self.prog} --help)\n")
+
+
+_THRESHOLDS = Thresholds()  # the defaults of --st-max, --sse-max, --success-fraction
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -164,8 +166,6 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--no-progress", action="store_true")
     c.set_defaults(func=_compare)
 
-    from mas_envs.evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
-
     w = sub.add_parser(
         "sweep", help="robustness maps: controllers over a grid of fault / attack severities"
     )
@@ -182,10 +182,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--policy", action="append", help="a trained run (repeatable), as for compare")
     w.add_argument("--seeds", type=int, default=10, help="seeds 0..K-1 per cell (default 10)")
     w.add_argument("--random-init", action="store_true", help="random initial states per seed")
-    w.add_argument("--st-max", type=float, default=5.0, help="success: settling time <= (s)")
-    w.add_argument("--sse-max", type=float, default=0.15, help="success: steady-state error <=")
+    w.add_argument("--st-max", type=float, default=_THRESHOLDS.st_max,
+                   help="success: settling time <= (s)")  # fmt: skip
+    w.add_argument("--sse-max", type=float, default=_THRESHOLDS.sse_max,
+                   help="success: steady-state error <=")  # fmt: skip
     w.add_argument(
-        "--success-fraction", type=float, default=0.9,
+        "--success-fraction", type=float, default=_THRESHOLDS.success_fraction,
         help="a cell is in the success region when this share of seeds succeeds (0.9)",
     )  # fmt: skip
     w.add_argument("--diff", metavar="A,B", help="the difference map's two methods")
@@ -216,10 +218,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_benchmark)
 
     t = sub.add_parser("train", help="train an RL agent with Stable-Baselines3")
-    from training.train import add_train_arguments
-
     add_train_arguments(t)
-    t.set_defaults(func=_train)
+    t.set_defaults(func=train_from_args)
 
     ls = sub.add_parser("list", help="list scenarios and controllers")
     ls.set_defaults(func=_list)
@@ -231,8 +231,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:  # `mas-envs` alone: the paper's comparison
         args = parser.parse_args(["compare", *(argv or [])])
-    from mas_envs.evaluation.outputs import interrupts
-
     try:
         with interrupts():  # SIGTERM like Ctrl-C: clean up, keep earlier outputs
             return args.func(args)
