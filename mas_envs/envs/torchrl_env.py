@@ -33,8 +33,8 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.batched import BatchedCore
+from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.envs.actions import validate_action_array
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario

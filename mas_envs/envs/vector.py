@@ -34,8 +34,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.batched import BatchedCore, StepResult
+from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.envs.actions import validate_action_array
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
