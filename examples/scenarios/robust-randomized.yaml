@@ -4,11 +4,9 @@
 # sinusoidal gain distortion (amplitude in [0, 0.4]), a constant bias in [-10, 10] plus a
 # sinusoidal one (amplitude in [0, 0.4]), a bounded control-channel injection of amplitude in
 # [0, 10], the paper's sensor deception on 10-18 s with amplitude in [0, 0.5], and a DoS attack
-# on the leader link (duty cycle 0.4, mean attack 0.25 s) in every episode. The reward adds the
-# band term of docs/model.md §10 (0.5 per second outside |e| <= 0.1): without it the robust
-# residual tracked as well (SSE 0.072) but left the settling band late (median settling time
-# 8.2 s against adaptive-fuzzy's 3.0 s on the bias x injection map), and so failed the maps'
-# success rule.
+# on the leader link (duty cycle 0.4, mean attack 0.25 s) in every episode, and the reward's band
+# term (docs/model.md §10). Kept as the measured negative result of docs/robustness.md §4: a
+# memoryless residual trained on it learned an average correction and lost to its base law.
 base: randomized
 overrides:
   name: robust-randomized

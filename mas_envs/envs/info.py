@@ -21,23 +21,32 @@ INFO_KEYS = ("time", "state", "tracking_error", "u_commanded", "u_applied", "div
              *FAULT_SIGNALS, "sensor_gain", "sensor_injection", "links_blocked")  # fmt: skip
 
 
-def step_info(core: BatchedCore, res: StepResult, e: int = 0) -> dict[str, Any]:
-    """The info of env ``e`` after ``res`` (fresh arrays: never the simulator's own)."""
-    sig = res.signals[e]
+def batch_info(core: BatchedCore, res: StepResult) -> dict[str, np.ndarray]:
+    """Every info key as a fresh array over the core's envs (leading axis ``E``): the
+    Gymnasium vector env hands these out, :func:`step_info` one env's row of them."""
+    sig = res.signals
     net = core.network
-    info: dict[str, Any] = {
-        "time": float(res.time[e]),
-        "state": res.state[e].copy(),
-        "tracking_error": res.tracking_error[e].copy(),
-        "u_commanded": res.u_commanded[e].copy(),
-        "u_applied": sig[:, SIGNALS["u_applied"]].copy(),
-        "diverged": bool(res.diverged[e]),
+    info: dict[str, np.ndarray] = {
+        "time": np.asarray(res.time, float).copy(),
+        "state": res.state.copy(),
+        "tracking_error": res.tracking_error.copy(),
+        "u_commanded": res.u_commanded.copy(),
+        "u_applied": sig[..., SIGNALS["u_applied"]].copy(),
+        "diverged": np.asarray(res.diverged, bool).copy(),
     }
     for name in FAULT_SIGNALS:
-        info[name] = sig[:, SIGNALS[name]].copy()
-    info["sensor_gain"] = res.gamma[e].copy()
-    info["sensor_injection"] = res.injection[e].copy()
-    info["links_blocked"] = (net.exists & ~net.fresh[e]).sum(axis=1)
+        info[name] = sig[..., SIGNALS[name]].copy()
+    info["sensor_gain"] = res.gamma.copy()
+    info["sensor_injection"] = res.injection.copy()
+    info["links_blocked"] = (net.exists[None] & ~net.fresh).sum(axis=2)
+    return info
+
+
+def step_info(core: BatchedCore, res: StepResult, e: int = 0) -> dict[str, Any]:
+    """The info of env ``e`` after ``res`` (fresh arrays: never the simulator's own)."""
+    info: dict[str, Any] = {k: v[e] for k, v in batch_info(core, res).items()}
+    info["time"] = float(info["time"])
+    info["diverged"] = bool(info["diverged"])
     return info
 
 

@@ -37,6 +37,7 @@ from gymnasium import spaces
 from mas_envs.batched import BatchedCore, StepResult
 from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.envs.actions import validate_action_array
+from mas_envs.envs.info import batch_info
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
 
@@ -178,20 +179,7 @@ class LeaderFollowerVectorEnv(gym.vector.VectorEnv):
 
     def _info(self, res: StepResult, mask: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The single env's info keys as arrays over envs, each with its ``_key`` mask."""
-        sig = res.signals
-        info = {
-            "time": np.asarray(res.time, float).copy(),
-            "state": res.state.copy(),
-            "tracking_error": res.tracking_error.copy(),
-            "u_commanded": res.u_commanded.copy(),
-            "u_applied": sig[..., 4].copy(),
-            "diverged": res.diverged.copy(),
-            "gain_fault": sig[..., 0].copy(),
-            "bias_fault": sig[..., 1].copy(),
-            "channel_gain": sig[..., 2].copy(),
-            "channel_injection": sig[..., 3].copy(),
-            "sensor_gain": res.gamma.copy(),
-        }
+        info = batch_info(self.core, res)
         present = np.ones(self.num_envs, bool) if mask is None else mask.copy()
         if mask is not None:
             for v in info.values():
