@@ -1,0 +1,52 @@
+"""The committed runs of ``examples/runs`` (docs/robustness.md, docs/experiments.md): each
+loads through the safe loader, was trained with the configuration its docs name, and still
+tracks on ``paper-fault-attack`` (the paper's initial states) better than the paper's own law
+does there (``adaptive-fuzzy``: SSE 0.088) — measured 0.058 (PPO), 0.054 (residual), 0.066
+(robust)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from evaluation.rollout import rollout
+from mas_envs import make_scenario
+from tests.conftest import ROOT
+from training.config import TrainConfig
+from training.policy import load_policy
+
+RUNS = ROOT / "examples" / "runs"
+
+#: run -> (training config file it came from, or None for the defaults; training scenario)
+TRAINED_WITH = {
+    "ppo-randomized-s0": (None, "randomized"),
+    "residual-ppo-s0": ("residual_ppo.yaml", "randomized"),
+    "robust": ("robust_residual_ppo.yaml", "examples/scenarios/robust-randomized-mild.yaml"),
+}
+
+
+def test_every_committed_run_is_listed():
+    assert {p.name for p in RUNS.iterdir() if p.is_dir()} == set(TRAINED_WITH)
+
+
+@pytest.mark.parametrize("name", sorted(TRAINED_WITH))
+def test_committed_run_matches_its_documented_configuration(name):
+    cfg = TrainConfig.from_run(RUNS / name / "config.yaml")
+    source, scenario = TRAINED_WITH[name]
+    assert cfg.scenario == scenario and cfg.seed == 0
+    if source is not None:
+        documented = TrainConfig.from_yaml(ROOT / "examples" / source)
+        for field in ("residual", "residual_scale", "decision_interval", "timesteps", "n_epochs"):
+            assert getattr(cfg, field) == getattr(documented, field), field
+    meta = json.loads((RUNS / name / "meta.json").read_text())
+    assert meta["num_timesteps"] >= cfg.timesteps
+
+
+@pytest.mark.parametrize("name", sorted(TRAINED_WITH))
+def test_committed_run_tracks_better_than_the_paper_law(name):
+    run = rollout(load_policy(RUNS / name), make_scenario("paper-fault-attack"), [0])
+    m = run.metrics()
+    assert not m["diverged"].any()
+    assert float(m["steady_state_error"].max()) <= 0.08  # adaptive-fuzzy: 0.088
+    assert float(m["settling_time"].max()) <= 1.75  # adaptive-fuzzy: 1.75 s (docs/experiments.md)
