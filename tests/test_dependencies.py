@@ -34,6 +34,10 @@ THIRD_PARTY = {
     # the views offer SB3's VecEnv interface (mas_envs.envs.vec_env subclasses its base class)
     "stable_baselines3": ("views and public API", "training"),
 }
+#: the optional client adapters (the ``clients`` extra): views over the core for TorchRL and
+#: BenchMARL, so they import torch; ``import mas_envs`` never loads them (``mas_envs.torchrl_env``
+#: imports its module when called), and the walk below needs their extra to import them.
+CLIENT_ADAPTERS = ("mas_envs.envs.torchrl_env", "mas_envs.benchmarl")
 
 
 def layer_of(module: str) -> int:
@@ -172,7 +176,7 @@ def test_third_party_heavyweights_stay_in_their_layers():
     for m, (src, is_pkg) in project_sources().items():
         for line, target in imports(m, src, is_pkg):
             allowed = THIRD_PARTY.get(target.split(".")[0])
-            if allowed is not None:
+            if allowed is not None and not m.startswith(CLIENT_ADAPTERS):
                 assert LAYERS[layer_of(m)][0] in allowed, f"{m}:{line} imports {target}"
 
 
@@ -208,7 +212,8 @@ def test_no_module_of_mas_envs_pulls_in_training_code():
     code = (
         "import importlib, pkgutil, mas_envs\n"
         "for m in pkgutil.walk_packages(mas_envs.__path__, 'mas_envs.'):\n"
-        "    importlib.import_module(m.name)\n"
+        f"    if not m.name.startswith({CLIENT_ADAPTERS!r}):\n"
+        "        importlib.import_module(m.name)\n"
     )
     forbidden = ("torch", "controllers", "evaluation", "training", "stable_baselines3.ppo",
                  "stable_baselines3.sac")  # fmt: skip

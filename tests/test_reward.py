@@ -86,24 +86,3 @@ def test_error_term_is_capped():
 def test_error_cap_must_be_positive():
     with pytest.raises(mas_envs.ScenarioError, match="error_cap"):
         make_scenario("paper-nominal", reward={"error_cap": 0.0})
-
-
-def test_band_term_prices_time_outside_the_settling_band():
-    """``band_weight·[|e_i| > band]`` per second on top of the other terms (docs/model.md §10),
-    against a hand computation on followers both inside and outside the band; it also enters
-    c_max, so the divergence penalty still covers it."""
-    sc = make_scenario(
-        "paper-nominal",
-        reward={"effort_weight": 0.0, "rate_weight": 0.0, "band_weight": 2.0, "band": 0.5},
-    )
-    core = mas_envs.BatchedCore(sc, 1)
-    core.reset(seeds=[0])
-    res = core.step(np.zeros((1, 4)))
-    e = res.tracking_error[0]
-    expected = -sc.control_dt * (e**2 + 2.0 * (np.abs(e) > 0.5))
-    np.testing.assert_allclose(res.reward[0], expected, rtol=1e-12)
-    assert (np.abs(e) > 0.5).any() and (np.abs(e) < 0.5).any()  # x0 = 0.8, -0.6, 0.3, -1.0
-    with pytest.raises(mas_envs.ScenarioError, match="band"):
-        make_scenario("paper-nominal", reward={"band": 0.0})
-    with pytest.raises(mas_envs.ScenarioError, match="band_weight"):
-        make_scenario("paper-nominal", reward={"band_weight": -1.0})

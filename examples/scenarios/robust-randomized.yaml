@@ -4,8 +4,7 @@
 # sinusoidal gain distortion (amplitude in [0, 0.4]), a constant bias in [-10, 10] plus a
 # sinusoidal one (amplitude in [0, 0.4]), a bounded control-channel injection of amplitude in
 # [0, 10], the paper's sensor deception on 10-18 s with amplitude in [0, 0.5], and a DoS attack
-# on the leader link (duty cycle 0.4, mean attack 0.25 s) in every episode, and the reward's band
-# term (docs/model.md §10). Kept as the measured negative result of docs/robustness.md §4: a
+# on the leader link (duty cycle 0.4, mean attack 0.25 s) in every episode. Kept as the measured negative result of docs/robustness.md §4: a
 # memoryless residual trained on it learned an average correction and lost to its base law.
 base: randomized
 overrides:
@@ -25,4 +24,3 @@ overrides:
   attacks.sensor:
     - {kind: multiplicative, amplitude: 0.1, onset: 10.0, end: 18.0, randomize: {amplitude: [0.0, 0.5]}}
   attacks.dos: {duty_cycle: 0.4, mean_duration: 0.25}
-  reward.band_weight: 0.5

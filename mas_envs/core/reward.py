@@ -1,7 +1,7 @@
 """Per-follower reward and divergence check of one control step (docs/model.md §10).
 
-    c_i = w_e·min(e_i², e_cap²) + w_u·(u_i/u_max)² + w_du·(Δu_i/u_max)² + w_b·[|e_i| > b]
-    r_i = -Δ·c_i - [env diverged now]·(P + Δ·n_left·c_max),   c_max = w_e·e_cap² + w_u + 4·w_du + w_b
+    c_i = w_e·min(e_i², e_cap²) + w_u·(u_i/u_max)² + w_du·(Δu_i/u_max)²
+    r_i = -Δ·c_i - [env diverged now]·(P + Δ·n_left·c_max),   c_max = w_e·e_cap² + w_u + 4·w_du
 
 on the TRUE tracking error ``e_i = y_i - y_r`` (see :class:`mas_envs.scenario.RewardConfig`);
 ``n_left`` is the number of control steps the episode had left when it diverged. ``c_max``
@@ -34,8 +34,6 @@ class RewardParams(NamedTuple):
     penalty: float
     team: float
     max_steps: int
-    w_b: float
-    band: float
 
 
 def reward_params(scenario) -> RewardParams:
@@ -44,7 +42,7 @@ def reward_params(scenario) -> RewardParams:
         float(scenario.x_limit), float(scenario.u_max), float(scenario.control_dt),
         float(rw.error_weight), float(rw.effort_weight), float(rw.rate_weight),
         float(rw.error_cap) ** 2, float(rw.divergence_penalty), float(rw.team_weight),
-        int(scenario.max_steps), float(rw.band_weight), float(rw.band),
+        int(scenario.max_steps),
     )  # fmt: skip
 
 
@@ -55,7 +53,7 @@ def reward_kernel(x, y_r, u, u_prev, active, steps, rp, e_out, r_out, new_div):
     the control steps taken after this one; ``rp`` the :class:`RewardParams`."""
     n_env, n_agents, m = x.shape
     dt = rp.dt
-    c_max = rp.w_e * rp.err_cap2 + rp.w_u + 4.0 * rp.w_du + rp.w_b
+    c_max = rp.w_e * rp.err_cap2 + rp.w_u + 4.0 * rp.w_du
     for e in range(n_env):
         bad = False
         for i in range(n_agents):
@@ -74,8 +72,6 @@ def reward_kernel(x, y_r, u, u_prev, active, steps, rp, e_out, r_out, new_div):
             un = u[e, i] / rp.u_max
             du = un - u_prev[e, i]
             r = -dt * (rp.w_e * err2 + rp.w_u * un * un + rp.w_du * du * du)
-            if not (abs(err) <= rp.band):  # outside the settling band (NaN too)
-                r -= dt * rp.w_b
             if new_div[e]:
                 r -= rp.penalty + dt * max(rp.max_steps - steps[e], 0) * c_max
             r_out[e, i] = r
