@@ -24,7 +24,6 @@ Usage: ``python benchmarks/accuracy.py [--steps 1e-3,2e-3,5e-3,1e-2] [--json PAT
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -34,6 +33,7 @@ from scipy.integrate import solve_ivp
 import controllers
 import mas_envs
 from mas_envs.batched import BatchedCore
+from mas_envs.files import write_json
 
 TIGHT = dict(method="DOP853", rtol=1e-10, atol=1e-12)
 TOLERANCE = 1e-6
@@ -245,9 +245,8 @@ def main(argv=None) -> int:
     print(f"\nlargest h keeping every preset within {TOLERANCE:g} in closed loop: {best}")
     print(f"({time.perf_counter() - t_start:.0f} s)")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"benchmark": "accuracy", "tolerance": TOLERANCE, "seed": args.seed,
-                       "rows": rows, "largest_h_within_tolerance": best}, f, indent=2)  # fmt: skip
+        write_json(args.json, {"benchmark": "accuracy", "tolerance": TOLERANCE, "seed": args.seed,
+                       "rows": rows, "largest_h_within_tolerance": best}, indent=2)  # fmt: skip
     return 0
 
 
@@ -308,12 +307,11 @@ def main_metrics(args, steps) -> int:
               f"{wa['policy']})")  # fmt: skip
     print(f"({time.perf_counter() - t_start:.0f} s)")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"benchmark": "accuracy-metrics", "rule": RULE, "floor": METRIC_FLOOR,
+        write_json(args.json, {"benchmark": "accuracy-metrics", "rule": RULE, "floor": METRIC_FLOOR,
                        "seeds": args.seeds, "random_init": True, "policies": list(policies),
                        "floor_h": FLOOR_H, "one_step_tolerance": ONE_STEP_TOLERANCE,
                        "one_step": one,
-                       "rows": rows, "largest_h_within_rule": best}, f, indent=2)  # fmt: skip
+                       "rows": rows, "largest_h_within_rule": best}, indent=2)  # fmt: skip
     return 0
 
 

@@ -17,7 +17,6 @@ ratios. Needs the ``clients`` extra (TorchRL) for the last two; prints a table a
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -27,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 import mas_envs
+from mas_envs.files import write_json
 
 SCENARIO = "paper-fault-attack"
 OUT = Path(__file__).parent / "results" / "clients_throughput.json"
@@ -177,7 +177,7 @@ def main(argv=None) -> int:
               f"ParallelEnv {w['bare_parallel_env_per_s']:,.0f} ({w['bare_over_full']:.0f}x full, "
               f"{w['bare_over_lean']:.0f}x lean)")  # fmt: skip
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(results, indent=2))
+    write_json(args.json, results, indent=2)
     print(f"wrote {args.json}")
     return 0
 

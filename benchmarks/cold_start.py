@@ -88,10 +88,11 @@ def main(argv=None) -> int:
     for name, sec in split[:20]:
         print(f"  compile {sec:6.2f} s  {name}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"benchmark": "cold_start", "command": "mas-envs compare", "cold_s": cold,
+        from mas_envs.files import write_json
+
+        write_json(args.json, {"benchmark": "cold_start", "command": "mas-envs compare", "cold_s": cold,
                        "warm_s": warm, "ratio": ratio, "target_ratio": TARGET_RATIO,
-                       "compile_s": dict(split)}, f, indent=2)  # fmt: skip
+                       "compile_s": dict(split)}, indent=2)  # fmt: skip
     return 0
 
 

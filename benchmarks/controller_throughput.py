@@ -180,8 +180,9 @@ def main(argv: list[str] | None = None) -> int:
         for k, v in compile_times.items():
             print(f"  {k:28} {v:7.2f}")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump({"info": info, "rows": rows, "compile": compile_times}, fh, indent=2)
+        from mas_envs.files import write_json
+
+        write_json(args.json, {"info": info, "rows": rows, "compile": compile_times}, indent=2)
     return 0
 
 

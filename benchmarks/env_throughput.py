@@ -28,7 +28,6 @@ Usage: ``python benchmarks/env_throughput.py [--quick] [--json PATH]``.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -223,8 +222,9 @@ def main(argv: list[str] | None = None) -> dict:
               "sim_dt": mas_envs.make_scenario("paper-fault-attack").sim_dt,
               "vmas_simple_spread_4096": {str(t): r for t, r in vmas_rates.items()}}  # fmt: skip
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(result, fh, indent=2)
+        from mas_envs.files import write_json
+
+        write_json(args.json, result, indent=2)
         print(f"wrote {args.json}")
     return result
 

@@ -22,7 +22,6 @@ machine with ``NUMBA_NUM_THREADS=1``: a busy second core makes the threaded kern
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import numpy as np
@@ -31,6 +30,7 @@ import mas_envs
 from mas_envs.core import kernel
 from mas_envs.core.observation import assemble_global
 from mas_envs.core.reward import step_reward
+from mas_envs.files import write_json
 
 BATCH_SIZES = (64, 4096)
 
@@ -107,9 +107,8 @@ def main(argv=None) -> int:
         print(f"E = {n:5d}: step {tot * 1e6:8.1f} us ({r['agent_steps_per_s'] / 1e6:.2f} M "
               f"agent-steps/s)  {split}", flush=True)  # fmt: skip
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"benchmark": "step_profile", "scenario": "paper-fault-attack",
-                       "rows": rows}, f, indent=2)  # fmt: skip
+        write_json(args.json, {"benchmark": "step_profile", "scenario": "paper-fault-attack",
+                       "rows": rows}, indent=2)  # fmt: skip
     return 0
 
 

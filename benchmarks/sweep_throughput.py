@@ -20,7 +20,6 @@ The Ray rows need the ``ray`` extra (``pip install -e ".[ray]"``).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import shutil
@@ -111,8 +110,9 @@ def main() -> int:
               f"({ratio:.2f} ×) |")  # fmt: skip
         print(f"\nray sweep.csv identical to local: {result['identical']}")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(result, f, indent=2)
+        from mas_envs.files import write_json
+
+        write_json(args.json, result, indent=2)
     return 0
 
 

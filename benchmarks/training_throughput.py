@@ -39,7 +39,6 @@ Usage: ``python benchmarks/training_throughput.py [--quick] [--repeats K] [--jso
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -305,8 +304,9 @@ def main(argv: list[str] | None = None) -> int:
             "rows": rows,
             "summary": summary,
         }
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=2)
+        from mas_envs.files import write_json
+
+        write_json(args.json, out, indent=2)
         print(f"wrote {args.json}")
     return 0
 

@@ -6,6 +6,7 @@ this process, a Ray worker, a benchmark task)."""
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
@@ -16,6 +17,7 @@ from evaluation.grid import Grid, SweepError
 from evaluation.methods import Method, policy_of
 from evaluation.metrics import COLUMNS, METRICS, compute_all
 from mas_envs.batched import BatchedCore
+from mas_envs.config.validation import check_range
 from mas_envs.files import safe_name
 from mas_envs.sharing import shared_part
 
@@ -34,10 +36,9 @@ class Thresholds:
 
     def __post_init__(self) -> None:
         for name, v in asdict(self).items():
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-                raise SweepError(f"{name} = {v!r} is not allowed; a number > 0")
-        if self.success_fraction > 1:
-            raise SweepError(f"success_fraction = {self.success_fraction} is not in (0, 1]")
+            fraction = name == "success_fraction"
+            check_range(name, v, 0.0, 1.0 if fraction else math.inf, low_open=True,
+                        allow_inf=not fraction, error=SweepError)  # fmt: skip
 
 
 @dataclass(frozen=True)

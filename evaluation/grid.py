@@ -22,6 +22,7 @@ import numpy as np
 
 from evaluation.budget import MAX_AXIS_POINTS, check_episodes
 from mas_envs import Scenario, make_scenario
+from mas_envs.config.validation import ConfigError
 from mas_envs.scenario import read_override
 
 #: fields whose no-effect value is 1 (a multiplicative gain); every other field's is 0
@@ -29,7 +30,7 @@ NEUTRAL_ONE = ("faults.gain[", "attacks.channel[")
 _GAIN_FIELDS = ("value", "base", "gain", "before", "after")
 
 
-class SweepError(ValueError):
+class SweepError(ConfigError):
     """A sweep that cannot run as asked (raised before anything is computed or written)."""
 
 

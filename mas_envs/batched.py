@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mas_envs.core import kernel
+from mas_envs.core import kernel, kernel_params, kernel_small
 from mas_envs.core.attacks import (
     CHANNEL_GAIN_NEUTRAL,
     INJECTION_NEUTRAL,
@@ -161,7 +161,7 @@ class BatchedCore:
         self._active = np.ones(E, bool)
         self._needs_reset = True
         self._sig = np.zeros((E, N, 5))
-        self._kparams: kernel.KernelParams | None = None  # rebuilt after rows change
+        self._kparams: kernel_params.KernelParams | None = None  # rebuilt after rows change
         self._reward = reward_params(sc)
 
     @classmethod
@@ -326,14 +326,14 @@ class BatchedCore:
         reference integrator can override this to check the kernel, benchmarks/accuracy.py)."""
         sc = self.scenario
         if self._kparams is None:
-            self._kparams = kernel.make_params(
+            self._kparams = kernel_params.make_params(
                 self.codes, self.params, self.dist, self.gain, self.bias, self.chgain, self.inj,
                 t_max=sc.duration + sc.control_dt,
             )  # fmt: skip
         rk4 = sc.integrator == "rk4"
-        if self.n_envs < kernel.BLOCK_MIN_ENVS:
+        if self.n_envs < kernel_small.BLOCK_MIN_ENVS:
             rows = (self.gain, self.bias, self.chgain, self.inj)
-            return kernel.control_step_small(
+            return kernel_small.control_step_small(
                 self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._kparams,
                 rows, live,
             )  # fmt: skip

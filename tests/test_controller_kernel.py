@@ -12,7 +12,7 @@ import pytest
 
 import controllers
 import mas_envs
-from controllers import _kernels as K
+from controllers import _basis_kernel as B
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import DEFAULT_KAPPA_BOUND
 from evaluation.rollout import rollout
@@ -24,7 +24,7 @@ PAPER = tuple(float(c) for c in range(-5, 6))
 # --------------------------------------------------------------------------- fuzzy basis
 def _kernel_phi(basis: FuzzyBasis, v: np.ndarray) -> np.ndarray:
     lo, hi = basis._clip
-    return K.fuzzy_basis(
+    return B.fuzzy_basis(
         np.ascontiguousarray(v, dtype=np.float64),
         np.array(basis.centres),
         basis._basis_sigma,
@@ -63,7 +63,7 @@ def test_kernel_pairwise_sum_is_numpys():
     """f̂ = Ĥᵀφ is summed in numpy's pairwise order, so it equals ``(H * phi).sum(-1)``."""
     from numba import njit
 
-    dot = njit(lambda h, p, lo, n: K._dot(h, p, lo, n))
+    dot = njit(lambda h, p, lo, n: B.dot(h, p, lo, n))
     rng = np.random.default_rng(3)
     for n in [*range(1, 140), 1331, 4097, 14641]:
         h = rng.standard_normal(n + 3) * np.exp(3 * rng.standard_normal(n + 3))

@@ -9,7 +9,7 @@ import pytest
 
 import mas_envs
 from mas_envs.batched import BatchedCore
-from mas_envs.core import kernel
+from mas_envs.core import kernel, kernel_params, kernel_small
 from tests import reference_kernel as ref
 from tests.conftest import ROOT
 
@@ -22,7 +22,7 @@ def _both(core: BatchedCore, x, u, t0, active, integrator="rk4"):
     ref.control_step_serial(x, u, t0, sc.sim_dt, sc.substeps, rk4, core.codes, core.params,
                             core.dist, core.gain, core.bias, core.chgain, core.inj, active,
                             out_ref, sig_ref)  # fmt: skip
-    p = kernel.make_params(core.codes, core.params, core.dist, core.gain, core.bias, core.chgain,
+    p = kernel_params.make_params(core.codes, core.params, core.dist, core.gain, core.bias, core.chgain,
                            core.inj, sc.duration)  # fmt: skip
     xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, rk4, p, active)
     return (out_ref, sig_ref), (xs, sig)
@@ -107,7 +107,7 @@ def test_small_batch_kernel_gives_the_block_kernels_bits(preset):
     active = np.array([True, False, True])
     p = core._kparams
     xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, True, p, active)
-    x2, sig2 = kernel.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, True, p,
+    x2, sig2 = kernel_small.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, True, p,
                                          (core.gain, core.bias, core.chgain, core.inj), active)  # fmt: skip
     np.testing.assert_array_equal(x2, xs)
     np.testing.assert_array_equal(sig2, sig)

@@ -51,9 +51,12 @@ _C6 = -1.13596475577881948265e-11
 
 @nb.njit(**JIT_INLINE)
 def _reduce(x):
+    """``(r, q)``: ``x = n·π/2 + r`` with ``|r| <= π/4`` and the quadrant ``q = n mod 4`` as a
+    float in {0, 1, 2, 3} (exact: ``n`` is an integer below 2^20; a float, because a
+    float-to-int conversion per element keeps the loop from vectorising well)."""
     n = math.floor(x * _INVPIO2 + 0.5)
     r = ((x - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_3
-    return r, int(n) & 3
+    return r, n - 4.0 * math.floor(n * 0.25)
 
 
 @nb.njit(**JIT_INLINE)
@@ -79,8 +82,8 @@ def fsin(x):
     for NaN / ±inf (use :func:`sin_checked` there)."""
     r, q = _reduce(x)
     s, c = _ksin(r), _kcos(r)
-    v = c if q & 1 else s
-    return -v if q & 2 else v
+    v = c if (q == 1.0) | (q == 3.0) else s
+    return -v if q >= 2.0 else v
 
 
 @nb.njit(**JIT_INLINE)
@@ -89,8 +92,8 @@ def fcos(x):
     for NaN / ±inf (use :func:`cos_checked` there)."""
     r, q = _reduce(x)
     s, c = _ksin(r), _kcos(r)
-    v = s if q & 1 else c
-    return -v if (q + 1) & 2 else v
+    v = s if (q == 1.0) | (q == 3.0) else c
+    return -v if (q == 1.0) | (q == 2.0) else v
 
 
 @nb.njit(**JIT_INLINE)

@@ -3,9 +3,9 @@
 ``JIT`` is the keyword set every compiled function starts from (cached on disk, no GIL,
 numpy's error model: a division by zero gives inf/NaN like numpy, not an exception);
 ``JIT_INLINE`` adds ``inline="always"`` for the small helpers inlined at their call sites
-(windows, plant terms, fast sin/cos, observation fields). The one departure: the env kernel
-compiles its per-scenario steppers from closures, which cannot be cached on disk, with ``JIT``
-minus ``cache`` (:mod:`mas_envs.core.kernel`). :func:`dispatch` picks the parallel build only
+(windows, plant terms, fast sin/cos, observation fields). Every compiled function of
+the project (env kernels, controller laws, observation and reward passes) uses one of the two.
+:func:`dispatch` picks the parallel build only
 when the batch is large enough to pay for the threads.
 """
 

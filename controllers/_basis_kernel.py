@@ -1,0 +1,176 @@
+"""The normalised fuzzy basis φ(x) and the sum ``Ĥᵀφ`` as the compiled laws evaluate them
+(numba; docs/model.md §6.1).
+
+The basis is evaluated exactly as :class:`controllers.fuzzy.FuzzyBasis` does
+(log-memberships, maximum subtracted, clipped input, per-input normalisation, grid rules in C
+order as left-to-right products), and ``Ĥᵀφ`` is summed in numpy's pairwise order, so the
+results agree with the numpy formulation to the last bit except where numpy's SIMD ``exp`` /
+``pow`` differ from the C library's by one ulp (:mod:`controllers._kernels`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from mas_envs.core.jit import JIT as _JIT  # the project's numba settings (mas_envs.core.jit)
+
+
+@nb.njit(**_JIT)
+def memberships(v, centres, sigma, lo, hi, out):
+    """Normalised 1-D memberships ``mu_l(v) / sum_l mu_l(v)`` into ``out`` (L,), computed
+    in log space with the maximum subtracted, like ``fuzzy._normalised_memberships``."""
+    n = centres.shape[0]
+    vc = min(max(v, lo), hi)
+    top = -np.inf
+    for q in range(n):
+        zl = (vc - centres[q]) / sigma
+        lw = zl * zl * -0.5
+        out[q] = lw
+        if lw > top:
+            top = lw
+    s = 0.0
+    for q in range(n):
+        w = math.exp(out[q] - top)
+        out[q] = w
+        s += w
+    for q in range(n):
+        out[q] /= s
+
+
+@nb.njit(**_JIT)
+def _outer(prev, n_prev, w, out):
+    """Grid rules of one more input: ``out[j L + q] = prev[j] * w[q]`` (C order)."""
+    n = w.shape[0]
+    for j in range(n_prev):
+        pj = prev[j]
+        for q in range(n):
+            out[j * n + q] = pj * w[q]
+
+
+@nb.njit(**_JIT)
+def _dot_block(h, phi, lo, n):
+    """``sum_j h[lo + j] phi[lo + j]``, ``n <= 128`` terms, in numpy's pairwise order: a
+    plain running sum below 8 terms, else 8 interleaved running sums combined as a tree."""
+    if n < 8:
+        res = 0.0
+        for j in range(n):
+            res += h[lo + j] * phi[lo + j]
+        return res
+    r0 = h[lo] * phi[lo]
+    r1 = h[lo + 1] * phi[lo + 1]
+    r2 = h[lo + 2] * phi[lo + 2]
+    r3 = h[lo + 3] * phi[lo + 3]
+    r4 = h[lo + 4] * phi[lo + 4]
+    r5 = h[lo + 5] * phi[lo + 5]
+    r6 = h[lo + 6] * phi[lo + 6]
+    r7 = h[lo + 7] * phi[lo + 7]
+    j = 8
+    stop = n - n % 8
+    while j < stop:
+        q = lo + j
+        r0 += h[q] * phi[q]
+        r1 += h[q + 1] * phi[q + 1]
+        r2 += h[q + 2] * phi[q + 2]
+        r3 += h[q + 3] * phi[q + 3]
+        r4 += h[q + 4] * phi[q + 4]
+        r5 += h[q + 5] * phi[q + 5]
+        r6 += h[q + 6] * phi[q + 6]
+        r7 += h[q + 7] * phi[q + 7]
+        j += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while j < n:
+        res += h[lo + j] * phi[lo + j]
+        j += 1
+    return res
+
+
+@nb.njit(**_JIT)
+def _half(n):
+    """numpy's pairwise split point: about half, a multiple of 8."""
+    n2 = n // 2
+    return n2 - n2 % 8
+
+
+@nb.njit(**_JIT)
+def dot(h, phi, lo, n):
+    """``sum_j h[lo + j] phi[lo + j]`` over ``n`` terms in numpy's pairwise summation order,
+    i.e. ``(h * phi).sum(-1)``: blocks of up to 128 terms (:func:`_dot_block`), above that
+    ``sum(first _half(n)) + sum(rest)``. The split tree is walked with an explicit stack
+    (numba's on-disk cache does not support recursive functions reliably)."""
+    if n <= 128:
+        return _dot_block(h, phi, lo, n)
+    s_lo = np.empty(64, np.int64)
+    s_n = np.empty(64, np.int64)
+    s_stage = np.empty(64, np.int64)  # 1: left half pending, 2: right half pending
+    s_val = np.empty(64)  # the left half's sum, once known
+    s_lo[0], s_n[0] = lo, n
+    sp = 1
+    while True:
+        t = sp - 1
+        if s_n[t] > 128:  # descend into its left half
+            s_stage[t] = 1
+            s_lo[sp], s_n[sp] = s_lo[t], _half(s_n[t])
+            sp += 1
+            continue
+        val = _dot_block(h, phi, s_lo[t], s_n[t])
+        sp -= 1
+        while sp > 0:  # hand the finished sum to its parent
+            p = sp - 1
+            if s_stage[p] == 1:  # left half done: keep it, start the right half
+                s_val[p] = val
+                s_stage[p] = 2
+                n2 = _half(s_n[p])
+                s_lo[sp], s_n[sp] = s_lo[p] + n2, s_n[p] - n2
+                sp += 1
+                break
+            val = s_val[p] + val  # both halves done
+            sp -= 1
+        if sp == 0:
+            return val
+
+
+@nb.njit(**_JIT)
+def grid_phis(x, m, centres, sigma, lo, hi, w, phi, offsets):
+    """Grid bases over ``x[:1], x[:2], …, x[:m]`` into ``phi`` (basis k at ``offsets[k]``);
+    ``w`` (L,) is scratch. Basis k is basis k-1 times the memberships of input k."""
+    n = centres.shape[0]
+    memberships(x[0], centres, sigma, lo, hi, w)
+    for q in range(n):
+        phi[q] = w[q]
+    for k in range(1, m):
+        memberships(x[k], centres, sigma, lo, hi, w)
+        o_prev, o = offsets[k - 1], offsets[k]
+        _outer(phi[o_prev:o], o - o_prev, w, phi[o:])
+
+
+@nb.njit(**_JIT)
+def fuzzy_basis(x, centres, sigma, lo, hi, diagonal):
+    """Normalised basis of the rows of ``x`` ``(B, n)`` -> ``(B, rules)``: the ``grid``
+    (``L**n`` rules) or, with ``diagonal``, the 1-D basis at ``mean(x)`` (``L`` rules; pass
+    ``FuzzyBasis``'s own width and clip range). For tests against :class:`FuzzyBasis`."""
+    b, n = x.shape
+    L = centres.shape[0]
+    w = np.empty(L)
+    if diagonal:
+        out = np.empty((b, L))
+        for r in range(b):
+            mean = 0.0
+            for k in range(n):
+                mean += x[r, k] / n
+            memberships(mean, centres, sigma, lo, hi, out[r])
+        return out
+    offsets = np.empty(n + 1, np.int64)
+    offsets[0] = 0
+    size = L
+    for k in range(n):
+        offsets[k + 1] = offsets[k] + size
+        size *= L
+    phi = np.empty(offsets[n])
+    out = np.empty((b, offsets[n] - offsets[n - 1]))
+    for r in range(b):
+        grid_phis(x[r], n, centres, sigma, lo, hi, w, phi, offsets)
+        out[r, :] = phi[offsets[n - 1] :]
+    return out
