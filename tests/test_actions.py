@@ -1,4 +1,6 @@
-"""Rejected inputs raise a clear error and leave the env exactly as it was."""
+"""Actions at the env boundary (mas_envs/envs/actions.py): scaling by u_max, clipping and
+``action_limit`` on every view; rejected inputs (also random ones, hypothesis) raise a clear
+error and leave the env exactly as it was."""
 
 from __future__ import annotations
 
@@ -7,11 +9,14 @@ import copy
 import gymnasium
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import mas_envs
 from mas_envs import BatchedCore, make_scenario, parallel_env
-from tests.conftest import AGENTS
-from tests.helpers import assert_same_snapshot
+from mas_envs.envs.vec_env import MultiAgentVecEnv
+from tests.conftest import AGENTS, FUZZ
+from tests.helpers import assert_same_snapshot, const_actions
 
 
 def acts(value=0.2, agents=AGENTS):
@@ -236,3 +241,119 @@ def test_bad_constructor_arguments():
         mas_envs.parallel_env("paper-nominal", contrl_dt=0.1)
     with pytest.raises(ValueError, match="render_mode"):
         mas_envs.LeaderFollowerEnv("paper-nominal", render_mode="human")
+
+
+# -------------------------------------------------------------- scaling, clipping, action_limit
+def test_action_scaling_and_clipping():
+    env = parallel_env("paper-nominal")
+    env.reset(seed=0)
+    values = [0.3, 3.0, -3.0, -0.5]
+    _, _, _, _, infos = env.step({a: np.array([v], np.float32) for a, v in zip(AGENTS, values)})
+    got = [infos[a]["u_commanded"] for a in AGENTS]
+    assert got == pytest.approx([15.0, 50.0, -50.0, -25.0], rel=1e-6)
+    # no fault in the nominal preset: applied == commanded
+    assert [infos[a]["u_applied"] for a in AGENTS] == pytest.approx(got, rel=1e-12)
+    # clipped action behaves exactly like a = 1
+    e1, e2 = parallel_env("paper-nominal"), parallel_env("paper-nominal")
+    e1.reset(seed=0)
+    e2.reset(seed=0)
+    o1, r1, *_ = e1.step(const_actions(e1, 7.5))
+    o2, r2, *_ = e2.step(const_actions(e2, 1.0))
+    assert all(np.array_equal(o1[a], o2[a]) for a in AGENTS) and r1 == r2
+    # python floats and 0-d arrays are accepted too
+    e1.step({a: 0.25 for a in e1.agents})
+    _, _, _, _, infos = e2.step({a: np.float64(0.25) for a in e2.agents})
+    assert infos[AGENTS[0]]["u_commanded"] == pytest.approx(12.5)
+
+
+def test_u_max_override_scales_actions():
+    env = parallel_env("paper-nominal", u_max=10.0)
+    env.reset(seed=0)
+    _, _, _, _, infos = env.step(const_actions(env, 0.5))
+    assert infos[AGENTS[0]]["u_commanded"] == pytest.approx(5.0)
+
+
+def test_action_limit_bounds_the_action_space_and_the_command_on_every_view():
+    """``action_limit=s``: Box(-s, s) on every view, u = a·u_max inside, clipped to ±s·u_max
+    outside; the default (1) is the full actuator range (docs/model.md §2)."""
+    from mas_envs.envs.vec_env import MultiAgentVecEnv
+
+    lim = 0.4
+    par = parallel_env("paper-nominal", action_limit=lim)
+    gym_env = gymnasium.make(mas_envs.GYM_ID, scenario="paper-nominal", action_limit=lim)
+    vec = MultiAgentVecEnv("paper-nominal", n_envs=1, action_limit=lim)
+    spaces_ = [par.action_space(AGENTS[0]), gym_env.action_space, vec.action_space]
+    for space in spaces_:
+        assert np.allclose(space.low, -lim) and np.allclose(space.high, lim)
+    values = np.array([0.3, 0.9, -3.0, -0.2])
+    expected = [15.0, 20.0, -20.0, -10.0]  # 0.3·50 inside; 0.9 and -3 clipped to ±0.4·50
+    par.reset(seed=0)
+    _, _, _, _, infos = par.step({a: np.array([v], np.float32) for a, v in zip(AGENTS, values)})
+    assert [infos[a]["u_commanded"] for a in AGENTS] == pytest.approx(expected, rel=1e-6)
+    gym_env.reset(seed=0)
+    _, _, _, _, info = gym_env.step(values.astype(np.float32))
+    assert info["u_commanded"] == pytest.approx(expected, rel=1e-6)
+    vec.reset()
+    vec.step(values.astype(np.float32)[:, None])
+    assert vec.core.u_prev.reshape(-1) * 50.0 == pytest.approx(expected, rel=1e-6)
+    # the default is the whole range, and a bad limit is refused before anything is built
+    assert parallel_env("paper-nominal").action_space(AGENTS[0]).high[0] == 1.0
+    for bad in (0.0, -0.5, 1.5, float("nan"), "0.4", True):
+        with pytest.raises(ValueError, match="action_limit"):
+            parallel_env("paper-nominal", action_limit=bad)
+        with pytest.raises(ValueError, match="action_limit"):
+            MultiAgentVecEnv("paper-nominal", n_envs=1, action_limit=bad)
+
+
+# --------------------------------------------------------------------------- random bad actions
+bad_action = st.one_of(
+    st.just(np.nan), st.just(np.inf), st.just(-np.inf),
+    st.lists(st.floats(-1, 1), min_size=2, max_size=3).map(np.array),
+    st.just(np.array([], np.float32)), st.just("0.5"), st.just(None),
+    st.just(np.array([1 + 2j])),
+)  # fmt: skip
+
+
+@FUZZ
+@given(value=bad_action, who=st.integers(0, 3))
+def test_bad_actions_are_rejected_on_every_view_without_change(value, who):
+    env = parallel_env("paper-fault-attack")
+    env.reset(seed=0)
+    snap = env.core.snapshot()
+    acts = {a: np.zeros(1, np.float32) for a in env.agents}
+    acts[env.agents[who]] = value
+    if isinstance(value, float):  # NaN / inf
+        error, why = ValueError, "is NaN or inf"
+    elif isinstance(value, np.ndarray) and value.dtype.kind == "f":  # a number of entries != 1
+        error, why = ValueError, r"has shape \(\d*,\); expected \(1,\)"
+    else:  # a string, None, complex
+        error, why = TypeError, "must be numeric"
+    with pytest.raises(error, match=rf"^action of follower_{who + 1} {why}"):
+        env.step(acts)
+    assert_same_snapshot(env.core.snapshot(), snap)
+
+    genv = gymnasium.make(mas_envs.GYM_ID, scenario="paper-fault-attack")
+    genv.reset(seed=0)
+    core = genv.unwrapped.core
+    snap = core.snapshot()
+    scalar = isinstance(value, float)
+    a = np.zeros(4, np.float32)
+    if scalar:
+        a[who] = value  # NaN / inf in one follower's entry
+    for bad in ((a,) if scalar else ()) + (np.full(5, 0.1, np.float32), value):
+        with pytest.raises((ValueError, TypeError)):
+            genv.step(bad)
+    assert_same_snapshot(core.snapshot(), snap)
+
+    venv = MultiAgentVecEnv("paper-fault-attack", n_envs=2)
+    venv.seed(0)
+    venv.reset()
+    snap = venv.core.snapshot()
+    if scalar:
+        arr = np.zeros((8, 1), np.float32)
+        arr[who] = value
+        with pytest.raises((ValueError, TypeError)):
+            venv.step_async(arr)
+    with pytest.raises((ValueError, TypeError)):
+        venv.step_async(np.zeros((7, 1), np.float32))
+    assert_same_snapshot(venv.core.snapshot(), snap)

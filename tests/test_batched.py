@@ -1,11 +1,13 @@
-"""Seeding: same seed -> bit-identical episodes; different seeds differ; the batched core and
-the single env agree; unseeded resets continue the generator."""
+"""The batched core (mas_envs/batched.py). Seeding: same seed -> bit-identical episodes;
+different seeds differ; the batched core and the single env agree; unseeded resets continue the
+generator. Held steps: ``step_held`` counts the control steps each env took."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+import mas_envs
 from mas_envs import BatchedCore, make_scenario, parallel_env
 from tests.conftest import AGENTS
 
@@ -206,3 +208,17 @@ def test_parallel_kernel_build_matches_serial():
             r1 = c.step(u[k, e : e + 1])
             np.testing.assert_array_equal(res.state[e], r1.state[0])
             np.testing.assert_array_equal(res.obs[e], r1.obs[0])
+
+
+# ----------------------------------------------------------------------------------- held steps
+def test_core_step_held_counts_steps_per_env():
+    core = mas_envs.BatchedCore(make_scenario("paper-nominal", duration=1.5), 3)
+    core.reset(seeds=[0, 1, 2])
+    u = np.zeros((3, 4))
+    u[1] = 50.0  # env 1 diverges within the hold
+    res = core.step_held(u, 100)
+    assert res.steps_taken[0] == 100 and res.steps_taken[2] == 100
+    assert 1 <= res.steps_taken[1] < 100 and res.terminated[1]
+    assert res.time[1] == pytest.approx(res.steps_taken[1] * 0.01)
+    res = core.step_held(np.zeros((3, 4)), 100)  # 50 steps left before the time limit
+    assert res.steps_taken[0] == 50 and res.truncated[0] and res.time[0] == pytest.approx(1.5)

@@ -6,21 +6,16 @@ the rest needs the ``clients`` extra and BenchMARL (CI's second environment, REA
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import mas_envs
+from tests.conftest import ROOT
+from tests.helpers import needs
 
-ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the examples/ folder as a package
-
-
-def _needs(*modules: str) -> None:
-    for m in modules:
-        pytest.importorskip(m, reason=f"{m} is not installed: pip install -e '.[clients]' (README)")
 
 
 # ------------------------------------------------------------------------------ Gymnasium vector
@@ -116,7 +111,7 @@ def test_vector_env_seeding_and_bad_actions():
 # ------------------------------------------------------------------------------ TorchRL native
 @pytest.mark.parametrize("preset", mas_envs.list_scenarios())
 def test_torchrl_env_passes_check_env_specs(preset):
-    _needs("torchrl", "tensordict")
+    needs("torchrl", "tensordict")
     from torchrl.envs.utils import check_env_specs
 
     env = mas_envs.torchrl_env(preset, n_envs=4, decision_interval=10)
@@ -134,7 +129,7 @@ def test_torchrl_env_passes_check_env_specs(preset):
 
 
 def test_torchrl_env_seeds_each_env_like_a_single_env():
-    _needs("torchrl", "tensordict")
+    needs("torchrl", "tensordict")
     env = mas_envs.torchrl_env("randomized", n_envs=3, decision_interval=5)
     env.set_seed(7)
     td = env.reset()
@@ -159,7 +154,7 @@ def test_torchrl_env_seeds_each_env_like_a_single_env():
 
 
 def test_torchrl_env_auto_resets_only_the_envs_that_ended():
-    _needs("torchrl", "tensordict")
+    needs("torchrl", "tensordict")
     import torch
     from tensordict import TensorDict
 
@@ -186,7 +181,7 @@ def test_torchrl_env_auto_resets_only_the_envs_that_ended():
 
 # ------------------------------------------------------------------------------ BenchMARL
 def test_benchmarl_task_family_has_every_preset():
-    _needs("torchrl", "tensordict", "benchmarl")
+    needs("torchrl", "tensordict", "benchmarl")
     from mas_envs.benchmarl import MasEnvsTask, preset_of
 
     assert [preset_of(t.name) for t in MasEnvsTask] == mas_envs.list_scenarios()
@@ -200,7 +195,7 @@ def test_benchmarl_task_family_has_every_preset():
 
 @pytest.mark.parametrize("algorithm", ["ippo", "masac"])
 def test_benchmarl_algorithms_run_unchanged(tmp_path, algorithm):
-    _needs("torchrl", "tensordict", "benchmarl")
+    needs("torchrl", "tensordict", "benchmarl")
     from examples import benchmarl_mappo
 
     out = benchmarl_mappo.main(["--algorithm", algorithm, "--iterations", "2", "--n-envs", "4",
@@ -210,7 +205,7 @@ def test_benchmarl_algorithms_run_unchanged(tmp_path, algorithm):
 
 
 def test_benchmarl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
-    _needs("torchrl", "tensordict", "benchmarl")
+    needs("torchrl", "tensordict", "benchmarl")
     import json
 
     from cli.policies import policy_method
@@ -235,7 +230,7 @@ def test_benchmarl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
 
 # ------------------------------------------------------------------------------ PettingZoo lean
 def test_lean_info_parallel_env_under_torchrl_pettingzoo_wrapper():
-    _needs("torchrl", "tensordict")
+    needs("torchrl", "tensordict")
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
     from torchrl.envs.utils import check_env_specs
 

@@ -1,6 +1,7 @@
 """One line for every bad input: the real ``mas-envs`` in a child process exits 2 with one
 ``mas-envs CMD: error: ...`` line (never a traceback) and writes nothing — for every case
-listed when the rule was set, and for random argument strings (hypothesis)."""
+listed when the rule was set, and for random argument strings (hypothesis); and in process, a
+bad ``--decision-interval``."""
 
 from __future__ import annotations
 
@@ -126,3 +127,10 @@ def test_random_arguments_exit_0_or_2_with_one_line(tmp_path_factory, argv):
     assert "Traceback" not in text, (argv, text)
     if status == 2:
         assert text.count("\n") == 1, (argv, text)
+
+
+def test_compare_cli_rejects_a_bad_decision_interval(tmp_path, capsys):
+    from cli.main import main
+
+    assert main(["compare", "--decision-interval", "0", "--out", str(tmp_path / "c")]) == 2
+    assert "decision_interval = 0 is not allowed" in capsys.readouterr().err

@@ -13,19 +13,15 @@ import pytest
 
 import mas_envs
 from tests.conftest import ROOT
+from tests.helpers import needs
 
 sys.path.insert(0, str(ROOT))  # the examples/ folder as a package
-
-
-def _needs(*modules: str) -> None:
-    for m in modules:
-        pytest.importorskip(m, reason=f"{m} is not installed: pip install -e '.[clients]'")
 
 
 # ------------------------------------------------------------------------------ TorchRL
 @pytest.mark.parametrize("preset", mas_envs.list_scenarios())
 def test_torchrl_pettingzoo_wrapper_passes_its_spec_check(preset):
-    _needs("torchrl", "tensordict")
+    needs("torchrl", "tensordict")
     from torchrl.envs.libs.pettingzoo import PettingZooWrapper
     from torchrl.envs.utils import check_env_specs
 
@@ -37,7 +33,7 @@ def test_torchrl_pettingzoo_wrapper_passes_its_spec_check(preset):
 
 
 def test_torchrl_gymenv_builds_from_the_registered_id():
-    _needs("torchrl")
+    needs("torchrl")
     from torchrl.envs.libs.gym import GymEnv
     from torchrl.envs.utils import check_env_specs
 
@@ -46,7 +42,7 @@ def test_torchrl_gymenv_builds_from_the_registered_id():
 
 
 def test_torchrl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
-    _needs("torchrl", "tensordict")
+    needs("torchrl", "tensordict")
     from evaluation.compare import compare
     from examples import torchrl_mappo
 
@@ -81,7 +77,7 @@ def test_torchrl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
 
 # ------------------------------------------------------------------------------ RLlib
 def test_rllib_ppo_shared_policy_trains_and_is_compared(tmp_path):
-    _needs("ray", "torch")
+    needs("ray", "torch")
     pytest.importorskip("ray.rllib", reason="ray[rllib] is not installed")
     from evaluation.compare import compare
     from examples import rllib_ppo

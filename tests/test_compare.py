@@ -1,4 +1,5 @@
-"""Rollout recording, saving and the `mas-envs compare` / `simulate` commands."""
+"""Rollout recording (also of a controller held for k steps), saving and the `mas-envs compare` /
+`simulate` commands."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import mas_envs
 from cli.main import build_parser, main
 from evaluation.compare import PAPER_TABLE2
 from evaluation.rollout import Rollout, rollout
+from mas_envs import make_scenario, parallel_env
 
 
 def test_rollout_matches_parallel_env_step_by_step():
@@ -49,6 +51,27 @@ def test_rollout_records_and_round_trips(tmp_path):
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="cannot read a mas-envs rollout"):
         Rollout.load(tmp_path / "bad.npz")
+
+
+@pytest.mark.parametrize("name", ["pd", "adaptive-fuzzy", "adaptive-fuzzy-nussbaum"])
+def test_rollout_of_a_held_controller_equals_the_held_view(name):
+    """rollout(..., decision_interval=k) asks the controller every k steps and holds its
+    action: the same trajectory as stepping a view built with decision_interval=k."""
+    k = 5
+    sc = make_scenario("paper-fault-attack", duration=1.0)
+    run = rollout(name, sc, [4], decision_interval=k)
+    env = parallel_env(sc, decision_interval=k)
+    ctl = controllers.make(name, env, decision_interval=k)
+    obs, _ = env.reset(seed=4)
+    x1 = []
+    while env.agents:
+        obs, _, _, _, infos = env.step(ctl.act(obs))
+        x1.append([infos[a]["state"][0] for a in env.possible_agents])
+    np.testing.assert_array_equal(run.state[0, :, 0, k::k], np.array(x1).T)
+    # the action really is held: k equal commands per decision
+    u = run.u_commanded[0]
+    np.testing.assert_array_equal(u[:, :k], np.repeat(u[:, :1], k, axis=1))
+    assert not np.array_equal(u[:, 0], u[:, k])
 
 
 def test_diverged_seed_gives_inf_metrics():

@@ -1,13 +1,16 @@
 """The error contract (mas_envs.config.validation): every bad configuration value — of a
 scenario, controller gains or a training config — raises a ``ConfigError`` (a ``ValueError``)
-of its own kind, naming the field."""
+of its own kind, naming the field; a bad decision interval is refused by every entry point."""
 
 from __future__ import annotations
 
+import gymnasium
 import pytest
 
 import controllers
 import mas_envs
+from evaluation.rollout import rollout
+from mas_envs import parallel_env
 from mas_envs.config.validation import (
     ConfigError,
     ConfigTypeError,
@@ -15,6 +18,7 @@ from mas_envs.config.validation import (
     ScenarioError,
     TrainConfigError,
 )
+from mas_envs.envs.vec_env import MultiAgentVecEnv
 from training.config import TrainConfig
 
 
@@ -53,3 +57,20 @@ def test_a_bad_training_value_is_a_train_config_error():
         TrainConfig.from_dict({"n_step": 64})
     with pytest.raises(ConfigTypeError, match="learning_rate must be a number"):
         TrainConfig.from_dict({"learning_rate": "fast"})
+
+
+@pytest.mark.parametrize("bad", [0, -2, 1.5, 2.0, True, "3", None])
+def test_bad_decision_interval_is_rejected_everywhere(bad):
+    from training.config import TrainConfig
+
+    with pytest.raises(ScenarioError, match="decision_interval"):
+        parallel_env("paper-nominal", decision_interval=bad)
+    with pytest.raises(ScenarioError, match="decision_interval"):
+        gymnasium.make(mas_envs.GYM_ID, decision_interval=bad)
+    with pytest.raises(ScenarioError, match="decision_interval"):
+        MultiAgentVecEnv("paper-nominal", n_envs=1, decision_interval=bad)
+    with pytest.raises(TrainConfigError, match="decision_interval"):  # a ConfigError too
+        TrainConfig(decision_interval=bad)
+    if bad is not None:  # None: the policy's own rate
+        with pytest.raises(ScenarioError, match="decision_interval"):
+            rollout("pd", "paper-nominal", 1, decision_interval=bad)

@@ -1,5 +1,6 @@
 """Controllers as policies: interface, observation-only inputs, and the closed-loop behaviour
-the issue asks for (docs/model.md §6; margins stated in each test)."""
+the issue asks for (docs/model.md §6; margins stated in each test); a held controller adapts
+with its own step."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pytest
 import controllers
 import mas_envs
 from evaluation.rollout import rollout
+from mas_envs import make_scenario
 
 SEEDS = list(range(10))
 
@@ -140,3 +142,15 @@ def test_graph_mode_dos_stays_bounded():
     st, sse, m = team(rollout("adaptive-fuzzy", "dos", [0, 1, 2], record_estimates=False))
     assert not m["diverged"].any()
     assert np.all(sse < 1.0), sse
+
+
+def test_held_controller_adapts_with_its_own_step():
+    """At k the adaptive laws integrate over k·Δ: holding the fuzzy controller 5 steps keeps it
+    tracking (SSE within 2x of k = 1) instead of adapting 5x too slowly."""
+    sc = make_scenario("paper-fault-attack")
+    base = rollout("adaptive-fuzzy", sc, [0]).metrics()["team_steady_state_error"][0]
+    held = rollout("adaptive-fuzzy", sc, [0], decision_interval=5)
+    assert controllers.make("adaptive-fuzzy", mas_envs.BatchedCore(sc), decision_interval=5).dt == (
+        pytest.approx(5 * sc.control_dt)
+    )
+    assert held.metrics()["team_steady_state_error"][0] < 2 * base

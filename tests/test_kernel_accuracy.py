@@ -10,14 +10,13 @@ and integrated with ``scipy.integrate.solve_ivp(method="DOP853", rtol=1e-10, ato
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 import mas_envs
 from mas_envs import BatchedCore, make_scenario
+from tests.helpers import leader
 
 N = 4
 IDX = np.arange(1, N + 1)  # follower index i = 1..N (paper: m_i = i)
@@ -228,12 +227,6 @@ def feedback(x, yr):
     z1 = x1 - yr[0]
     z2 = x2 + f1(x1) - yr[1]
     return -f2(x2) - df1(x1) * (x2 + f1(x1)) + yr[2] - K1 * z1 - K2 * z2
-
-
-def leader(t):
-    return np.array(
-        [0.5 * math.cos(0.5 * t), -0.25 * math.sin(0.5 * t), -0.125 * math.cos(0.5 * t)]
-    )
 
 
 @pytest.mark.slow

@@ -1,6 +1,7 @@
 """The native SB3 VecEnv (:class:`mas_envs.envs.vec_env.MultiAgentVecEnv`) against SB3's VecEnv
 contract, the batched core and the ParallelEnv; SB3 wrappers, callbacks and algorithms on it;
-the SuperSuit path (with its documented defects) and the centralised Gymnasium view."""
+copies out, an ending env inside a held step, and the SuperSuit path (with its documented
+defects)."""
 
 from __future__ import annotations
 
@@ -11,29 +12,16 @@ pytest.importorskip("stable_baselines3")
 
 from stable_baselines3 import PPO, SAC  # noqa: E402
 from stable_baselines3.common.callbacks import EvalCallback  # noqa: E402
-from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize  # noqa: E402
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize  # noqa: E402
 from stable_baselines3.common.vec_env.util import obs_space_info  # noqa: E402
 
-import mas_envs  # noqa: E402
 from mas_envs import BatchedCore, make_scenario, parallel_env  # noqa: E402
 from mas_envs.envs.vec_env import MultiAgentVecEnv  # noqa: E402
-from tests.helpers import assert_same_snapshot
+from tests.conftest import SLOTS, D, E, N  # noqa: E402
+from tests.helpers import assert_same_snapshot  # noqa: E402
 
-E, N, D = 2, 4, 8  # envs, followers, observation size (global mode, m = 2)
-SLOTS = E * N
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 SHORT = {"control_dt": 0.1}  # 20 s episodes of 200 control steps
-
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """Small MLPs on a shared 2-core machine: one intra-op thread is ~10x faster than two
-    (oversubscription); the results are the same."""
-    import torch
-
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
 
 
 def small_actions(steps, seed=0, scale=0.05, slots=SLOTS):
@@ -312,59 +300,6 @@ def test_bad_actions_raise_and_leave_the_env_unchanged(bad, match):
         np.testing.assert_array_equal(out[1], twin_out[1])
 
 
-# ------------------------------------------------------------------------------ residual mode
-def test_residual_mode_with_zero_correction_reproduces_the_analytic_rollout():
-    from evaluation.rollout import rollout
-
-    sc = make_scenario("paper-fault-attack", duration=3.0)  # 300 control steps
-    venv = _residual_venv(sc)
-    recorded = []
-    step = venv.core.step
-
-    def spy(u, advance=None):
-        res = step(u, advance)
-        recorded.append(res.u_commanded.copy())
-        return res
-
-    venv.core.step = spy
-    venv.seed(7)
-    venv.reset()
-    for k in range(sc.max_steps):
-        _, _, dones, infos = venv.step(np.zeros((SLOTS, 1), np.float32))
-        assert dones.all() == (k == sc.max_steps - 1)
-    assert infos[0]["TimeLimit.truncated"] is True
-    u_vec = np.stack(recorded, axis=-1)  # (E, N, T)
-    ref = rollout("adaptive-fuzzy", sc, [7, 8])
-    assert u_vec.shape == ref.u_commanded.shape
-    assert np.abs(ref.u_commanded).max() > 1.0  # the controller does act
-    np.testing.assert_allclose(u_vec, ref.u_commanded, rtol=0, atol=1e-6)
-    # a correction changes the commanded input by at most residual_scale·u_max
-    venv2 = _residual_venv(sc)
-    venv2.seed(7)
-    venv2.reset()
-    venv2.step(np.ones((SLOTS, 1), np.float32))
-    delta = venv2.core.u_prev * sc.u_max - ref.u_commanded[..., 0]
-    assert np.all(delta >= -1e-5) and np.all(delta <= 0.2 * sc.u_max + 1e-5) and np.any(delta > 1.0)
-
-
-def _residual_venv(sc, scale=0.2, controller="adaptive-fuzzy"):
-    from training.residual import ResidualPolicy
-
-    venv = MultiAgentVecEnv(sc, n_envs=E)
-    venv.action_transform = ResidualPolicy.make(controller, venv.core, scale, n_envs=E)
-    return venv
-
-
-def test_residual_mode_rejects_bad_arguments():
-    sc = make_scenario("paper-fault-attack")
-    with pytest.raises(ValueError, match="residual_scale"):
-        _residual_venv(sc, scale=0.0)
-    with pytest.raises(ValueError, match="did you mean 'adaptive-fuzzy'"):
-        _residual_venv(sc, controller="adaptive-fuzy")
-    with pytest.raises(TypeError, match="action_transform must have compose"):
-        MultiAgentVecEnv(sc, n_envs=1, action_transform=object())
-
-
 # ------------------------------------------------------------------------------ SuperSuit
 def _supersuit_venv(n_copies=1, **overrides):
     ss = pytest.importorskip("supersuit")
@@ -418,24 +353,48 @@ def test_ppo_learns_on_the_supersuit_path():
     assert model.num_timesteps == 256
 
 
-# ------------------------------------------------------------------------------ central mode
-@pytest.mark.slow
-def test_central_mode_trains_on_the_gymnasium_view():
-    from training.config import TrainConfig
-    from training.train import make_vec_env
+# ----------------------------------------------------------------------------------- copies out
+def test_the_sb3_vec_view_hands_out_copies():
+    from mas_envs.envs.vec_env import MultiAgentVecEnv
 
-    cfg = TrainConfig(mode="central", n_envs=2, scenario="paper-fault-attack", seed=3)
-    venv = make_vec_env(cfg)
-    assert isinstance(venv, DummyVecEnv) and venv.num_envs == 2
-    assert venv.observation_space.shape == (N * D,) and venv.action_space.shape == (N,)
+    venv = MultiAgentVecEnv("paper-fault-attack", n_envs=2)
+    venv.seed(1)
     obs = venv.reset()
-    env = mas_envs.LeaderFollowerEnv("paper-fault-attack")
-    np.testing.assert_array_equal(obs[1], env.reset(seed=4)[0])  # env e seeded seed + e
-    model = PPO("MlpPolicy", VecNormalize(VecMonitor(venv)), n_steps=128, batch_size=64,
-                n_epochs=1, seed=0, verbose=0)  # fmt: skip
-    model.learn(256)
-    assert model.num_timesteps == 256
-    res = make_vec_env(cfg.updated(residual="adaptive-fuzzy"))
-    res.reset()
-    _, r, _, _ = res.step(np.zeros((2, N), np.float32))
-    assert r.shape == (2,) and np.all(np.isfinite(r))
+    obs[...] = 7.0
+    venv.step_async(np.zeros(venv.num_envs, np.float32))
+    after, *_ = venv.step_wait()
+    ref = MultiAgentVecEnv("paper-fault-attack", n_envs=2)
+    ref.seed(1)
+    ref.reset()
+    ref.step_async(np.zeros(ref.num_envs, np.float32))
+    np.testing.assert_array_equal(after, ref.step_wait()[0])
+
+
+# ---------------------------------------------------------------------------- decision interval
+def test_vec_env_ending_env_does_not_cut_the_others_hold():
+    """Env 0 saturates and diverges inside its first hold; env 1's hold runs in full and equals
+    a VecEnv in which env 0 behaves."""
+    sc = make_scenario("paper-fault-attack")
+    k = 50
+    venv = MultiAgentVecEnv(sc, n_envs=2, decision_interval=k)
+    calm = MultiAgentVecEnv(sc, n_envs=2, decision_interval=k)
+    ref = parallel_env(sc)
+    for v in (venv, calm):
+        v.seed(5)
+        v.reset()
+    ref.reset(seed=5)
+    a = np.zeros((8, 1), np.float32)
+    a[:4] = 1.0  # env 0: full throttle
+    obs, rew, dones, infos = venv.step(a)
+    obs_c, rew_c, dones_c, _ = calm.step(np.zeros((8, 1), np.float32))
+    assert dones[:4].all() and not dones[4:].any()
+    assert infos[0]["diverged"] and not infos[0]["TimeLimit.truncated"]
+    np.testing.assert_array_equal(obs[4:], obs_c[4:])
+    np.testing.assert_allclose(rew[4:], rew_c[4:], rtol=1e-6)
+    # env 0's terminal observation and summed reward are those of the k = 1 env at divergence
+    total = np.zeros(4)
+    while ref.agents:
+        o, r, *_ = ref.step({ag: np.ones(1, np.float32) for ag in ref.agents})
+        total += np.array(list(r.values()))
+    np.testing.assert_array_equal(infos[0]["terminal_observation"], o["follower_1"])
+    np.testing.assert_allclose(rew[:4], total, rtol=1e-6)

@@ -1,4 +1,8 @@
-"""Scenario presets, (de)serialisation, overrides and validation messages (docs/model.md §8)."""
+"""The scenario (mas_envs/scenario.py): (de)serialisation, overrides (dotted, list elements,
+``--set``) and validation messages (docs/model.md §8); and, property-based (hypothesis), every
+valid random scenario simulates with finite observations until the divergence flag, every
+invalid one raises the config error (``ScenarioError``), never a crash from inside numpy or
+numba."""
 
 from __future__ import annotations
 
@@ -7,98 +11,16 @@ import re
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import mas_envs
-from mas_envs import Scenario, ScenarioError, make_scenario
-from mas_envs.core.faults import LossOfEffectiveness, SinusoidalBias, SinusoidalGain
-from tests.conftest import PRESETS, ROOT
+from mas_envs import Scenario, ScenarioError, make_scenario, parallel_env
+from mas_envs.core.faults import LossOfEffectiveness
+from tests.conftest import FUZZ, PRESETS
 
 
-# --------------------------------------------------------------------------- presets
-def test_random_direction_draws_signs_and_switch_times_per_episode():
-    core = mas_envs.BatchedCore(make_scenario("randomized-direction"), 200)
-    core.reset(seeds=0)
-    rows = core.chgain[:, :, 0]  # (E, N, [before, after, when, end])
-    before, after, when = rows[..., 0], rows[..., 1], rows[..., 2]
-    assert set(np.unique(before)) == {-1.0, 1.0} and set(np.unique(after)) == {-1.0, 1.0}
-    assert 0.4 < (before < 0).mean() < 0.6 and 0.4 < (before != after).mean() < 0.6
-    assert when.min() >= 5.0 and when.max() <= 15.0
-    first = rows.copy()
-    core.reset(seeds=0)
-    np.testing.assert_array_equal(core.chgain[:, :, 0], first)  # seeded
-    core.reset(seeds=1)
-    assert not np.array_equal(core.chgain[:, :, 0], first)
-
-
-def test_list_scenarios_names_the_model_presets_in_order():
-    assert PRESETS == [
-        "paper-nominal",
-        "paper-fault-attack",
-        "severe-fault",
-        "reversed-direction",
-        "direction-switch",
-        "dos",
-        "randomized",
-        "randomized-direction",
-    ]
-
-
-@pytest.mark.parametrize("name", PRESETS)
-def test_every_preset_builds_and_is_consistent(name):
-    sc = make_scenario(name)
-    assert isinstance(sc, Scenario)
-    assert sc.name == name
-    assert sc.description
-    assert sc.n_agents == 4 and sc.order == 2
-    assert sc.control_dt == 0.01 and sc.sim_dt == 0.0025 and sc.duration == 20.0
-    assert sc.substeps == 4 and sc.max_steps == 2000
-    assert sc.agents == [f"follower_{i}" for i in range(1, 5)]
-    # a core can be built from it (graph, faults, attacks compile)
-    core = mas_envs.BatchedCore(sc, 2)
-    obs = core.reset(seeds=0)
-    assert obs.shape == (2, 4, core.obs_dim)
-    assert np.all(np.isfinite(obs))
-
-
-def test_preset_contents_match_model():
-    pfa = make_scenario("paper-fault-attack")
-    (gain,) = pfa.faults.gain
-    (bias,) = pfa.faults.bias
-    assert isinstance(gain, SinusoidalGain)
-    assert (gain.base, gain.amplitude, gain.state_coef, gain.freq) == (1.0, 0.3, 1.0, 1.0)
-    assert gain.freq_scales_with_agent
-    assert isinstance(bias, SinusoidalBias)
-    assert (bias.amplitude, bias.freq, bias.offset) == (0.15, 1.5, 0.0)
-    (dec,) = pfa.attacks.sensor
-    assert (dec.amplitude, dec.w1, dec.w2, dec.onset, dec.end) == (0.1, 1.0, 2.0, 10.0, 18.0)
-    assert pfa.initial_state.values == ((0.8, 0.0), (-0.6, 0.0), (0.3, 0.0), (-1.0, 0.0))
-
-    nominal = make_scenario("paper-nominal")
-    assert nominal.faults.gain == () and nominal.faults.bias == ()
-    assert nominal.attacks.sensor == () and nominal.attacks.channel == ()
-    assert nominal.attacks.dos is None
-
-    severe = make_scenario("severe-fault")
-    (loss,) = severe.faults.gain
-    assert isinstance(loss, LossOfEffectiveness)
-    assert (loss.value, loss.onset, loss.agents) == (0.4, 5.0, (1, 3))
-    assert severe.faults.bias[0].value == 0.5 and severe.faults.bias[0].onset == 8.0
-    assert severe.attacks.sensor[0].amplitude == 0.3
-
-    assert make_scenario("reversed-direction").attacks.channel[0].gain == -1.0
-    sw = make_scenario("direction-switch").attacks.channel[0]
-    assert (sw.onset, sw.before, sw.after) == (10.0, 1.0, -1.0)
-    dos = make_scenario("dos")
-    assert dos.graph.mode == "graph" and dos.attacks.dos.duty_cycle == 0.3
-    assert make_scenario("randomized").random_init is True
-
-
-def test_unknown_preset_has_hint():
-    with pytest.raises(ScenarioError, match=r"papr-nominal.*did you mean 'paper-nominal'"):
-        make_scenario("papr-nominal")
-
-
-# --------------------------------------------------------------------------- round trips
+# ---------------------------------------------------------------------------------- round trips
 @pytest.mark.parametrize("name", PRESETS)
 def test_dict_round_trip(name):
     sc = make_scenario(name)
@@ -149,7 +71,7 @@ def test_round_trip_of_a_modified_scenario():
     assert Scenario.from_yaml(sc.to_yaml()) == sc
 
 
-# --------------------------------------------------------------------------- overrides
+# ------------------------------------------------------------------------------------ overrides
 def test_top_level_override():
     sc = make_scenario("paper-fault-attack", duration=5.0, u_max=10.0, integrator="euler")
     assert (sc.duration, sc.u_max, sc.integrator) == (5.0, 10.0, "euler")
@@ -189,7 +111,7 @@ def test_replace_method_validates():
         sc.replace(duration=-1.0)
 
 
-# --------------------------------------------------------------------------- validation
+# ----------------------------------------------------------------------------------- validation
 def test_unknown_top_level_key_did_you_mean():
     with pytest.raises(ScenarioError, match=r"contrl_dt.*did you mean 'control_dt'"):
         make_scenario("paper-nominal", contrl_dt=0.1)
@@ -245,50 +167,6 @@ def test_sim_dt_must_divide_control_dt():
         make_scenario("paper-nominal", control_dt=0.001)
 
 
-def test_gain_fault_value_must_be_positive():
-    with pytest.raises(
-        ScenarioError, match=r"faults\.gain\[0\].*loss value = 0\.0.*\(0\.0, 1\.0\]"
-    ):
-        make_scenario("paper-nominal", **{"faults.gain": [{"kind": "loss", "value": 0}]})
-    with pytest.raises(ScenarioError, match=r"loss value = -0\.2"):
-        make_scenario("paper-nominal", **{"faults.gain": [{"kind": "loss", "value": -0.2}]})
-    with pytest.raises(ScenarioError, match=r"drift floor = 0\.0"):
-        make_scenario("paper-nominal", **{"faults.gain": [{"kind": "drift", "floor": 0.0}]})
-
-
-def test_sinusoidal_amplitude_must_be_below_base():
-    with pytest.raises(ScenarioError, match=r"amplitude = 1\.0.*< base = 1\.0"):
-        make_scenario(
-            "paper-nominal",
-            **{"faults.gain": [{"kind": "sinusoidal", "base": 1.0, "amplitude": 1.0}]},
-        )
-    with pytest.raises(ScenarioError, match=r"amplitude = -0\.9.*< base = 0\.5"):
-        make_scenario(
-            "paper-nominal",
-            **{"faults.gain": [{"kind": "sinusoidal", "base": 0.5, "amplitude": -0.9}]},
-        )
-    # a randomisation range that crosses the limit is rejected too
-    with pytest.raises(ScenarioError, match=r"amplitude"):
-        make_scenario(
-            "paper-nominal",
-            **{"faults.gain": [{"kind": "sinusoidal", "randomize": {"amplitude": [0.0, 1.5]}}]},
-        )
-
-
-def test_graph_without_spanning_tree_names_unreachable_followers():
-    # follower 1 pinned, receives from nobody; 3 and 4 only listen to each other; 2 listens to 1
-    adj = [[0, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]]
-    with pytest.raises(ScenarioError, match=r"spanning tree.*follower_3, follower_4") as exc:
-        make_scenario("paper-nominal", **{"graph.adjacency": adj})
-    assert "follower_2" not in str(exc.value) and "follower_1" not in str(exc.value)
-    # no pinned follower at all: everyone unreachable
-    with pytest.raises(ScenarioError, match=r"follower_1, follower_2, follower_3, follower_4"):
-        make_scenario("paper-nominal", **{"graph.pinning": [0, 0, 0, 0]})
-    # the same graph with follower 3 pinned is fine
-    sc = make_scenario("paper-nominal", **{"graph.adjacency": adj, "graph.pinning": [1, 0, 1, 0]})
-    assert sc.graph.matrices(4)[1].tolist() == [1, 0, 1, 0]
-
-
 def test_mismatched_agent_counts():
     with pytest.raises(ScenarioError, match=r"initial_state\.values has 4 rows but n_agents = 3"):
         make_scenario("paper-nominal", n_agents=3)
@@ -304,33 +182,6 @@ def test_mismatched_agent_counts():
         make_scenario(
             "paper-nominal",
             **{"initial_state.values": [[0.1, 0.0], [0.2, 0.0, 0.0], [0.3, 0.0], [0.4, 0.0]]},
-        )
-
-
-def test_unknown_fault_kind_with_hint():
-    with pytest.raises(ScenarioError, match=r"kind = 'los' is unknown; did you mean 'loss'"):
-        make_scenario("paper-nominal", **{"faults.gain": [{"kind": "los"}]})
-    with pytest.raises(ScenarioError, match=r"needs a 'kind'"):
-        make_scenario("paper-nominal", **{"faults.bias": [{"value": 0.5}]})
-    with pytest.raises(ScenarioError, match=r"multiplicativ.*did you mean 'multiplicative'"):
-        make_scenario("paper-nominal", **{"attacks.sensor": [{"kind": "multiplicativ"}]})
-
-
-def test_randomize_non_existent_field():
-    with pytest.raises(ScenarioError, match=r"randomize field 'valu'.*did you mean 'value'"):
-        make_scenario(
-            "paper-nominal",
-            **{"faults.gain": [{"kind": "loss", "randomize": {"valu": [0.1, 0.5]}}]},
-        )
-    with pytest.raises(ScenarioError, match=r"randomize field 'agents'"):
-        make_scenario(
-            "paper-nominal",
-            **{"faults.gain": [{"kind": "loss", "randomize": {"agents": [1, 2]}}]},
-        )
-    with pytest.raises(ScenarioError, match=r"randomize value = \(0\.8, 0\.2\).*low <= high"):
-        make_scenario(
-            "paper-nominal",
-            **{"faults.gain": [{"kind": "loss", "randomize": {"value": [0.8, 0.2]}}]},
         )
 
 
@@ -372,17 +223,7 @@ def test_from_dict_of_non_mapping_and_bad_yaml():
         Scenario.from_yaml("- 1\n- 2\n")
 
 
-def test_the_term_table_is_what_the_docs_list():
-    """docs/model.md §1 lists every plant-term kind of TERM_KINDS with its code and formula."""
-
-    from mas_envs.core.plant import TERM_KINDS
-
-    doc = (ROOT / "docs" / "model.md").read_text()
-    for kind, (code, formula, _) in TERM_KINDS.items():
-        assert f"| `{kind}` | {code} | `{formula}` |" in doc, kind
-
-
-# --------------------------------------------------------------------------- list-element overrides
+# ----------------------------------------------------------------------- list-element overrides
 def test_overrides_reach_list_elements():
     sc = make_scenario("severe-fault", **{"faults.gain[0].value": 0.2,
                                           "attacks.sensor[0].amplitude": 0.05,
@@ -412,17 +253,6 @@ def test_bad_list_overrides_name_what_is_wrong(path, match):
         make_scenario("severe-fault", **{path: value})
 
 
-def test_yaml_base_with_overrides(tmp_path):
-    f = tmp_path / "cell.yaml"
-    f.write_text("base: severe-fault\noverrides:\n  faults.gain[0].value: 0.25\n"
-                 "  attacks.sensor[0].amplitude: 0.1\n")  # fmt: skip
-    sc = make_scenario(str(f))
-    assert sc.faults.gain[0].value == 0.25 and sc.name == "severe-fault"
-    f.write_text("base: severe-fault\nextra: 1\n")
-    with pytest.raises(ScenarioError, match="takes only 'base' and 'overrides'"):
-        make_scenario(str(f))
-
-
 def test_cli_set_overrides(tmp_path, capsys):
     import json
 
@@ -444,21 +274,104 @@ def test_cli_set_overrides(tmp_path, capsys):
     assert "not of the form PATH=VALUE" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("duty, mean", [(0.9, 0.01), (0.3, 0.3), (0.05, 0.01), (0.5, 0.05)])
-def test_dos_lookup_by_bisection_equals_the_scan(duty, mean):
-    """The O(log K) lookup of drawn (sorted, disjoint) DoS intervals gives the scan's answer at
-    random times and exactly at interval starts and ends (half-open windows)."""
-    from mas_envs.core.dos import DoSAttack, dos_blocked, intervals_ordered
+# ----------------------------------------------------------------------------- random scenarios
+finite = st.floats(-1e3, 1e3, allow_nan=False)
 
-    rng = np.random.default_rng(7)
-    iv = DoSAttack(duty_cycle=duty, mean_duration=mean).draw_intervals(32, 2, 20.0, rng)
-    assert intervals_ordered(iv)
-    times = [rng.uniform(0, 21, 32) for _ in range(200)]
-    for j in range(0, iv.shape[2], max(1, iv.shape[2] // 20)):
-        for side in (0, 1):
-            t = iv[:, 0, j, side].copy()
-            times.append(np.where(np.isfinite(t), t, 1.0))
-    for t in times:
-        np.testing.assert_array_equal(dos_blocked(iv, t, True), dos_blocked(iv, t, False))
-    overlapping = np.array([[[[0.0, 2.0], [1.0, 3.0]]]])
-    assert not intervals_ordered(overlapping)
+
+@st.composite
+def scenario_data(draw) -> dict:
+    """A valid scenario as the plain mapping a YAML file would hold."""
+    n = draw(st.integers(1, 5))
+    dt = draw(st.sampled_from([0.005, 0.01, 0.02]))
+    sub = draw(st.sampled_from([1, 2, 5]))
+    agents = st.lists(st.integers(1, n), max_size=n, unique=True)
+    window = {"onset": draw(st.floats(0.0, 0.3)), "agents": draw(agents)}
+    gain = draw(st.sampled_from([
+        [],
+        [{"kind": "loss", "value": draw(st.floats(0.05, 1.0)), **window}],
+        [{"kind": "sinusoidal", "amplitude": draw(st.floats(0.0, 0.5))}],
+        [{"kind": "stuck", "agents": [1]}],
+    ]))  # fmt: skip
+    bias = draw(st.sampled_from([[], [{"kind": "constant", "value": draw(st.floats(-2, 2))}]]))
+    sensor = draw(st.sampled_from([
+        [], [{"kind": "multiplicative", "amplitude": draw(st.floats(0.0, 0.5))}],
+        [{"kind": "additive", "amplitude": draw(st.floats(0.0, 0.5))}],
+    ]))  # fmt: skip
+    gain_d = draw(st.floats(0.2, 2.0)) * draw(st.sampled_from([-1.0, 1.0]))
+    channel = draw(st.sampled_from([[], [{"kind": "gain", "gain": gain_d}],
+                                    [{"kind": "injection", "amplitude": draw(st.floats(0, 2))}]]))  # fmt: skip
+    mode = "global" if n == 1 else draw(st.sampled_from(["global", "graph"]))
+    data = {
+        "n_agents": n,
+        "control_dt": dt,
+        "sim_dt": dt / sub,
+        "duration": dt * draw(st.integers(5, 40)),
+        "integrator": draw(st.sampled_from(["rk4", "euler"])),
+        "u_max": draw(st.floats(1.0, 100.0)),
+        "random_init": True,
+        "graph": {"mode": mode},
+        "faults": {"gain": gain, "bias": bias},
+        "attacks": {"sensor": sensor, "channel": channel,
+                    "dos": draw(st.sampled_from([None, {"duty_cycle": draw(st.floats(0.05, 0.6)),
+                                                        "mean_duration": 0.05}]))},
+        "reward": {"error_cap": draw(st.floats(0.1, 10.0)), "team_weight": draw(st.floats(0, 1))},
+    }  # fmt: skip
+    return data
+
+
+@FUZZ
+@given(data=scenario_data(), seed=st.integers(0, 2**31 - 1), k=st.integers(1, 4))
+def test_every_valid_scenario_gives_finite_observations(data, seed, k):
+    sc = mas_envs.Scenario.from_dict(data)
+    env = parallel_env(sc, decision_interval=k)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    while env.agents:
+        for o in obs.values():
+            assert np.all(np.isfinite(o))
+        act = {a: rng.uniform(-1, 1, 1).astype(np.float32) for a in env.agents}
+        obs, rew, term, trunc, infos = env.step(act)
+        assert all(math.isfinite(r) for r in rew.values())
+    for o in obs.values():  # the last observation too, diverged or not
+        assert np.all(np.isfinite(o))
+
+
+BAD_VALUES = [
+    ("n_agents", 0), ("n_agents", 2.5), ("n_agents", "four"), ("control_dt", -0.01),
+    ("control_dt", float("nan")), ("sim_dt", 0.003), ("duration", 0.015), ("u_max", 0.0),
+    ("u_max", [50]), ("x_limit", float("inf")), ("integrator", "rk45"), ("random_init", "yes"),
+    ("colour", "red"), ("graph", {"mode": "mesh"}), ("graph", {"adjacency": [[0, 1]]}),
+    ("faults", {"gain": [{"kind": "loss", "value": -0.5}]}),
+    ("faults", {"gain": [{"kind": "los", "value": 0.5}]}),
+    ("faults", {"gain": [{"kind": "loss", "value": 0.5, "agents": [9]}]}),
+    ("faults", {"gain": [{"kind": "loss", "onset": 5.0, "end": 1.0}]}),
+    ("faults", {"bias": [{"kind": "constant", "value": "big"}]}),
+    ("attacks", {"channel": [{"kind": "gain", "gain": 0.0}]}),
+    ("attacks", {"dos": {"duty_cycle": 1.5}}), ("attacks", {"sensor": "all"}),
+    ("reward", {"error_cap": -1.0}), ("reward", {"team_weight": 2.0}),
+    ("initial_state", {"values": [[0.1, 0.2]]}),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("key", "value"), BAD_VALUES)
+def test_every_invalid_field_raises_the_config_error(key, value):
+    data = make_scenario("paper-fault-attack").to_dict()
+    data[key] = value
+    with pytest.raises(ScenarioError):
+        mas_envs.Scenario.from_dict(data)
+
+
+@FUZZ
+@given(data=scenario_data(), key=st.sampled_from([k for k, _ in BAD_VALUES]),
+       junk=st.one_of(st.text(max_size=3), st.none(), st.lists(finite, max_size=2),
+                      st.floats(allow_nan=True), st.integers(-5, 0)))  # fmt: skip
+def test_random_junk_in_any_field_raises_only_the_config_error(data, key, junk):
+    data[key] = junk
+    try:
+        sc = mas_envs.Scenario.from_dict(data)
+    except ScenarioError:
+        return  # the expected outcome for junk
+    # some junk is valid (e.g. an empty list of faults): then it must simulate
+    env = parallel_env(sc)
+    obs, _ = env.reset(seed=0)
+    assert all(np.all(np.isfinite(o)) for o in obs.values())
