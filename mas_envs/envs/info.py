@@ -50,12 +50,16 @@ def step_info(core: BatchedCore, res: StepResult, e: int = 0) -> dict[str, Any]:
     return info
 
 
-def agent_info(info: dict[str, Any], i: int) -> dict[str, Any]:
-    """Follower ``i``'s part of :func:`step_info`: its row of every per-follower entry (a
-    Python number for a scalar per follower)."""
-    out = {}
+def agent_infos(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
+    """Every follower's part of :func:`step_info`, follower ``i`` at index ``i``: its row of
+    every per-follower entry (its own array for a vector per follower, a Python number for a
+    scalar per follower), the env-wide entries as they are. One pass per key, not per
+    (key, follower): the ParallelEnv builds these every step."""
+    columns = []
     for key, value in info.items():
         if isinstance(value, np.ndarray):
-            value = value[i].copy() if value.ndim > 1 else value[i].item()
-        out[key] = value
-    return out
+            rows = list(value.copy()) if value.ndim > 1 else value.tolist()
+        else:
+            rows = [value] * n
+        columns.append((key, rows))
+    return [{key: rows[i] for key, rows in columns} for i in range(n)]

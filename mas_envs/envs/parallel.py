@@ -11,7 +11,7 @@ from pettingzoo import ParallelEnv
 from mas_envs.batched import BatchedCore, StepResult
 from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.envs.actions import validate_action_dict
-from mas_envs.envs.info import agent_info, step_info
+from mas_envs.envs.info import agent_infos, step_info
 from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
@@ -196,8 +196,8 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         return dict(zip(self.possible_agents, obs.copy()))  # the caller's to mutate
 
     def _infos(self, res: StepResult) -> dict[str, dict]:
-        info = step_info(self.core, res)
-        return {agent: agent_info(info, i) for i, agent in enumerate(self.agents)}
+        per_agent = agent_infos(step_info(self.core, res), len(self.agents))
+        return dict(zip(self.agents, per_agent))
 
     def _reset_infos(self) -> dict[str, dict]:
         """The same keys as every step's info (clients such as TorchRL build their specs from
