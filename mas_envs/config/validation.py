@@ -182,7 +182,9 @@ def check_action_limit(value: object, name: str = "action_limit",
 
 def check_finite(name: str, value: float, error: type[ConfigError] = ScenarioError) -> None:
     if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise TYPE_ERRORS.get(error, error)(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+        raise TYPE_ERRORS.get(error, error)(
+            f"{name} must be a number, got {value!r} ({type(value).__name__})"
+        )
     if not math.isfinite(value):
         raise error(f"{name} = {value!r} is not allowed: it must be finite")
 
@@ -200,7 +202,9 @@ def check_range(
 ) -> None:
     """Raise ``error`` unless ``low <= value <= high`` (or open bounds)."""
     if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise TYPE_ERRORS.get(error, error)(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+        raise TYPE_ERRORS.get(error, error)(
+            f"{name} must be a number, got {value!r} ({type(value).__name__})"
+        )
     if math.isnan(value) or (not allow_inf and math.isinf(value)):
         raise error(f"{name} = {value!r} is not allowed: it must be finite")
     bad_low = value <= low if low_open else value < low
