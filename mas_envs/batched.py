@@ -33,6 +33,7 @@ from mas_envs.core.observation import (
 from mas_envs.core.plant import compile_plant
 from mas_envs.core.reward import reward_params, step_reward
 from mas_envs.core.sensor_signals import sensor_signals
+from mas_envs.core.terms import SIG_D, SIG_OMEGA, SIG_RHO, SIG_U_APPLIED, SIG_ZETA
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
 from mas_envs.sharing import check_env_scenarios
@@ -58,8 +59,8 @@ def _components(sc: Scenario) -> tuple:
 #: the columns of :attr:`StepResult.signals` (docs/model.md §3–4), each over the step, at its
 #: start: ρ_i the gain fault, ζ_i the bias fault, d_i the channel gain, Ω_i the channel
 #: injection, and the input the actuator applied
-SIGNALS = {"gain_fault": 0, "bias_fault": 1, "channel_gain": 2, "channel_injection": 3,
-           "u_applied": 4}  # fmt: skip
+SIGNALS = {"gain_fault": SIG_RHO, "bias_fault": SIG_ZETA, "channel_gain": SIG_D,
+           "channel_injection": SIG_OMEGA, "u_applied": SIG_U_APPLIED}  # fmt: skip
 #: the fault and attack signals among :data:`SIGNALS` (what a rollout records as ``signals``)
 FAULT_SIGNALS = ("gain_fault", "bias_fault", "channel_gain", "channel_injection")
 
@@ -271,7 +272,7 @@ class BatchedCore:
         return StepResult(
             obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
             diverged=self.diverged.copy(), time=t, state=x_new,
-            tracking_error=e_true, u_commanded=u, u_applied=sig[..., 4].copy(), signals=sig,
+            tracking_error=e_true, u_commanded=u, u_applied=sig[..., SIG_U_APPLIED].copy(), signals=sig,
             gamma=gamma, injection=inj, steps_taken=live.astype(np.int64),
         )  # fmt: skip
 
@@ -317,7 +318,7 @@ class BatchedCore:
             obs=None, reward=np.zeros((E, N)), terminated=self.diverged.copy(),
             truncated=(self.steps >= sc.max_steps) & ~self.diverged, diverged=self.diverged.copy(),
             time=t, state=self.x.copy(), tracking_error=self.x[..., 0] - self.reference(t)[:, :1],
-            u_commanded=zero_u, u_applied=sig[..., 4].copy(), signals=sig, gamma=gamma,
+            u_commanded=zero_u, u_applied=sig[..., SIG_U_APPLIED].copy(), signals=sig, gamma=gamma,
             injection=inj, steps_taken=np.zeros(E, np.int64),
         )  # fmt: skip
 

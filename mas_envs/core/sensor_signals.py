@@ -9,6 +9,17 @@ import numba as nb
 import numpy as np
 
 from mas_envs.core.jit import JIT
+from mas_envs.core.terms import (
+    S_ADDITIVE,
+    S_AMP,
+    S_END,
+    S_OFFSET,
+    S_ONSET,
+    S_PHASE,
+    S_STATE_MASK,
+    S_W1,
+    S_W2,
+)
 from mas_envs.core.windowed import in_window_jit
 
 
@@ -22,15 +33,19 @@ def _sensor_kernel(rows, t, m, gamma, inj):
                 inj[e, i, k] = 0.0
             for q in range(n_terms):
                 r = rows[e, i, q]
-                if not in_window_jit(r[7], r[8], t[e]):  # the one window rule (windowed.py)
+                if not in_window_jit(
+                    r[S_ONSET], r[S_END], t[e]
+                ):  # the one window rule (windowed.py)
                     continue
-                val = r[5]
-                if r[1] != 0.0:
-                    val += r[1] * math.sin(r[2] * t[e] + r[3]) * math.cos(r[4] * t[e])
-                mask = int(r[6])
+                val = r[S_OFFSET]
+                if r[S_AMP] != 0.0:
+                    val += (
+                        r[S_AMP] * math.sin(r[S_W1] * t[e] + r[S_PHASE]) * math.cos(r[S_W2] * t[e])
+                    )
+                mask = int(r[S_STATE_MASK])
                 for k in range(m):
                     if mask < 0 or (mask >> k) & 1:
-                        if r[0] > 0.5:
+                        if r[S_ADDITIVE] > 0.5:
                             inj[e, i, k] += val
                         else:
                             gamma[e, i, k] += val
