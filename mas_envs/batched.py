@@ -236,7 +236,7 @@ class BatchedCore:
         self._active[sel] = True
         self.network.clear(sel)
         t = self.time
-        obs, *_ = self._observe(t, self.reference(t), force=sel)
+        obs, *_ = self._observe(t, self.reference(t, self.steps), force=sel)  # the grid: same bits
         return obs
 
     # ------------------------------------------------------------------ step
