@@ -40,7 +40,7 @@ RK4_W = (1.0, 2.0, 2.0, 1.0)  # weights (/6)
 
 class KernelParams(NamedTuple):
     """Everything the kernel reads besides the state and the inputs, built once per core and
-    refreshed (``BatchedCore._refresh_params``) after a reset redraws per-env rows.
+    rebuilt (``BatchedCore._integrate``, on the next step) after a reset redraws per-env rows.
 
     ``codes`` ``(N, m, Q)`` int term kinds and ``terms`` ``(N, m, Q, 3)`` = (coef, freq, input)
     (per follower, shared by the envs: :mod:`mas_envs.core.plant`); ``dist`` ``(N, m, Qd, 3)``

@@ -33,9 +33,8 @@ def _sensor_kernel(rows, t, m, gamma, inj):
                 inj[e, i, k] = 0.0
             for q in range(n_terms):
                 r = rows[e, i, q]
-                if not in_window_jit(
-                    r[S_ONSET], r[S_END], t[e]
-                ):  # the one window rule (windowed.py)
+                # the one window rule (windowed.py)
+                if not in_window_jit(r[S_ONSET], r[S_END], t[e]):
                     continue
                 val = r[S_OFFSET]
                 if r[S_AMP] != 0.0:
