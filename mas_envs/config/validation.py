@@ -180,11 +180,16 @@ def check_action_limit(value: object, name: str = "action_limit",
     return float(value)
 
 
-def check_finite(name: str, value: float, error: type[ConfigError] = ScenarioError) -> None:
+def _require_number(name: str, value: object, error: type[ConfigError]) -> None:
+    """Raise ``error``'s type-error class unless ``value`` is an int or float (not a bool)."""
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         raise TYPE_ERRORS.get(error, error)(
             f"{name} must be a number, got {value!r} ({type(value).__name__})"
         )
+
+
+def check_finite(name: str, value: float, error: type[ConfigError] = ScenarioError) -> None:
+    _require_number(name, value, error)
     if not math.isfinite(value):
         raise error(f"{name} = {value!r} is not allowed: it must be finite")
 
@@ -201,10 +206,7 @@ def check_range(
     error: type[ConfigError] = ScenarioError,
 ) -> None:
     """Raise ``error`` unless ``low <= value <= high`` (or open bounds)."""
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
-        raise TYPE_ERRORS.get(error, error)(
-            f"{name} must be a number, got {value!r} ({type(value).__name__})"
-        )
+    _require_number(name, value, error)
     if math.isnan(value) or (not allow_inf and math.isinf(value)):
         raise error(f"{name} = {value!r} is not allowed: it must be finite")
     bad_low = value <= low if low_open else value < low
