@@ -103,10 +103,9 @@ def test_error_exponent_sets_the_error_term_and_the_divergence_bound(p):
     sc = make_scenario("paper-nominal", reward={"error_cap": 3.0, "error_exponent": p})
     core = mas_envs.BatchedCore(sc, 1)
     core.reset(seeds=[0])
-    for step in range(1, sc.max_steps + 1):
-        res = core.step(np.full((1, 4), 50.0))
-        if res.diverged[0]:
-            break
+    step, res = 1, core.step(np.full((1, 4), 50.0))
+    while not res.diverged[0]:
+        step, res = step + 1, core.step(np.full((1, 4), 50.0))
     c_max = 3.0**p + 0.01 + 4 * 0.5
     cost = np.minimum(np.abs(res.tracking_error[0]), 3.0) ** p + 0.01
     expected = -sc.control_dt * cost - (10.0 + sc.control_dt * (sc.max_steps - step) * c_max)
