@@ -20,8 +20,10 @@ from mas_envs.config.validation import (
     to_data,
 )
 
-#: the learners of ``mas-envs train``: SB3's, and sb3-contrib's TQC and CrossQ
-ALGO_NAMES = ("ppo", "sac", "td3", "tqc", "crossq")
+#: the learners of ``mas-envs train``: SB3's, and sb3-contrib's TQC, CrossQ and RecurrentPPO
+ALGO_NAMES = ("ppo", "sac", "td3", "tqc", "crossq", "recurrent-ppo")
+#: the learners with a recurrent (LSTM) policy: a policy carries its state between decisions
+RECURRENT = ("recurrent-ppo",)
 
 
 def _algos() -> dict[str, Any]:
@@ -29,11 +31,11 @@ def _algos() -> dict[str, Any]:
 
     algos = {"ppo": PPO, "sac": SAC, "td3": TD3}
     try:
-        from sb3_contrib import TQC, CrossQ
-    except ImportError:  # optional: only --algo tqc|crossq needs it
+        from sb3_contrib import TQC, CrossQ, RecurrentPPO
+    except ImportError:  # optional: only --algo tqc|crossq|recurrent-ppo needs it
         pass
     else:
-        algos.update(tqc=TQC, crossq=CrossQ)
+        algos.update({"tqc": TQC, "crossq": CrossQ, "recurrent-ppo": RecurrentPPO})
     return algos
 
 
@@ -62,6 +64,9 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
     "crossq": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
                "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
+    "recurrent-ppo": {"timesteps": 2_000_000, "n_envs": 32, "batch_size": 2048,
+                      "normalize_reward": False, "learning_starts": 0, "eval_freq": 200_000,
+                      "action_limit": 1.0},
 }  # fmt: skip
 
 
@@ -72,7 +77,9 @@ class TrainConfig:
 
     General:
         algo: ``ppo``, ``sac``, ``td3`` (Stable-Baselines3) or ``tqc``, ``crossq``
-            (sb3-contrib; configured like SAC).
+            (sb3-contrib; configured like SAC), ``recurrent-ppo`` (sb3-contrib; PPO with an
+            LSTM of ``lstm_hidden_size`` units before the ``net_arch`` layers; the loaded
+            policy carries its LSTM state from decision to decision, reset with the episode).
         scenario: training scenario (preset name or YAML path).
         timesteps: total environment steps (one per slot per step: an agent-step in shared mode).
         n_envs: batched envs E (shared mode: E·N slots; central mode: E Gymnasium envs).
@@ -99,8 +106,8 @@ class TrainConfig:
             throw the plant out of its ±20 box at once.
         normalize_obs, normalize_reward: VecNormalize switches.
         device: torch device (``cpu``).
-    PPO: learning_rate, n_steps (rollout length per slot), batch_size, n_epochs, gamma,
-        gae_lambda, ent_coef, clip_range.
+    PPO (and RecurrentPPO): learning_rate, n_steps (rollout length per slot), batch_size,
+        n_epochs, gamma, gae_lambda, ent_coef, clip_range; lstm_hidden_size (RecurrentPPO).
     SAC / TD3 / TQC / CrossQ: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
         gradient_steps, tau (not CrossQ), gamma, action_noise (TD3 Gaussian σ), init_ent_coef (SAC's
         automatically tuned entropy coefficient starts here; SB3's 1.0 — starting at 0.01 was
@@ -145,6 +152,7 @@ class TrainConfig:
     gae_lambda: float = 0.95
     ent_coef: float = 0.0
     clip_range: float = 0.2
+    lstm_hidden_size: int = 64
     buffer_size: int = 300_000
     learning_starts: int | None = None
     train_freq: int = 1
@@ -168,8 +176,9 @@ class TrainConfig:
                 object.__setattr__(self, name, value)
         check_decision_interval(self.decision_interval, error=TrainConfigError)
         check_action_limit(self.action_limit, error=TrainConfigError)
-        for name in ("frame_stack", "timesteps", "n_envs", "batch_size", "n_steps", "n_epochs", "buffer_size",
-                     "train_freq", "gradient_steps", "eval_freq", "eval_seeds", "checkpoint_freq"):  # fmt: skip
+        for name in ("frame_stack", "timesteps", "n_envs", "batch_size", "n_steps", "n_epochs",
+                     "buffer_size", "lstm_hidden_size", "train_freq", "gradient_steps", "eval_freq",
+                     "eval_seeds", "checkpoint_freq"):  # fmt: skip
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise TrainConfigError(

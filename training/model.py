@@ -16,10 +16,17 @@ def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
     algo = ALGOS[cfg.algo]
     common = dict(policy="MlpPolicy", env=venv, learning_rate=cfg.learning_rate, gamma=cfg.gamma, seed=cfg.seed,
                   device=cfg.device, verbose=0, tensorboard_log=str(tb_dir) if tb_dir else None)  # fmt: skip
-    if cfg.algo == "ppo":
+    if cfg.algo in ("ppo", "recurrent-ppo"):
+        policy_kwargs: dict[str, Any] = {
+            "net_arch": list(cfg.net_arch),
+            "log_std_init": cfg.log_std_init,
+        }
+        if cfg.algo == "recurrent-ppo":
+            common["policy"] = "MlpLstmPolicy"
+            policy_kwargs["lstm_hidden_size"] = cfg.lstm_hidden_size
         return algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
-                    policy_kwargs={"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init})  # fmt: skip
+                    policy_kwargs=policy_kwargs)  # fmt: skip
     kwargs: dict[str, Any] = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
                                   batch_size=cfg.batch_size, train_freq=cfg.train_freq,
                                   gradient_steps=cfg.gradient_steps, tau=cfg.tau,

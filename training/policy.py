@@ -11,7 +11,10 @@ versions). Loading one never unpickles anything from it: the model is rebuilt fr
 A learned policy decides every ``decision_interval`` control steps, as in training:
 :func:`evaluation.rollout.rollout` asks it only then and holds its action in between; with
 ``frame_stack`` > 1 it keeps the last observations it was given, exactly as SB3's
-``VecFrameStack`` did in training (zeros before the episode's first one).
+``VecFrameStack`` did in training (zeros before the episode's first one). A recurrent policy
+(``recurrent-ppo``) carries its LSTM state from one decision to the next, per env and
+follower, and starts each episode (``reset``, or a masked reset of some envs) from a zero
+state, as ``RecurrentPPO`` did in training (its ``episode_start`` flags).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import numpy as np
 
 from controllers.base import Policy
 from mas_envs.presets import make_scenario
-from training.config import TrainConfig
+from training.config import RECURRENT, TrainConfig
 from training.run_dir import load_run
 
 
@@ -83,6 +86,8 @@ class LearnedPolicy(Policy):
         width = self.obs_dim * (1 if self.config.mode == "shared" else self.n_agents)
         rows = n_envs * (self.n_agents if self.config.mode == "shared" else 1)
         self._stack = np.zeros((rows, self.config.frame_stack * width), np.float32)
+        self._lstm: Any = None  # RecurrentPPO's (hidden, cell) states; None = zeros
+        self._starts = np.ones(rows, bool)  # rows whose next decision starts an episode
 
     def _resize(self, n_envs: int) -> None:
         super()._resize(n_envs)
@@ -93,6 +98,7 @@ class LearnedPolicy(Policy):
     def _reset_state(self, mask: np.ndarray) -> None:
         rows = np.repeat(mask, self.n_agents) if self.config.mode == "shared" else mask
         self._stack[rows] = 0.0
+        self._starts[rows] = True
         if self._residual is not None:
             self._residual.reset(mask)
 
@@ -127,7 +133,14 @@ class LearnedPolicy(Policy):
             if self.config.mode == "shared"
             else obs.reshape(E, -1)
         )
-        a, _ = self.model.predict(self._normalise(self._stacked(flat)), deterministic=True)
+        x = self._normalise(self._stacked(flat))
+        if self.config.algo in RECURRENT:
+            a, self._lstm = self.model.predict(
+                x, state=self._lstm, episode_start=self._starts, deterministic=True
+            )
+            self._starts[:] = False
+        else:
+            a, _ = self.model.predict(x, deterministic=True)
         a = np.clip(np.asarray(a, dtype=float).reshape(E, self.n_agents), -1.0, 1.0)
         if self._residual is not None:
             a = self._residual.compose(obs, a)
