@@ -3,7 +3,8 @@ on `randomized-direction` for a wall-time budget, one policy shared by the follo
 native VecEnv, decisions every 0.1 s; evaluated deterministically with the LSTM state carried
 on `reversed-direction`, `direction-switch` and `paper-fault-attack` with random initial
 states, seeds 0-9. SSE = max_i max_{t in [10, 20]} |e_i| sampled at every decision (0.1 s), not
-on compare's 10 ms grid: `mas-envs compare --policy` cannot yet carry a recurrent state.
+on compare's 10 ms grid. The probe predates `mas-envs train --algo recurrent-ppo`, whose runs
+`mas-envs compare --policy` evaluates with the LSTM state carried (examples/direction_recurrent_ppo.yaml).
 
     python examples/recurrent_ppo_probe.py [BUDGET_S] [OUT.json]
 """
