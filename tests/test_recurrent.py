@@ -91,3 +91,11 @@ def test_a_masked_reset_restarts_only_the_masked_envs_memory(lstm_run):
     np.testing.assert_allclose(a[1], cont.act_batch(obs[3][1:])[0], rtol=0, atol=1e-6)
     # and that memory changes the action (the test would pass trivially otherwise)
     assert np.abs(a[1] - _first(lstm_run, obs[3][1:])[0]).max() > 1e-4
+
+
+@pytest.mark.parametrize("bad", [0, -4, 2.5, True])
+def test_lstm_hidden_size_must_be_a_positive_integer(bad):
+    from mas_envs.config.validation import TrainConfigError
+
+    with pytest.raises(TrainConfigError, match="lstm_hidden_size"):
+        TrainConfig(algo="recurrent-ppo", lstm_hidden_size=bad)
