@@ -68,12 +68,11 @@ class InitialState:
 class RewardConfig:
     """Per-follower reward, each control step (all terms on TRUE signals; docs/model.md §10):
 
-    ``c_i = error_weight·min(|e_i|, error_cap)^p + effort_weight·(u_i/u_max)²
-    + rate_weight·(Δu_i/u_max)²`` with ``e_i = y_i - y_r``, ``p = error_exponent`` (2: the
-    squared error), ``r_i = -Δ·c_i``; in the step an
+    ``c_i = error_weight·min(e_i², error_cap²) + effort_weight·(u_i/u_max)²
+    + rate_weight·(Δu_i/u_max)²`` with ``e_i = y_i - y_r``, ``r_i = -Δ·c_i``; in the step an
     env diverges each follower also gets ``-(divergence_penalty + Δ·n_left·c_max)``, where
     ``n_left`` is the number of steps the episode had left and ``c_max`` the largest possible
-    ``c_i`` (``error_weight·error_cap^p + effort_weight + 4·rate_weight``): diverging costs at
+    ``c_i`` (``error_weight·error_cap² + effort_weight + 4·rate_weight``): diverging costs at
     least as much as any policy's rest of the episode, so crashing never pays.
     In ``shared`` mode each follower gets ``(1 - team_weight)·r_i + team_weight·mean_j r_j``.
     """
@@ -84,13 +83,11 @@ class RewardConfig:
     divergence_penalty: float = 10.0
     team_weight: float = 0.0
     error_cap: float = 5.0
-    error_exponent: float = 2.0
 
     def __post_init__(self) -> None:
         for name in ("error_weight", "effort_weight", "rate_weight", "divergence_penalty"):
             check_range(f"reward {name}", getattr(self, name), 0.0)
         check_range("reward error_cap", self.error_cap, 0.0, low_open=True)
-        check_range("reward error_exponent", self.error_exponent, 0.0, 2.0, low_open=True)
         check_range("reward team_weight", self.team_weight, 0.0, 1.0)
 
 

@@ -86,33 +86,3 @@ def test_error_term_is_capped():
 def test_error_cap_must_be_positive():
     with pytest.raises(mas_envs.ScenarioError, match="error_cap"):
         make_scenario("paper-nominal", reward={"error_cap": 0.0})
-
-
-@pytest.mark.parametrize("p", [1.0, 0.5])
-def test_error_exponent_sets_the_error_term_and_the_divergence_bound(p):
-    """``error_exponent`` p: the error costs min(|e|, e_cap)^p, and the divergence penalty's
-    c_max becomes w_e·e_cap^p + w_u + 4·w_du (still the largest per-step cost)."""
-    sc = make_scenario("paper-nominal", reward={"error_cap": 0.5, "effort_weight": 0.0,
-                                                "error_exponent": p})  # fmt: skip
-    core = mas_envs.BatchedCore(sc, 1)
-    core.reset(seeds=[0])
-    res = core.step(np.zeros((1, 4)))
-    e = np.abs(res.tracking_error[0])
-    np.testing.assert_allclose(res.reward[0], -sc.control_dt * np.minimum(e, 0.5) ** p, rtol=1e-12)
-    assert (e > 0.5).any() and (e < 0.5).any()
-    sc = make_scenario("paper-nominal", reward={"error_cap": 3.0, "error_exponent": p})
-    core = mas_envs.BatchedCore(sc, 1)
-    core.reset(seeds=[0])
-    step, res = 1, core.step(np.full((1, 4), 50.0))
-    while not res.diverged[0]:
-        step, res = step + 1, core.step(np.full((1, 4), 50.0))
-    c_max = 3.0**p + 0.01 + 4 * 0.5
-    cost = np.minimum(np.abs(res.tracking_error[0]), 3.0) ** p + 0.01
-    expected = -sc.control_dt * cost - (10.0 + sc.control_dt * (sc.max_steps - step) * c_max)
-    np.testing.assert_allclose(res.reward[0], expected, rtol=1e-12)
-
-
-@pytest.mark.parametrize("p", [0.0, -1.0, 2.5])
-def test_error_exponent_out_of_range_is_rejected(p):
-    with pytest.raises(mas_envs.ScenarioError, match="error_exponent"):
-        make_scenario("paper-nominal", reward={"error_exponent": p})

@@ -1,9 +1,8 @@
 """Per-follower reward and divergence check of one control step (docs/model.md §10).
 
-    c_i = w_e·min(|e_i|, e_cap)^p + w_u·(u_i/u_max)² + w_du·(Δu_i/u_max)²
-    r_i = -Δ·c_i - [env diverged now]·(P + Δ·n_left·c_max),   c_max = w_e·e_cap^p + w_u + 4·w_du
+    c_i = w_e·min(e_i², e_cap²) + w_u·(u_i/u_max)² + w_du·(Δu_i/u_max)²
+    r_i = -Δ·c_i - [env diverged now]·(P + Δ·n_left·c_max),   c_max = w_e·e_cap² + w_u + 4·w_du
 
-(``p = 2`` by default: the squared error, computed as ``e·e``)
 on the TRUE tracking error ``e_i = y_i - y_r`` (see :class:`mas_envs.scenario.RewardConfig`);
 ``n_left`` is the number of control steps the episode had left when it diverged. ``c_max``
 bounds the per-step cost of every policy (``|u/u_max| <= 1``, ``|Δu/u_max| <= 2``), so the
@@ -32,7 +31,6 @@ class RewardParams(NamedTuple):
     w_u: float
     w_du: float
     err_cap2: float
-    err_pow: float
     penalty: float
     team: float
     max_steps: int
@@ -43,8 +41,7 @@ def reward_params(scenario) -> RewardParams:
     return RewardParams(
         float(scenario.x_limit), float(scenario.u_max), float(scenario.control_dt),
         float(rw.error_weight), float(rw.effort_weight), float(rw.rate_weight),
-        float(rw.error_cap) ** 2, float(rw.error_exponent), float(rw.divergence_penalty),
-        float(rw.team_weight),
+        float(rw.error_cap) ** 2, float(rw.divergence_penalty), float(rw.team_weight),
         int(scenario.max_steps),
     )  # fmt: skip
 
@@ -56,8 +53,7 @@ def reward_kernel(x, y_r, u, u_prev, active, steps, rp, e_out, r_out, new_div):
     the control steps taken after this one; ``rp`` the :class:`RewardParams`."""
     n_env, n_agents, m = x.shape
     dt = rp.dt
-    cap_p = rp.err_cap2 if rp.err_pow == 2.0 else rp.err_cap2 ** (0.5 * rp.err_pow)
-    c_max = rp.w_e * cap_p + rp.w_u + 4.0 * rp.w_du
+    c_max = rp.w_e * rp.err_cap2 + rp.w_u + 4.0 * rp.w_du
     for e in range(n_env):
         bad = False
         for i in range(n_agents):
@@ -73,8 +69,6 @@ def reward_kernel(x, y_r, u, u_prev, active, steps, rp, e_out, r_out, new_div):
             err2 = err * err
             if not (err2 <= rp.err_cap2):  # NaN is capped too
                 err2 = rp.err_cap2
-            if rp.err_pow != 2.0:  # min(|e|, e_cap)^p
-                err2 = err2 ** (0.5 * rp.err_pow)
             un = u[e, i] / rp.u_max
             du = un - u_prev[e, i]
             r = -dt * (rp.w_e * err2 + rp.w_u * un * un + rp.w_du * du * du)

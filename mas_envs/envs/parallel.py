@@ -56,10 +56,10 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     contains the true state or fault values; those are in ``info`` (for evaluation only).
 
     ## Rewards
-    ``r_i = -Δ·(w_e·min(|e_i|, e_cap)^p + w_u·(u_i/u_max)² + w_du·(Δu_i/u_max)²)`` on the true
+    ``r_i = -Δ·(w_e·min(e_i², e_cap²) + w_u·(u_i/u_max)² + w_du·(Δu_i/u_max)²)`` on the true
     error ``e_i = y_i - y_r``; in the step an env diverges also ``-(P + Δ·n_left·c_max)``, the
     most the rest of the episode could cost (docs/model.md §10). Weights in the scenario's
-    ``reward`` section (defaults w_e = 1, w_u = 0.01, w_du = 0.5, e_cap = 5, p = 2, P = 10; optional
+    ``reward`` section (defaults w_e = 1, w_u = 0.01, w_du = 0.5, e_cap = 5, P = 10; optional
     team averaging).
 
     ## Starting state
