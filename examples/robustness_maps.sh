@@ -2,8 +2,9 @@
 # The robustness maps of docs/robustness.md: three 20 x 20 grids, 10 seeds per cell (random
 # initial states), the four analytic controllers and the committed learned policies:
 # plain PPO trained on the `randomized` preset (examples/runs/ppo-randomized-s0), residual PPO
-# on adaptive-fuzzy trained on the same preset (examples/runs/residual-ppo-s0), and the robust
-# residual policy trained on examples/scenarios/robust-randomized.yaml (examples/runs/robust).
+# on adaptive-fuzzy trained on the same preset (examples/runs/residual-ppo-s0), the robust
+# residual policy trained on examples/scenarios/robust-randomized-mild.yaml (examples/runs/robust)
+# and the one trained with DoS on half of each episode (examples/runs/robust-dos-half).
 # Each map is one `mas-envs sweep`; an interrupted map continues where it stopped when this
 # script is run again.
 #   OUT=results/robustness N=20 SEEDS=10 bash examples/robustness_maps.sh
@@ -11,7 +12,7 @@ set -euo pipefail
 OUT=${OUT:-results/robustness}
 N=${N:-20}
 SEEDS=${SEEDS:-10}
-POLICIES=${POLICIES:-"examples/runs/ppo-randomized-s0 examples/runs/residual-ppo-s0 examples/runs/robust"}
+POLICIES=${POLICIES:-"examples/runs/ppo-randomized-s0 examples/runs/residual-ppo-s0 examples/runs/robust examples/runs/robust-dos-half"}
 DIFF=${DIFF:-robust,adaptive-fuzzy}
 CTL=adaptive-fuzzy,adaptive-fuzzy-nussbaum,conventional,pd
 S=examples/scenarios
