@@ -64,10 +64,8 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
     "crossq": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
                "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
-    "recurrent-ppo": {"timesteps": 2_000_000, "n_envs": 32, "batch_size": 2048,
-                      "normalize_reward": False, "learning_starts": 0, "eval_freq": 200_000,
-                      "action_limit": 1.0},
 }  # fmt: skip
+ALGO_DEFAULTS["recurrent-ppo"] = dict(ALGO_DEFAULTS["ppo"])  # PPO with an LSTM: PPO's defaults
 
 
 @dataclass(frozen=True)
