@@ -8,21 +8,21 @@ from typing import Any
 
 import numpy as np
 
-from training.config import ALGOS, TrainConfig
+from training.config import ALGOS, RECURRENT, TrainConfig
 
 
 def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
     """A fresh ``cfg.algo`` model on ``venv`` (TensorBoard logs in ``tb_dir`` if given)."""
     algo = ALGOS[cfg.algo]
-    common = dict(policy="MlpPolicy", env=venv, learning_rate=cfg.learning_rate, gamma=cfg.gamma, seed=cfg.seed,
+    policy = "MlpLstmPolicy" if cfg.algo in RECURRENT else "MlpPolicy"
+    common = dict(policy=policy, env=venv, learning_rate=cfg.learning_rate, gamma=cfg.gamma, seed=cfg.seed,
                   device=cfg.device, verbose=0, tensorboard_log=str(tb_dir) if tb_dir else None)  # fmt: skip
-    if cfg.algo in ("ppo", "recurrent-ppo"):
+    if cfg.algo == "ppo" or cfg.algo in RECURRENT:
         policy_kwargs: dict[str, Any] = {
             "net_arch": list(cfg.net_arch),
             "log_std_init": cfg.log_std_init,
         }
-        if cfg.algo == "recurrent-ppo":
-            common["policy"] = "MlpLstmPolicy"
+        if cfg.algo in RECURRENT:
             policy_kwargs["lstm_hidden_size"] = cfg.lstm_hidden_size
         return algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,

@@ -87,7 +87,6 @@ class LearnedPolicy(Policy):
         rows = n_envs * (self.n_agents if self.config.mode == "shared" else 1)
         self._stack = np.zeros((rows, self.config.frame_stack * width), np.float32)
         self._lstm: Any = None  # RecurrentPPO's (hidden, cell) states; None = zeros
-        self._starts = np.ones(rows, bool)  # rows whose next decision starts an episode
 
     def _resize(self, n_envs: int) -> None:
         super()._resize(n_envs)
@@ -95,10 +94,12 @@ class LearnedPolicy(Policy):
         if base is not None and base.n_envs != n_envs:
             base._resize(n_envs)
 
+    def _rows(self, per_env: np.ndarray) -> np.ndarray:
+        """A per-env mask as a mask over the model's rows (one per follower in shared mode)."""
+        return np.repeat(per_env, self.n_agents) if self.config.mode == "shared" else per_env
+
     def _reset_state(self, mask: np.ndarray) -> None:
-        rows = np.repeat(mask, self.n_agents) if self.config.mode == "shared" else mask
-        self._stack[rows] = 0.0
-        self._starts[rows] = True
+        self._stack[self._rows(mask)] = 0.0
         if self._residual is not None:
             self._residual.reset(mask)
 
@@ -134,11 +135,10 @@ class LearnedPolicy(Policy):
             else obs.reshape(E, -1)
         )
         x = self._normalise(self._stacked(flat))
-        if self.config.algo in RECURRENT:
+        if self.config.algo in RECURRENT:  # an env's first decision since its reset: zero state
             a, self._lstm = self.model.predict(
-                x, state=self._lstm, episode_start=self._starts, deterministic=True
+                x, state=self._lstm, episode_start=self._rows(self._fresh), deterministic=True
             )
-            self._starts[:] = False
         else:
             a, _ = self.model.predict(x, deterministic=True)
         a = np.clip(np.asarray(a, dtype=float).reshape(E, self.n_agents), -1.0, 1.0)
