@@ -92,6 +92,27 @@ def build_policy(policy: Any, core: BatchedCore, decision_interval: int | None, 
     )
 
 
+#: control steps a :class:`Recorder` holds time-first before copying them into its time-last
+#: arrays: writing one step time-last touches a cache line per element (at E = 1024 the
+#: recorder cost 2.7 ms per step that way), and a block of 128 copied at once costs about a
+#: quarter of that
+BLOCK = 128
+
+
+class _TimeLast:
+    """A :class:`Recorder` array, read time-last (``rec.state`` ``(E, N, m, T+1)``) once the
+    steps recorded so far are copied in from the time-first block."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, rec: Recorder | None, owner: type | None = None) -> Any:
+        if rec is None:
+            return self
+        rec._flush()
+        return rec._out[self.name]
+
+
 class Recorder:
     """The trajectories of a batch of episodes as :func:`drive` runs them, time last.
 
@@ -101,44 +122,90 @@ class Recorder:
     ``reward`` ``(E, N, T)``, the :data:`~mas_envs.batched.FAULT_SIGNALS` ``(E, N, 4, T)``
     and the policy's ``estimates`` (name -> ``(E, N, ..., T)``). Samples after every env
     diverged keep their fill (NaN for states and estimates, 0 for the rest).
+
+    Steps are written time-first into a block of :data:`BLOCK` steps and copied into the
+    time-last arrays a block at once (or when an array is read): the arrays are the ones
+    writing every step time-last gives, bit for bit.
     """
+
+    output = _TimeLast()
+    u_commanded = _TimeLast()
+    u_applied = _TimeLast()
+    state = _TimeLast()
+    x_measured = _TimeLast()
+    sensor_gain = _TimeLast()
+    reward = _TimeLast()
+    fault_signals = _TimeLast()
 
     def __init__(self, core: BatchedCore, obs: np.ndarray, n_steps: int, full: bool = True):
         E, N, m, T = core.n_envs, core.n_agents, core.m, n_steps
         self.full, self.n_steps = full, T
         self.divergence = DivergenceMask(E)
-        self.output = np.full((E, N, T + 1), np.nan)
-        self.output[..., 0] = core.x[..., 0]
-        self.u_commanded, self.u_applied = np.zeros((E, N, T)), np.zeros((E, N, T))
+        self._out: dict[str, np.ndarray] = {}  # name -> time-last array
+        self._lag: dict[str, int] = {}  # step k is sample k + lag (1: a sample at t = 0 first)
+        self._block: dict[str, np.ndarray] = {}  # name -> (BLOCK, ...) steps not yet copied
+        self._start, self._count = 0, 0  # first step in the block, steps in it
+        self._alloc("output", (E, N), np.nan, T + 1)
+        self._alloc("u_commanded", (E, N), 0.0, T)
+        self._alloc("u_applied", (E, N), 0.0, T)
+        self._out["output"][..., 0] = core.x[..., 0]
+        self._estimates: list[str] = []  # the policy's estimates, the same names every step
         if not full:
             return
         self._xs = core.layout["x_measured"]
         self._sig_cols = [SIGNALS[name] for name in FAULT_SIGNALS]
-        self.state = np.full((E, N, m, T + 1), np.nan)
-        self.state[..., 0] = core.x
-        self.x_measured = np.full((E, N, m, T + 1), np.nan)
-        self.x_measured[..., 0] = obs[..., self._xs].astype(float)
-        self.sensor_gain = np.zeros((E, N, m, T + 1))
-        self.sensor_gain[..., 0] = core.measured()[1]
-        self.reward = np.zeros((E, N, T))
-        self.fault_signals = np.zeros((E, N, len(FAULT_SIGNALS), T))
-        self.estimates: dict[str, np.ndarray] = {}
+        self._alloc("state", (E, N, m), np.nan, T + 1)
+        self._alloc("x_measured", (E, N, m), np.nan, T + 1)
+        self._alloc("sensor_gain", (E, N, m), 0.0, T + 1)
+        self._alloc("reward", (E, N), 0.0, T)
+        self._alloc("fault_signals", (E, N, len(FAULT_SIGNALS)), 0.0, T)
+        self._out["state"][..., 0] = core.x
+        self._out["x_measured"][..., 0] = obs[..., self._xs].astype(float)
+        self._out["sensor_gain"][..., 0] = core.measured()[1]
+
+    def _alloc(self, name: str, shape: tuple[int, ...], fill: float, samples: int) -> None:
+        self._out[name] = np.full(shape + (samples,), fill)
+        self._lag[name] = samples - self.n_steps
+        self._block[name] = np.empty((min(BLOCK, self.n_steps),) + shape)
+
+    @property
+    def estimates(self) -> dict[str, np.ndarray]:
+        """The policy's estimates, name -> ``(E, N, ..., T)``."""
+        self._flush()
+        return {key: self._out[key] for key in self._estimates}
 
     def add(self, k: int, res: Any, estimates: dict[str, np.ndarray] | None = None) -> None:
-        """Record control step ``k`` (``res`` its StepResult; ``estimates`` the policy's)."""
-        self.u_commanded[..., k] = res.u_commanded
-        self.u_applied[..., k] = res.u_applied
+        """Record control step ``k`` (``res`` its StepResult; ``estimates`` the policy's);
+        steps come in order 0, 1, …"""
+        estimates = estimates if self.full and estimates else {}
+        new = [key for key in estimates if key not in self._estimates]
+        if new or self._count == len(self._block["output"]):
+            self._flush()  # a full block, or a new estimate: its block starts at this step
+        for key in new:
+            self._estimates.append(key)
+            self._alloc(key, np.shape(estimates[key]), np.nan, self.n_steps)
+        if self._count == 0:
+            self._start = k
+        j, b = self._count, self._block
+        b["u_commanded"][j] = res.u_commanded
+        b["u_applied"][j] = res.u_applied
         keep, alive = self.divergence.update(res, k)
-        self.output[..., k + 1] = np.where(keep[:, None], res.state[..., 0], np.nan)
-        if not self.full:
-            return
-        self.state[..., k + 1] = np.where(keep[:, None, None], res.state, np.nan)
-        obs_x = res.obs[..., self._xs].astype(float)
-        self.x_measured[..., k + 1] = np.where(alive[:, None, None], obs_x, np.nan)
-        self.sensor_gain[..., k + 1] = res.gamma
-        self.reward[..., k] = res.reward
-        self.fault_signals[..., k] = res.signals[..., self._sig_cols]
-        for key, val in (estimates or {}).items():
-            if key not in self.estimates:
-                self.estimates[key] = np.full(np.shape(val) + (self.n_steps,), np.nan)
-            self.estimates[key][..., k] = val
+        b["output"][j] = np.where(keep[:, None], res.state[..., 0], np.nan)
+        if self.full:
+            b["state"][j] = np.where(keep[:, None, None], res.state, np.nan)
+            obs_x = res.obs[..., self._xs].astype(float)
+            b["x_measured"][j] = np.where(alive[:, None, None], obs_x, np.nan)
+            b["sensor_gain"][j] = res.gamma
+            b["reward"][j] = res.reward
+            b["fault_signals"][j] = res.signals[..., self._sig_cols]
+            for key, val in estimates.items():
+                b[key][j] = val
+        self._count += 1
+
+    def _flush(self) -> None:
+        """Copy the block's steps into the time-last arrays."""
+        n, k0 = self._count, self._start
+        for name, block in self._block.items():
+            lo = k0 + self._lag[name]
+            self._out[name][..., lo : lo + n] = np.moveaxis(block[:n], 0, -1)
+        self._count = 0

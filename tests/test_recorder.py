@@ -1,0 +1,96 @@
+"""evaluation.episodes.Recorder: the time-first blocks give exactly the time-last arrays that
+writing every step in place gives (across block boundaries, a partial last block, an estimate
+that first appears mid-block, and an episode batch that stops early when every env diverged)."""
+
+import numpy as np
+import pytest
+
+import mas_envs
+from evaluation import episodes
+from evaluation.episodes import Recorder, drive, start_episodes
+from mas_envs.batched import FAULT_SIGNALS, SIGNALS
+
+
+def _naive(core, obs, x0, gamma0, results, estimates):
+    """Every step written time-last in place: the definition the Recorder must reproduce."""
+    E, N, m, T = core.n_envs, core.n_agents, core.m, len(results)
+    out = {
+        "output": np.full((E, N, T + 1), np.nan), "state": np.full((E, N, m, T + 1), np.nan),
+        "x_measured": np.full((E, N, m, T + 1), np.nan),
+        "sensor_gain": np.zeros((E, N, m, T + 1)), "u_commanded": np.zeros((E, N, T)),
+        "u_applied": np.zeros((E, N, T)), "reward": np.zeros((E, N, T)),
+        "fault_signals": np.zeros((E, N, len(FAULT_SIGNALS), T)),
+    }  # fmt: skip
+    xs, cols = core.layout["x_measured"], [SIGNALS[n] for n in FAULT_SIGNALS]
+    out["output"][..., 0], out["state"][..., 0] = x0[..., 0], x0
+    out["x_measured"][..., 0] = obs[..., xs].astype(float)
+    out["sensor_gain"][..., 0] = gamma0
+    est = {}
+    alive = np.ones(E, bool)
+    for k, res in enumerate(results):
+        newly = res.diverged & alive
+        alive = alive & ~res.diverged
+        keep = alive | newly
+        out["u_commanded"][..., k], out["u_applied"][..., k] = res.u_commanded, res.u_applied
+        out["output"][..., k + 1] = np.where(keep[:, None], res.state[..., 0], np.nan)
+        out["state"][..., k + 1] = np.where(keep[:, None, None], res.state, np.nan)
+        obs_x = res.obs[..., xs].astype(float)
+        out["x_measured"][..., k + 1] = np.where(alive[:, None, None], obs_x, np.nan)
+        out["sensor_gain"][..., k + 1] = res.gamma
+        out["reward"][..., k] = res.reward
+        out["fault_signals"][..., k] = res.signals[..., cols]
+        for key, val in estimates[k].items():
+            est.setdefault(key, np.full(np.shape(val) + (T,), np.nan))[..., k] = val
+    return out, est
+
+
+@pytest.mark.parametrize("block", [7, 128])
+def test_blocks_give_the_time_last_arrays(monkeypatch, block):
+    monkeypatch.setattr(episodes, "BLOCK", block)
+    sc = mas_envs.make_scenario("severe-fault", duration=3.0)
+    core = mas_envs.BatchedCore(sc, 3)
+    pol, k_hold, obs = start_episodes("adaptive-fuzzy", core, [0, 1, 2])
+    x0, gamma0 = core.x.copy(), core.measured()[1]
+    rec = Recorder(core, obs, sc.max_steps)
+    results, estimates = [], []
+    for k, res in drive(pol, core, obs, k_hold, sc.max_steps):
+        # an estimate that appears mid-block (step 150) and a copy of the policy's own
+        est = {"rho_hat": np.array(pol.estimates["rho_hat"])}
+        if k >= 150:
+            est["late"] = np.full((3, core.n_agents), float(k))
+        rec.add(k, res, est)
+        results.append(res)
+        estimates.append(est)
+    assert len(results) == sc.max_steps == 300
+    want, want_est = _naive(core, obs, x0, gamma0, results, estimates)
+    for name, arr in want.items():
+        got = getattr(rec, name)
+        assert got.shape == arr.shape and got.flags.c_contiguous, name
+        np.testing.assert_array_equal(got, arr, err_msg=name)
+    assert sorted(rec.estimates) == ["late", "rho_hat"]
+    for key, arr in want_est.items():
+        np.testing.assert_array_equal(rec.estimates[key], arr, err_msg=key)
+    assert np.isnan(rec.estimates["late"][..., :150]).all()
+
+
+def test_a_batch_that_diverges_keeps_its_fill(monkeypatch):
+    """drive stops once every env diverged; the samples after that keep NaN / 0."""
+    monkeypatch.setattr(episodes, "BLOCK", 16)
+    sc = mas_envs.make_scenario("paper-nominal", duration=2.0)
+    core = mas_envs.BatchedCore(sc, 2)
+    obs = core.reset(seeds=[0, 1])
+    rec = Recorder(core, obs, sc.max_steps)
+
+    class Push:  # full positive command: the plant leaves its bounds within the episode
+        def act_batch(self, o):
+            return np.ones(o.shape[:2], np.float32)
+
+    n = 0
+    for k, res in drive(Push(), core, obs, 1, sc.max_steps):
+        rec.add(k, res)
+        n += 1
+    assert n < sc.max_steps, "the test needs a batch that diverges inside the episode"
+    assert (rec.divergence.step > 0).all()
+    assert np.isnan(rec.output[..., n + 1 :]).all() and np.isnan(rec.state[..., n + 1 :]).all()
+    assert (rec.u_commanded[..., n:] == 0).all() and (rec.reward[..., n:] == 0).all()
+    assert np.isfinite(rec.output[..., : rec.divergence.step.min() + 1]).all()
