@@ -292,16 +292,22 @@ class BatchedCore:
         running = ~(res.terminated | res.truncated)
         if advance is not None:
             running &= advance
+        taken = res.steps_taken
         for _ in range(k - 1):
             if not running.any():
                 break
             nxt = self.step(u, advance=running)
-            for name in _HELD_FIELDS:
-                getattr(res, name)[running] = getattr(nxt, name)[running]
-            reward[running] += nxt.reward[running]
-            res.steps_taken[running] += 1
+            if running.all():  # every env took this step: its rows are all the newest
+                res = nxt
+                reward += nxt.reward
+                taken += 1
+            else:
+                for name in _HELD_FIELDS:
+                    getattr(res, name)[running] = getattr(nxt, name)[running]
+                reward[running] += nxt.reward[running]
+                taken[running] += 1
             running &= ~(nxt.terminated | nxt.truncated)
-        res.reward = reward
+        res.reward, res.steps_taken = reward, taken
         return res
 
     def initial_result(self) -> StepResult:
