@@ -51,14 +51,14 @@ def step_info(core: BatchedCore, res: StepResult, e: int = 0) -> dict[str, Any]:
 
 
 def agent_infos(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
-    """Every follower's part of :func:`step_info`, follower ``i`` at index ``i``: its row of
-    every per-follower entry (its own array for a vector per follower, a Python number for a
-    scalar per follower), the env-wide entries as they are. One pass per key, not per
-    (key, follower): the ParallelEnv builds these every step."""
+    """Every follower's part of :func:`step_info` (whose arrays are fresh), follower ``i`` at
+    index ``i``: its row of every per-follower entry (a row of the fresh array for a vector
+    per follower, a Python number for a scalar per follower), the env-wide entries as they
+    are. One pass per key, not per (key, follower): the ParallelEnv builds these every step."""
     columns = []
     for key, value in info.items():
         if isinstance(value, np.ndarray):
-            rows = list(value.copy()) if value.ndim > 1 else value.tolist()
+            rows = list(value) if value.ndim > 1 else value.tolist()
         else:
             rows = [value] * n
         columns.append((key, rows))
