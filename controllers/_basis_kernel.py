@@ -51,9 +51,11 @@ def _outer(prev, n_prev, w, out):
 
 
 @nb.njit(**_JIT)
-def _dot_block(h, phi, lo, n):
+def _dot_block(h, phi, lo_, n_):
     """``sum_j h[lo + j] phi[lo + j]``, ``n <= 128`` terms, in numpy's pairwise order: a
-    plain running sum below 8 terms, else 8 interleaved running sums combined as a tree."""
+    plain running sum below 8 terms, else 8 interleaved running sums combined as a tree
+    (indices unsigned: a signed one gets numba's negative-index wrap-around per access)."""
+    lo, n = nb.uint64(lo_), nb.uint64(n_)
     if n < 8:
         res = 0.0
         for j in range(n):
@@ -67,8 +69,8 @@ def _dot_block(h, phi, lo, n):
     r5 = h[lo + 5] * phi[lo + 5]
     r6 = h[lo + 6] * phi[lo + 6]
     r7 = h[lo + 7] * phi[lo + 7]
-    j = 8
-    stop = n - n % 8
+    j = nb.uint64(8)
+    stop = n - n % nb.uint64(8)
     while j < stop:
         q = lo + j
         r0 += h[q] * phi[q]
@@ -79,11 +81,11 @@ def _dot_block(h, phi, lo, n):
         r5 += h[q + 5] * phi[q + 5]
         r6 += h[q + 6] * phi[q + 6]
         r7 += h[q + 7] * phi[q + 7]
-        j += 8
+        j += nb.uint64(8)
     res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
     while j < n:
         res += h[lo + j] * phi[lo + j]
-        j += 1
+        j += nb.uint64(1)
     return res
 
 

@@ -206,7 +206,9 @@ def _af_env(e, obs, fresh, S, aux, centres, prm, iprm):
         g_h, s_h = prm[AF_GH], prm[AF_SH]
         for k in range(m):
             wk = g_h * ((d * zz[0]) if k == 0 else zz[k])
-            for j in range(offsets[k], offsets[k + 1]):
+            # unsigned j: a signed index gets numba's negative-index wrap-around on every
+            # access (this loop took a quarter of the law's time that way)
+            for j in range(nb.uint64(offsets[k]), nb.uint64(offsets[k + 1])):
                 row[j] = row[j] + dt * (wk * phi[j] - s_h * row[j])
         if est_rho:
             rh = row[c_rho]
@@ -284,7 +286,7 @@ def _smc_env(e, obs, S, centres, prm, iprm):
         row[c_zeta] = row[c_zeta] + dt * prm[SMC_GZETA] * s
         g1 = dt * prm[SMC_GH] * lam * s
         g2 = dt * prm[SMC_GH] * s
-        for j in range(L):
+        for j in range(nb.uint64(L)):  # unsigned: no wrap-around test per access
             row[j] = row[j] + g1 * phi[j]
             row[L + j] = row[L + j] + g2 * phi[j]
         row[c_s] = s
