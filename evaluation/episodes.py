@@ -93,9 +93,8 @@ def build_policy(policy: Any, core: BatchedCore, decision_interval: int | None, 
 
 
 #: control steps a :class:`Recorder` holds time-first before copying them into its time-last
-#: arrays: writing one step time-last touches a cache line per element (at E = 1024 the
-#: recorder cost 2.7 ms per step that way), and a block of 128 copied at once costs about a
-#: quarter of that
+#: arrays: writing one step time-last touches a cache line per element (measured at E = 1024,
+#: N = 4, m = 2: 4.8 ms per recorded step that way, 1.0 ms with blocks of 128)
 BLOCK = 128
 
 
