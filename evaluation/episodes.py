@@ -61,11 +61,14 @@ class DivergenceMask:
     def __init__(self, n_env: int):
         self.alive = np.ones(n_env, bool)
         self.step = np.full(n_env, -1)
+        #: no env has diverged yet (both masks all True: a record can skip them)
+        self.none = True
 
     def update(self, res, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``(keep_state, alive)`` masks after step ``k`` (``res`` its StepResult)."""
         if not res.diverged.any():
             return self.alive, self.alive
+        self.none = False
         newly = res.diverged & self.alive
         self.step[newly] = k + 1
         self.alive = self.alive & ~res.diverged
@@ -189,11 +192,18 @@ class Recorder:
         b["u_commanded"][j] = res.u_commanded
         b["u_applied"][j] = res.u_applied
         keep, alive = self.divergence.update(res, k)
-        b["output"][j] = np.where(keep[:, None], res.state[..., 0], np.nan)
+        if self.divergence.none:  # every env alive: the masks select everything
+            b["output"][j] = res.state[..., 0]
+        else:
+            b["output"][j] = np.where(keep[:, None], res.state[..., 0], np.nan)
         if self.full:
-            b["state"][j] = np.where(keep[:, None, None], res.state, np.nan)
-            obs_x = res.obs[..., self._xs].astype(float)
-            b["x_measured"][j] = np.where(alive[:, None, None], obs_x, np.nan)
+            if self.divergence.none:
+                b["state"][j] = res.state
+                b["x_measured"][j] = res.obs[..., self._xs]  # float32 widened on store
+            else:
+                b["state"][j] = np.where(keep[:, None, None], res.state, np.nan)
+                obs_x = res.obs[..., self._xs].astype(float)
+                b["x_measured"][j] = np.where(alive[:, None, None], obs_x, np.nan)
             b["sensor_gain"][j] = res.gamma
             b["reward"][j] = res.reward
             b["fault_signals"][j] = res.signals[..., self._sig_cols]
