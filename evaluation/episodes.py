@@ -62,13 +62,13 @@ class DivergenceMask:
         self.alive = np.ones(n_env, bool)
         self.step = np.full(n_env, -1)
         #: no env has diverged yet (both masks all True: a record can skip them)
-        self.none = True
+        self.all_alive = True
 
     def update(self, res, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``(keep_state, alive)`` masks after step ``k`` (``res`` its StepResult)."""
         if not res.diverged.any():
             return self.alive, self.alive
-        self.none = False
+        self.all_alive = False
         newly = res.diverged & self.alive
         self.step[newly] = k + 1
         self.alive = self.alive & ~res.diverged
@@ -144,7 +144,6 @@ class Recorder:
         self.full, self.n_steps = full, T
         self.divergence = DivergenceMask(E)
         self._out: dict[str, np.ndarray] = {}  # name -> time-last array
-        self._lag: dict[str, int] = {}  # step k is sample k + lag (1: a sample at t = 0 first)
         self._block: dict[str, np.ndarray] = {}  # name -> (BLOCK, ...) steps not yet copied
         self._start, self._count = 0, 0  # first step in the block, steps in it
         self._alloc("output", (E, N), np.nan, T + 1)
@@ -167,7 +166,6 @@ class Recorder:
 
     def _alloc(self, name: str, shape: tuple[int, ...], fill: float, samples: int) -> None:
         self._out[name] = np.full(shape + (samples,), fill)
-        self._lag[name] = samples - self.n_steps
         self._block[name] = np.empty((min(BLOCK, self.n_steps),) + shape)
 
     @property
@@ -192,18 +190,13 @@ class Recorder:
         b["u_commanded"][j] = res.u_commanded
         b["u_applied"][j] = res.u_applied
         keep, alive = self.divergence.update(res, k)
-        if self.divergence.none:  # every env alive: the masks select everything
-            b["output"][j] = res.state[..., 0]
-        else:
-            b["output"][j] = np.where(keep[:, None], res.state[..., 0], np.nan)
+        masked = not self.divergence.all_alive  # else the masks select everything
+        y = res.state[..., 0]
+        b["output"][j] = np.where(keep[:, None], y, np.nan) if masked else y
         if self.full:
-            if self.divergence.none:
-                b["state"][j] = res.state
-                b["x_measured"][j] = res.obs[..., self._xs]  # float32 widened on store
-            else:
-                b["state"][j] = np.where(keep[:, None, None], res.state, np.nan)
-                obs_x = res.obs[..., self._xs].astype(float)
-                b["x_measured"][j] = np.where(alive[:, None, None], obs_x, np.nan)
+            x, obs_x = res.state, res.obs[..., self._xs]  # float32, widened on store
+            b["state"][j] = np.where(keep[:, None, None], x, np.nan) if masked else x
+            b["x_measured"][j] = np.where(alive[:, None, None], obs_x, np.nan) if masked else obs_x
             b["sensor_gain"][j] = res.gamma
             b["reward"][j] = res.reward
             b["fault_signals"][j] = res.signals[..., self._sig_cols]
@@ -215,6 +208,7 @@ class Recorder:
         """Copy the block's steps into the time-last arrays."""
         n, k0 = self._count, self._start
         for name, block in self._block.items():
-            lo = k0 + self._lag[name]
-            self._out[name][..., lo : lo + n] = np.moveaxis(block[:n], 0, -1)
+            out = self._out[name]
+            lo = k0 + out.shape[-1] - self.n_steps  # +1 where sample 0 is the initial state
+            out[..., lo : lo + n] = np.moveaxis(block[:n], 0, -1)
         self._count = 0

@@ -11,9 +11,10 @@ from evaluation.episodes import Recorder, drive, start_episodes
 from mas_envs.batched import FAULT_SIGNALS, SIGNALS
 
 
-def _naive(core, obs, x0, gamma0, results, estimates):
-    """Every step written time-last in place: the definition the Recorder must reproduce."""
-    E, N, m, T = core.n_envs, core.n_agents, core.m, len(results)
+def _naive(core, obs, x0, gamma0, results, estimates, n_steps=None):
+    """Every step written time-last in place: the definition the Recorder must reproduce
+    (``n_steps`` samples; the steps after ``results`` keep the fill)."""
+    E, N, m, T = core.n_envs, core.n_agents, core.m, n_steps or len(results)
     out = {
         "output": np.full((E, N, T + 1), np.nan), "state": np.full((E, N, m, T + 1), np.nan),
         "x_measured": np.full((E, N, m, T + 1), np.nan),
@@ -79,17 +80,22 @@ def test_a_batch_that_diverges_keeps_its_fill(monkeypatch):
     sc = mas_envs.make_scenario("paper-nominal", duration=2.0)
     core = mas_envs.BatchedCore(sc, 2)
     obs = core.reset(seeds=[0, 1])
+    x0, gamma0 = core.x.copy(), core.measured()[1]
     rec = Recorder(core, obs, sc.max_steps)
 
     class Push:  # full positive command: the plant leaves its bounds within the episode
         def act_batch(self, o):
             return np.ones(o.shape[:2], np.float32)
 
-    n = 0
+    results = []
     for k, res in drive(Push(), core, obs, 1, sc.max_steps):
         rec.add(k, res)
-        n += 1
+        results.append(res)
+    n = len(results)
     assert n < sc.max_steps, "the test needs a batch that diverges inside the episode"
+    want, _ = _naive(core, obs, x0, gamma0, results, [{}] * n, sc.max_steps)
+    for name, arr in want.items():
+        np.testing.assert_array_equal(getattr(rec, name), arr, err_msg=name)
     assert (rec.divergence.step > 0).all()
     assert np.isnan(rec.output[..., n + 1 :]).all() and np.isnan(rec.state[..., n + 1 :]).all()
     assert (rec.u_commanded[..., n:] == 0).all() and (rec.reward[..., n:] == 0).all()
