@@ -286,7 +286,7 @@ def _smc_env(e, obs, S, centres, prm, iprm):
         row[c_zeta] = row[c_zeta] + dt * prm[SMC_GZETA] * s
         g1 = dt * prm[SMC_GH] * lam * s
         g2 = dt * prm[SMC_GH] * s
-        for j in range(nb.uint64(L)):  # unsigned: no wrap-around test per access
+        for j in range(L):
             row[j] = row[j] + g1 * phi[j]
             row[L + j] = row[L + j] + g2 * phi[j]
         row[c_s] = s
