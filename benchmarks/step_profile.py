@@ -1,17 +1,16 @@
-"""Where one :meth:`BatchedCore.step` spends its time, at E = 64 and E = 4096.
+"""Where one :meth:`BatchedCore.step` spends its time, at E = 1, 64 and 4096.
 
 The core is reset on ``paper-fault-attack`` (default settings) and stepped under fixed random
 commands (uniform in ±0.3·u_max, the accuracy study's open loop; the states stay in the
 kernel's fast range); each part of a step is timed on its own, with the inputs a step gives it:
 
-* ``rk4``: the integration kernel (:func:`mas_envs.core.kernel.control_step`, with the
-  per-substep fault and channel signals ρ, ζ, d, Ω it evaluates inside) and the layout
-  transposes around it;
-* ``faults+attacks``: what the step computes of them outside the kernel — the sensor
-  deception Γ, a (eq. 2.2) and the network's delivery (§4 DoS, §5);
-* ``observation``: the leader's signal (a table on the control grid) and the observation
-  assembly (one compiled pass in ``global`` mode);
-* ``reward``: the reward and divergence check (§10);
+* ``rk4``: the integration kernel (:func:`mas_envs.core.kernel.control_step`, or the small-batch
+  kernel below 8 envs, with the per-substep fault and channel signals ρ, ζ, d, Ω it evaluates
+  inside) and the layout transposes around it;
+* ``tail``: everything after the integration in one compiled pass
+  (:func:`mas_envs.core.step_tail.step_tail`): the clock, the leader's signal (a table on the
+  control grid), the reward and divergence check (§10), the network's delivery (§4), the sensor
+  deception Γ, a (eq. 2.2) and the observation assembly;
 * ``python``: the rest of ``step()`` (argument handling, bookkeeping, the result), measured
   as the whole step minus the parts.
 
@@ -28,11 +27,10 @@ import numpy as np
 
 import mas_envs
 from mas_envs.core import kernel
-from mas_envs.core.observation import assemble_global
-from mas_envs.core.reward import step_reward
+from mas_envs.core.step_tail import step_tail
 from mas_envs.files import write_json
 
-BATCH_SIZES = (64, 4096)
+BATCH_SIZES = (1, 64, 4096)
 
 
 def _per_call(fn, reps: int) -> float:
@@ -51,28 +49,17 @@ def profile(n_envs: int, reps: int, scenario: str = "paper-fault-attack", **over
     core.step(u)
     t0 = core.time
     live = core._active.copy()
-    t = t0 + sc.control_dt
-    ref = sc.reference.derivatives(t, core.m)
+    # the tail on scratch copies of what it changes (the clock, divergence flags, leader
+    # buffer): 5·reps calls stay inside the episode's control grid
+    steps, div, leader = core.steps.copy(), core.diverged.copy(), core.network.leader.copy()
+    glob = sc.graph.mode == "global"
 
-    gamma, inj = core._deception(t)
-    obs = np.empty((n_envs, sc.n_agents, core.obs_dim), np.float32)
-    net = core.network
+    def tail():
+        step_tail(core.x, u, live, core._all_envs, steps, core._ref_grid, core._reward,
+                  core.u_prev, div, leader, core._all_links, False, core.sensor,
+                  core._has_sensor, core._offsets, core.obs_dim, glob)  # fmt: skip
 
-    def observe():
-        if sc.graph.mode == "global":
-            assemble_global(core.x, t, net.leader, core.u_prev, gamma, inj, core._has_sensor,
-                            core._offsets, obs)  # fmt: skip
-        else:
-            core._observe(t, ref)
-
-    parts = {
-        "rk4": lambda: core._integrate(u, t0, live),
-        "faults+attacks": lambda: (core._deception(t), net.transmit(t, core.x, ref)),
-        "observation": lambda: (core.reference(t, core.steps), observe()),
-        "reward": lambda: step_reward(
-            core._reward, core.x, ref[:, 0], u, core.u_prev, live, core.steps
-        ),  # fmt: skip
-    }
+    parts = {"rk4": lambda: core._integrate(u, t0, live), "tail": tail}
     # rounds over every part in turn, the best of each: a busy moment of the machine then
     # slows one round of every part, not all rounds of one part
     parts["step"] = lambda: core.step(u)  # 5·reps steps in all: still inside the episode

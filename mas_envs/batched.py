@@ -31,8 +31,9 @@ from mas_envs.core.observation import (
     observation_size,
 )
 from mas_envs.core.plant import compile_plant
-from mas_envs.core.reward import reward_params, step_reward
+from mas_envs.core.reward import reward_params
 from mas_envs.core.sensor_signals import sensor_signals
+from mas_envs.core.step_tail import step_tail
 from mas_envs.core.terms import SIG_D, SIG_OMEGA, SIG_RHO, SIG_U_APPLIED, SIG_ZETA
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
@@ -160,6 +161,8 @@ class BatchedCore:
         self.u_prev = np.zeros((E, N))
         self.diverged = np.zeros(E, bool)
         self._active = np.ones(E, bool)
+        self._all_envs = np.ones(E, bool)  # ``advance`` when none is given
+        self._all_links = np.ones((1, 1), bool)  # ``leader_ok`` without a DoS attack
         self._needs_reset = True
         self._sig = np.zeros((E, N, 5))
         self._kparams: kernel_params.KernelParams | None = None  # rebuilt after rows change
@@ -255,20 +258,30 @@ class BatchedCore:
         t0 = self.steps * sc.control_dt
         x_new, sig = self._integrate(u, t0, live)
         self.x = x_new
-        self.steps += live
-        t = self.steps * sc.control_dt
-        ref = self.reference(t, self.steps)
-        e_true, r, new_div = step_reward(
-            self._reward, x_new, ref[:, 0], u, self.u_prev, live, self.steps
-        )
-        self.diverged |= new_div
-        self._active = ~self.diverged
-        if advance is None:
-            self.u_prev = u / sc.u_max
+        net = self.network
+        glob = sc.graph.mode == "global"
+        use_ok = glob and net.dos is not None
+        if use_ok:  # the DoS schedule at the new time decides which leader links deliver
+            ok = net.exists & ~net.blocked((self.steps + live) * sc.control_dt)
+            net.fresh = ok
+            leader_ok = np.ascontiguousarray(ok[:, :, 0])
         else:
-            self.u_prev = np.where(advance[:, None], u / sc.u_max, self.u_prev)
-        obs, gamma, inj = self._observe(t, ref)
-        truncated = (self.steps >= sc.max_steps) & ~self.diverged
+            leader_ok = self._all_links
+        while True:
+            on_grid, obs, e_true, r, new_div, t, truncated, active, u_prev, ref, gamma, inj = (
+                step_tail(
+                    x_new, u, live, self._all_envs if advance is None else advance, self.steps,
+                    self._ref_grid, self._reward, self.u_prev, self.diverged, net.leader,
+                    leader_ok, use_ok, self.sensor, self._has_sensor, self._offsets,
+                    self.obs_dim, glob,
+                )
+            )  # fmt: skip
+            if on_grid:
+                break
+            self._extend_grid()
+        self._active, self.u_prev = active, u_prev
+        if not glob:
+            obs, gamma, inj = self._observe(t, ref)
         return StepResult(
             obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
             diverged=self.diverged.copy(), time=t, state=x_new,
@@ -357,6 +370,13 @@ class BatchedCore:
         if steps is not None and steps.max(initial=0) < len(self._ref_grid):
             return self._ref_grid[steps]
         return self.scenario.reference.derivatives(t, self.m)
+
+    def _extend_grid(self) -> None:
+        """Twice as many rows of the control grid (a core stepped past its episode's end): the
+        new rows come from the same formula, the old ones are kept as they are."""
+        n = len(self._ref_grid)
+        more = self.scenario.reference.derivatives(np.arange(n, 2 * n) * self.scenario.control_dt, self.m)
+        self._ref_grid = np.concatenate([self._ref_grid, more])
 
     def _deception(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Sensor deception (Γ, a) at ``t``, each ``(E, N, m)`` (eq. 2.2; one zero array for

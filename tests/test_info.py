@@ -95,3 +95,32 @@ def test_both_views_give_the_same_info_keys_and_values():
         for key in INFO_KEYS:
             mine = ginf[key] if np.ndim(ginf[key]) == 0 else ginf[key][i]
             np.testing.assert_array_equal(inf[agent][key], mine, err_msg=key)
+
+
+@pytest.mark.parametrize("scenario", ["paper-fault-attack", "dos", "examples/scenarios/robust-dos.yaml"])
+def test_agent_infos_are_step_info_split_per_follower(scenario):
+    """The ParallelEnv's per-follower infos (built in one pass) are :func:`step_info` split per
+    follower: the same keys in the same order, equal values of the same types, fresh arrays."""
+    from mas_envs.envs.info import INFO_KEYS, agent_infos, step_info
+
+    core = mas_envs.BatchedCore(mas_envs.make_scenario(scenario), n_envs=3)
+    core.reset(seeds=[0, 1, 2])
+    rng = np.random.default_rng(0)
+    for k in range(40):
+        res = core.step(rng.uniform(-20, 20, (3, core.n_agents)))
+        if k % 13:
+            continue
+        for e in range(3):
+            whole = step_info(core, res, e)
+            split = agent_infos(core, res, e)
+            assert len(split) == core.n_agents
+            for i, info in enumerate(split):
+                assert tuple(info) == INFO_KEYS
+                for key in INFO_KEYS:
+                    want = whole[key]
+                    want = want[i] if isinstance(want, np.ndarray) else want
+                    want = want.item() if isinstance(want, np.generic) else want
+                    assert type(info[key]) is type(want), key
+                    np.testing.assert_array_equal(info[key], want, err_msg=key)
+            split[0]["state"][:] = 99.0  # the caller's to mutate
+            assert not np.any(res.state == 99.0) and not np.any(core.x == 99.0)

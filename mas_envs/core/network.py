@@ -106,6 +106,13 @@ class Network:
                 ok[:, :, 1:, None], x_meas[:, None, :, :], self.neighbours
             )
 
+    def blocked_count(self, e: int) -> list[int]:
+        """Per follower of env ``e``, the links the DoS attack holds stale now (existing links
+        that did not deliver in the last step)."""
+        if self.dos is None:  # every existing link delivers
+            return [0] * len(self.b)
+        return (self.exists & ~self.fresh[e]).sum(axis=1).tolist()
+
     def local_error(self, x_meas1: np.ndarray) -> np.ndarray:
         """Measured tracking error: ``x̄_i1 - y_r`` (global) or the neighbourhood error
         ``ε_i = Σ_j a_ij (x̄_i1 - ŷ_j) + b_i (x̄_i1 - ŷ_r)`` (graph, eq. 3.1) from received values."""

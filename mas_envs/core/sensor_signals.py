@@ -24,7 +24,7 @@ from mas_envs.core.windowed import in_window_jit
 
 
 @nb.njit(**JIT)
-def _sensor_kernel(rows, t, m, gamma, inj):
+def sensor_kernel(rows, t, m, gamma, inj):
     n_env, n_agents, n_terms = rows.shape[0], rows.shape[1], rows.shape[2]
     for e in range(n_env):
         for i in range(n_agents):
@@ -57,5 +57,5 @@ def sensor_signals(rows: np.ndarray, t: np.ndarray, m: int) -> tuple[np.ndarray,
     n_env, n_agents = rows.shape[:2]
     gamma = np.empty((n_env, n_agents, m))
     inj = np.empty((n_env, n_agents, m))
-    _sensor_kernel(rows, np.ascontiguousarray(t, dtype=float), m, gamma, inj)
+    sensor_kernel(rows, np.ascontiguousarray(t, dtype=float), m, gamma, inj)
     return gamma, inj

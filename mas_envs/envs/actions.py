@@ -1,24 +1,29 @@
 """Validation of actions at the env boundary (docs/design-choices.md, "Environment interface": a rejected call changes nothing).
 
 A rejected action raises before anything is touched, so the env is exactly as before.
-Finite out-of-range actions are clipped to [-1, 1] (documented in the env docstrings).
+Finite out-of-range actions are clipped to [-limit, limit], the view's ``action_limit``
+(docs/model.md §2; documented in the env docstrings).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 
-def validate_action_dict(actions: object, agents: Sequence[str]) -> np.ndarray:
-    """``{agent: action}`` for exactly the live ``agents`` -> normalised array ``(N,)``."""
+def validate_action_dict(
+    actions: object, agents: Sequence[str], limit: float = 1.0
+) -> np.ndarray:
+    """``{agent: action}`` for exactly the live ``agents`` -> normalised array ``(N,)`` in
+    ``[-limit, limit]``."""
     if type(actions) is dict and len(actions) == len(agents):  # the common case, checked fast:
         values = [actions.get(a) for a in agents]  # same size + every agent = the same keys
         if all(type(v) is np.ndarray and v.shape == (1,) and v.dtype.kind == "f" for v in values):
             out = np.concatenate(values).astype(float)
-            if np.isfinite(out).all():
-                return out.clip(-1.0, 1.0)
+            if math.isfinite(out.sum()):  # NaN and ±inf carry into the sum
+                return out.clip(-limit, limit)
     if not isinstance(actions, Mapping):
         raise TypeError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
     missing = [a for a in agents if a not in actions]
@@ -33,7 +38,7 @@ def validate_action_dict(actions: object, agents: Sequence[str]) -> np.ndarray:
     if all(type(v) is np.ndarray and v.shape == (1,) and v.dtype.kind == "f" for v in values):
         out = np.concatenate(values).astype(float)  # the common case: Box samples / policies
         if np.isfinite(out).all():
-            return np.clip(out, -1.0, 1.0)
+            return np.clip(out, -limit, limit)
     out = np.empty(len(agents))
     for i, agent in enumerate(agents):
         a = actions[agent]
@@ -44,11 +49,11 @@ def validate_action_dict(actions: object, agents: Sequence[str]) -> np.ndarray:
             )
         out[i] = arr.reshape(())
     check_finite_actions(out, list(agents))
-    return np.clip(out, -1.0, 1.0)
+    return np.clip(out, -limit, limit)
 
 
 def validate_action_array(
-    action: object, shape: tuple[int, ...], what: str = "action"
+    action: object, shape: tuple[int, ...], what: str = "action", limit: float = 1.0
 ) -> np.ndarray:
     """Array action of exactly ``shape`` (or one that squeezes to it) -> float array, clipped."""
     arr = _numeric(action, what)
@@ -62,7 +67,7 @@ def validate_action_array(
     if not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr)).tolist()
         raise ValueError(f"{what} contains NaN or inf at index {bad}; actions must be finite")
-    return np.clip(arr, -1.0, 1.0)
+    return np.clip(arr, -limit, limit)
 
 
 def _numeric(value: object, what: str) -> np.ndarray:

@@ -140,8 +140,7 @@ class LeaderFollowerEnv(gym.Env):
             raise RuntimeError(
                 "step() called after the episode ended (terminated or truncated); call env.reset()"
             )
-        a = validate_action_array(action, (self.scenario.n_agents,))
-        a = np.clip(a, -self.action_limit, self.action_limit)
+        a = validate_action_array(action, (self.scenario.n_agents,), limit=self.action_limit)
         res = self.core.step_held(a[None] * self.scenario.u_max, self.decision_interval)
         info = step_info(self.core, res)
         if self.render_mode is not None:

@@ -38,7 +38,7 @@ def batch_info(core: BatchedCore, res: StepResult) -> dict[str, np.ndarray]:
         info[name] = sig[..., SIGNALS[name]].copy()
     info["sensor_gain"] = res.gamma.copy()
     info["sensor_injection"] = res.injection.copy()
-    info["links_blocked"] = (net.exists[None] & ~net.fresh).sum(axis=2)
+    info["links_blocked"] = (net.exists[None] & ~net.fresh).sum(axis=2)  # Network.blocked_count
     return info
 
 
@@ -50,16 +50,22 @@ def step_info(core: BatchedCore, res: StepResult, e: int = 0) -> dict[str, Any]:
     return info
 
 
-def agent_infos(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
-    """Every follower's part of :func:`step_info` (whose arrays are fresh), follower ``i`` at
-    index ``i``: its row of every per-follower entry (a row of the fresh array for a vector
-    per follower, a Python number for a scalar per follower), the env-wide entries as they
-    are. One pass per key, not per (key, follower): the ParallelEnv builds these every step."""
-    columns = []
-    for key, value in info.items():
-        if isinstance(value, np.ndarray):
-            rows = list(value) if value.ndim > 1 else value.tolist()
-        else:
-            rows = [value] * n
-        columns.append((key, rows))
-    return [{key: rows[i] for key, rows in columns} for i in range(n)]
+def agent_infos(core: BatchedCore, res: StepResult, e: int = 0) -> list[dict[str, Any]]:
+    """:func:`step_info` of env ``e`` split per follower, follower ``i`` at index ``i``: its row
+    of every per-follower entry (a row of a fresh array for a vector per follower, a Python
+    number for a scalar per follower), the env-wide entries as they are. The ParallelEnv builds
+    these every step, so each array is split with one call (the same values as splitting
+    :func:`step_info`: tests/test_info.py)."""
+    rho, zeta, d, om, u_a = (SIGNALS[k] for k in (*FAULT_SIGNALS, "u_applied"))
+    sig = res.signals[e].tolist()  # one row of Python floats per follower
+    err, u_c = res.tracking_error[e].tolist(), res.u_commanded[e].tolist()
+    state, gamma, inj = list(res.state[e].copy()), list(res.gamma[e].copy()), list(res.injection[e].copy())
+    blocked = core.network.blocked_count(e)
+    t, div = float(res.time[e]), bool(res.diverged[e])
+    return [
+        {"time": t, "state": state[i], "tracking_error": err[i], "u_commanded": u_c[i],
+         "u_applied": s[u_a], "diverged": div, "gain_fault": s[rho], "bias_fault": s[zeta],
+         "channel_gain": s[d], "channel_injection": s[om], "sensor_gain": gamma[i],
+         "sensor_injection": inj[i], "links_blocked": blocked[i]}
+        for i, s in enumerate(sig)
+    ]  # fmt: skip

@@ -11,7 +11,7 @@ from pettingzoo import ParallelEnv
 from mas_envs.batched import BatchedCore, StepResult
 from mas_envs.config.validation import check_action_limit, check_decision_interval
 from mas_envs.envs.actions import validate_action_dict
-from mas_envs.envs.info import agent_infos, step_info
+from mas_envs.envs.info import agent_infos
 from mas_envs.envs.render import TrajectoryRecorder, check_render_mode, render_episode
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
@@ -174,9 +174,7 @@ class LeaderFollowerParallelEnv(ParallelEnv):
             raise RuntimeError("step() called before reset(); call env.reset() first")
         if not self.agents:
             raise RuntimeError("the episode is over (no live agents); call env.reset()")
-        a = np.clip(
-            validate_action_dict(actions, self.agents), -self.action_limit, self.action_limit
-        )
+        a = validate_action_dict(actions, self.agents, self.action_limit)
         res = self.core.step_held((a * self.scenario.u_max)[None, :], self.decision_interval)
         self._last = res
         done_all = bool(res.terminated[0] or res.truncated[0])
@@ -196,8 +194,7 @@ class LeaderFollowerParallelEnv(ParallelEnv):
         return dict(zip(self.possible_agents, obs.copy()))  # the caller's to mutate
 
     def _infos(self, res: StepResult) -> dict[str, dict]:
-        per_agent = agent_infos(step_info(self.core, res), len(self.agents))
-        return dict(zip(self.agents, per_agent))
+        return dict(zip(self.agents, agent_infos(self.core, res)))
 
     def _reset_infos(self) -> dict[str, dict]:
         """The same keys as every step's info (clients such as TorchRL build their specs from

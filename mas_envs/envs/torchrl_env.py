@@ -166,9 +166,8 @@ class LeaderFollowerTorchRLEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDict:
         a = tensordict.get((GROUP, "action")).detach().cpu().numpy()
-        a = validate_action_array(a, (self.n_envs, self.n_agents, 1), "actions")
-        lim = self.action_limit
-        u = np.clip(a[..., 0], -lim, lim) * self.scenario.u_max
+        a = validate_action_array(a, (self.n_envs, self.n_agents, 1), "actions", self.action_limit)
+        u = a[..., 0] * self.scenario.u_max
         res = self.core.step_held(u, self.decision_interval)
         return self._out(res.obs, res.reward, res.terminated, res.truncated)
 

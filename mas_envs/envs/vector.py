@@ -131,8 +131,7 @@ class LeaderFollowerVectorEnv(gym.vector.VectorEnv):
         if not self._ready:
             raise RuntimeError("step() called before reset(); call envs.reset() first")
         E, N = self.num_envs, self.n_agents
-        a = validate_action_array(actions, (E, N), "actions")
-        a = np.clip(a, -self.action_limit, self.action_limit)
+        a = validate_action_array(actions, (E, N), "actions", self.action_limit)
         u = a * self.scenario.u_max
         core = self.core
         next_step = self._next_step

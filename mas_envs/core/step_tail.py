@@ -1,0 +1,80 @@
+"""The rest of one control step after the integration, in one compiled pass.
+
+After the plant has moved (docs/model.md §2 step 6), a step advances the clock, reads the
+leader's signal on the control grid, scores the step (§10: reward and divergence on the true
+states), stores the command as ``u_prev`` and, in ``global`` mode, delivers the leader's signal
+(§4: a DoS attack holds the last value), evaluates the sensor deception (eq. 2.2) and assembles
+the observation (§2 steps 1-2 of the next step). :meth:`mas_envs.BatchedCore.step` is this one
+call after the kernel: at E = 1 the dozen numpy calls it replaces cost about three times the
+integration itself. It calls the same compiled functions in the same order as those calls, so
+the bits are the same (``tests/test_step_tail.py``).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from mas_envs.core.jit import JIT
+from mas_envs.core.observation import assemble_global
+from mas_envs.core.reward import reward_kernel
+from mas_envs.core.sensor_signals import sensor_kernel
+
+
+@nb.njit(**JIT)
+def step_tail(x, u, live, advance, steps, ref_grid, rp, u_prev, diverged, leader, leader_ok,
+              use_ok, sensor, has_sensor, offsets, obs_dim, assemble):  # fmt: skip
+    """One step's tail for ``E`` envs whose states ``x`` ``(E, N, m)`` have just moved.
+
+    ``live`` the envs that moved, ``advance`` the envs whose command counts (``u_prev``),
+    ``steps`` (in place) the control steps taken, ``diverged`` (in place) the divergence flags,
+    ``leader`` (in place, ``global`` mode) the received leader signal, where ``leader_ok``
+    ``(E, N)`` says which leader links delivered when ``use_ok`` (a DoS attack; every link
+    otherwise). With ``assemble`` (``global`` mode) also the sensor deception and the
+    observation; without, ``obs``, ``gamma`` and ``inj`` come back empty.
+
+    Returns ``(on_grid, obs, e_true, reward, newly_diverged, t, truncated, active, u_prev_new,
+    ref, gamma, inj)``. ``on_grid`` False (a step past the end of the reference grid) means
+    nothing was changed and the caller extends the grid.
+    """
+    n_env, n_agents, m = x.shape
+    obs = np.empty((n_env if assemble else 0, n_agents, obs_dim), np.float32)
+    e_out = np.empty((n_env, n_agents))
+    r_out = np.empty((n_env, n_agents))
+    new_div = np.empty(n_env, np.bool_)
+    t = np.empty(n_env)
+    truncated = np.empty(n_env, np.bool_)
+    active = np.empty(n_env, np.bool_)
+    u_new = np.empty((n_env, n_agents))
+    ref = np.empty((n_env, m + 1))
+    k_s = n_env if assemble else 0
+    gamma = np.zeros((k_s, n_agents, m))
+    inj = np.zeros((k_s, n_agents, m))
+    for e in range(n_env):
+        if steps[e] + live[e] >= ref_grid.shape[0]:
+            return False, obs, e_out, r_out, new_div, t, truncated, active, u_new, ref, gamma, inj
+    y_r = np.empty(n_env)
+    for e in range(n_env):
+        steps[e] += live[e]
+        t[e] = steps[e] * rp.dt
+        for k in range(m + 1):
+            ref[e, k] = ref_grid[steps[e], k]
+        y_r[e] = ref[e, 0]
+    reward_kernel(x, y_r, u, u_prev, live, steps, rp, e_out, r_out, new_div)
+    for e in range(n_env):
+        diverged[e] |= new_div[e]
+        active[e] = not diverged[e]
+        truncated[e] = steps[e] >= rp.max_steps and not diverged[e]
+        for i in range(n_agents):
+            u_new[e, i] = u[e, i] / rp.u_max if advance[e] else u_prev[e, i]
+    if assemble:
+        for e in range(n_env):
+            for i in range(n_agents):
+                if use_ok and not leader_ok[e, i]:
+                    continue
+                for k in range(m + 1):
+                    leader[e, i, k] = ref[e, k]
+        if has_sensor:
+            sensor_kernel(sensor, t, m, gamma, inj)
+        assemble_global(x, t, leader, u_new, gamma, inj, has_sensor, offsets, obs)
+    return True, obs, e_out, r_out, new_div, t, truncated, active, u_new, ref, gamma, inj
