@@ -375,7 +375,9 @@ class BatchedCore:
         """Twice as many rows of the control grid (a core stepped past its episode's end): the
         new rows come from the same formula, the old ones are kept as they are."""
         n = len(self._ref_grid)
-        more = self.scenario.reference.derivatives(np.arange(n, 2 * n) * self.scenario.control_dt, self.m)
+        more = self.scenario.reference.derivatives(
+            np.arange(n, 2 * n) * self.scenario.control_dt, self.m
+        )
         self._ref_grid = np.concatenate([self._ref_grid, more])
 
     def _deception(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -97,7 +97,9 @@ def test_both_views_give_the_same_info_keys_and_values():
             np.testing.assert_array_equal(inf[agent][key], mine, err_msg=key)
 
 
-@pytest.mark.parametrize("scenario", ["paper-fault-attack", "dos", "examples/scenarios/robust-dos.yaml"])
+@pytest.mark.parametrize(
+    "scenario", ["paper-fault-attack", "dos", "examples/scenarios/robust-dos.yaml"]
+)
 def test_agent_infos_are_step_info_split_per_follower(scenario):
     """The ParallelEnv's per-follower infos (built in one pass) are :func:`step_info` split per
     follower: the same keys in the same order, equal values of the same types, fresh arrays."""

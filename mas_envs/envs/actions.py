@@ -13,9 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 
 
-def validate_action_dict(
-    actions: object, agents: Sequence[str], limit: float = 1.0
-) -> np.ndarray:
+def validate_action_dict(actions: object, agents: Sequence[str], limit: float = 1.0) -> np.ndarray:
     """``{agent: action}`` for exactly the live ``agents`` -> normalised array ``(N,)`` in
     ``[-limit, limit]``."""
     if type(actions) is dict and len(actions) == len(agents):  # the common case, checked fast:

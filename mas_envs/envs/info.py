@@ -59,7 +59,11 @@ def agent_infos(core: BatchedCore, res: StepResult, e: int = 0) -> list[dict[str
     rho, zeta, d, om, u_a = (SIGNALS[k] for k in (*FAULT_SIGNALS, "u_applied"))
     sig = res.signals[e].tolist()  # one row of Python floats per follower
     err, u_c = res.tracking_error[e].tolist(), res.u_commanded[e].tolist()
-    state, gamma, inj = list(res.state[e].copy()), list(res.gamma[e].copy()), list(res.injection[e].copy())
+    state, gamma, inj = (
+        list(res.state[e].copy()),
+        list(res.gamma[e].copy()),
+        list(res.injection[e].copy()),
+    )
     blocked = core.network.blocked_count(e)
     t, div = float(res.time[e]), bool(res.diverged[e])
     return [
