@@ -17,11 +17,17 @@ def validate_action_dict(actions: object, agents: Sequence[str], limit: float = 
     """``{agent: action}`` for exactly the live ``agents`` -> normalised array ``(N,)`` in
     ``[-limit, limit]``."""
     if type(actions) is dict and len(actions) == len(agents):  # the common case, checked fast:
-        values = [actions.get(a) for a in agents]  # same size + every agent = the same keys
-        if all(type(v) is np.ndarray and v.shape == (1,) and v.dtype.kind == "f" for v in values):
-            out = np.concatenate(values).astype(float)
-            if math.isfinite(out.sum()):  # NaN and ±inf carry into the sum
-                return out.clip(-limit, limit)
+        out = []  # same size + every agent = the same keys; Box samples / policy outputs
+        for agent in agents:
+            v = actions.get(agent)
+            if type(v) is not np.ndarray or v.shape != (1,) or v.dtype.kind != "f":
+                break
+            x = float(v[0])
+            if not -math.inf < x < math.inf:  # NaN and ±inf: the checks below name them
+                break
+            out.append(min(max(x, -limit), limit))
+        else:
+            return np.array(out)
     if not isinstance(actions, Mapping):
         raise TypeError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
     missing = [a for a in agents if a not in actions]
@@ -32,11 +38,6 @@ def validate_action_dict(actions: object, agents: Sequence[str], limit: float = 
         )
     if missing:
         raise KeyError(f"actions missing for agent(s) {missing}; every live agent must act")
-    values = [actions[a] for a in agents]
-    if all(type(v) is np.ndarray and v.shape == (1,) and v.dtype.kind == "f" for v in values):
-        out = np.concatenate(values).astype(float)  # the common case: Box samples / policies
-        if np.isfinite(out).all():
-            return np.clip(out, -limit, limit)
     out = np.empty(len(agents))
     for i, agent in enumerate(agents):
         a = actions[agent]
