@@ -4,7 +4,8 @@
 # plain PPO trained on the `randomized` preset (examples/runs/ppo-randomized-s0), residual PPO
 # on adaptive-fuzzy trained on the same preset (examples/runs/residual-ppo-s0), the robust
 # residual policy trained on examples/scenarios/robust-randomized-mild.yaml (examples/runs/robust)
-# and the one trained with DoS on half of each episode (examples/runs/robust-dos-half).
+# the one trained with DoS on half of each episode (examples/runs/robust-dos-half) and the same
+# with a frame stack of 4 (examples/runs/robust-dos-half-memory).
 # Each map is one `mas-envs sweep`; an interrupted map continues where it stopped when this
 # script is run again.
 #   OUT=results/robustness N=20 SEEDS=10 bash examples/robustness_maps.sh
@@ -12,8 +13,8 @@ set -euo pipefail
 OUT=${OUT:-results/robustness}
 N=${N:-20}
 SEEDS=${SEEDS:-10}
-POLICIES=${POLICIES:-"examples/runs/ppo-randomized-s0 examples/runs/residual-ppo-s0 examples/runs/robust examples/runs/robust-dos-half"}
-DIFF=${DIFF:-robust,adaptive-fuzzy}
+POLICIES=${POLICIES:-"examples/runs/ppo-randomized-s0 examples/runs/residual-ppo-s0 examples/runs/robust examples/runs/robust-dos-half examples/runs/robust-dos-half-memory"}
+DIFF=${DIFF:-robust-dos-half-memory,adaptive-fuzzy}
 CTL=adaptive-fuzzy,adaptive-fuzzy-nussbaum,conventional,pd
 S=examples/scenarios
 policy_args=()
