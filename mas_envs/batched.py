@@ -262,8 +262,7 @@ class BatchedCore:
         glob = sc.graph.mode == "global"
         use_ok = glob and net.dos is not None
         if use_ok:  # the DoS schedule at the new time decides which leader links deliver
-            ok = net.exists & ~net.blocked((self.steps + live) * sc.control_dt)
-            net.fresh = ok
+            ok = net.delivered((self.steps + live) * sc.control_dt)
             leader_ok = np.ascontiguousarray(ok[:, :, 0])
         else:
             leader_ok = self._all_links

@@ -81,37 +81,40 @@ class Network:
             out[:, self.attacked] = groups
         return out
 
+    def delivered(self, t: np.ndarray, force: np.ndarray | None = None) -> np.ndarray:
+        """``(E, N, N+1)`` True on the links that deliver at ``t`` (also kept as ``fresh``): every
+        existing link without a DoS attack or where ``force`` (a reset), otherwise the existing
+        links the attack does not block."""
+        if self.dos is None:
+            ok = np.broadcast_to(self.exists, (len(t),) + self.exists.shape)
+        else:
+            ok = self.exists & ~self.blocked(t)
+            if force is not None:
+                ok = np.where(force[:, None, None], self.exists, ok)
+        self.fresh = ok
+        return ok
+
     def transmit(
         self, t: np.ndarray, x_meas: np.ndarray, ref: np.ndarray, force: np.ndarray | None = None
     ) -> None:
-        """Deliver this step's values on every link that is not blocked (all where ``force``)."""
+        """Deliver this step's values on the links that deliver (:meth:`delivered`); the others
+        keep the last value received (zero on a link that does not exist)."""
         if self.dos is None and self.mode == "global":
             self.leader[:] = ref[:, None, :]
             return
-        if self.dos is None:
-            self.fresh = np.broadcast_to(self.exists, (len(t),) + self.exists.shape)
-            self.leader[:] = np.where(self.exists[None, :, 0, None], ref[:, None, :], 0.0)
-            if self.mode == "graph":
-                self.neighbours[:] = np.where(
-                    self.exists[None, :, 1:, None], x_meas[:, None, :, :], 0.0
-                )
-            return
-        ok = self.exists & ~self.blocked(t)
-        if force is not None:
-            ok = np.where(force[:, None, None], self.exists, ok)
-        self.fresh = ok
+        ok = self.delivered(t, force)
         self.leader[:] = np.where(ok[:, :, 0, None], ref[:, None, :], self.leader)
         if self.mode == "graph":
             self.neighbours[:] = np.where(
                 ok[:, :, 1:, None], x_meas[:, None, :, :], self.neighbours
             )
 
-    def blocked_count(self, e: int) -> list[int]:
-        """Per follower of env ``e``, the links the DoS attack holds stale now (existing links
-        that did not deliver in the last step)."""
+    def stale_links(self) -> np.ndarray:
+        """``(E, N)`` fresh array: per follower, the existing links that did not deliver in the
+        last step (held stale by the DoS attack)."""
         if self.dos is None:  # every existing link delivers
-            return [0] * len(self.b)
-        return (self.exists & ~self.fresh[e]).sum(axis=1).tolist()
+            return np.zeros(self.fresh.shape[:2], np.int64)
+        return (self.exists[None] & ~self.fresh).sum(axis=2)
 
     def local_error(self, x_meas1: np.ndarray) -> np.ndarray:
         """Measured tracking error: ``x̄_i1 - y_r`` (global) or the neighbourhood error

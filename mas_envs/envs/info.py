@@ -38,7 +38,7 @@ def batch_info(core: BatchedCore, res: StepResult) -> dict[str, np.ndarray]:
         info[name] = sig[..., SIGNALS[name]].copy()
     info["sensor_gain"] = res.gamma.copy()
     info["sensor_injection"] = res.injection.copy()
-    info["links_blocked"] = (net.exists[None] & ~net.fresh).sum(axis=2)  # Network.blocked_count
+    info["links_blocked"] = net.stale_links()
     return info
 
 
@@ -64,7 +64,7 @@ def agent_infos(core: BatchedCore, res: StepResult, e: int = 0) -> list[dict[str
         list(res.gamma[e].copy()),
         list(res.injection[e].copy()),
     )
-    blocked = core.network.blocked_count(e)
+    blocked = core.network.stale_links()[e].tolist()
     t, div = float(res.time[e]), bool(res.diverged[e])
     return [
         {"time": t, "state": state[i], "tracking_error": err[i], "u_commanded": u_c[i],
