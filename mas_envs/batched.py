@@ -267,7 +267,7 @@ class BatchedCore:
         else:
             leader_ok = self._all_links
         while True:
-            on_grid, obs, e_true, r, new_div, t, truncated, active, u_prev, ref, gamma, inj = (
+            on_grid, obs, e_true, r, t, truncated, active, u_prev, ref, gamma, inj = (
                 step_tail(
                     x_new, u, live, self._all_envs if advance is None else advance, self.steps,
                     self._ref_grid, self._reward, self.u_prev, self.diverged, net.leader,
@@ -363,12 +363,15 @@ class BatchedCore:
     # ------------------------------------------------------------------ observation
     def reference(self, t: np.ndarray | None = None, steps: np.ndarray | None = None) -> np.ndarray:
         """``(E, m+1)`` true leader signal (y_r, ẏ_r, …) at ``t`` (default: now); with ``steps``
-        (``t = steps·Δ``) read from the precomputed control grid when inside the episode."""
+        (``t = steps·Δ``) read from the control grid (extended past the episode's end when a
+        core is stepped beyond it)."""
         if t is None:
             t, steps = self.time, self.steps
-        if steps is not None and steps.max(initial=0) < len(self._ref_grid):
-            return self._ref_grid[steps]
-        return self.scenario.reference.derivatives(t, self.m)
+        if steps is None:
+            return self.scenario.reference.derivatives(t, self.m)
+        while steps.max(initial=0) >= len(self._ref_grid):
+            self._extend_grid()
+        return self._ref_grid[steps]
 
     def _extend_grid(self) -> None:
         """Twice as many rows of the control grid (a core stepped past its episode's end): the

@@ -33,8 +33,8 @@ def step_tail(x, u, live, advance, steps, ref_grid, rp, u_prev, diverged, leader
     otherwise). With ``assemble`` (``global`` mode) also the sensor deception and the
     observation; without, ``obs``, ``gamma`` and ``inj`` come back empty.
 
-    Returns ``(on_grid, obs, e_true, reward, newly_diverged, t, truncated, active, u_prev_new,
-    ref, gamma, inj)``. ``on_grid`` False (a step past the end of the reference grid) means
+    Returns ``(on_grid, obs, e_true, reward, t, truncated, active, u_prev_new, ref, gamma,
+    inj)``. ``on_grid`` False (a step past the end of the reference grid) means
     nothing was changed and the caller extends the grid.
     """
     n_env, n_agents, m = x.shape
@@ -52,7 +52,7 @@ def step_tail(x, u, live, advance, steps, ref_grid, rp, u_prev, diverged, leader
     inj = np.zeros((k_s, n_agents, m))
     for e in range(n_env):
         if steps[e] + live[e] >= ref_grid.shape[0]:
-            return False, obs, e_out, r_out, new_div, t, truncated, active, u_new, ref, gamma, inj
+            return False, obs, e_out, r_out, t, truncated, active, u_new, ref, gamma, inj
     y_r = np.empty(n_env)
     for e in range(n_env):
         steps[e] += live[e]
@@ -77,4 +77,4 @@ def step_tail(x, u, live, advance, steps, ref_grid, rp, u_prev, diverged, leader
         if has_sensor:
             sensor_kernel(sensor, t, m, gamma, inj)
         assemble_global(x, t, leader, u_new, gamma, inj, has_sensor, offsets, obs)
-    return True, obs, e_out, r_out, new_div, t, truncated, active, u_new, ref, gamma, inj
+    return True, obs, e_out, r_out, t, truncated, active, u_new, ref, gamma, inj
