@@ -70,6 +70,27 @@ def test_train_writes_a_complete_run(run):
         assert f"eval/{key}" in acc.Tags()["scalars"]
 
 
+def test_a_run_without_observation_normalisation_saves_loads_and_resumes(tmp_path):
+    """``normalize_obs: false``: SB3 keeps no observation statistics, and the run is still
+    written in full (normalize.npz says so), loads raw observations and resumes."""
+    cfg = write_config(
+        tmp_path / "c.yaml", **{**QUICK, "normalize_obs": False, "checkpoint_freq": 400}
+    )
+    out = tmp_path / "raw"
+    assert main(train_argv(out, cfg, 400)) == 0
+    with np.load(out / "normalize.npz") as z:
+        assert not bool(z["norm_obs"]) and z["obs_mean"].shape == (0,)
+    assert list((out / "checkpoints").glob("ppo_normalize_*_steps.npz"))
+    pol = load_policy(out)
+    obs = np.random.default_rng(0).normal(size=(1, N, D)).astype(np.float32)
+    a, _ = pol.model.predict(obs.reshape(N, D), deterministic=True)
+    np.testing.assert_array_equal(
+        pol.act_batch(obs).reshape(N, -1), np.clip(a, -1, 1).reshape(N, -1)
+    )
+    assert main(["train", "--resume", str(out), "--timesteps", "900", "--no-progress"]) == 0
+    assert json.loads((out / "meta.json").read_text())["num_timesteps"] >= 900
+
+
 @pytest.mark.slow
 def test_resume_continues_to_more_timesteps_with_the_same_config(run, tmp_path):
     resumed = copy_run(run, tmp_path)

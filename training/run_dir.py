@@ -58,14 +58,24 @@ class RunError(ValueError):
 
 # ---------------------------------------------------------------------------------- statistics
 def save_normalization(path: Path, venv: Any) -> Path:
-    """Every statistic of the VecNormalize ``venv`` in ``path`` (``.npz``, written atomically)."""
-    o, r = venv.obs_rms, venv.ret_rms
+    """Every statistic of the VecNormalize ``venv`` in ``path`` (``.npz``, written atomically).
+
+    Without observation normalisation SB3 keeps no observation statistics: the file then holds
+    empty ones (and ``norm_obs`` False), so it still has every key."""
+    o, r = _obs_rms(venv), venv.ret_rms
     arrays = dict(obs_mean=o.mean, obs_var=o.var, obs_count=np.array(o.count), ret_mean=np.array(r.mean),
                   ret_var=np.array(r.var), ret_count=np.array(r.count), epsilon=np.array(venv.epsilon),
                   clip_obs=np.array(venv.clip_obs), clip_reward=np.array(venv.clip_reward),
                   gamma=np.array(venv.gamma), norm_obs=np.array(bool(venv.norm_obs)),
                   norm_reward=np.array(bool(venv.norm_reward)))  # fmt: skip
     return atomic_write(path, lambda p: np.savez(p, **arrays))
+
+
+def _obs_rms(venv: Any) -> Any:
+    """The observation statistics of a VecNormalize, or empty ones when it keeps none."""
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    return venv.obs_rms if venv.norm_obs else RunningMeanStd(shape=(0,))
 
 
 def read_normalization(path: Path) -> dict[str, np.ndarray]:
@@ -102,13 +112,19 @@ def restore_normalization(venv: Any, path: Path) -> Any:
             "earlier mas-envs, whose statistics are only in a pickle that is never loaded); "
             "evaluate it with `mas-envs compare --policy`, or train a new run"
         )
-    if venv.obs_rms.mean.shape != z["obs_mean"].shape:
+    if bool(z["norm_obs"]) != bool(venv.norm_obs):
+        raise RunError(
+            f"{path}: observation normalisation {'on' if z['norm_obs'] else 'off'} in the file, "
+            f"{'on' if venv.norm_obs else 'off'} in the config; the files come from different runs"
+        )
+    if venv.norm_obs and venv.obs_rms.mean.shape != z["obs_mean"].shape:
         raise RunError(
             f"{path}: observation statistics of shape {z['obs_mean'].shape} do not fit the "
             f"env's observations {venv.obs_rms.mean.shape}; the files come from different runs"
         )
-    venv.obs_rms.mean, venv.obs_rms.var = z["obs_mean"].copy(), z["obs_var"].copy()
-    venv.obs_rms.count = float(z["obs_count"])
+    if venv.norm_obs:
+        venv.obs_rms.mean, venv.obs_rms.var = z["obs_mean"].copy(), z["obs_var"].copy()
+        venv.obs_rms.count = float(z["obs_count"])
     venv.ret_rms.mean, venv.ret_rms.var = z["ret_mean"].copy(), z["ret_var"].copy()
     venv.ret_rms.count = float(z["ret_count"])
     return venv
