@@ -62,6 +62,12 @@ def exp_cos(kappa: ArrayLike) -> FloatArray:
     return np.exp(0.5 * k * k) * np.cos(0.5 * np.pi * k)
 
 
+def exp_cos_zero_distance(kappa: ArrayLike) -> FloatArray:
+    """Distance from ``kappa`` to the nearest zero of :func:`exp_cos` (the odd integers)."""
+    y = np.mod(_as_kappa(kappa) - 1.0, 2.0)
+    return np.minimum(y, 2.0 - y)
+
+
 def square_cos(kappa: ArrayLike) -> FloatArray:
     """``N(kappa) = kappa**2 cos(kappa)``, elementwise (a Nussbaum alternative to eq. 3.35).
 
@@ -69,6 +75,13 @@ def square_cos(kappa: ArrayLike) -> FloatArray:
     """
     k = _as_kappa(kappa)
     return k * k * np.cos(k)
+
+
+def square_cos_zero_distance(kappa: ArrayLike) -> FloatArray:
+    """Distance from ``kappa`` to the nearest zero of :func:`square_cos` (0 and π/2 + jπ)."""
+    k = _as_kappa(kappa)
+    y = np.mod(k - 0.5 * np.pi, np.pi)
+    return np.minimum(np.abs(k), np.minimum(y, np.pi - y))
 
 
 @dataclass(frozen=True)
@@ -85,12 +98,16 @@ class NussbaumFunction:
         Bound for :func:`clip_kappa` (|N| <= about 1e6 inside it).
     function : callable
         Vectorised ``N``: array of kappa, any shape -> array of the same shape.
+    zero_distance : callable
+        Vectorised distance from kappa to the nearest zero of ``N``, where the gain's sign,
+        i.e. the control direction the law assumes, changes.
     """
 
     name: str
     formula: str
     kappa_bound: float
     function: Callable[[ArrayLike], FloatArray]
+    zero_distance: Callable[[ArrayLike], FloatArray]
 
     def __call__(self, kappa: ArrayLike) -> FloatArray:
         """``N(kappa)``, elementwise; clip kappa with ``kappa_bound`` to keep it finite."""
@@ -99,9 +116,15 @@ class NussbaumFunction:
 
 NUSSBAUM_FUNCTIONS: dict[str, NussbaumFunction] = {
     "exp-cos": NussbaumFunction(
-        "exp-cos", "exp(kappa^2/2) cos(pi kappa/2)", DEFAULT_KAPPA_BOUND, exp_cos
+        "exp-cos",
+        "exp(kappa^2/2) cos(pi kappa/2)",
+        DEFAULT_KAPPA_BOUND,
+        exp_cos,
+        exp_cos_zero_distance,
     ),
-    "square-cos": NussbaumFunction("square-cos", "kappa^2 cos(kappa)", 1000.0, square_cos),
+    "square-cos": NussbaumFunction(
+        "square-cos", "kappa^2 cos(kappa)", 1000.0, square_cos, square_cos_zero_distance
+    ),
 }
 
 

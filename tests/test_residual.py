@@ -100,3 +100,69 @@ def test_residual_run_trains_loads_and_acts(tmp_path):
     assert set(pol.estimates) == set(ctl.estimates) != set()
     run = rollout(pol, mas_envs.make_scenario(SCENARIO, duration=3.0), [0])
     assert not run.diverged.any() and np.abs(run.u_commanded).max() > 0
+
+
+# ------------------------------------------------------------------ the direction-margin gate
+@pytest.mark.parametrize("name", ["exp-cos", "square-cos"])
+def test_zero_distance_is_the_distance_to_the_nearest_sign_change_of_n(name):
+    """Against the zeros of N found numerically (sign changes on a fine grid)."""
+    from controllers.nussbaum import get_nussbaum
+
+    fn = get_nussbaum(name)
+    grid = np.linspace(-5.0, 5.0, 200_001)
+    vals = fn(grid)
+    crossing = np.flatnonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))
+    zeros = 0.5 * (grid[crossing] + grid[crossing + 1])
+    if name == "square-cos":  # N = κ² cos κ touches 0 at κ = 0 without changing sign
+        zeros = np.append(zeros, 0.0)
+    kappa = np.random.default_rng(0).uniform(-4.0, 4.0, 500)
+    expected = np.abs(kappa[:, None] - zeros[None, :]).min(axis=1)
+    np.testing.assert_allclose(fn.zero_distance(kappa), expected, atol=1e-4)
+
+
+def _gated(sc, gate, n_envs=3):
+    from mas_envs import BatchedCore
+    from training.residual import ResidualPolicy
+
+    core = BatchedCore(sc, n_envs)
+    obs = core.reset(seeds=list(range(n_envs)))
+    return core, obs, ResidualPolicy.make("adaptive-fuzzy-nussbaum", core, 0.2, n_envs, gate=gate)
+
+
+def test_the_gate_scales_the_correction_by_the_laws_direction_margin():
+    """g = clip((δ − off) / (on − off), 0, 1) with δ the margin after the law's step: no
+    correction at a margin below ``off``, all of it above ``on``, linear in between."""
+    sc = make_scenario("reversed-direction")
+    gate = (0.25, 0.45)
+    a_rl = np.random.default_rng(1).uniform(-1, 1, (3, sc.n_agents))
+    _, _, gated = _gated(sc, gate)
+    # set κ so that after the first step the margins span the three regimes
+    gated.base.kappa[...] = np.array([[0.0, -0.62, -0.9, 1.0]])[:, : sc.n_agents]
+    _, obs2, ref = _gated(sc, None)
+    ref.base.kappa[...] = gated.base.kappa
+    base = ref.base.act_batch(obs2)
+    margin = ref.base.direction_margin()
+    a = gated.compose(obs2, a_rl)
+    g = np.clip((margin - 0.25) / 0.2, 0, 1)
+    np.testing.assert_allclose(a, np.clip(base + 0.2 * g * a_rl, -1, 1), atol=1e-6)
+    assert (g == 0).any() and (g == 1).any() and ((g > 0) & (g < 1)).any()
+    far = margin >= 0.45
+    np.testing.assert_allclose(a[far], np.clip(base + 0.2 * a_rl, -1, 1)[far], atol=1e-6)
+    np.testing.assert_allclose(a[margin <= 0.25], base[margin <= 0.25], atol=1e-6)
+
+
+def test_the_gate_is_rejected_without_a_nussbaum_base_or_with_a_bad_window():
+    from training.config import TrainConfig, TrainConfigError
+    from training.residual import ResidualPolicy
+
+    sc = make_scenario("paper-fault-attack")
+    core = MultiAgentVecEnv(sc, n_envs=1).core
+    with pytest.raises(ValueError, match="needs a base law with a Nussbaum gain; adaptive-fuzzy"):
+        ResidualPolicy.make("adaptive-fuzzy", core, 0.2, 1, gate=(0.25, 0.45))
+    for bad in ([0.5, 0.4], [-0.1, 0.2], [0.1], "0.1"):
+        with pytest.raises((ValueError, TypeError), match="residual_gate"):
+            TrainConfig.from_dict({"residual": "adaptive-fuzzy-nussbaum", "residual_gate": bad})
+    with pytest.raises(TrainConfigError, match="residual_gate needs a residual"):
+        TrainConfig(residual_gate=(0.25, 0.45))
+    cfg = TrainConfig.from_dict({"residual": "adaptive-fuzzy-nussbaum", "residual_gate": [0, 1]})
+    assert cfg.residual_gate == (0.0, 1.0) and TrainConfig.from_dict(cfg.to_dict()) == cfg

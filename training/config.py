@@ -88,6 +88,10 @@ class TrainConfig:
         residual: None or an analytic controller name; the action becomes
             ``clip(a_ctl + residual_scale·a_rl, -1, 1)``.
         residual_scale: scaling of the RL correction (in normalised action units).
+        residual_gate: None, or ``[off, on]`` for a base law with a Nussbaum gain: the
+            correction is scaled by ``clip((δ − off) / (on − off), 0, 1)``, δ the distance of
+            the law's κ from a sign change of N(κ) — off while the law's estimate of the
+            control direction is unsettled (:mod:`training.residual`; docs/experiments.md).
         decision_interval: control steps per decision k (the action is held for k·control_dt,
             rewards summed). Default 10 — one decision per 0.1 s: with k = 1 a single action
             barely changes the return and plain PPO/SAC do not learn (docs/experiments.md).
@@ -134,6 +138,7 @@ class TrainConfig:
     mode: str = "shared"
     residual: str | None = None
     residual_scale: float = 0.2
+    residual_gate: tuple[float, ...] | None = None
     decision_interval: int = 10
     frame_stack: int = 1
     action_limit: float | None = None
@@ -203,6 +208,15 @@ class TrainConfig:
             raise TrainConfigError(
                 f"net_arch = {self.net_arch} is not allowed; allowed: positive layer sizes"
             )
+        if self.residual_gate is not None:
+            from training.residual import check_gate
+
+            if self.residual is None:
+                raise TrainConfigError("residual_gate needs a residual (a base law to correct)")
+            try:
+                object.__setattr__(self, "residual_gate", check_gate(self.residual_gate))
+            except ValueError as exc:
+                raise TrainConfigError(str(exc)) from None
         if self.residual is not None:
             import controllers
 

@@ -76,10 +76,7 @@ class LearnedPolicy(Policy):
         if self.config.residual:
             from training.residual import ResidualPolicy
 
-            self._residual = ResidualPolicy.make(
-                self.config.residual, target, self.config.residual_scale, n_envs=n_envs,
-                decision_interval=self.decision_interval,
-            )  # fmt: skip
+            self._residual = ResidualPolicy.from_config(self.config, target, n_envs=n_envs)
         return self
 
     def _alloc(self, n_envs: int) -> None:

@@ -53,10 +53,7 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
             action_limit=cfg.action_limit,
         )  # fmt: skip
         if cfg.residual:
-            venv.action_transform = ResidualPolicy.make(
-                cfg.residual, venv.core, cfg.residual_scale, n_envs=n_envs,
-                decision_interval=cfg.decision_interval,
-            )  # fmt: skip
+            venv.action_transform = ResidualPolicy.from_config(cfg, venv.core, n_envs=n_envs)
     else:
         from stable_baselines3.common.vec_env import DummyVecEnv
 
