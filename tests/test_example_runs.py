@@ -2,7 +2,8 @@
 loads through the safe loader, was trained with the configuration its docs name, and still
 tracks on ``paper-fault-attack`` (the paper's initial states) better than the paper's own law
 does there (``adaptive-fuzzy``: SSE 0.088) — measured 0.058 (PPO), 0.054 (residual), 0.066
-(robust), 0.055 (robust-dos-half), 0.081 (robust-dos-half-memory)."""
+(robust), 0.055 (robust-dos-half), 0.081 (robust-dos-half-memory). The direction-aware run
+is checked on what it is for: a reversed and a switching control direction."""
 
 from __future__ import annotations
 
@@ -17,6 +18,8 @@ from training.config import TrainConfig
 from training.policy import load_policy
 
 RUNS = ROOT / "examples" / "runs"
+#: runs for an unknown control direction: not held to the paper-scenario bounds below
+DIRECTION_RUNS = {"direction-aware"}
 
 #: run -> (training config file it came from, or None for the defaults; training scenario)
 TRAINED_WITH = {
@@ -31,6 +34,7 @@ TRAINED_WITH = {
         "robust_dos_half_memory_residual_ppo.yaml",
         "examples/scenarios/randomized-dos-half.yaml",
     ),
+    "direction-aware": ("direction_aware_residual_ppo.yaml", "randomized-direction"),
 }
 
 
@@ -54,18 +58,42 @@ def test_committed_run_matches_its_documented_configuration(name):
     assert cfg.scenario == scenario and cfg.seed == 0
     if source is not None:
         documented = TrainConfig.from_yaml(ROOT / "examples" / source)
-        fields = ("residual", "residual_scale", "decision_interval", "frame_stack", "timesteps",
-                  "n_epochs")  # fmt: skip
+        fields = ("algo", "residual", "residual_scale", "residual_gate", "decision_interval",
+                  "frame_stack", "timesteps", "n_epochs", "time_budget_s")  # fmt: skip
         for field in fields:
             assert getattr(cfg, field) == getattr(documented, field), field
     meta = json.loads((RUNS / name / "meta.json").read_text())
-    assert meta["num_timesteps"] >= cfg.timesteps
+    assert meta["complete"]
+    if meta["stopped_by"] != "time budget":
+        assert meta["num_timesteps"] >= cfg.timesteps
 
 
-@pytest.mark.parametrize("name", sorted(TRAINED_WITH))
+@pytest.mark.parametrize("name", sorted(set(TRAINED_WITH) - DIRECTION_RUNS))
 def test_committed_run_tracks_better_than_the_paper_law(name):
     run = rollout(load_policy(RUNS / name), make_scenario("paper-fault-attack"), [0])
     m = run.metrics()
     assert not m["diverged"].any()
     assert float(m["steady_state_error"].max()) <= SSE_BY.get(name, 0.08)  # adaptive-fuzzy: 0.088
     assert float(m["settling_time"].max()) <= SETTLES_BY.get(name, 1.75)
+
+
+def test_the_direction_aware_run_tracks_a_reversed_and_a_switched_direction():
+    """On the paper's initial states, with its LSTM state carried through the episode: a
+    reversed direction tracked (SSE measured 0.079 at most; the target is 0.15) and a switch
+    at 10 s recovered from faster and with a smaller peak than the Nussbaum law alone
+    (measured: peak 0.58, last outside the 0.1 band at 11.39 s, |e| <= 0.051 after 12 s;
+    adaptive-fuzzy-nussbaum 0.87 and 11.61 s)."""
+    import numpy as np
+
+    pol = load_policy(RUNS / "direction-aware")
+    assert pol.config.residual_gate == (0.25, 0.45)
+    rev = rollout(pol, make_scenario("reversed-direction"), [0]).metrics()
+    assert not rev["diverged"].any() and float(rev["steady_state_error"].max()) <= 0.15
+    sw = rollout(pol, make_scenario("direction-switch"), [0])
+    assert not sw.diverged.any()
+    err = np.abs(sw.error[0])
+    after = sw.t > 10.0
+    assert err[:, after].max() <= 0.75  # the law alone: 0.87
+    outside = sw.t[after][err[:, after].max(axis=0) > 0.1]
+    assert outside.max() <= 11.5  # the law alone: 11.61
+    assert err[:, sw.t > 12.0].max() <= 0.1
