@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
-# The learned-vs-analytic experiment of docs/experiments.md, end to end: 6 methods × 5 training
+# The learned-vs-analytic experiment of docs/experiments.md, end to end: 7 methods × 5 training
 # seeds, one comparison against every analytic controller on 6 scenarios (evaluation seeds 0–9,
 # random initial states), then the IQM / bootstrap report and learning curves.
 # Re-running skips the runs that are complete (model.zip present). Wall time: see
-# docs/experiments.md (about 2 h on a 2-core machine).
+# docs/experiments.md (about 2 h on a 2-core machine, plus 25 min per seed of direction-aware,
+# which trains to its time budget).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-runs/experiment}
 OUT=${OUT:-results/experiment}
 SEEDS=${SEEDS:-"0 1 2 3 4"}
-METHODS=${METHODS:-"ppo residual-ppo direction-ppo graph-ppo sac td3"}  # a subset trains only those
+METHODS=${METHODS:-"ppo residual-ppo direction-ppo direction-aware graph-ppo sac td3"}  # a subset trains only those
 MAS_ENVS=${MAS_ENVS:-mas-envs}
 export OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 mkdir -p "$RUNS"
@@ -27,6 +28,7 @@ for s in $SEEDS; do
   train ppo "$s" --algo ppo --seed "$s"
   train residual-ppo "$s" --config examples/residual_ppo.yaml --seed "$s"
   train direction-ppo "$s" --config examples/direction_ppo.yaml --seed "$s"
+  train direction-aware "$s" --config examples/direction_aware_residual_ppo.yaml --seed "$s"
   train graph-ppo "$s" --config examples/graph_ppo.yaml --seed "$s"
 done
 for s in $SEEDS; do
