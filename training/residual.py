@@ -4,10 +4,12 @@
 
 with the gate ``g = 1``, or, for a law with a Nussbaum gain and a ``gate = (δ_off, δ_on)``,
 ``g = clip((δ − δ_off) / (δ_on − δ_off), 0, 1)`` where ``δ`` is the law's direction margin
-(the distance of its κ from a sign change of N(κ)): the correction fades out while the law's
-estimate of the control direction is unsettled and leaves the law alone there. Written once here (:class:`ResidualPolicy`) and used by every path: the native VecEnv in
-training (as its ``action_transform``), the centralised Gymnasium view
-(:class:`ResidualActionWrapper`) and evaluation (:class:`training.policy.LearnedPolicy`).
+(the distance of its κ, after the law's step, from a sign change of N(κ)): the correction
+fades out while the law's estimate of the control direction is unsettled and leaves the law
+alone there. Written once here (:class:`ResidualPolicy`, built from a training config by
+:meth:`ResidualPolicy.from_config`) and used by every path: the native VecEnv in training (as
+its ``action_transform``), the centralised Gymnasium view (:class:`ResidualActionWrapper`)
+and evaluation (:class:`training.policy.LearnedPolicy`).
 """
 
 from __future__ import annotations
