@@ -4,7 +4,8 @@
 # flipping once with probability 0.5), one decision per control step, evaluated during
 # training on `direction-switch`. The correction is gated by the law's direction margin: it
 # fades out as the law's κ comes within 0.45 of a sign change of N(κ) and is off within 0.25,
-# so it never pushes κ across one (the ungated run does, and diverges). Stops at its
+# so it does not act while κ is near one (the ungated run drives κ across one and diverges;
+# the law can still cross on its own, docs/experiments.md). Stops at its
 # 25-minute time budget (about 2.1 M decisions on one thread beside another job).
 algo: recurrent-ppo
 scenario: randomized-direction
