@@ -14,6 +14,10 @@ kernel's fast range); each part of a step is timed on its own, with the inputs a
 * ``python``: the rest of ``step()`` (argument handling, bookkeeping, the result), measured
   as the whole step minus the parts.
 
+Then one decision held for 10 control steps (``step_held``, every learner's step at the
+default decision interval) at E = 1, 8 and 32, in one compiled pass
+(:mod:`mas_envs.core.held`) against the same hold taken step by step.
+
 Usage: ``python benchmarks/step_profile.py [--json PATH] [--reps N] [--sim-dt H]`` (on a shared
 machine with ``NUMBA_NUM_THREADS=1``: a busy second core makes the threaded kernel's time swing).
 """
@@ -31,6 +35,8 @@ from mas_envs.core.step_tail import step_tail
 from mas_envs.files import write_json
 
 BATCH_SIZES = (1, 64, 4096)
+#: batch sizes of the held-decision rows: one env, and SAC's and PPO's default batches
+HELD_BATCH_SIZES = (1, 8, 32)
 
 
 def _per_call(fn, reps: int) -> float:
@@ -75,6 +81,34 @@ def profile(n_envs: int, reps: int, scenario: str = "paper-fault-attack", **over
             "substeps": sc.substeps, "sim_dt": sc.sim_dt}  # fmt: skip
 
 
+class StepByStepCore(mas_envs.BatchedCore):
+    """A core whose held decisions go step by step (its ``step`` is its own, so
+    ``step_held`` does not take the one-pass hold of :mod:`mas_envs.core.held`)."""
+
+    def step(self, u, advance=None):
+        return super().step(u, advance)
+
+
+def held(n_envs: int, reps: int, k: int = 10, scenario: str = "randomized") -> dict:
+    """One held decision (``step_held(u, k)``, what every learner's step is at the default
+    decision interval) in one compiled pass against the same hold step by step, on the
+    training scenario; best of 5 alternating rounds."""
+    sc = mas_envs.make_scenario(scenario)
+    u = np.random.default_rng(0).uniform(-0.3, 0.3, (n_envs, sc.n_agents)) * sc.u_max
+    cores = {
+        "one_pass": mas_envs.BatchedCore(sc, n_envs),
+        "step_by_step": StepByStepCore(sc, n_envs),
+    }
+    best = dict.fromkeys(cores, np.inf)
+    for _ in range(5):
+        for name, core in cores.items():
+            core.reset(seeds=0)  # reps holds stay inside the episode
+            best[name] = min(best[name], _per_call(lambda c=core: c.step_held(u, k), reps))
+    return {"n_envs": n_envs, "k": k, "scenario": scenario, **{f"{n}_s": v for n, v in best.items()},
+            "speedup": best["step_by_step"] / best["one_pass"],
+            "agent_steps_per_s": n_envs * sc.n_agents * k / best["one_pass"]}  # fmt: skip
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json")
@@ -93,9 +127,16 @@ def main(argv=None) -> int:
         )
         print(f"E = {n:5d}: step {tot * 1e6:8.1f} us ({r['agent_steps_per_s'] / 1e6:.2f} M "
               f"agent-steps/s)  {split}", flush=True)  # fmt: skip
+    holds = []
+    for n in HELD_BATCH_SIZES:
+        r = held(n, args.reps or 15)
+        holds.append(r)
+        print(f"E = {n:5d}: a decision held for {r['k']} steps: one pass {r['one_pass_s'] * 1e6:7.0f} "
+              f"us, step by step {r['step_by_step_s'] * 1e6:7.0f} us ({r['speedup']:.2f}x; "
+              f"{r['agent_steps_per_s'] / 1e6:.2f} M agent-steps/s)", flush=True)  # fmt: skip
     if args.json:
         write_json(args.json, {"benchmark": "step_profile", "scenario": "paper-fault-attack",
-                       "rows": rows}, indent=2)  # fmt: skip
+                       "rows": rows, "held": holds}, indent=2)  # fmt: skip
     return 0
 
 

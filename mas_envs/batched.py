@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mas_envs.core import kernel, kernel_params, kernel_small
+from mas_envs.core import jit, kernel, kernel_params, kernel_small
 from mas_envs.core.attacks import (
     CHANNEL_GAIN_NEUTRAL,
     INJECTION_NEUTRAL,
@@ -23,6 +23,7 @@ from mas_envs.core.attacks import (
     BoundedInjection,
 )
 from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
+from mas_envs.core.held import held_steps
 from mas_envs.core.network import Network
 from mas_envs.core.observation import (
     OBS_CLIP,
@@ -297,6 +298,8 @@ class BatchedCore:
         ``advance`` is :meth:`step`'s (the envs that hold still, e.g. one just reset by a
         next-step autoreset). ``k = 1`` is exactly :meth:`step`.
         """
+        if k > 1 and self._holds_in_one_pass(k):
+            return self._step_held_compiled(u, k, advance)
         res = self.step(u, advance)
         if k == 1:
             return res
@@ -322,6 +325,42 @@ class BatchedCore:
         res.reward, res.steps_taken = reward, taken
         return res
 
+    def _holds_in_one_pass(self, k: int) -> bool:
+        """Whether :meth:`step_held` can run its ``k`` steps as one compiled pass
+        (:mod:`mas_envs.core.held`): ``global`` mode without DoS, a batch below the threaded
+        kernel's size, the reference grid long enough, and this class's own step and
+        integration (a subclass that overrides them, e.g. a reference integrator, keeps them)."""
+        return (
+            self.scenario.graph.mode == "global"
+            and self.network.dos is None
+            and self.n_envs < jit.PARALLEL_MIN_ENVS
+            and int(self.steps.max(initial=0)) + k < len(self._ref_grid)
+            and type(self).step is BatchedCore.step
+            and type(self)._integrate is BatchedCore._integrate
+            and not self._needs_reset
+        )
+
+    def _step_held_compiled(self, u: np.ndarray, k: int, advance: np.ndarray | None) -> StepResult:
+        """:meth:`step_held` in one compiled pass (the same bits, ``tests/test_held.py``)."""
+        sc = self.scenario
+        u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
+        u = np.ascontiguousarray(u)
+        x, obs, e_true, r, t, truncated, active, u_prev, sig, gamma, inj, taken = held_steps(
+            self.x, u, k, self._all_envs if advance is None else np.asarray(advance, bool),
+            self.steps, self._ref_grid, self._reward, self.u_prev, self.diverged, self._active,
+            self.network.leader, self._all_links, self.sensor, self._has_sensor, self._offsets,
+            self.obs_dim, sc.sim_dt, sc.substeps, sc.integrator == "rk4", self._params(),
+            self.gain, self.bias, self.chgain, self.inj,
+            self.n_envs < kernel_small.BLOCK_MIN_ENVS,
+        )  # fmt: skip
+        self.x, self._active, self.u_prev = x, active, u_prev
+        return StepResult(
+            obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
+            diverged=self.diverged.copy(), time=t, state=x, tracking_error=e_true, u_commanded=u,
+            u_applied=sig[..., SIG_U_APPLIED].copy(), signals=sig, gamma=gamma, injection=inj,
+            steps_taken=taken,
+        )  # fmt: skip
+
     def initial_result(self) -> StepResult:
         """A :class:`StepResult` describing the current state without stepping (after a
         reset: t = 0, zero command, the fault and attack signals at that instant, reward 0;
@@ -344,21 +383,26 @@ class BatchedCore:
         """``(x_new (E, N, m), signals (E, N, 5))`` after one control step (the kernel; a
         reference integrator can override this to check the kernel, benchmarks/accuracy.py)."""
         sc = self.scenario
-        if self._kparams is None:
-            self._kparams = kernel_params.make_params(
-                self.codes, self.params, self.dist, self.gain, self.bias, self.chgain, self.inj,
-                t_max=sc.duration + sc.control_dt,
-            )  # fmt: skip
         rk4 = sc.integrator == "rk4"
         if self.n_envs < kernel_small.BLOCK_MIN_ENVS:
             rows = (self.gain, self.bias, self.chgain, self.inj)
             return kernel_small.control_step_small(
-                self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._kparams,
+                self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._params(),
                 rows, live,
             )  # fmt: skip
         return kernel.control_step(
-            self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._kparams, live
+            self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._params(), live
         )
+
+    def _params(self) -> kernel_params.KernelParams:
+        """The kernel's parameters, built on the first step after the per-env rows change."""
+        if self._kparams is None:
+            sc = self.scenario
+            self._kparams = kernel_params.make_params(
+                self.codes, self.params, self.dist, self.gain, self.bias, self.chgain, self.inj,
+                t_max=sc.duration + sc.control_dt,
+            )  # fmt: skip
+        return self._kparams
 
     # ------------------------------------------------------------------ observation
     def reference(self, t: np.ndarray | None = None, steps: np.ndarray | None = None) -> np.ndarray:

@@ -1,0 +1,107 @@
+"""A decision held for ``k`` control steps, in one compiled pass (docs/model.md §11).
+
+A learned policy decides every ``k`` control steps and holds its command in between
+(:meth:`mas_envs.BatchedCore.step_held`). Step by step, each of those ``k`` steps is the
+integration kernel, the compiled tail (:func:`mas_envs.core.step_tail.step_tail`) and the
+Python around them; at the batch sizes training uses (8–32 envs) the Python and the
+observation of the intermediate steps, which nobody reads, cost about as much as the
+integration itself. :func:`held_steps` runs the ``k`` steps' kernel and scoring in one call
+and assembles the observation once, after the last step.
+
+It calls the same compiled functions, in the same order and on the same values, as ``k`` calls
+of :meth:`~mas_envs.BatchedCore.step` with ``step_held``'s bookkeeping (an env that terminates
+or truncates inside the hold stops there; the reward is summed over the steps each env took;
+the fault and attack signals are those of each env's last step), so both give the same bits
+(``tests/test_held.py``). It covers the common case, ``global`` mode without a DoS attack and
+a batch below the threaded kernel's size; the core takes the step-by-step path otherwise.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from mas_envs.core import kernel, kernel_small
+from mas_envs.core.jit import JIT
+from mas_envs.core.observation import assemble_global
+from mas_envs.core.sensor_signals import sensor_kernel
+from mas_envs.core.step_tail import step_tail
+
+
+@nb.njit(**JIT)
+def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, leader,
+               all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, rk4, p, gain, bias,
+               chgain, inj, small):  # fmt: skip
+    """Hold the clipped command ``u`` ``(E, N)`` for up to ``k`` control steps from state ``x``.
+
+    ``advance`` ``(E,)`` the envs that take the first step (all, for a plain hold), ``active``
+    the envs not frozen by a divergence; ``steps``, ``diverged`` and ``leader`` are updated in
+    place as by ``k`` steps (``all_links`` the core's every-link-delivers placeholder); ``h``, ``n_sub``,
+    ``rk4`` the integration; ``p`` the kernel parameters and ``gain`` … ``inj`` the per-env
+    rows env first (for the small-batch kernel, ``small``). The caller guarantees that the
+    reference grid ``ref_grid`` covers ``steps + k``.
+
+    Returns ``(x, obs, e_true, reward, t, truncated, active, u_prev, signals, gamma, inj,
+    taken)``: the last step's results, with ``reward`` summed and ``signals`` taken from
+    each env's last step, ``taken`` the control steps each env took.
+    """
+    n_env, n_agents, m = x.shape
+    dt = rp.dt
+    running = advance.copy()
+    taken = np.zeros(n_env, np.int64)
+    reward = np.zeros((n_env, n_agents))
+    sig = np.empty((n_env, n_agents, 5))
+    sig_j = np.empty((n_env, n_agents, 5))
+    x_cur = x
+    n_blocks = (n_env + kernel.BLOCK - 1) // kernel.BLOCK
+    first = True
+    e_true = np.empty((n_env, n_agents))
+    t = np.empty(n_env)
+    truncated = np.zeros(n_env, np.bool_)
+    for _ in range(k):
+        if not first:
+            any_running = False
+            for e in range(n_env):
+                any_running |= running[e]
+            if not any_running:
+                break
+        live = active & running
+        t0 = np.empty(n_env)
+        for e in range(n_env):
+            t0[e] = steps[e] * dt
+        x_new = np.empty_like(x)
+        if small:
+            kernel_small._small(x_cur, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, live,
+                                x_new, sig_j, p.time_exact)  # fmt: skip
+        else:
+            kernel._blocks(x_cur, u, t0, h, n_sub, rk4, p, live, x_new, sig_j, 0, n_blocks,
+                           p.time_exact)  # fmt: skip
+        x_cur = x_new
+        _, _, e_true, r, t, truncated, active, u_prev, _, _, _ = step_tail(
+            x_new, u, live, running, steps, ref_grid, rp, u_prev, diverged, leader,
+            all_links, False, sensor, False, offsets, obs_dim, False,
+        )  # fmt: skip
+        for e in range(n_env):
+            if first or running[e]:
+                taken[e] += live[e]
+                for i in range(n_agents):  # the first step's reward as it is (-0.0 kept)
+                    reward[e, i] = r[e, i] if first else reward[e, i] + r[e, i]
+                    for c in range(5):
+                        sig[e, i, c] = sig_j[e, i, c]
+            if first:
+                running[e] = advance[e] and not (diverged[e] or truncated[e])
+            else:
+                running[e] = running[e] and not (diverged[e] or truncated[e])
+        first = False
+    # the observation of the last step (global mode, every leader link delivers: §4)
+    for e in range(n_env):
+        for i in range(n_agents):
+            for c in range(m + 1):
+                leader[e, i, c] = ref_grid[steps[e], c]
+    gamma = np.zeros((n_env, n_agents, m))
+    injection = np.zeros((n_env, n_agents, m))
+    if has_sensor:
+        sensor_kernel(sensor, t, m, gamma, injection)
+    obs = np.empty((n_env, n_agents, obs_dim), np.float32)
+    assemble_global(x_cur, t, leader, u_prev, gamma, injection, has_sensor, offsets, obs)
+    return x_cur, obs, e_true, reward, t, truncated, active, u_prev, sig, gamma, injection, taken
