@@ -111,3 +111,70 @@ def test_small_batch_kernel_gives_the_block_kernels_bits(preset):
                                          (core.gain, core.bias, core.chgain, core.inj), active)  # fmt: skip
     np.testing.assert_array_equal(x2, xs)
     np.testing.assert_array_equal(sig2, sig)
+
+
+def _mixed_scenario():
+    """Followers of three structures: the default plant, follower 2 with its own terms (a
+    cubic, a tanh and a linear term), and a disturbance on followers 3 and 4 only; faults on
+    followers 1 and 3; order 3."""
+    from mas_envs.core.plant import AgentPlant, Disturbance, PlantConfig, PlantTerm
+
+    f = ((PlantTerm("x_sin", 1.0, 3.0, 1),), (PlantTerm("x_cos", 0.5, 1.0, 2),),
+         (PlantTerm("sin", 0.3, 2.0, 3),))  # fmt: skip
+    own = ((PlantTerm("cubic", -0.2, 1.0, 1),), (PlantTerm("tanh", 0.4, 2.0, 2),),
+           (PlantTerm("linear", -1.0, 1.0, 3),))  # fmt: skip
+    plant = PlantConfig(order=3, f=f, heterogeneous=(AgentPlant(agent=2, f=own),),
+                        disturbances=(Disturbance(state=3, amplitude=0.2, freq=2.0,
+                                                  agents=(3, 4)),))  # fmt: skip
+    return mas_envs.make_scenario(
+        "severe-fault", plant=plant, random_init=True,
+        **{"initial_state.values": [[0.1 * (i + 1), 0.0, -0.1] for i in range(4)]},
+    )  # fmt: skip
+
+
+def test_followers_are_grouped_by_structure():
+    """The block kernel's vector axis runs over every follower of a group (same term kinds and
+    inputs, disturbances and fault slots in use): the groups and their slots."""
+    core = BatchedCore(_mixed_scenario(), 5)
+    core.reset(seeds=0)
+    p = core._params()
+    # follower 1: the default plant and a fault (severe-fault's loss of effectiveness is on
+    # followers 1 and 3); 2: its own plant; 3: the fault and the disturbance; 4: the disturbance
+    on = (p.gain_on, p.bias_on, p.chgain_on, p.inj_on)
+    assert kernel_params.groups(core.codes, core.params, core.dist, on) == [[0], [1], [2], [3]]
+    assert p.blocks.tolist() == [[0, 0, 5], [1, 5, 5], [2, 10, 5], [3, 15, 5]]
+    paper = BatchedCore(mas_envs.make_scenario("severe-fault"), 70)
+    paper.reset(seeds=0)
+    q = paper._params()
+    assert kernel_params.groups(paper.codes, paper.params, paper.dist,
+                                (q.gain_on, q.bias_on, q.chgain_on, q.inj_on)) == [[0, 2], [1, 3]]  # fmt: skip
+    assert q.blocks.tolist() == [[0, 0, 140], [1, 140, 140]]
+    np.testing.assert_array_equal(q.slot_agent[:140], np.repeat([0, 2], 70))
+    np.testing.assert_array_equal(q.slot_env[:140], np.tile(np.arange(70), 2))
+
+
+@pytest.mark.parametrize("n_env", [3, kernel.BLOCK // 2 + 3])  # one block; blocks across followers
+@pytest.mark.parametrize("preset", ["mixed", "severe-fault", "randomized"])
+def test_the_slot_layout_gives_the_bits_of_the_env_by_env_kernel(preset, n_env):
+    """Heterogeneous followers in groups, blocks that span followers and end inside one: the
+    block kernel against the small-batch kernel (one follower of one env at a time), bit for
+    bit, and against the reference kernel."""
+    sc = (
+        _mixed_scenario() if preset == "mixed" else mas_envs.make_scenario(preset, random_init=True)
+    )
+    core = BatchedCore(sc, n_env)
+    core.reset(seeds=list(range(n_env)))
+    p = core._params()
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-2, 2, core.x.shape)
+    u = rng.uniform(-50, 50, (n_env, sc.n_agents))
+    t0 = rng.uniform(0, 19.9, n_env).round(2)
+    active = rng.random(n_env) < 0.8
+    xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, True, p, active)
+    x2, sig2 = kernel_small.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, True, p,
+                                         (core.gain, core.bias, core.chgain, core.inj), active)  # fmt: skip
+    np.testing.assert_array_equal(xs, x2)
+    np.testing.assert_array_equal(sig, sig2)
+    (x_ref, s_ref), _ = _both(core, x, u, t0, active)
+    np.testing.assert_allclose(xs, x_ref, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(sig, s_ref, rtol=1e-13, atol=1e-14)

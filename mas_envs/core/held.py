@@ -53,7 +53,7 @@ def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, 
     sig = np.empty((n_env, n_agents, 5))
     sig_j = np.empty((n_env, n_agents, 5))
     x_cur = x
-    n_blocks = (n_env + kernel.BLOCK - 1) // kernel.BLOCK
+    n_blocks = p.blocks.shape[0]
     first = True
     e_true = np.empty((n_env, n_agents))
     t = np.empty(n_env)

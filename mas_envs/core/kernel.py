@@ -10,12 +10,14 @@ with the commanded ``u_i`` held over the control step (zero-order hold) and ρ, 
 evaluated at every RK4 stage (or Euler substep). Windows (fault / attack onset and end) follow
 the one rule, :func:`mas_envs.core.windowed.in_window`, tested at the midpoint of each substep.
 
-Layout: states ``(E, N, m)`` as the core keeps them (each block reads them once into
-env-innermost scratch and writes them back once), per-env parameter rows ``(N, K, width, E)``
-(structure of arrays, env axis last and innermost). Every loop over envs is branch-free — the term kind, the
-number of terms and the stage are loop-invariant, window tests are selects and sin/cos are
-:mod:`mas_envs.core.fastmath` — so LLVM vectorises it. Envs are processed in blocks of
-``BLOCK`` (cache-sized), spread over threads for large batches. A substep whose state arguments
+Layout: states ``(E, N, m)`` as the core keeps them (each block gathers its slots' states
+once into slot-innermost scratch and scatters them back once); a *slot* is one (follower, env)
+pair, and the slots of followers with the same structure form one vector axis
+(:mod:`mas_envs.core.kernel_params`: per-slot parameter rows ``(K, width, S)``, structure of
+arrays, slot axis last and innermost). Every loop over slots is branch-free — the term kind,
+the number of terms and the stage are the same for the whole block, window tests are selects
+and sin/cos are :mod:`mas_envs.core.fastmath` — so LLVM vectorises it. Slots are processed in
+blocks of ``BLOCK`` (cache-sized), spread over threads for large batches. A substep whose state arguments
 leave the fast sin/cos range (only a state that has already diverged by orders of magnitude)
 falls back to libm for its block.
 """
@@ -30,7 +32,7 @@ import numpy as np
 from mas_envs.core import kernel_small
 from mas_envs.core.fastmath import FAST_RANGE, cos_checked, fcos, fsin, sin_checked
 from mas_envs.core.jit import JIT, dispatch
-from mas_envs.core.kernel_params import RK4_A, RK4_C, RK4_W, KernelParams, make_params
+from mas_envs.core.kernel_params import BLOCK, RK4_A, RK4_C, RK4_W, KernelParams, make_params
 from mas_envs.core.plant import (
     CODE_CUBIC,
     CODE_LINEAR,
@@ -68,9 +70,6 @@ from mas_envs.core.terms import (
     J_ONSET,
     J_PHASE,
     J_STATE_COEF,
-    P_COEF,
-    P_FREQ,
-    P_INPUT,
     SIG_D,
     SIG_OMEGA,
     SIG_RHO,
@@ -84,9 +83,6 @@ from mas_envs.core.terms import (
     plant_term,
 )  # fmt: skip
 from mas_envs.core.windowed import in_window_jit as in_window
-
-#: envs per block (scratch arrays of a block stay in L1/L2)
-BLOCK = 256
 
 
 # ------------------------------------------------------------------------------ right-hand side
@@ -115,125 +111,124 @@ def _vcos(a, n, exact):
 
 
 @nb.njit(inline="always", **JIT)
-def _plant_terms(p, i, k, xs, tc, n, sc, tr, exact):
-    """``sc[4, :n] += f_ik(x) + w_ik(t)`` for the block's envs (one pass per term; ``tr`` the
-    sin/cos scratch)."""
-    for q in range(p.codes.shape[2]):
-        c = p.codes[i, k, q]
+def _plant_terms(p, g, k, xs, tc, s0, n, sc, tr, exact):
+    """``sc[4, :n] += f_ik(x) + w_ik(t)`` for the block's slots (one pass per term; ``tr`` the
+    sin/cos scratch; ``g`` the block's follower group, ``s0`` its first slot)."""
+    sp, sd = p.s_plant, p.s_dist
+    for q in range(p.g_codes.shape[2]):
+        c = p.g_codes[g, k, q]
         if c == 0:
             continue
-        coef = p.terms[i, k, q, P_COEF]
-        fr = p.terms[i, k, q, P_FREQ]
-        j = int(p.terms[i, k, q, P_INPUT])
+        j = p.g_input[g, k, q]
         if c == CODE_X_SIN or c == CODE_SIN or c == CODE_X_COS:
             for e in range(n):
-                tr[e] = fr * xs[j, e]
+                tr[e] = sp[k, q, 1, s0 + e] * xs[j, e]
             if c == CODE_X_COS:
                 _vcos(tr, n, exact)
             else:
                 _vsin(tr, n, exact)
         if c == CODE_X_SIN:
             for e in range(n):
-                sc[4, e] += plant_term(CODE_X_SIN, coef, xs[j, e], tr[e])
+                sc[4, e] += plant_term(CODE_X_SIN, sp[k, q, 0, s0 + e], xs[j, e], tr[e])
         elif c == CODE_X_COS:
             for e in range(n):
-                sc[4, e] += plant_term(CODE_X_COS, coef, xs[j, e], tr[e])
+                sc[4, e] += plant_term(CODE_X_COS, sp[k, q, 0, s0 + e], xs[j, e], tr[e])
         elif c == CODE_LINEAR:
             for e in range(n):
-                sc[4, e] += plant_term(CODE_LINEAR, coef, xs[j, e], 0.0)
+                sc[4, e] += plant_term(CODE_LINEAR, sp[k, q, 0, s0 + e], xs[j, e], 0.0)
         elif c == CODE_SIN:
             for e in range(n):
-                sc[4, e] += plant_term(CODE_SIN, coef, xs[j, e], tr[e])
+                sc[4, e] += plant_term(CODE_SIN, sp[k, q, 0, s0 + e], xs[j, e], tr[e])
         elif c == CODE_CUBIC:
             for e in range(n):
-                sc[4, e] += plant_term(CODE_CUBIC, coef, xs[j, e], 0.0)
+                sc[4, e] += plant_term(CODE_CUBIC, sp[k, q, 0, s0 + e], xs[j, e], 0.0)
         elif c == CODE_TANH:
             for e in range(n):
-                sc[4, e] += plant_term(CODE_TANH, coef, xs[j, e], math.tanh(fr * xs[j, e]))
-    for q in range(p.dist.shape[2]):
-        a = p.dist[i, k, q, D_AMP]
-        if a != 0.0:
-            w, ph = p.dist[i, k, q, D_FREQ], p.dist[i, k, q, D_PHASE]
+                sc[4, e] += plant_term(CODE_TANH, sp[k, q, 0, s0 + e], xs[j, e],
+                                       math.tanh(sp[k, q, 1, s0 + e] * xs[j, e]))  # fmt: skip
+    for q in range(p.g_dist_on.shape[2]):
+        if p.g_dist_on[g, k, q]:
             for e in range(n):
-                tr[e] = w * tc[e] + ph
+                tr[e] = sd[k, q, D_FREQ, s0 + e] * tc[e] + sd[k, q, D_PHASE, s0 + e]
             _vsin(tr, n, exact)
             for e in range(n):
-                sc[4, e] += a * tr[e]
+                sc[4, e] += sd[k, q, D_AMP, s0 + e] * tr[e]
 
 
 @nb.njit(inline="always", **JIT)
-def _actuator(p, i, xs, tc, tw, e0, n, sc, tr, exact):
-    """ρ_i, ζ_i (eq. 2.4) and d_i, Ω_i (eq. 2.3) of the block's envs at stage time ``tc``
-    (windows tested at ``tw``)."""
+def _actuator(p, g, xs, tc, tw, s0, n, sc, tr, exact):
+    """ρ, ζ (eq. 2.4) and d, Ω (eq. 2.3) of the block's slots at stage time ``tc`` (windows
+    tested at ``tw``)."""
     for e in range(n):
         sc[0, e] = 1.0
         sc[1, e] = 0.0
         sc[2, e] = 1.0
         sc[3, e] = 0.0
-    g, b, cg, ij = p.gain, p.bias, p.chgain, p.inj
-    for q in range(g.shape[1]):
-        if not p.gain_on[i, q]:
+    ga, b, cg, ij = p.gain, p.bias, p.chgain, p.inj
+    for q in range(ga.shape[0]):
+        if not p.g_gain_on[g, q]:
             continue
         for e in range(n):
-            ee = e0 + e
-            tr[e] = gain_arg(g[i, q, G_STATE_COEF, ee], g[i, q, G_FREQ, ee],
-                             g[i, q, G_PHASE, ee], xs[0, e], tc[e])  # fmt: skip
+            ee = s0 + e
+            tr[e] = gain_arg(ga[q, G_STATE_COEF, ee], ga[q, G_FREQ, ee], ga[q, G_PHASE, ee],
+                             xs[0, e], tc[e])  # fmt: skip
         _vsin(tr, n, exact)
         for e in range(n):
-            ee = e0 + e
-            v = gain_term(g[i, q, G_BASE, ee], g[i, q, G_AMP, ee], g[i, q, G_RATE, ee],
-                          g[i, q, G_FLOOR, ee], g[i, q, G_ONSET, ee], tc[e], tr[e])  # fmt: skip
-            inside = in_window(g[i, q, G_ONSET, ee], g[i, q, G_END, ee], tw[e])
+            ee = s0 + e
+            v = gain_term(ga[q, G_BASE, ee], ga[q, G_AMP, ee], ga[q, G_RATE, ee],
+                          ga[q, G_FLOOR, ee], ga[q, G_ONSET, ee], tc[e], tr[e])  # fmt: skip
+            inside = in_window(ga[q, G_ONSET, ee], ga[q, G_END, ee], tw[e])
             sc[0, e] *= v if inside else 1.0
-    for q in range(b.shape[1]):
-        if not p.bias_on[i, q]:
+    for q in range(b.shape[0]):
+        if not p.g_bias_on[g, q]:
             continue
         for e in range(n):
-            tr[e] = b[i, q, B_FREQ, e0 + e] * tc[e] + b[i, q, B_PHASE, e0 + e]
+            tr[e] = b[q, B_FREQ, s0 + e] * tc[e] + b[q, B_PHASE, s0 + e]
         _vcos(tr, n, exact)
         for e in range(n):
-            ee = e0 + e
-            inside = in_window(b[i, q, B_ONSET, ee], b[i, q, B_END, ee], tw[e])
-            sc[1, e] = bias_add(sc[1, e], b[i, q, B_OFFSET, ee], b[i, q, B_AMP, ee], tr[e], inside)
-    for q in range(cg.shape[1]):
-        if not p.chgain_on[i, q]:
+            ee = s0 + e
+            inside = in_window(b[q, B_ONSET, ee], b[q, B_END, ee], tw[e])
+            sc[1, e] = bias_add(sc[1, e], b[q, B_OFFSET, ee], b[q, B_AMP, ee], tr[e], inside)
+    for q in range(cg.shape[0]):
+        if not p.g_chgain_on[g, q]:
             continue
         for e in range(n):
-            ee = e0 + e
-            inside = in_window(cg[i, q, C_ONSET, ee], cg[i, q, C_END, ee], tw[e])
-            sc[2, e] *= cg[i, q, C_INSIDE, ee] if inside else cg[i, q, C_OUTSIDE, ee]
-    for q in range(ij.shape[1]):
-        if not p.inj_on[i, q]:
+            ee = s0 + e
+            inside = in_window(cg[q, C_ONSET, ee], cg[q, C_END, ee], tw[e])
+            sc[2, e] *= cg[q, C_INSIDE, ee] if inside else cg[q, C_OUTSIDE, ee]
+    for q in range(ij.shape[0]):
+        if not p.g_inj_on[g, q]:
             continue
         for e in range(n):
-            ee = e0 + e
-            tr[e] = injection_arg(ij[i, q, J_FREQ, ee], ij[i, q, J_STATE_COEF, ee],
-                                  ij[i, q, J_PHASE, ee], xs[0, e], tc[e])  # fmt: skip
+            ee = s0 + e
+            tr[e] = injection_arg(ij[q, J_FREQ, ee], ij[q, J_STATE_COEF, ee],
+                                  ij[q, J_PHASE, ee], xs[0, e], tc[e])  # fmt: skip
         _vsin(tr, n, exact)
         for e in range(n):
-            ee = e0 + e
-            w = ij[i, q, J_AMP, ee] * tr[e]
-            inside = in_window(ij[i, q, J_ONSET, ee], ij[i, q, J_END, ee], tw[e])
+            ee = s0 + e
+            w = ij[q, J_AMP, ee] * tr[e]
+            inside = in_window(ij[q, J_ONSET, ee], ij[q, J_END, ee], tw[e])
             sc[3, e] += w if inside else 0.0
 
 
 @nb.njit(**JIT)  # called, not inlined: compiled once, not at every call site
-def _deriv(p, i, xs, tc, tw, e0, n, u, kk, sc, tr, exact):
-    """``kk[k, :n]`` = ẋ_ik for the block (eq. 2.1 with the actuator path of eq. 2.3-2.4);
-    ``sc`` ``(5, n)`` scratch receives (ρ, ζ, d, Ω) and the plant terms, ``tr`` ``(n,)`` the
-    sin/cos; ``exact``: libm-checked sin/cos (a block outside the fast range), else fast."""
+def _deriv(p, g, xs, tc, tw, s0, n, u, kk, sc, tr, exact):
+    """``kk[k, :n]`` = ẋ_k of the block's slots (eq. 2.1 with the actuator path of eq.
+    2.3-2.4); ``sc`` ``(5, n)`` scratch receives (ρ, ζ, d, Ω) and the plant terms, ``tr``
+    ``(n,)`` the sin/cos; ``exact``: libm-checked sin/cos (a block outside the fast range),
+    else fast."""
     m = xs.shape[0]
     for k in range(m):
         for e in range(n):
             sc[4, e] = 0.0
-        _plant_terms(p, i, k, xs, tc, n, sc, tr, exact)
+        _plant_terms(p, g, k, xs, tc, s0, n, sc, tr, exact)
         if k < m - 1:
             for e in range(n):
                 kk[k, e] = xs[k + 1, e] + sc[4, e]
         else:
             for e in range(n):
                 kk[k, e] = sc[4, e]
-    _actuator(p, i, xs, tc, tw, e0, n, sc, tr, exact)
+    _actuator(p, g, xs, tc, tw, s0, n, sc, tr, exact)
     for e in range(n):
         kk[m - 1, e] += applied(sc[0, e], sc[1, e], sc[2, e], sc[3, e], u[e])
 
@@ -241,12 +236,12 @@ def _deriv(p, i, xs, tc, tw, e0, n, u, kk, sc, tr, exact):
 # ------------------------------------------------------------------------------ one block
 @nb.njit(**JIT)
 def _blocks(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, b0, b1, time_exact):
-    """Blocks ``b0 … b1-1`` of :data:`BLOCK` envs: each block's state ``(E, N, m)`` read once
-    into env-innermost scratch, integrated there, written back once (the transposes happen
-    here, not in numpy around the call). The serial entry point itself (a wrapper around it
-    would re-optimise all of its code once more when compiled)."""
-    n_env, n_agents, m = x.shape
-    nb_ = min(BLOCK, n_env)
+    """Blocks ``b0 … b1-1`` of ``p.blocks`` (up to :data:`BLOCK` slots each): each block's
+    states gathered once from ``(E, N, m)`` into slot-innermost scratch, integrated there and
+    scattered back once. The serial entry point itself (a wrapper around it would re-optimise
+    all of its code once more when compiled)."""
+    m = x.shape[2]
+    nb_ = BLOCK
     xs = np.empty((m, nb_))
     tmp = np.empty((m, nb_))
     acc = np.empty((m, nb_))
@@ -254,77 +249,82 @@ def _blocks(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, b0, b1, time_exa
     sc = np.empty((5, nb_))
     tr = np.empty(nb_)
     ub = np.empty(nb_)
+    tb = np.empty(nb_)
     tc = np.empty(nb_)
     tw = np.empty(nb_)
+    live = np.empty(nb_, np.bool_)
     limit = FAST_RANGE / p.x_scale
     for blk in range(b0, b1):
-        # unsigned env offsets: a signed index gets numba's negative-index wrap-around, which
-        # keeps the env loops below from vectorising (measured 14x slower per element)
-        e0 = nb.uint64(blk * BLOCK)
-        n = nb.uint64(min(blk * BLOCK + BLOCK, n_env) - blk * BLOCK)
-        _one_block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, n, time_exact, xs,
-                   tmp, acc, kk, sc, tr, ub, tc, tw, limit)  # fmt: skip
+        # unsigned slot offsets: a signed index gets numba's negative-index wrap-around, which
+        # keeps the slot loops below from vectorising (measured 14x slower per element)
+        g = p.blocks[blk, 0]
+        s0 = nb.uint64(p.blocks[blk, 1])
+        n = nb.uint64(p.blocks[blk, 2])
+        _one_block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, g, s0, n, time_exact, xs,
+                   tmp, acc, kk, sc, tr, ub, tb, tc, tw, live, limit)  # fmt: skip
 
 
 @nb.njit(inline="always", **JIT)
-def _one_block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, e0, n, time_exact, xs, tmp,
-               acc, kk, sc, tr, ub, tc, tw, limit):  # fmt: skip
-    """Envs ``e0 … e0+n-1`` of :func:`_blocks` (scratch arrays given)."""
-    n_agents, m = x.shape[1], x.shape[2]
-    for i in range(n_agents):
+def _one_block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, g, s0, n, time_exact, xs, tmp,
+               acc, kk, sc, tr, ub, tb, tc, tw, live, limit):  # fmt: skip
+    """Slots ``s0 … s0+n-1`` (group ``g``) of :func:`_blocks` (scratch arrays given)."""
+    m = x.shape[2]
+    for e in range(n):
+        ee, i = p.slot_env[s0 + e], p.slot_agent[s0 + e]
+        for k in range(m):
+            xs[k, e] = x[ee, i, k]
+        ub[e] = u[ee, i]
+        tb[e] = t0[ee]
+        live[e] = active[ee]
+    for s in range(n_sub):
         for e in range(n):
-            for k in range(m):
-                xs[k, e] = x[e0 + e, i, k]
-            ub[e] = u[e0 + e, i]
-        for s in range(n_sub):
+            tw[e] = (tb[e] + s * h) + 0.5 * h
+        big = 0.0
+        for k in range(m):
             for e in range(n):
-                tw[e] = (t0[e0 + e] + s * h) + 0.5 * h
-            big = 0.0
+                if live[e]:  # a frozen diverged env does not switch its block
+                    big = max(big, abs(xs[k, e]))
+        exact = time_exact or not (big <= limit)  # NaN: exact too
+        if rk4:
             for k in range(m):
                 for e in range(n):
-                    if active[e0 + e]:  # a frozen diverged env does not switch its block
-                        big = max(big, abs(xs[k, e]))
-            exact = time_exact or not (big <= limit)  # NaN: exact too
-            if rk4:
-                for k in range(m):
-                    for e in range(n):
-                        acc[k, e] = 0.0
-                        tmp[k, e] = xs[k, e]
-                for stage in range(4):
-                    for e in range(n):
-                        tc[e] = (t0[e0 + e] + s * h) + h * RK4_C[stage]
-                    _deriv(p, i, tmp, tc, tw, e0, n, ub, kk, sc, tr, exact)
-                    if s == 0 and stage == 0:
-                        _signals(out_sig, i, e0, n, sc, ub)
-                    nxt = h * RK4_A[stage] if stage < 3 else 0.0
-                    w = RK4_W[stage]
-                    for k in range(m):
-                        for e in range(n):
-                            acc[k, e] += w * kk[k, e]
-                            tmp[k, e] = xs[k, e] + nxt * kk[k, e]
-                for k in range(m):
-                    for e in range(n):
-                        xs[k, e] += h / 6.0 * acc[k, e]
-            else:
+                    acc[k, e] = 0.0
+                    tmp[k, e] = xs[k, e]
+            for stage in range(4):
                 for e in range(n):
-                    tc[e] = t0[e0 + e] + s * h
-                _deriv(p, i, xs, tc, tw, e0, n, ub, kk, sc, tr, exact)
-                if s == 0:
-                    _signals(out_sig, i, e0, n, sc, ub)
+                    tc[e] = (tb[e] + s * h) + h * RK4_C[stage]
+                _deriv(p, g, tmp, tc, tw, s0, n, ub, kk, sc, tr, exact)
+                if s == 0 and stage == 0:
+                    _signals(p, out_sig, s0, n, sc, ub)
+                nxt = h * RK4_A[stage] if stage < 3 else 0.0
+                w = RK4_W[stage]
                 for k in range(m):
                     for e in range(n):
-                        xs[k, e] += h * kk[k, e]
-        for e in range(n):
-            ee = e0 + e
+                        acc[k, e] += w * kk[k, e]
+                        tmp[k, e] = xs[k, e] + nxt * kk[k, e]
             for k in range(m):
-                out_x[ee, i, k] = xs[k, e] if active[ee] else x[ee, i, k]
+                for e in range(n):
+                    xs[k, e] += h / 6.0 * acc[k, e]
+        else:
+            for e in range(n):
+                tc[e] = tb[e] + s * h
+            _deriv(p, g, xs, tc, tw, s0, n, ub, kk, sc, tr, exact)
+            if s == 0:
+                _signals(p, out_sig, s0, n, sc, ub)
+            for k in range(m):
+                for e in range(n):
+                    xs[k, e] += h * kk[k, e]
+    for e in range(n):
+        ee, i = p.slot_env[s0 + e], p.slot_agent[s0 + e]
+        for k in range(m):
+            out_x[ee, i, k] = xs[k, e] if live[e] else x[ee, i, k]
 
 
 @nb.njit(inline="always", **JIT)
-def _signals(out_sig, i, e0, n, sc, ub):
+def _signals(p, out_sig, s0, n, sc, ub):
     """(ρ, ζ, d, Ω, u_applied) at the start of the step (first stage of the first substep)."""
     for e in range(n):
-        ee = e0 + e
+        ee, i = p.slot_env[s0 + e], p.slot_agent[s0 + e]
         out_sig[ee, i, SIG_RHO] = sc[0, e]
         out_sig[ee, i, SIG_ZETA] = sc[1, e]
         out_sig[ee, i, SIG_D] = sc[2, e]
@@ -347,7 +347,7 @@ def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
     out_x = np.empty_like(x)
     out_sig = np.empty((x.shape[0], x.shape[1], 5))
     fn = dispatch(_blocks, _parallel, x.shape[0])
-    n_blocks = (x.shape[0] + BLOCK - 1) // BLOCK
+    n_blocks = params.blocks.shape[0]
     fn(x, u, t0, h, n_sub, rk4, params, active, out_x, out_sig, 0, n_blocks, params.time_exact)
     return out_x, out_sig
 

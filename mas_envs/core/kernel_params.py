@@ -1,9 +1,18 @@
 """What the two integration kernels share: their parameters (:class:`KernelParams`, built
 by :func:`make_params` from the core's arrays) and the RK4 tableau.
 
-The block kernel (:mod:`mas_envs.core.kernel`, envs innermost, vectorised) and the small-batch
+The block kernel (:mod:`mas_envs.core.kernel`, slots innermost, vectorised) and the small-batch
 kernel (:mod:`mas_envs.core.kernel_small`, one env at a time) read the same parameters and
 give the same bits (``tests/test_kernel.py``).
+
+**Slots.** The block kernel's vector axis is the *slot*, one (follower, env) pair. Followers
+with the same structure — the same plant term kinds and inputs, the same disturbances and the
+same fault and attack slots in use — form a *group*; a group's slots run follower-major
+(slot ``i·E + e`` within the group), so a block of slots spans followers as well as envs and a
+batch of 32 envs of 4 followers is one vector of 128, not four of 32 (at small batches the
+per-pass set-up of a short vector loop cost as much as its arithmetic). Within a group every
+term kind and every skip is the same, so a block runs the same code for all its slots; the
+follower's own coefficients come per slot.
 """
 
 from __future__ import annotations
@@ -21,6 +30,7 @@ from mas_envs.core.plant import (
 from mas_envs.core.terms import (
     B_FREQ,
     B_PHASE,
+    D_AMP,
     D_FREQ,
     D_PHASE,
     G_FREQ,
@@ -29,8 +39,13 @@ from mas_envs.core.terms import (
     J_FREQ,
     J_PHASE,
     J_STATE_COEF,
+    P_COEF,
     P_FREQ,
+    P_INPUT,
 )  # fmt: skip
+
+#: slots per block of the block kernel (a block's scratch arrays stay in L1/L2)
+BLOCK = 256
 
 #: the classical RK4 tableau, shared by both kernels
 RK4_C = (0.0, 0.5, 0.5, 1.0)  # stage times (fraction of h)
@@ -44,29 +59,48 @@ class KernelParams(NamedTuple):
 
     ``codes`` ``(N, m, Q)`` int term kinds and ``terms`` ``(N, m, Q, 3)`` = (coef, freq, input)
     (per follower, shared by the envs: :mod:`mas_envs.core.plant`); ``dist`` ``(N, m, Qd, 3)``
-    disturbances (amplitude, freq, phase); per-env rows, env last: ``gain`` ``(N, Kg, 9, E)``,
-    ``bias`` ``(N, Kb, 6, E)``, ``chgain`` ``(N, Kc, 4, E)``, ``inj`` ``(N, Ki, 6, E)``
-    (:mod:`mas_envs.core.faults`, :mod:`mas_envs.core.attacks`); ``x_scale`` the largest
+    disturbances (amplitude, freq, phase); ``x_scale`` the largest
     coefficient multiplying a state inside a sin/cos (for the fast-range test);
     ``time_exact`` True when a time argument (``freq·t + phase`` up to the episode's end) can
     leave the fast sin/cos range, which forces libm everywhere; ``gain_on`` … ``inj_on``
     ``(N, K)`` False where a slot holds the neutral row in every env (ρ·1, ζ + 0, d·1, Ω + 0:
     skipping it changes no bit, and saves its sin/cos).
+
+    The block kernel's slot layout (module docstring; ``S = N·E`` slots, ``G`` groups):
+    ``slot_env``, ``slot_agent`` ``(S,)`` the env and follower of each slot; ``blocks``
+    ``(B, 3)`` = (group, first slot, slots) of each block; per group ``g_codes``, ``g_input``
+    ``(G, m, Q)`` the term kinds and input states, ``g_dist_on`` ``(G, m, Qd)`` and
+    ``g_gain_on`` … ``g_inj_on`` ``(G, K)`` the terms and slots in use; per slot ``s_plant``
+    ``(m, Q, 2, S)`` = (coef, freq), ``s_dist`` ``(m, Qd, 3, S)`` and the fault and attack rows
+    ``gain`` ``(Kg, 9, S)``, ``bias`` ``(Kb, 6, S)``, ``chgain`` ``(Kc, 4, S)``, ``inj``
+    ``(Ki, 6, S)`` (:mod:`mas_envs.core.faults`, :mod:`mas_envs.core.attacks`).
     """
 
     codes: np.ndarray
     terms: np.ndarray
     dist: np.ndarray
-    gain: np.ndarray
-    bias: np.ndarray
-    chgain: np.ndarray
-    inj: np.ndarray
     x_scale: float
     time_exact: bool
     gain_on: np.ndarray
     bias_on: np.ndarray
     chgain_on: np.ndarray
     inj_on: np.ndarray
+    slot_env: np.ndarray
+    slot_agent: np.ndarray
+    blocks: np.ndarray
+    g_codes: np.ndarray
+    g_input: np.ndarray
+    g_dist_on: np.ndarray
+    g_gain_on: np.ndarray
+    g_bias_on: np.ndarray
+    g_chgain_on: np.ndarray
+    g_inj_on: np.ndarray
+    s_plant: np.ndarray
+    s_dist: np.ndarray
+    gain: np.ndarray
+    bias: np.ndarray
+    chgain: np.ndarray
+    inj: np.ndarray
 
 
 def _slots_on(rows: np.ndarray, neutral: np.ndarray) -> np.ndarray:
@@ -74,14 +108,58 @@ def _slots_on(rows: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.any(rows != neutral, axis=(0, 3)))
 
 
-def env_last(rows: np.ndarray) -> np.ndarray:
-    """``(E, N, K, W)`` per-env rows as the kernel's ``(N, K, W, E)`` (C-contiguous)."""
-    return np.ascontiguousarray(np.moveaxis(rows, 0, -1))
+def groups(codes, terms, dist, on: tuple[np.ndarray, ...]) -> list[list[int]]:
+    """The followers grouped by structure (module docstring), in order of their first member:
+    the same term kinds and inputs, the same disturbances in use and the same fault and attack
+    slots in use (``on``: the ``(N, K)`` flags)."""
+    keys: dict[bytes, list[int]] = {}
+    for i in range(codes.shape[0]):
+        key = b"".join(np.ascontiguousarray(a).tobytes() for a in
+                       (codes[i], terms[i, ..., P_INPUT], dist[i, ..., D_AMP] != 0.0,
+                        *(flags[i] for flags in on)))  # fmt: skip
+        keys.setdefault(key, []).append(i)
+    return list(keys.values())
+
+
+def _slot_rows(rows: np.ndarray, members: list[list[int]]) -> np.ndarray:
+    """``(E, N, K, W)`` per-env rows as ``(K, W, S)``: group after group, within a group
+    follower-major (slot ``i·E + e``)."""
+    parts = [np.moveaxis(rows[:, g], 0, -1) for g in members]  # (n_g, K, W, E) each
+    return np.ascontiguousarray(
+        np.concatenate([np.moveaxis(p, 0, -2).reshape(p.shape[1:-1] + (-1,)) for p in parts], -1)
+    )
+
+
+def slot_layout(codes, terms, dist, on, members, n_env: int, block: int) -> dict[str, np.ndarray]:
+    """The slot layout's index arrays and per-group / per-slot tables (:class:`KernelParams`)
+    for the follower groups ``members`` (:func:`groups`)."""
+    slot_env, slot_agent, blocks = [], [], []
+    for gi, g in enumerate(members):
+        first = len(slot_env)
+        for i in g:
+            slot_env.extend(range(n_env))
+            slot_agent.extend([i] * n_env)
+        for b0 in range(first, len(slot_env), block):
+            blocks.append((gi, b0, min(block, len(slot_env) - b0)))
+    agent = np.array(slot_agent, np.int64)
+    lead = [g[0] for g in members]  # a group's structure is its first member's
+    per_slot = lambda table: np.ascontiguousarray(np.moveaxis(table[agent], 0, -1))  # noqa: E731
+    return dict(
+        slot_env=np.array(slot_env, np.int64), slot_agent=agent,
+        blocks=np.array(blocks, np.int64).reshape(-1, 3),
+        g_codes=np.ascontiguousarray(codes[lead], np.int64),
+        g_input=np.ascontiguousarray(terms[lead][..., P_INPUT], np.int64),
+        g_dist_on=np.ascontiguousarray(dist[lead][..., D_AMP] != 0.0),
+        **{f"g_{name}_on": np.ascontiguousarray(flags[lead])
+           for name, flags in zip(("gain", "bias", "chgain", "inj"), on)},
+        s_plant=per_slot(np.ascontiguousarray(terms[..., [P_COEF, P_FREQ]], np.float64)),
+        s_dist=per_slot(np.ascontiguousarray(dist, np.float64)),
+    )  # fmt: skip
 
 
 def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> KernelParams:
-    """:class:`KernelParams` from the core's arrays (per-env rows given env first); ``t_max``
-    the latest time the kernel will see (the episode's end)."""
+    """:class:`KernelParams` from the core's arrays (per-env rows given env first, ``(E, N, K,
+    W)``); ``t_max`` the latest time the kernel will see (the episode's end)."""
     t_args = [(dist[..., D_FREQ], dist[..., D_PHASE]), (gain[..., G_FREQ], gain[..., G_PHASE]),
               (bias[..., B_FREQ], bias[..., B_PHASE]), (inj[..., J_FREQ], inj[..., J_PHASE])]  # fmt: skip
     reach = max((float(np.max(np.abs(f) * t_max + np.abs(ph), initial=0.0)) for f, ph in t_args))
@@ -89,10 +167,13 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> Kerne
     x_scale = float(np.max(np.abs(terms[..., P_FREQ]) * trig, initial=1.0))
     x_scale = max(x_scale, float(np.max(np.abs(gain[..., G_STATE_COEF]), initial=0.0)))
     x_scale = max(x_scale, float(np.max(np.abs(inj[..., J_STATE_COEF]), initial=0.0)), 1.0)
+    on = (_slots_on(gain, GAIN_NEUTRAL), _slots_on(bias, BIAS_NEUTRAL),
+          _slots_on(chgain, CHANNEL_GAIN_NEUTRAL), _slots_on(inj, INJECTION_NEUTRAL))  # fmt: skip
+    members = groups(codes, terms, dist, on)
+    layout = slot_layout(codes, terms, dist, on, members, gain.shape[0], BLOCK)
     return KernelParams(
         np.ascontiguousarray(codes, np.int64), np.ascontiguousarray(terms, np.float64),
-        np.ascontiguousarray(dist, np.float64), env_last(gain), env_last(bias),
-        env_last(chgain), env_last(inj), x_scale, not reach <= FAST_RANGE,
-        _slots_on(gain, GAIN_NEUTRAL), _slots_on(bias, BIAS_NEUTRAL),
-        _slots_on(chgain, CHANNEL_GAIN_NEUTRAL), _slots_on(inj, INJECTION_NEUTRAL),
+        np.ascontiguousarray(dist, np.float64), x_scale, not reach <= FAST_RANGE, *on,
+        **layout, **{name: _slot_rows(rows, members) for name, rows in
+                     (("gain", gain), ("bias", bias), ("chgain", chgain), ("inj", inj))},
     )  # fmt: skip

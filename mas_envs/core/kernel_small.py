@@ -1,6 +1,6 @@
-"""The integration kernel for a few envs (below :data:`BLOCK_MIN_ENVS`): one env at a time on
+"""The integration kernel for a single env (below :data:`BLOCK_MIN_ENVS`): one env at a time on
 the core's own layout — state ``(E, N, m)``, per-env rows env first — with no transposes and no
-vector-loop set-up per call (~3x faster than the block kernel at E = 1).
+vector-loop set-up per call (faster than the block kernel at E = 1 only).
 
 It evaluates docs/model.md §2, steps 4-6 (eqs. 2.1, 2.3, 2.4) with the same term functions
 (:mod:`mas_envs.core.terms`), in the same order, as the block kernel
@@ -146,7 +146,7 @@ def _signals_one(out_sig, e, i, sig, ui):
 def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, out_sig,
            time_exact):  # fmt: skip
     """The kernel for a few envs, state ``(E, N, m)`` and rows env first (no transposes, no
-    vector-loop set-up per call: ~3x faster than the block kernel at E = 1)."""
+    vector-loop set-up per call: the faster of the two for a single env)."""
     n_env, n_agents, m = x.shape
     limit = FAST_RANGE / p.x_scale
     xs, tmp, acc, kk = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
@@ -189,9 +189,11 @@ def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, o
                 out_x[e, i, k] = xs[k] if active[e] else x[e, i, k]
 
 
-#: batches of at least this many envs take the block kernel; smaller ones
-#: :func:`control_step_small` (measured: the block kernel's per-call set-up dominates there)
-BLOCK_MIN_ENVS = 8
+#: batches of at least this many envs take the block kernel; a single env
+#: :func:`control_step_small` (measured on paper-fault-attack, one thread: 19.8 against 24.2 µs
+#: at E = 1; from E = 2 the block kernel, whose vector runs over every follower of every env,
+#: is faster: 26.7 against 39.3 µs at E = 2, 36.5 against 116 µs at E = 8)
+BLOCK_MIN_ENVS = 2
 
 
 def control_step_small(x, u, t0, h, n_sub, rk4, params: KernelParams, rows, active):
