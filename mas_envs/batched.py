@@ -349,7 +349,7 @@ class BatchedCore:
             self.x, u, k, self._all_envs if advance is None else np.asarray(advance, bool),
             self.steps, self._ref_grid, self._reward, self.u_prev, self.diverged, self._active,
             self.network.leader, self._all_links, self.sensor, self._has_sensor, self._offsets,
-            self.obs_dim, sc.sim_dt, sc.substeps, sc.integrator == "rk4", self._params(),
+            self.obs_dim, sc.sim_dt, sc.substeps, sc.integrator == "rk4", *self._params(),
             self.gain, self.bias, self.chgain, self.inj,
             self.n_envs < kernel_small.BLOCK_MIN_ENVS,
         )  # fmt: skip

@@ -137,17 +137,17 @@ def test_followers_are_grouped_by_structure():
     inputs, disturbances and fault slots in use): the groups and their slots."""
     core = BatchedCore(_mixed_scenario(), 5)
     core.reset(seeds=0)
-    p = core._params()
+    fp, p = core._params().follower, core._params().slots
     # follower 1: the default plant and a fault (severe-fault's loss of effectiveness is on
     # followers 1 and 3); 2: its own plant; 3: the fault and the disturbance; 4: the disturbance
-    on = (p.gain_on, p.bias_on, p.chgain_on, p.inj_on)
+    on = (fp.gain_on, fp.bias_on, fp.chgain_on, fp.inj_on)
     assert kernel_params.groups(core.codes, core.params, core.dist, on) == [[0], [1], [2], [3]]
     assert p.blocks.tolist() == [[0, 0, 5], [1, 5, 5], [2, 10, 5], [3, 15, 5]]
     paper = BatchedCore(mas_envs.make_scenario("severe-fault"), 70)
     paper.reset(seeds=0)
-    q = paper._params()
+    fq, q = paper._params().follower, paper._params().slots
     assert kernel_params.groups(paper.codes, paper.params, paper.dist,
-                                (q.gain_on, q.bias_on, q.chgain_on, q.inj_on)) == [[0, 2], [1, 3]]  # fmt: skip
+                                (fq.gain_on, fq.bias_on, fq.chgain_on, fq.inj_on)) == [[0, 2], [1, 3]]  # fmt: skip
     assert q.blocks.tolist() == [[0, 0, 140], [1, 140, 140]]
     np.testing.assert_array_equal(q.slot_agent[:140], np.repeat([0, 2], 70))
     np.testing.assert_array_equal(q.slot_env[:140], np.tile(np.arange(70), 2))

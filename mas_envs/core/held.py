@@ -30,15 +30,16 @@ from mas_envs.core.step_tail import step_tail
 
 @nb.njit(**JIT)
 def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, leader,
-               all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, rk4, p, gain, bias,
-               chgain, inj, small):  # fmt: skip
+               all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, rk4, fp, sp,
+               time_exact, gain, bias, chgain, inj, small):  # fmt: skip
     """Hold the clipped command ``u`` ``(E, N)`` for up to ``k`` control steps from state ``x``.
 
     ``advance`` ``(E,)`` the envs that take the first step (all, for a plain hold), ``active``
     the envs not frozen by a divergence; ``steps``, ``diverged`` and ``leader`` are updated in
     place as by ``k`` steps (``all_links`` the core's every-link-delivers placeholder); ``h``, ``n_sub``,
-    ``rk4`` the integration; ``p`` the kernel parameters and ``gain`` … ``inj`` the per-env
-    rows env first (for the small-batch kernel, ``small``). The caller guarantees that the
+    ``rk4`` the integration; ``fp``, ``sp``, ``time_exact`` the kernel parameters
+    (:class:`~mas_envs.core.kernel_params.KernelParams`' fields) and ``gain`` … ``inj`` the
+    per-env rows env first (for the small-batch kernel, ``small``). The caller guarantees that the
     reference grid ``ref_grid`` covers ``steps + k``.
 
     Returns ``(x, obs, e_true, reward, t, truncated, active, u_prev, signals, gamma, inj,
@@ -53,7 +54,7 @@ def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, 
     sig = np.empty((n_env, n_agents, 5))
     sig_j = np.empty((n_env, n_agents, 5))
     x_cur = x
-    n_blocks = p.blocks.shape[0]
+    n_blocks = sp.blocks.shape[0]
     first = True
     e_true = np.empty((n_env, n_agents))
     t = np.empty(n_env)
@@ -71,11 +72,11 @@ def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, 
             t0[e] = steps[e] * dt
         x_new = np.empty_like(x)
         if small:
-            kernel_small._small(x_cur, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, live,
-                                x_new, sig_j, p.time_exact)  # fmt: skip
+            kernel_small._small(x_cur, u, t0, h, n_sub, rk4, fp, gain, bias, chgain, inj, live,
+                                x_new, sig_j, time_exact)  # fmt: skip
         else:
-            kernel._blocks(x_cur, u, t0, h, n_sub, rk4, p, live, x_new, sig_j, 0, n_blocks,
-                           p.time_exact)  # fmt: skip
+            kernel._blocks(x_cur, u, t0, h, n_sub, rk4, sp, live, x_new, sig_j, 0, n_blocks,
+                           time_exact)  # fmt: skip
         x_cur = x_new
         _, _, e_true, r, t, truncated, active, u_prev, _, _, _ = step_tail(
             x_new, u, live, running, steps, ref_grid, rp, u_prev, diverged, leader,

@@ -347,8 +347,9 @@ def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
     out_x = np.empty_like(x)
     out_sig = np.empty((x.shape[0], x.shape[1], 5))
     fn = dispatch(_blocks, _parallel, x.shape[0])
-    n_blocks = params.blocks.shape[0]
-    fn(x, u, t0, h, n_sub, rk4, params, active, out_x, out_sig, 0, n_blocks, params.time_exact)
+    slots = params.slots
+    fn(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, 0, len(slots.blocks),
+       params.time_exact)  # fmt: skip
     return out_x, out_sig
 
 

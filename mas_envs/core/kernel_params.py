@@ -53,38 +53,42 @@ RK4_A = (0.5, 0.5, 1.0)  # next stage's offset along the current slope (fraction
 RK4_W = (1.0, 2.0, 2.0, 1.0)  # weights (/6)
 
 
-class KernelParams(NamedTuple):
-    """Everything the kernel reads besides the state and the inputs, built once per core and
-    rebuilt (``BatchedCore._integrate``, on the next step) after a reset redraws per-env rows.
+class FollowerParams(NamedTuple):
+    """What the small-batch kernel reads: the per-follower tables.
 
     ``codes`` ``(N, m, Q)`` int term kinds and ``terms`` ``(N, m, Q, 3)`` = (coef, freq, input)
     (per follower, shared by the envs: :mod:`mas_envs.core.plant`); ``dist`` ``(N, m, Qd, 3)``
-    disturbances (amplitude, freq, phase); ``x_scale`` the largest
-    coefficient multiplying a state inside a sin/cos (for the fast-range test);
-    ``time_exact`` True when a time argument (``freq·t + phase`` up to the episode's end) can
-    leave the fast sin/cos range, which forces libm everywhere; ``gain_on`` … ``inj_on``
-    ``(N, K)`` False where a slot holds the neutral row in every env (ρ·1, ζ + 0, d·1, Ω + 0:
-    skipping it changes no bit, and saves its sin/cos).
-
-    The block kernel's slot layout (module docstring; ``S = N·E`` slots, ``G`` groups):
-    ``slot_env``, ``slot_agent`` ``(S,)`` the env and follower of each slot; ``blocks``
-    ``(B, 3)`` = (group, first slot, slots) of each block; per group ``g_codes``, ``g_input``
-    ``(G, m, Q)`` the term kinds and input states, ``g_dist_on`` ``(G, m, Qd)`` and
-    ``g_gain_on`` … ``g_inj_on`` ``(G, K)`` the terms and slots in use; per slot ``s_plant``
-    ``(m, Q, 2, S)`` = (coef, freq), ``s_dist`` ``(m, Qd, 3, S)`` and the fault and attack rows
-    ``gain`` ``(Kg, 9, S)``, ``bias`` ``(Kb, 6, S)``, ``chgain`` ``(Kc, 4, S)``, ``inj``
-    ``(Ki, 6, S)`` (:mod:`mas_envs.core.faults`, :mod:`mas_envs.core.attacks`).
+    disturbances (amplitude, freq, phase); ``x_scale`` the largest coefficient multiplying a
+    state inside a sin/cos (for the fast-range test); ``gain_on`` … ``inj_on`` ``(N, K)`` False
+    where a slot holds the neutral row in every env (ρ·1, ζ + 0, d·1, Ω + 0: skipping it
+    changes no bit, and saves its sin/cos).
     """
 
     codes: np.ndarray
     terms: np.ndarray
     dist: np.ndarray
     x_scale: float
-    time_exact: bool
     gain_on: np.ndarray
     bias_on: np.ndarray
     chgain_on: np.ndarray
     inj_on: np.ndarray
+
+
+class SlotParams(NamedTuple):
+    """What the block kernel reads: the slot layout (module docstring; ``S = N·E`` slots,
+    ``G`` groups).
+
+    ``x_scale`` as in :class:`FollowerParams`; ``slot_env``, ``slot_agent`` ``(S,)`` the env
+    and follower of each slot; ``blocks`` ``(B, 3)`` = (group, first slot, slots) of each
+    block; per group ``g_codes``, ``g_input`` ``(G, m, Q)`` the term kinds and input states,
+    ``g_dist_on`` ``(G, m, Qd)`` and ``g_gain_on`` … ``g_inj_on`` ``(G, K)`` the terms and
+    slots in use; per slot ``s_plant`` ``(m, Q, 2, S)`` = (coef, freq), ``s_dist`` ``(m, Qd,
+    3, S)`` and the fault and attack rows ``gain`` ``(Kg, 9, S)``, ``bias`` ``(Kb, 6, S)``,
+    ``chgain`` ``(Kc, 4, S)``, ``inj`` ``(Ki, 6, S)`` (:mod:`mas_envs.core.faults`,
+    :mod:`mas_envs.core.attacks`).
+    """
+
+    x_scale: float
     slot_env: np.ndarray
     slot_agent: np.ndarray
     blocks: np.ndarray
@@ -101,6 +105,20 @@ class KernelParams(NamedTuple):
     bias: np.ndarray
     chgain: np.ndarray
     inj: np.ndarray
+
+
+class KernelParams(NamedTuple):
+    """Everything the kernels read besides the state and the inputs, built once per core and
+    rebuilt (``BatchedCore._params``, on the next step) after a reset redraws per-env rows:
+    the small-batch kernel's ``follower`` tables, the block kernel's ``slots`` (each kernel is
+    handed only its own: every field of a tuple argument is checked at every call, which cost
+    the small kernel 4 µs per step at E = 1 when it was handed both), and ``time_exact`` True
+    when a time argument (``freq·t + phase`` up to the episode's end) can leave the fast
+    sin/cos range, which forces libm everywhere."""
+
+    follower: FollowerParams
+    slots: SlotParams
+    time_exact: bool
 
 
 def _slots_on(rows: np.ndarray, neutral: np.ndarray) -> np.ndarray:
@@ -131,7 +149,7 @@ def _slot_rows(rows: np.ndarray, members: list[list[int]]) -> np.ndarray:
 
 
 def slot_layout(codes, terms, dist, on, members, n_env: int, block: int) -> dict[str, np.ndarray]:
-    """The slot layout's index arrays and per-group / per-slot tables (:class:`KernelParams`)
+    """The slot layout's index arrays and per-group / per-slot tables (:class:`SlotParams`)
     for the follower groups ``members`` (:func:`groups`)."""
     slot_env, slot_agent, blocks = [], [], []
     for gi, g in enumerate(members):
@@ -171,9 +189,12 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> Kerne
           _slots_on(chgain, CHANNEL_GAIN_NEUTRAL), _slots_on(inj, INJECTION_NEUTRAL))  # fmt: skip
     members = groups(codes, terms, dist, on)
     layout = slot_layout(codes, terms, dist, on, members, gain.shape[0], BLOCK)
-    return KernelParams(
+    follower = FollowerParams(
         np.ascontiguousarray(codes, np.int64), np.ascontiguousarray(terms, np.float64),
-        np.ascontiguousarray(dist, np.float64), x_scale, not reach <= FAST_RANGE, *on,
-        **layout, **{name: _slot_rows(rows, members) for name, rows in
-                     (("gain", gain), ("bias", bias), ("chgain", chgain), ("inj", inj))},
+        np.ascontiguousarray(dist, np.float64), x_scale, *on,
     )  # fmt: skip
+    slots = SlotParams(
+        x_scale, **layout, **{name: _slot_rows(rows, members) for name, rows in
+                              (("gain", gain), ("bias", bias), ("chgain", chgain), ("inj", inj))},
+    )  # fmt: skip
+    return KernelParams(follower, slots, not reach <= FAST_RANGE)

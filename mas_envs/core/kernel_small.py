@@ -202,5 +202,6 @@ def control_step_small(x, u, t0, h, n_sub, rk4, params: KernelParams, rows, acti
     m), signals (E, N, 5))``."""
     out_x = np.empty_like(x)
     out_sig = np.empty((x.shape[0], x.shape[1], 5))
-    _small(x, u, t0, h, n_sub, rk4, params, *rows, active, out_x, out_sig, params.time_exact)
+    _small(x, u, t0, h, n_sub, rk4, params.follower, *rows, active, out_x, out_sig,
+           params.time_exact)  # fmt: skip
     return out_x, out_sig
