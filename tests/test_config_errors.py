@@ -69,8 +69,11 @@ def test_bad_decision_interval_is_rejected_everywhere(bad):
         gymnasium.make(mas_envs.GYM_ID, decision_interval=bad)
     with pytest.raises(ScenarioError, match="decision_interval"):
         MultiAgentVecEnv("paper-nominal", n_envs=1, decision_interval=bad)
-    with pytest.raises(TrainConfigError, match="decision_interval"):  # a ConfigError too
-        TrainConfig(decision_interval=bad)
+    if bad is None:  # None in a training config: the algorithm's default
+        assert TrainConfig(decision_interval=bad).decision_interval == 10
+    else:
+        with pytest.raises(TrainConfigError, match="decision_interval"):  # a ConfigError too
+            TrainConfig(decision_interval=bad)
     if bad is not None:  # None: the policy's own rate
         with pytest.raises(ScenarioError, match="decision_interval"):
             rollout("pd", "paper-nominal", 1, decision_interval=bad)

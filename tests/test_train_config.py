@@ -1,5 +1,5 @@
 """The training configuration (training/config.py, ``TrainConfig``): the per-algorithm
-``action_limit`` defaults, and a run written before ``action_limit`` existed."""
+``action_limit`` and ``decision_interval`` defaults, and a run written before they existed."""
 
 from __future__ import annotations
 
@@ -20,6 +20,32 @@ def test_off_policy_defaults_bound_the_action_space():
     assert TrainConfig(algo="ppo", action_limit=0.5).updated(algo="sac").action_limit == 0.5
     with pytest.raises(ValueError, match="action_limit"):
         TrainConfig(algo="sac", action_limit=1.5)
+
+
+def test_sac_decides_every_two_control_steps_by_default():
+    """SAC's default decision interval is 2 (0.02 s: its lowest plateau, docs/experiments.md),
+    every other learner's 10; switching algo resets the default, an explicit value stays, and
+    a run's saved interval is what it loads with."""
+    assert TrainConfig(algo="sac").decision_interval == 2
+    for algo in ("ppo", "td3", "tqc", "crossq", "recurrent-ppo"):
+        assert TrainConfig(algo=algo).decision_interval == 10, algo
+    assert TrainConfig(algo="sac").updated(algo="ppo").decision_interval == 10
+    assert TrainConfig(algo="ppo").updated(algo="sac").decision_interval == 2
+    assert TrainConfig(algo="sac", decision_interval=10).decision_interval == 10
+    assert TrainConfig(algo="ppo", decision_interval=5).updated(algo="sac").decision_interval == 5
+    with pytest.raises(ValueError, match="decision_interval"):
+        TrainConfig(algo="sac", decision_interval=0)
+
+
+def test_a_run_written_before_the_per_algorithm_interval_loads_with_its_own(tmp_path):
+    """A run's config.yaml records its interval; one without it (none was written so, but a
+    hand-made one may be) was trained at the old default, 10."""
+    sac = TrainConfig(algo="sac").to_dict()
+    assert TrainConfig.from_run(write_config(tmp_path / "a.yaml", **sac)).decision_interval == 2
+    sac.pop("decision_interval")
+    path = write_config(tmp_path / "b.yaml", **sac)
+    assert TrainConfig.from_run(path).decision_interval == 10
+    assert TrainConfig.from_yaml(path).decision_interval == 2  # a --config file: the default
 
 
 @pytest.mark.slow

@@ -55,15 +55,20 @@ ALGOS = _LazyAlgos()
 #: per-algorithm defaults of the fields left as ``None`` (measured: docs/experiments.md)
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {"timesteps": 2_000_000, "n_envs": 32, "batch_size": 2048, "normalize_reward": False,
-            "learning_starts": 0, "eval_freq": 200_000, "action_limit": 1.0},
+            "learning_starts": 0, "eval_freq": 200_000, "action_limit": 1.0,
+            "decision_interval": 10},
     "sac": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
+            "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
+            "decision_interval": 2},
     "td3": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 5_000, "eval_freq": 25_000, "action_limit": 1.0},
+            "learning_starts": 5_000, "eval_freq": 25_000, "action_limit": 1.0,
+            "decision_interval": 10},
     "tqc": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
+            "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
+            "decision_interval": 10},
     "crossq": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-               "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4},
+               "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
+               "decision_interval": 10},
 }  # fmt: skip
 ALGO_DEFAULTS["recurrent-ppo"] = dict(ALGO_DEFAULTS["ppo"])  # PPO with an LSTM: PPO's defaults
 
@@ -93,8 +98,9 @@ class TrainConfig:
             the law's κ from a sign change of N(κ) — off while the law's estimate of the
             control direction is unsettled (:mod:`training.residual`; docs/experiments.md).
         decision_interval: control steps per decision k (the action is held for k·control_dt,
-            rewards summed). Default 10 — one decision per 0.1 s: with k = 1 a single action
-            barely changes the return and plain PPO/SAC do not learn (docs/experiments.md).
+            rewards summed). Default per algorithm: 10 — one decision per 0.1 s (with k = 1 a
+            single action barely changes the return and plain PPO does not learn) — and 2 for
+            SAC, whose plateau is lowest at one decision per 0.02 s (docs/experiments.md).
         frame_stack: number of recent decisions' observations the policy sees (each holds the
             previous action), 1 = the current one only; > 1 gives the policy a memory, e.g.
             to identify an unknown or switching control direction.
@@ -139,7 +145,7 @@ class TrainConfig:
     residual: str | None = None
     residual_scale: float = 0.2
     residual_gate: tuple[float, ...] | None = None
-    decision_interval: int = 10
+    decision_interval: int | None = None
     frame_stack: int = 1
     action_limit: float | None = None
     net_arch: tuple[int, ...] = (64, 64)
@@ -253,9 +259,11 @@ class TrainConfig:
     def from_run(cls, path: str | Path) -> TrainConfig:
         """The configuration a run directory's ``config.yaml`` records. A run written before
         ``action_limit`` existed acted in the full range: its missing limit is 1, not today's
-        per-algorithm default."""
+        per-algorithm default; likewise a missing ``decision_interval`` is the 10 every run
+        had before it had a per-algorithm default."""
         data = cls.yaml_data(path)
         data.setdefault("action_limit", 1.0)
+        data.setdefault("decision_interval", 10)
         return cls.from_dict(data)
 
     @staticmethod
