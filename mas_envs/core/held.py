@@ -36,11 +36,11 @@ def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, 
 
     ``advance`` ``(E,)`` the envs that take the first step (all, for a plain hold), ``active``
     the envs not frozen by a divergence; ``steps``, ``diverged`` and ``leader`` are updated in
-    place as by ``k`` steps (``all_links`` the core's every-link-delivers placeholder); ``h``, ``n_sub``,
-    ``rk4`` the integration; ``fp``, ``sp``, ``time_exact`` the kernel parameters
+    place as by ``k`` steps (``all_links`` the core's every-link-delivers placeholder); ``h``,
+    ``n_sub``, ``rk4`` the integration; ``fp``, ``sp``, ``time_exact`` the kernel parameters
     (:class:`~mas_envs.core.kernel_params.KernelParams`' fields) and ``gain`` … ``inj`` the
-    per-env rows env first (for the small-batch kernel, ``small``). The caller guarantees that the
-    reference grid ``ref_grid`` covers ``steps + k``.
+    per-env rows env first (for the small-batch kernel, ``small``). The caller guarantees that
+    the reference grid ``ref_grid`` covers ``steps + k``.
 
     Returns ``(x, obs, e_true, reward, t, truncated, active, u_prev, signals, gamma, inj,
     taken)``: the last step's results, with ``reward`` summed and ``signals`` taken from
@@ -89,10 +89,7 @@ def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, 
                     reward[e, i] = r[e, i] if first else reward[e, i] + r[e, i]
                     for c in range(5):
                         sig[e, i, c] = sig_j[e, i, c]
-            if first:
-                running[e] = advance[e] and not (diverged[e] or truncated[e])
-            else:
-                running[e] = running[e] and not (diverged[e] or truncated[e])
+            running[e] = running[e] and not (diverged[e] or truncated[e])
         first = False
     # the observation of the last step (global mode, every leader link delivers: §4)
     for e in range(n_env):
