@@ -167,6 +167,7 @@ class BatchedCore:
         self._needs_reset = True
         self._sig = np.zeros((E, N, 5))
         self._kparams: kernel_params.KernelParams | None = None  # rebuilt after rows change
+        self._layouts: dict = {}  # the kernel's slot layouts built so far (make_params)
         self._reward = reward_params(sc)
 
     @classmethod
@@ -400,7 +401,7 @@ class BatchedCore:
             sc = self.scenario
             self._kparams = kernel_params.make_params(
                 self.codes, self.params, self.dist, self.gain, self.bias, self.chgain, self.inj,
-                t_max=sc.duration + sc.control_dt,
+                t_max=sc.duration + sc.control_dt, layouts=self._layouts,
             )  # fmt: skip
         return self._kparams
 

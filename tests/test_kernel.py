@@ -178,3 +178,30 @@ def test_the_slot_layout_gives_the_bits_of_the_env_by_env_kernel(preset, n_env):
     (x_ref, s_ref), _ = _both(core, x, u, t0, active)
     np.testing.assert_allclose(xs, x_ref, rtol=1e-13, atol=1e-13)
     np.testing.assert_allclose(sig, s_ref, rtol=1e-13, atol=1e-14)
+
+
+def test_a_reused_slot_layout_is_the_one_a_fresh_build_gives():
+    """make_params reuses a core's slot layouts (``layouts``) across resets: the result equals
+    a fresh build, also when the rows change which slots are in use (a fault switched off on
+    one follower merges two groups), and the layout of the first rows is not returned for the
+    second."""
+    from mas_envs.core.faults import GAIN_NEUTRAL
+
+    core = BatchedCore(_mixed_scenario(), 6)
+    core.reset(seeds=0)
+    args = (core.codes, core.params, core.dist)
+    gain = core.gain.copy()
+    off = gain.copy()
+    off[:, 2] = GAIN_NEUTRAL  # follower 3's fault off in every env: it joins follower 4's group
+    layouts: dict = {}
+    for rows in (gain, off, gain):
+        fresh = kernel_params.make_params(*args, rows, core.bias, core.chgain, core.inj, 20.0)
+        reused = kernel_params.make_params(*args, rows, core.bias, core.chgain, core.inj, 20.0,
+                                           layouts=layouts)  # fmt: skip
+        for name, a in fresh.slots._asdict().items():
+            np.testing.assert_array_equal(a, getattr(reused.slots, name), err_msg=name)
+    assert len(layouts) == 2
+    assert (
+        len(kernel_params.make_params(*args, off, core.bias, core.chgain, core.inj).slots.blocks)
+        == 3
+    )

@@ -142,28 +142,26 @@ def groups(codes, terms, dist, on: tuple[np.ndarray, ...]) -> list[list[int]]:
 def _slot_rows(rows: np.ndarray, members: list[list[int]]) -> np.ndarray:
     """``(E, N, K, W)`` per-env rows as ``(K, W, S)``: group after group, within a group
     follower-major (slot ``i·E + e``)."""
-    parts = [np.moveaxis(rows[:, g], 0, -1) for g in members]  # (n_g, K, W, E) each
-    return np.ascontiguousarray(
-        np.concatenate([np.moveaxis(p, 0, -2).reshape(p.shape[1:-1] + (-1,)) for p in parts], -1)
-    )
+    order = [i for g in members for i in g]
+    picked = rows if order == list(range(rows.shape[1])) else rows[:, order]
+    k, w = rows.shape[2], rows.shape[3]
+    return np.ascontiguousarray(picked.transpose(2, 3, 1, 0)).reshape(k, w, -1)
 
 
 def slot_layout(codes, terms, dist, on, members, n_env: int, block: int) -> dict[str, np.ndarray]:
     """The slot layout's index arrays and per-group / per-slot tables (:class:`SlotParams`)
-    for the follower groups ``members`` (:func:`groups`)."""
-    slot_env, slot_agent, blocks = [], [], []
+    for the follower groups ``members`` (:func:`groups`); it changes only with the groups and
+    the batch size, so :func:`make_params` reuses it (``layouts``)."""
+    agent = np.repeat(np.array([i for g in members for i in g], np.int64), n_env)
+    blocks, first = [], 0
     for gi, g in enumerate(members):
-        first = len(slot_env)
-        for i in g:
-            slot_env.extend(range(n_env))
-            slot_agent.extend([i] * n_env)
-        for b0 in range(first, len(slot_env), block):
-            blocks.append((gi, b0, min(block, len(slot_env) - b0)))
-    agent = np.array(slot_agent, np.int64)
+        end = first + len(g) * n_env
+        blocks += [(gi, b0, min(block, end - b0)) for b0 in range(first, end, block)]
+        first = end
     lead = [g[0] for g in members]  # a group's structure is its first member's
     per_slot = lambda table: np.ascontiguousarray(np.moveaxis(table[agent], 0, -1))  # noqa: E731
     return dict(
-        slot_env=np.array(slot_env, np.int64), slot_agent=agent,
+        slot_env=np.tile(np.arange(n_env, dtype=np.int64), codes.shape[0]), slot_agent=agent,
         blocks=np.array(blocks, np.int64).reshape(-1, 3),
         g_codes=np.ascontiguousarray(codes[lead], np.int64),
         g_input=np.ascontiguousarray(terms[lead][..., P_INPUT], np.int64),
@@ -175,9 +173,13 @@ def slot_layout(codes, terms, dist, on, members, n_env: int, block: int) -> dict
     )  # fmt: skip
 
 
-def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> KernelParams:
+def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0,
+                layouts: dict | None = None) -> KernelParams:  # fmt: skip
     """:class:`KernelParams` from the core's arrays (per-env rows given env first, ``(E, N, K,
-    W)``); ``t_max`` the latest time the kernel will see (the episode's end)."""
+    W)``); ``t_max`` the latest time the kernel will see (the episode's end). ``layouts``: a
+    dict the caller keeps to reuse the slot layouts already built for the same ``codes``,
+    ``terms`` and ``dist`` (a core rebuilds its parameters after every reset that redraws
+    rows; the layout changes only with the batch size and the slots in use)."""
     t_args = [(dist[..., D_FREQ], dist[..., D_PHASE]), (gain[..., G_FREQ], gain[..., G_PHASE]),
               (bias[..., B_FREQ], bias[..., B_PHASE]), (inj[..., J_FREQ], inj[..., J_PHASE])]  # fmt: skip
     reach = max((float(np.max(np.abs(f) * t_max + np.abs(ph), initial=0.0)) for f, ph in t_args))
@@ -188,7 +190,12 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0) -> Kerne
     on = (_slots_on(gain, GAIN_NEUTRAL), _slots_on(bias, BIAS_NEUTRAL),
           _slots_on(chgain, CHANNEL_GAIN_NEUTRAL), _slots_on(inj, INJECTION_NEUTRAL))  # fmt: skip
     members = groups(codes, terms, dist, on)
-    layout = slot_layout(codes, terms, dist, on, members, gain.shape[0], BLOCK)
+    key = (gain.shape[0], *(flags.tobytes() for flags in on))  # the groups follow from these
+    layout = None if layouts is None else layouts.get(key)
+    if layout is None:
+        layout = slot_layout(codes, terms, dist, on, members, gain.shape[0], BLOCK)
+        if layouts is not None:
+            layouts[key] = layout
     follower = FollowerParams(
         np.ascontiguousarray(codes, np.int64), np.ascontiguousarray(terms, np.float64),
         np.ascontiguousarray(dist, np.float64), x_scale, *on,
