@@ -5,7 +5,7 @@ commands (uniform in ±0.3·u_max, the accuracy study's open loop; the states st
 kernel's fast range); each part of a step is timed on its own, with the inputs a step gives it:
 
 * ``rk4``: the integration kernel (:func:`mas_envs.core.kernel.control_step`, or the small-batch
-  kernel below 8 envs, with the per-substep fault and channel signals ρ, ζ, d, Ω it evaluates
+  kernel for a single env, with the per-substep fault and channel signals ρ, ζ, d, Ω it evaluates
   inside) and the layout transposes around it;
 * ``tail``: everything after the integration in one compiled pass
   (:func:`mas_envs.core.step_tail.step_tail`): the clock, the leader's signal (a table on the

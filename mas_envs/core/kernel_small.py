@@ -145,7 +145,7 @@ def _signals_one(out_sig, e, i, sig, ui):
 @nb.njit(**JIT)
 def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, out_sig,
            time_exact):  # fmt: skip
-    """The kernel for a few envs, state ``(E, N, m)`` and rows env first (no transposes, no
+    """The kernel for a single env (any batch works), state ``(E, N, m)`` and rows env first (no transposes, no
     vector-loop set-up per call: the faster of the two for a single env)."""
     n_env, n_agents, m = x.shape
     limit = FAST_RANGE / p.x_scale
@@ -197,7 +197,7 @@ BLOCK_MIN_ENVS = 2
 
 
 def control_step_small(x, u, t0, h, n_sub, rk4, params: KernelParams, rows, active):
-    """:func:`control_step` for a few envs on the core's own layout: ``x`` ``(E, N, m)``,
+    """:func:`control_step` env by env on the core's own layout: ``x`` ``(E, N, m)``,
     ``u`` ``(E, N)``, ``rows`` = (gain, bias, chgain, inj) env first. Returns ``(x_new (E, N,
     m), signals (E, N, 5))``."""
     out_x = np.empty_like(x)
