@@ -15,6 +15,7 @@ from controllers.adaptive_fuzzy import (
     NussbaumAdaptiveFuzzyController,
 )
 from controllers.base import Policy, make_from_env
+from controllers.nussbaum import NussbaumFunction, get_nussbaum
 from controllers.simple import PDController, ZeroController
 from controllers.smc_paper import SMCPaperController
 from mas_envs.config.validation import did_you_mean
@@ -32,6 +33,13 @@ CONTROLLERS: dict[str, type[Policy]] = {
 def list_controllers() -> list[str]:
     """Names accepted by :func:`make`."""
     return list(CONTROLLERS)
+
+
+def default_nussbaum(name: str) -> NussbaumFunction | None:
+    """The Nussbaum function controller ``name`` uses with its default gains (None: it assumes
+    a known control direction), without building it."""
+    kind = getattr(CONTROLLERS[name], "DEFAULTS", {}).get("nussbaum")
+    return None if kind is None else get_nussbaum(kind)
 
 
 def make(

@@ -226,6 +226,11 @@ class AdaptiveFuzzyController(StateRowPolicy):
             self.name,
         )
 
+    @property
+    def nussbaum(self):
+        """The law's :class:`~controllers.nussbaum.NussbaumFunction` (None: a known direction)."""
+        return self._nussbaum
+
     def direction_margin(self) -> np.ndarray:
         """``(E, N)``: how far each follower's κ is from a sign change of its Nussbaum gain
         N(κ) (eq. 3.35), i.e. how settled the control direction the law assumes is (0 where

@@ -78,7 +78,8 @@ def square_cos(kappa: ArrayLike) -> FloatArray:
 
 
 def square_cos_zero_distance(kappa: ArrayLike) -> FloatArray:
-    """Distance from ``kappa`` to the nearest zero of :func:`square_cos` (0 and π/2 + jπ)."""
+    """Distance from ``kappa`` to the nearest zero of :func:`square_cos` (0, where the gain
+    vanishes without changing sign, and π/2 + jπ)."""
     k = _as_kappa(kappa)
     y = np.mod(k - 0.5 * np.pi, np.pi)
     return np.minimum(np.abs(k), np.minimum(y, np.pi - y))
@@ -99,8 +100,11 @@ class NussbaumFunction:
     function : callable
         Vectorised ``N``: array of kappa, any shape -> array of the same shape.
     zero_distance : callable
-        Vectorised distance from kappa to the nearest zero of ``N``, where the gain's sign,
-        i.e. the control direction the law assumes, changes.
+        Vectorised distance from kappa to the nearest zero of ``N``: where the gain vanishes,
+        and (at every zero but square-cos's κ = 0, which it only touches) where its sign — the
+        control direction the law assumes — changes.
+    max_zero_distance : float
+        The largest value ``zero_distance`` takes (half the widest gap between zeros).
     """
 
     name: str
@@ -108,6 +112,7 @@ class NussbaumFunction:
     kappa_bound: float
     function: Callable[[ArrayLike], FloatArray]
     zero_distance: Callable[[ArrayLike], FloatArray]
+    max_zero_distance: float
 
     def __call__(self, kappa: ArrayLike) -> FloatArray:
         """``N(kappa)``, elementwise; clip kappa with ``kappa_bound`` to keep it finite."""
@@ -121,10 +126,16 @@ NUSSBAUM_FUNCTIONS: dict[str, NussbaumFunction] = {
         DEFAULT_KAPPA_BOUND,
         exp_cos,
         exp_cos_zero_distance,
+        1.0,  # zeros at the odd integers: at most 1 from one
     ),
     "square-cos": NussbaumFunction(
-        "square-cos", "kappa^2 cos(kappa)", 1000.0, square_cos, square_cos_zero_distance
-    ),
+        "square-cos",
+        "kappa^2 cos(kappa)",
+        1000.0,
+        square_cos,
+        square_cos_zero_distance,
+        0.5 * np.pi,  # zeros π apart (π/2 + jπ), and 0: at most π/2 from one
+    ),  # fmt: skip
 }
 
 

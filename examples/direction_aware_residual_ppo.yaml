@@ -6,7 +6,8 @@
 # fades out as the law's κ comes within 0.45 of a sign change of N(κ) and is off within 0.25,
 # so it does not act while κ is near one (the ungated run drives κ across one and diverges;
 # the law can still cross on its own, docs/experiments.md). Stops at its
-# 25-minute time budget (about 2.1 M decisions on one thread beside another job).
+# 25-minute time budget (2.0–2.4 M decisions on one thread beside another job; the committed
+# run made 2,375,808).
 algo: recurrent-ppo
 scenario: randomized-direction
 residual: adaptive-fuzzy-nussbaum

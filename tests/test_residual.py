@@ -104,8 +104,9 @@ def test_residual_run_trains_loads_and_acts(tmp_path):
 
 # ------------------------------------------------------------------ the direction-margin gate
 @pytest.mark.parametrize("name", ["exp-cos", "square-cos"])
-def test_zero_distance_is_the_distance_to_the_nearest_sign_change_of_n(name):
-    """Against the zeros of N found numerically (sign changes on a fine grid)."""
+def test_zero_distance_is_the_distance_to_the_nearest_zero_of_n(name):
+    """Against the zeros of N found numerically (sign changes on a fine grid, and square-cos's
+    κ = 0, which it touches), and its largest value ``max_zero_distance``."""
     from controllers.nussbaum import get_nussbaum
 
     fn = get_nussbaum(name)
@@ -118,6 +119,8 @@ def test_zero_distance_is_the_distance_to_the_nearest_sign_change_of_n(name):
     kappa = np.random.default_rng(0).uniform(-4.0, 4.0, 500)
     expected = np.abs(kappa[:, None] - zeros[None, :]).min(axis=1)
     np.testing.assert_allclose(fn.zero_distance(kappa), expected, atol=1e-4)
+    wide = np.linspace(-4.0, 4.0, 80_001)
+    assert fn.zero_distance(wide).max() == pytest.approx(fn.max_zero_distance, abs=1e-3)
 
 
 def _gated(sc, gate, n_envs=3):
@@ -146,6 +149,7 @@ def test_the_gate_scales_the_correction_by_the_laws_direction_margin():
     g = np.clip((margin - 0.25) / 0.2, 0, 1)
     np.testing.assert_allclose(a, np.clip(base + 0.2 * g * a_rl, -1, 1), atol=1e-6)
     assert (g == 0).any() and (g == 1).any() and ((g > 0) & (g < 1)).any()
+    assert not np.allclose(a[g > 0], base[g > 0], atol=1e-3)  # the correction shows where open
     far = margin >= 0.45
     np.testing.assert_allclose(a[far], np.clip(base + 0.2 * a_rl, -1, 1)[far], atol=1e-6)
     np.testing.assert_allclose(a[margin <= 0.25], base[margin <= 0.25], atol=1e-6)
@@ -164,5 +168,13 @@ def test_the_gate_is_rejected_without_a_nussbaum_base_or_with_a_bad_window():
             TrainConfig.from_dict({"residual": "adaptive-fuzzy-nussbaum", "residual_gate": bad})
     with pytest.raises(TrainConfigError, match="residual_gate needs a residual"):
         TrainConfig(residual_gate=(0.25, 0.45))
+    # checked by the config itself, before a run writes anything
+    with pytest.raises(TrainConfigError, match="Nussbaum gain; adaptive-fuzzy has none"):
+        TrainConfig(residual="adaptive-fuzzy", residual_gate=(0.25, 0.45))
+    with pytest.raises(TrainConfigError, match="would never open.*at most 1"):
+        TrainConfig(residual="adaptive-fuzzy-nussbaum", residual_gate=(1.0, 2.0))
+    for bad in ((0.0, float("inf")), (float("nan"), 0.5), "12"):
+        with pytest.raises(TrainConfigError, match="two finite numbers"):
+            TrainConfig(residual="adaptive-fuzzy-nussbaum", residual_gate=bad)
     cfg = TrainConfig.from_dict({"residual": "adaptive-fuzzy-nussbaum", "residual_gate": [0, 1]})
     assert cfg.residual_gate == (0.0, 1.0) and TrainConfig.from_dict(cfg.to_dict()) == cfg

@@ -214,20 +214,22 @@ class TrainConfig:
             raise TrainConfigError(
                 f"net_arch = {self.net_arch} is not allowed; allowed: positive layer sizes"
             )
-        if self.residual_gate is not None:
-            from training.residual import check_gate
-
-            if self.residual is None:
-                raise TrainConfigError("residual_gate needs a residual (a base law to correct)")
-            try:
-                object.__setattr__(self, "residual_gate", check_gate(self.residual_gate))
-            except ValueError as exc:
-                raise TrainConfigError(str(exc)) from None
         if self.residual is not None:
             import controllers
 
             if self.residual not in controllers.CONTROLLERS:
                 controllers.make(self.residual, None)  # raises the did-you-mean error
+        if self.residual_gate is not None:  # checked here, before a run writes anything
+            from training.residual import check_gate
+
+            if self.residual is None:
+                raise TrainConfigError("residual_gate needs a residual (a base law to correct)")
+            nussbaum = controllers.default_nussbaum(self.residual)
+            try:
+                gate = check_gate(self.residual_gate, self.residual, nussbaum)
+            except ValueError as exc:
+                raise TrainConfigError(str(exc)) from None
+            object.__setattr__(self, "residual_gate", gate)
         if self.tuned_on_suite is not None:
             from evaluation.suite import SUITES
 

@@ -4,7 +4,8 @@
 
 with the gate ``g = 1``, or, for a law with a Nussbaum gain and a ``gate = (δ_off, δ_on)``,
 ``g = clip((δ − δ_off) / (δ_on − δ_off), 0, 1)`` where ``δ`` is the law's direction margin
-(the distance of its κ, after the law's step, from a sign change of N(κ)): the correction
+(the distance of its κ, after the law's step, from a zero of N(κ), where the gain vanishes
+or changes sign: ``NussbaumFunction.zero_distance``, controllers/nussbaum.py): the correction
 fades out while the law's estimate of the control direction is unsettled and leaves the law
 alone there. Written once here (:class:`ResidualPolicy`, built from a training config by
 :meth:`ResidualPolicy.from_config`) and used by every path: the native VecEnv in training (as
@@ -14,6 +15,7 @@ and evaluation (:class:`training.policy.LearnedPolicy`).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
@@ -33,19 +35,12 @@ class ResidualPolicy:
     def __init__(self, base: Any, scale: float, gate: tuple[float, float] | None = None):
         if not 0 < float(scale) <= 2:
             raise ValueError(f"residual_scale = {scale} is not allowed; allowed: (0, 2]")
-        if gate is not None:
-            check_gate(gate)
-            try:
-                base.direction_margin()
-            except (AttributeError, ValueError):
-                name = getattr(base, "name", type(base).__name__)
-                raise ValueError(
-                    f"residual_gate needs a base law with a Nussbaum gain; {name} has none "
-                    "(e.g. adaptive-fuzzy-nussbaum)"
-                ) from None
+        name = getattr(base, "name", type(base).__name__)
+        self.gate = (
+            None if gate is None else check_gate(gate, name, getattr(base, "nussbaum", None))
+        )
         self.base = base
         self.scale = float(scale)
-        self.gate = None if gate is None else (float(gate[0]), float(gate[1]))
 
     def compose(self, obs: np.ndarray, a_rl: np.ndarray) -> np.ndarray:
         a_ctl = self.base.act_batch(obs)
@@ -76,15 +71,32 @@ class ResidualPolicy:
                         decision_interval=cfg.decision_interval, gate=cfg.residual_gate)  # fmt: skip
 
 
-def check_gate(gate: Any) -> tuple[float, float]:
-    """``gate`` as ``(δ_off, δ_on)`` with ``0 <= δ_off < δ_on``, or a ValueError naming it."""
-    try:
-        lo, hi = (float(v) for v in gate)
-    except (TypeError, ValueError):
-        lo = hi = float("nan")
+def check_gate(gate: Any, law: str, nussbaum: Any) -> tuple[float, float]:
+    """``gate`` as ``(δ_off, δ_on)`` for base law ``law`` whose Nussbaum function is
+    ``nussbaum`` (None: the law has none), or a ValueError naming what is wrong: a law without
+    a Nussbaum gain, not two finite numbers with ``0 <= δ_off < δ_on``, or a ``δ_off`` the
+    margin never exceeds (the gate would never open)."""
+    if nussbaum is None:
+        raise ValueError(
+            f"residual_gate needs a base law with a Nussbaum gain; {law} has none "
+            "(e.g. adaptive-fuzzy-nussbaum)"
+        )
+    lo = hi = float("nan")
+    if not isinstance(gate, (str, bytes, Mapping)):
+        try:
+            lo, hi = (float(v) for v in gate)
+        except (TypeError, ValueError):
+            pass
     if not (0.0 <= lo < hi < float("inf")):
         raise ValueError(
-            f"residual_gate = {gate!r} is not allowed; allowed: [off, on] with 0 <= off < on"
+            f"residual_gate = {gate!r} is not allowed; allowed: [off, on], two finite numbers "
+            "with 0 <= off < on"
+        )
+    if lo >= nussbaum.max_zero_distance:
+        raise ValueError(
+            f"residual_gate = {gate!r} would never open: the margin of {law}'s "
+            f"{nussbaum.name} Nussbaum gain is at most {nussbaum.max_zero_distance:.4g}; "
+            f"allowed: off below it"
         )
     return lo, hi
 
