@@ -89,11 +89,18 @@ def test_the_direction_aware_run_tracks_a_reversed_and_a_switched_direction():
     assert pol.config.residual_gate == (0.25, 0.45)
     rev = rollout(pol, make_scenario("reversed-direction"), [0]).metrics()
     assert not rev["diverged"].any() and float(rev["steady_state_error"].max()) <= 0.15
+
+    def after_switch(run):  # peak |e| after the switch, last time outside the 0.1 band
+        err = np.abs(run.error[0])
+        after = run.t > 10.0
+        outside = run.t[after][err[:, after].max(axis=0) > 0.1]
+        return err[:, after].max(), (outside.max() if outside.size else 10.0), err
+
     sw = rollout(pol, make_scenario("direction-switch"), [0])
-    assert not sw.diverged.any()
-    err = np.abs(sw.error[0])
-    after = sw.t > 10.0
-    assert err[:, after].max() <= 0.75  # the law alone: 0.87
-    outside = sw.t[after][err[:, after].max(axis=0) > 0.1]
-    assert outside.max() <= 11.5  # the law alone: 11.61
+    law = rollout("adaptive-fuzzy-nussbaum", make_scenario("direction-switch"), [0])
+    assert not sw.diverged.any() and not law.diverged.any()
+    peak, last_out, err = after_switch(sw)
+    law_peak, law_last_out, _ = after_switch(law)
+    assert peak <= 0.75 < law_peak  # measured 0.58 against the law's 0.87
+    assert last_out <= 11.5 < law_last_out  # measured 11.39 s against the law's 11.61 s
     assert err[:, sw.t > 12.0].max() <= 0.1

@@ -89,6 +89,15 @@ def test_a_run_without_observation_normalisation_saves_loads_and_resumes(tmp_pat
     )
     assert main(["train", "--resume", str(out), "--timesteps", "900", "--no-progress"]) == 0
     assert json.loads((out / "meta.json").read_text())["num_timesteps"] >= 900
+    # its statistics do not restore into an env that normalises: the files name the mismatch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from mas_envs.envs.vec_env import MultiAgentVecEnv
+    from training.run_dir import RunError, restore_normalization
+
+    venv = VecNormalize(MultiAgentVecEnv("paper-fault-attack", n_envs=1), norm_obs=True)
+    with pytest.raises(RunError, match="normalisation off in the file, on in the config"):
+        restore_normalization(venv, out / "normalize.npz")
 
 
 @pytest.mark.slow

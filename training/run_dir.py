@@ -117,12 +117,12 @@ def restore_normalization(venv: Any, path: Path) -> Any:
             f"{path}: observation normalisation {'on' if z['norm_obs'] else 'off'} in the file, "
             f"{'on' if venv.norm_obs else 'off'} in the config; the files come from different runs"
         )
-    if venv.norm_obs and venv.obs_rms.mean.shape != z["obs_mean"].shape:
-        raise RunError(
-            f"{path}: observation statistics of shape {z['obs_mean'].shape} do not fit the "
-            f"env's observations {venv.obs_rms.mean.shape}; the files come from different runs"
-        )
     if venv.norm_obs:
+        if venv.obs_rms.mean.shape != z["obs_mean"].shape:
+            raise RunError(
+                f"{path}: observation statistics of shape {z['obs_mean'].shape} do not fit the "
+                f"env's observations {venv.obs_rms.mean.shape}; the files come from different runs"
+            )
         venv.obs_rms.mean, venv.obs_rms.var = z["obs_mean"].copy(), z["obs_var"].copy()
         venv.obs_rms.count = float(z["obs_count"])
     venv.ret_rms.mean, venv.ret_rms.var = z["ret_mean"].copy(), z["ret_var"].copy()
