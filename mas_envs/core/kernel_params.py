@@ -189,13 +189,13 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0,
     x_scale = max(x_scale, float(np.max(np.abs(inj[..., J_STATE_COEF]), initial=0.0)), 1.0)
     on = (_slots_on(gain, GAIN_NEUTRAL), _slots_on(bias, BIAS_NEUTRAL),
           _slots_on(chgain, CHANNEL_GAIN_NEUTRAL), _slots_on(inj, INJECTION_NEUTRAL))  # fmt: skip
-    members = groups(codes, terms, dist, on)
     key = (gain.shape[0], *(flags.tobytes() for flags in on))  # the groups follow from these
-    layout = None if layouts is None else layouts.get(key)
+    members, layout = (None, None) if layouts is None else layouts.get(key, (None, None))
     if layout is None:
+        members = groups(codes, terms, dist, on)
         layout = slot_layout(codes, terms, dist, on, members, gain.shape[0], BLOCK)
         if layouts is not None:
-            layouts[key] = layout
+            layouts[key] = members, layout
     follower = FollowerParams(
         np.ascontiguousarray(codes, np.int64), np.ascontiguousarray(terms, np.float64),
         np.ascontiguousarray(dist, np.float64), x_scale, *on,
