@@ -232,9 +232,9 @@ class AdaptiveFuzzyController(StateRowPolicy):
         return self._nussbaum
 
     def direction_margin(self) -> np.ndarray:
-        """``(E, N)``: how far each follower's κ is from a sign change of its Nussbaum gain
-        N(κ) (eq. 3.35), i.e. how settled the control direction the law assumes is (0 where
-        N(κ) = 0). Only for a law with a Nussbaum gain."""
+        """``(E, N)``: how far each follower's κ is from a zero of its Nussbaum gain N(κ)
+        (eq. 3.35: where the gain vanishes or changes sign), i.e. how settled the control
+        direction the law assumes is (0 where N(κ) = 0). Only for a law with a Nussbaum gain."""
         if self._nussbaum is None:
             raise ValueError(f"{self.name} has no Nussbaum gain: it has no direction margin")
         return self._nussbaum.zero_distance(self.kappa)

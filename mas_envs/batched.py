@@ -346,12 +346,13 @@ class BatchedCore:
         sc = self.scenario
         u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
         u = np.ascontiguousarray(u)
+        p = self._params()
         x, obs, e_true, r, t, truncated, active, u_prev, sig, gamma, inj, taken = held_steps(
             self.x, u, k, self._all_envs if advance is None else np.asarray(advance, bool),
             self.steps, self._ref_grid, self._reward, self.u_prev, self.diverged, self._active,
             self.network.leader, self._all_links, self.sensor, self._has_sensor, self._offsets,
-            self.obs_dim, sc.sim_dt, sc.substeps, sc.integrator == "rk4", *self._params(),
-            self.gain, self.bias, self.chgain, self.inj,
+            self.obs_dim, sc.sim_dt, sc.substeps, sc.integrator == "rk4", p.follower, p.slots,
+            p.time_exact, self.gain, self.bias, self.chgain, self.inj,
             self.n_envs < kernel_small.BLOCK_MIN_ENVS,
         )  # fmt: skip
         self.x, self._active, self.u_prev = x, active, u_prev

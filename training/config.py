@@ -95,7 +95,7 @@ class TrainConfig:
         residual_scale: scaling of the RL correction (in normalised action units).
         residual_gate: None, or ``[off, on]`` for a base law with a Nussbaum gain: the
             correction is scaled by ``clip((δ − off) / (on − off), 0, 1)``, δ the distance of
-            the law's κ from a sign change of N(κ) — off while the law's estimate of the
+            the law's κ from a zero of N(κ) — off while the law's estimate of the
             control direction is unsettled (:mod:`training.residual`; docs/experiments.md).
         decision_interval: control steps per decision k (the action is held for k·control_dt,
             rewards summed). Default per algorithm: 10 — one decision per 0.1 s (with k = 1 a

@@ -145,8 +145,8 @@ def _signals_one(out_sig, e, i, sig, ui):
 @nb.njit(**JIT)
 def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, out_sig,
            time_exact):  # fmt: skip
-    """The kernel for a single env (any batch works), state ``(E, N, m)`` and rows env first (no transposes, no
-    vector-loop set-up per call: the faster of the two for a single env)."""
+    """The kernel for a single env (any batch works): state ``(E, N, m)`` and rows env first,
+    no transposes and no vector-loop set-up per call (the faster of the two for one env)."""
     n_env, n_agents, m = x.shape
     limit = FAST_RANGE / p.x_scale
     xs, tmp, acc, kk = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
