@@ -31,7 +31,7 @@ import numpy as np
 
 import mas_envs
 from mas_envs.core import kernel
-from mas_envs.core.step_tail import step_tail
+from mas_envs.core.step_tail import step_tail, tail_buffers
 from mas_envs.files import write_json
 
 BATCH_SIZES = (1, 64, 4096)
@@ -61,9 +61,10 @@ def profile(n_envs: int, reps: int, scenario: str = "paper-fault-attack", **over
     glob = sc.graph.mode == "global"
 
     def tail():
-        step_tail(core.x, u, live, core._all_envs, steps, core._ref_grid, core._reward,
+        out = tail_buffers(*core.x.shape, core.obs_dim, glob)
+        step_tail(core.x, u, live, core._all_envs, steps, core._ref_grid, core._reward_t,
                   core.u_prev, div, leader, core._all_links, False, core.sensor,
-                  core._has_sensor, core._offsets, core.obs_dim, glob)  # fmt: skip
+                  core._has_sensor, core._offsets, core.obs_dim, glob, out)  # fmt: skip
 
     parts = {"rk4": lambda: core._integrate(u, t0, live), "tail": tail}
     # rounds over every part in turn, the best of each: a busy moment of the machine then

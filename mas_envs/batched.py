@@ -34,7 +34,7 @@ from mas_envs.core.observation import (
 from mas_envs.core.plant import compile_plant
 from mas_envs.core.reward import reward_params
 from mas_envs.core.sensor_signals import sensor_signals
-from mas_envs.core.step_tail import step_tail
+from mas_envs.core.step_tail import step_tail, tail_buffers
 from mas_envs.core.terms import SIG_D, SIG_OMEGA, SIG_RHO, SIG_U_APPLIED, SIG_ZETA
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
@@ -169,6 +169,7 @@ class BatchedCore:
         self._kparams: kernel_params.KernelParams | None = None  # rebuilt after rows change
         self._layouts: dict = {}  # the kernel's slot layouts built so far (make_params)
         self._reward = reward_params(sc)
+        self._reward_t = jit.plain(self._reward)  # the compiled calls' form (jit.plain)
 
     @classmethod
     def from_scenarios(cls, scenarios: Sequence[Scenario]) -> BatchedCore:
@@ -268,18 +269,14 @@ class BatchedCore:
             leader_ok = np.ascontiguousarray(ok[:, :, 0])
         else:
             leader_ok = self._all_links
-        while True:
-            on_grid, obs, e_true, r, t, truncated, active, u_prev, ref, gamma, inj = (
-                step_tail(
-                    x_new, u, live, self._all_envs if advance is None else advance, self.steps,
-                    self._ref_grid, self._reward, self.u_prev, self.diverged, net.leader,
-                    leader_ok, use_ok, self.sensor, self._has_sensor, self._offsets,
-                    self.obs_dim, glob,
-                )
-            )  # fmt: skip
-            if on_grid:
-                break
+        out = tail_buffers(self.n_envs, self.n_agents, self.m, self.obs_dim, glob)
+        while not step_tail(
+            x_new, u, live, self._all_envs if advance is None else advance, self.steps,
+            self._ref_grid, self._reward_t, self.u_prev, self.diverged, net.leader, leader_ok,
+            use_ok, self.sensor, self._has_sensor, self._offsets, self.obs_dim, glob, out,
+        ):  # fmt: skip
             self._extend_grid()
+        obs, e_true, r, t, truncated, active, u_prev, ref, gamma, inj = out
         self._active, self.u_prev = active, u_prev
         if not glob:
             obs, gamma, inj = self._observe(t, ref)
@@ -349,10 +346,10 @@ class BatchedCore:
         p = self._params()
         x, obs, e_true, r, t, truncated, active, u_prev, sig, gamma, inj, taken = held_steps(
             self.x, u, k, self._all_envs if advance is None else np.asarray(advance, bool),
-            self.steps, self._ref_grid, self._reward, self.u_prev, self.diverged, self._active,
+            self.steps, self._ref_grid, self._reward_t, self.u_prev, self.diverged, self._active,
             self.network.leader, self._all_links, self.sensor, self._has_sensor, self._offsets,
-            self.obs_dim, sc.sim_dt, sc.substeps, sc.integrator == "rk4", p.follower, p.slots,
-            p.time_exact, self.gain, self.bias, self.chgain, self.inj,
+            self.obs_dim, sc.sim_dt, sc.substeps, sc.integrator == "rk4", jit.plain(p.follower),
+            jit.plain(p.slots), p.time_exact, self.gain, self.bias, self.chgain, self.inj,
             self.n_envs < kernel_small.BLOCK_MIN_ENVS,
         )  # fmt: skip
         self.x, self._active, self.u_prev = x, active, u_prev

@@ -23,22 +23,25 @@ import numpy as np
 
 from mas_envs.core import kernel, kernel_small
 from mas_envs.core.jit import JIT
+from mas_envs.core.kernel_params import SlotParams
 from mas_envs.core.observation import assemble_global
+from mas_envs.core.reward import RewardParams
 from mas_envs.core.sensor_signals import sensor_kernel
-from mas_envs.core.step_tail import step_tail
+from mas_envs.core.step_tail import step_tail, tail_buffers
 
 
 @nb.njit(**JIT)
-def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, leader,
-               all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, rk4, fp, sp,
+def held_steps(x, u, k, advance, steps, ref_grid, reward_table, u_prev, diverged, active, leader,
+               all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, rk4, follower, slots,
                time_exact, gain, bias, chgain, inj, small):  # fmt: skip
     """Hold the clipped command ``u`` ``(E, N)`` for up to ``k`` control steps from state ``x``.
 
     ``advance`` ``(E,)`` the envs that take the first step (all, for a plain hold), ``active``
     the envs not frozen by a divergence; ``steps``, ``diverged`` and ``leader`` are updated in
     place as by ``k`` steps (``all_links`` the core's every-link-delivers placeholder); ``h``,
-    ``n_sub``, ``rk4`` the integration; ``fp``, ``sp``, ``time_exact`` the kernel parameters
-    (:class:`~mas_envs.core.kernel_params.KernelParams`' fields) and ``gain`` … ``inj`` the
+    ``n_sub``, ``rk4`` the integration; ``follower``, ``slots``, ``time_exact`` the kernel
+    parameters (:class:`~mas_envs.core.kernel_params.KernelParams`' fields, the tables and
+    ``reward_table`` as plain tuples: :func:`mas_envs.core.jit.plain`) and ``gain`` … ``inj`` the
     per-env rows env first (for the small-batch kernel, ``small``). The caller guarantees that
     the reference grid ``ref_grid`` covers ``steps + k``.
 
@@ -47,14 +50,14 @@ def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, 
     each env's last step, ``taken`` the control steps each env took.
     """
     n_env, n_agents, m = x.shape
-    dt = rp.dt
+    dt = RewardParams(*reward_table).dt
     running = advance.copy()
     taken = np.zeros(n_env, np.int64)
     reward = np.zeros((n_env, n_agents))
     sig = np.empty((n_env, n_agents, 5))
     sig_j = np.empty((n_env, n_agents, 5))
     x_cur = x
-    n_blocks = sp.blocks.shape[0]
+    n_blocks = SlotParams(*slots).blocks.shape[0]
     first = True
     e_true = np.empty((n_env, n_agents))
     t = np.empty(n_env)
@@ -72,16 +75,34 @@ def held_steps(x, u, k, advance, steps, ref_grid, rp, u_prev, diverged, active, 
             t0[e] = steps[e] * dt
         x_new = np.empty_like(x)
         if small:
-            kernel_small._small(x_cur, u, t0, h, n_sub, rk4, fp, gain, bias, chgain, inj, live,
-                                x_new, sig_j, time_exact)  # fmt: skip
+            kernel_small._small(x_cur, u, t0, h, n_sub, rk4, follower, gain, bias, chgain, inj,
+                                live, x_new, sig_j, time_exact)  # fmt: skip
         else:
-            kernel._blocks(x_cur, u, t0, h, n_sub, rk4, sp, live, x_new, sig_j, 0, n_blocks,
+            kernel._blocks(x_cur, u, t0, h, n_sub, rk4, slots, live, x_new, sig_j, 0, n_blocks,
                            time_exact)  # fmt: skip
         x_cur = x_new
-        _, _, e_true, r, t, truncated, active, u_prev, _, _, _ = step_tail(
-            x_new, u, live, running, steps, ref_grid, rp, u_prev, diverged, leader,
-            all_links, False, sensor, False, offsets, obs_dim, False,
-        )  # fmt: skip
+        out = tail_buffers(n_env, n_agents, m, obs_dim, False)
+        step_tail(
+            x_new,
+            u,
+            live,
+            running,
+            steps,
+            ref_grid,
+            reward_table,
+            u_prev,
+            diverged,
+            leader,
+            all_links,
+            False,
+            sensor,
+            False,
+            offsets,
+            obs_dim,
+            False,
+            out,
+        )
+        _, e_true, r, t, truncated, active, u_prev, _, _, _ = out
         for e in range(n_env):
             if first or running[e]:
                 taken[e] += live[e]

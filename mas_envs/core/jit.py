@@ -6,7 +6,8 @@ numpy's error model: a division by zero gives inf/NaN like numpy, not an excepti
 (windows, plant terms, fast sin/cos, observation fields). Every compiled function of
 the project (env kernels, controller laws, observation and reward passes) uses one of the two.
 :func:`dispatch` picks the parallel build only
-when the batch is large enough to pay for the threads.
+when the batch is large enough to pay for the threads. :func:`plain` is how a parameter table
+(a ``NamedTuple``) crosses into a compiled call.
 """
 
 from __future__ import annotations
@@ -28,6 +29,16 @@ def dispatch(serial: Callable, parallel: Callable, n_envs: int) -> Callable:
     """``parallel`` for a batch of at least :data:`PARALLEL_MIN_ENVS` envs, else ``serial``
     (read at call time, so a test or benchmark can move the threshold)."""
     return parallel if n_envs >= PARALLEL_MIN_ENVS else serial  # the module global, now
+
+
+def plain(table: tuple) -> tuple:
+    """A ``NamedTuple`` parameter table as a plain tuple, the form the compiled entry points
+    take (they rebuild the named form as their first line, e.g. ``p = SlotParams(*slots)``,
+    which costs nothing compiled). numba types a named tuple argument field by field in Python
+    at every call, a plain one in C: 2.9 against 0.8 µs per call for the 10 scalars of
+    :class:`~mas_envs.core.reward.RewardParams`, 3.6 against 1.5 µs for the 8 arrays of the
+    small kernel's tables (measured on one E = 1 step's arguments)."""
+    return tuple(table)
 
 
 @contextmanager

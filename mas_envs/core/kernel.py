@@ -31,8 +31,16 @@ import numpy as np
 
 from mas_envs.core import kernel_small
 from mas_envs.core.fastmath import FAST_RANGE, cos_checked, fcos, fsin, sin_checked
-from mas_envs.core.jit import JIT, dispatch
-from mas_envs.core.kernel_params import BLOCK, RK4_A, RK4_C, RK4_W, KernelParams, make_params
+from mas_envs.core.jit import JIT, dispatch, plain
+from mas_envs.core.kernel_params import (
+    BLOCK,
+    RK4_A,
+    RK4_C,
+    RK4_W,
+    KernelParams,
+    SlotParams,
+    make_params,
+)
 from mas_envs.core.plant import (
     CODE_CUBIC,
     CODE_LINEAR,
@@ -235,11 +243,13 @@ def _deriv(p, g, xs, tc, tw, s0, n, u, kk, sc, tr, exact):
 
 # ------------------------------------------------------------------------------ one block
 @nb.njit(**JIT)
-def _blocks(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, b0, b1, time_exact):
-    """Blocks ``b0 … b1-1`` of ``p.blocks`` (up to :data:`BLOCK` slots each): each block's
-    states gathered once from ``(E, N, m)`` into slot-innermost scratch, integrated there and
-    scattered back once. The serial entry point itself (a wrapper around it would re-optimise
-    all of its code once more when compiled)."""
+def _blocks(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, b0, b1, time_exact):
+    """Blocks ``b0 … b1-1`` of the slot table's ``blocks`` (up to :data:`BLOCK` slots each):
+    each block's states gathered once from ``(E, N, m)`` into slot-innermost scratch,
+    integrated there and scattered back once. The serial entry point itself (a wrapper around
+    it would re-optimise all of its code once more when compiled). ``slots`` is a
+    :class:`SlotParams` as a plain tuple (:func:`~mas_envs.core.kernel_params.plain`)."""
+    p = SlotParams(*slots)
     m = x.shape[2]
     nb_ = BLOCK
     xs = np.empty((m, nb_))
@@ -334,9 +344,9 @@ def _signals(p, out_sig, s0, n, sc, ub):
 
 # ------------------------------------------------------------------------------ entry points
 @nb.njit(parallel=True, **JIT)
-def _parallel(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, b0, b1, time_exact):
+def _parallel(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, b0, b1, time_exact):
     for b in nb.prange(b0, b1):
-        _blocks(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, b, b + 1, time_exact)
+        _blocks(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, b, b + 1, time_exact)
 
 
 def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
@@ -348,7 +358,7 @@ def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
     out_sig = np.empty((x.shape[0], x.shape[1], 5))
     fn = dispatch(_blocks, _parallel, x.shape[0])
     slots = params.slots
-    fn(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, 0, len(slots.blocks),
+    fn(x, u, t0, h, n_sub, rk4, plain(slots), active, out_x, out_sig, 0, len(slots.blocks),
        params.time_exact)  # fmt: skip
     return out_x, out_sig
 

@@ -15,8 +15,8 @@ import numba as nb
 import numpy as np
 
 from mas_envs.core.fastmath import FAST_RANGE, cos_checked, fcos, fsin, sin_checked
-from mas_envs.core.jit import JIT
-from mas_envs.core.kernel_params import RK4_A, RK4_C, RK4_W, KernelParams
+from mas_envs.core.jit import JIT, plain
+from mas_envs.core.kernel_params import RK4_A, RK4_C, RK4_W, FollowerParams, KernelParams
 from mas_envs.core.plant import (
     CODE_SIN,
     CODE_TANH,
@@ -143,10 +143,13 @@ def _signals_one(out_sig, e, i, sig, ui):
 
 
 @nb.njit(**JIT)
-def _small(x, u, t0, h, n_sub, rk4, p, gain, bias, chgain, inj, active, out_x, out_sig,
+def _small(x, u, t0, h, n_sub, rk4, follower, gain, bias, chgain, inj, active, out_x, out_sig,
            time_exact):  # fmt: skip
     """The kernel for a single env (any batch works): state ``(E, N, m)`` and rows env first,
-    no transposes and no vector-loop set-up per call (the faster of the two for one env)."""
+    no transposes and no vector-loop set-up per call (the faster of the two for one env).
+    ``follower`` is a :class:`FollowerParams` as a plain tuple
+    (:func:`~mas_envs.core.kernel_params.plain`)."""
+    p = FollowerParams(*follower)
     n_env, n_agents, m = x.shape
     limit = FAST_RANGE / p.x_scale
     xs, tmp, acc, kk = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
@@ -202,6 +205,6 @@ def control_step_small(x, u, t0, h, n_sub, rk4, params: KernelParams, rows, acti
     m), signals (E, N, 5))``."""
     out_x = np.empty_like(x)
     out_sig = np.empty((x.shape[0], x.shape[1], 5))
-    _small(x, u, t0, h, n_sub, rk4, params.follower, *rows, active, out_x, out_sig,
+    _small(x, u, t0, h, n_sub, rk4, plain(params.follower), *rows, active, out_x, out_sig,
            params.time_exact)  # fmt: skip
     return out_x, out_sig

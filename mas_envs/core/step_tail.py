@@ -14,16 +14,33 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+from numba.extending import register_jitable
 
 from mas_envs.core.jit import JIT
 from mas_envs.core.observation import assemble_global
-from mas_envs.core.reward import reward_kernel
+from mas_envs.core.reward import RewardParams, reward_kernel
 from mas_envs.core.sensor_signals import sensor_kernel
 
 
+@register_jitable
+def tail_buffers(n_env, n_agents, m, obs_dim, assemble):
+    """The arrays :func:`step_tail` fills, fresh: ``(obs, e_true, reward, t, truncated, active,
+    u_prev_new, ref, gamma, inj)``; ``obs``, ``gamma`` and ``inj`` are empty without
+    ``assemble``. Plain numpy from Python, compiled inside a compiled caller (``held_steps``):
+    the caller allocates, because an array a compiled function returns costs about 1 µs to
+    hand back to Python, against 0.3 µs to allocate and pass (10 arrays per step at E = 1)."""
+    k_s = n_env if assemble else 0
+    return (
+        np.empty((k_s, n_agents, obs_dim), np.float32), np.empty((n_env, n_agents)),
+        np.empty((n_env, n_agents)), np.empty(n_env), np.empty(n_env, np.bool_),
+        np.empty(n_env, np.bool_), np.empty((n_env, n_agents)), np.empty((n_env, m + 1)),
+        np.zeros((k_s, n_agents, m)), np.zeros((k_s, n_agents, m)),
+    )  # fmt: skip
+
+
 @nb.njit(**JIT)
-def step_tail(x, u, live, advance, steps, ref_grid, rp, u_prev, diverged, leader, leader_ok,
-              use_ok, sensor, has_sensor, offsets, obs_dim, assemble):  # fmt: skip
+def step_tail(x, u, live, advance, steps, ref_grid, reward_table, u_prev, diverged, leader,
+              leader_ok, use_ok, sensor, has_sensor, offsets, obs_dim, assemble, out):  # fmt: skip
     """One step's tail for ``E`` envs whose states ``x`` ``(E, N, m)`` have just moved.
 
     ``live`` the envs that moved, ``advance`` the envs whose command counts (``u_prev``),
@@ -31,28 +48,20 @@ def step_tail(x, u, live, advance, steps, ref_grid, rp, u_prev, diverged, leader
     ``leader`` (in place, ``global`` mode) the received leader signal, where ``leader_ok``
     ``(E, N)`` says which leader links delivered when ``use_ok`` (a DoS attack; every link
     otherwise). With ``assemble`` (``global`` mode) also the sensor deception and the
-    observation; without, ``obs``, ``gamma`` and ``inj`` come back empty.
+    observation; without, ``obs``, ``gamma`` and ``inj`` stay empty. ``reward_table`` is the
+    :class:`~mas_envs.core.reward.RewardParams` as a plain tuple (:func:`mas_envs.core.jit.plain`).
 
-    Returns ``(on_grid, obs, e_true, reward, t, truncated, active, u_prev_new, ref, gamma,
-    inj)``. ``on_grid`` False (a step past the end of the reference grid) means
-    nothing was changed and the caller extends the grid.
+    Fills ``out`` = :func:`tail_buffers` ``(obs, e_true, reward, t, truncated, active,
+    u_prev_new, ref, gamma, inj)`` and returns True; False (a step past the end of the
+    reference grid) means nothing was changed and the caller extends the grid.
     """
+    rp = RewardParams(*reward_table)
     n_env, n_agents, m = x.shape
-    obs = np.empty((n_env if assemble else 0, n_agents, obs_dim), np.float32)
-    e_out = np.empty((n_env, n_agents))
-    r_out = np.empty((n_env, n_agents))
+    obs, e_out, r_out, t, truncated, active, u_new, ref, gamma, inj = out
     new_div = np.empty(n_env, np.bool_)
-    t = np.empty(n_env)
-    truncated = np.empty(n_env, np.bool_)
-    active = np.empty(n_env, np.bool_)
-    u_new = np.empty((n_env, n_agents))
-    ref = np.empty((n_env, m + 1))
-    k_s = n_env if assemble else 0
-    gamma = np.zeros((k_s, n_agents, m))
-    inj = np.zeros((k_s, n_agents, m))
     for e in range(n_env):
         if steps[e] + live[e] >= ref_grid.shape[0]:
-            return False, obs, e_out, r_out, t, truncated, active, u_new, ref, gamma, inj
+            return False
     y_r = np.empty(n_env)
     for e in range(n_env):
         steps[e] += live[e]
@@ -77,4 +86,4 @@ def step_tail(x, u, live, advance, steps, ref_grid, rp, u_prev, diverged, leader
         if has_sensor:
             sensor_kernel(sensor, t, m, gamma, inj)
         assemble_global(x, t, leader, u_new, gamma, inj, has_sensor, offsets, obs)
-    return True, obs, e_out, r_out, t, truncated, active, u_new, ref, gamma, inj
+    return True
