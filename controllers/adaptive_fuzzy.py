@@ -196,6 +196,7 @@ class AdaptiveFuzzyController(StateRowPolicy):
     f_hat = kernels.state_property("f_hat")
     #: the saturated command of the last call [physical units] (E, N)
     u_last = kernels.state_property("u_last")
+    _estimate_names = ("rho_hat", "zeta_hat", "kappa", "z", "f_hat", "r")
 
     # ------------------------------------------------------------------ law
     def _graph_terms(self, obs: np.ndarray) -> None:
@@ -238,17 +239,6 @@ class AdaptiveFuzzyController(StateRowPolicy):
         if self._nussbaum is None:
             raise ValueError(f"{self.name} has no Nussbaum gain: it has no direction margin")
         return self._nussbaum.zero_distance(self.kappa)
-
-    @property
-    def estimates(self) -> dict[str, np.ndarray]:
-        return {
-            "rho_hat": self.rho_hat.copy(),
-            "zeta_hat": self.zeta_hat.copy(),
-            "kappa": self.kappa.copy(),
-            "z": self.z.copy(),
-            "f_hat": self.f_hat.copy(),
-            "r": self.r.copy(),
-        }
 
 
 class NussbaumAdaptiveFuzzyController(AdaptiveFuzzyController):

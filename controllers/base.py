@@ -159,6 +159,16 @@ class StateRowPolicy(Policy):
     the law in place. ``rho_hat`` starts (and resets) at 1."""
 
     _cols: dict
+    #: the state rows :attr:`estimates` reports (for plots)
+    _estimate_names: tuple[str, ...] = ()
+
+    @property
+    def estimates(self) -> dict[str, np.ndarray]:
+        """The adaptive estimates after the last call, for plots: views of one copy of the
+        state rows (an evaluation records them every control step; one copy, not one per
+        estimate)."""
+        rows = self._S.copy()
+        return {name: rows[..., self._cols[name]] for name in self._estimate_names}
 
     def _alloc(self, n_envs: int) -> None:
         self._S = np.zeros((n_envs, self.n_agents, self._cols["act"] + 1))

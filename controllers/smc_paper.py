@@ -86,6 +86,7 @@ class SMCPaperController(StateRowPolicy):
     f_hat = kernels.state_property("f_hat")
     #: the saturated command of the last call [physical units] (E, N)
     u_last = kernels.state_property("u_last")
+    _estimate_names = ("rho_hat", "zeta_hat", "s", "f_hat")
 
     def _step(self, obs: np.ndarray) -> None:
         """Advance the law one step (compiled, :mod:`controllers._kernels`, state updated in
@@ -93,12 +94,3 @@ class SMCPaperController(StateRowPolicy):
         obs = kernels.kernel_obs(obs)
         fn = dispatch(kernels.smc_paper_step_serial, kernels.smc_paper_step_parallel, obs.shape[0])
         kernels.check_finite(fn(obs, self._S, self._centres, self._prm, self._iprm), self.name)
-
-    @property
-    def estimates(self) -> dict[str, np.ndarray]:
-        return {
-            "rho_hat": self.rho_hat.copy(),
-            "zeta_hat": self.zeta_hat.copy(),
-            "s": self.s.copy(),
-            "f_hat": self.f_hat.copy(),
-        }

@@ -95,9 +95,9 @@ def build_policy(policy: Any, core: BatchedCore, decision_interval: int | None, 
     )
 
 
-#: control steps a :class:`Recorder` holds time-first before copying them into its time-last
-#: arrays: writing one step time-last touches a cache line per element (measured at E = 1024,
-#: N = 4, m = 2: 4.8 ms per recorded step that way, 1.0 ms with blocks of 128)
+#: control steps a :class:`Recorder` holds before copying them into its time-last arrays:
+#: writing one step time-last touches a cache line per element (measured at E = 1024, N = 4,
+#: m = 2: 4.8 ms per recorded step that way, 1.0 ms with blocks of 128)
 BLOCK = 128
 
 
@@ -125,9 +125,12 @@ class Recorder:
     and the policy's ``estimates`` (name -> ``(E, N, ..., T)``). Samples after every env
     diverged keep their fill (NaN for states and estimates, 0 for the rest).
 
-    Steps are written time-first into a block of :data:`BLOCK` steps and copied into the
-    time-last arrays a block at once (or when an array is read): the arrays are the ones
-    writing every step time-last gives, bit for bit.
+    A step is kept as it came (its StepResult, which the core never writes again, and the
+    estimates) and a block of :data:`BLOCK` steps is stacked time-first and copied into the
+    time-last arrays at once (or when an array is read): the arrays are the ones writing
+    every step time-last gives, bit for bit. Keeping the step costs one append; writing its
+    ten arrays into blocks cost about 10 µs per step at E = 1 (the paper's own setting records
+    20 000 steps).
     """
 
     output = _TimeLast()
@@ -144,8 +147,9 @@ class Recorder:
         self.full, self.n_steps = full, T
         self.divergence = DivergenceMask(E)
         self._out: dict[str, np.ndarray] = {}  # name -> time-last array
-        self._block: dict[str, np.ndarray] = {}  # name -> (BLOCK, ...) steps not yet copied
-        self._start, self._count = 0, 0  # first step in the block, steps in it
+        #: steps not yet copied: (StepResult, estimates, keep_state, alive) each
+        self._pending: list[tuple[Any, dict[str, np.ndarray], np.ndarray, np.ndarray]] = []
+        self._start = 0  # the first pending step
         self._alloc("output", (E, N), np.nan, T + 1)
         self._alloc("u_commanded", (E, N), 0.0, T)
         self._alloc("u_applied", (E, N), 0.0, T)
@@ -166,7 +170,6 @@ class Recorder:
 
     def _alloc(self, name: str, shape: tuple[int, ...], fill: float, samples: int) -> None:
         self._out[name] = np.full(shape + (samples,), fill)
-        self._block[name] = np.empty((min(BLOCK, self.n_steps),) + shape)
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:
@@ -175,40 +178,50 @@ class Recorder:
         return {key: self._out[key] for key in self._estimates}
 
     def add(self, k: int, res: Any, estimates: dict[str, np.ndarray] | None = None) -> None:
-        """Record control step ``k`` (``res`` its StepResult; ``estimates`` the policy's);
-        steps come in order 0, 1, …"""
+        """Record control step ``k`` (``res`` its StepResult; ``estimates`` the policy's, fresh
+        arrays); steps come in order 0, 1, …"""
         estimates = estimates if self.full and estimates else {}
         new = [key for key in estimates if key not in self._estimates]
-        if new or self._count == len(self._block["output"]):
+        if new or len(self._pending) == BLOCK:
             self._flush()  # a full block, or a new estimate: its block starts at this step
         for key in new:
             self._estimates.append(key)
             self._alloc(key, np.shape(estimates[key]), np.nan, self.n_steps)
-        if self._count == 0:
+        if not self._pending:
             self._start = k
-        j, b = self._count, self._block
-        b["u_commanded"][j] = res.u_commanded
-        b["u_applied"][j] = res.u_applied
-        keep, alive = self.divergence.update(res, k)
-        masked = not self.divergence.all_alive  # else the masks select everything
-        y = res.state[..., 0]
-        b["output"][j] = np.where(keep[:, None], y, np.nan) if masked else y
-        if self.full:
-            x, obs_x = res.state, res.obs[..., self._xs]  # float32, widened on store
-            b["state"][j] = np.where(keep[:, None, None], x, np.nan) if masked else x
-            b["x_measured"][j] = np.where(alive[:, None, None], obs_x, np.nan) if masked else obs_x
-            b["sensor_gain"][j] = res.gamma
-            b["reward"][j] = res.reward
-            b["fault_signals"][j] = res.signals[..., self._sig_cols]
-            for key, val in estimates.items():
-                b[key][j] = val
-        self._count += 1
+        keep, alive = self.divergence.update(res, k)  # fresh masks whenever they change
+        self._pending.append((res, estimates, keep, alive))
 
     def _flush(self) -> None:
-        """Copy the block's steps into the time-last arrays."""
-        n, k0 = self._count, self._start
-        for name, block in self._block.items():
+        """Stack the pending steps and copy them into the time-last arrays."""
+        steps, self._pending = self._pending, []
+        if not steps:
+            return
+        results = [step[0] for step in steps]
+        keep = np.stack([step[2] for step in steps])  # (n, E)
+        alive = np.stack([step[3] for step in steps])
+        masked = not keep.all()  # else the masks select everything
+        y = np.stack([r.state[..., 0] for r in results])
+        block = {
+            "u_commanded": np.stack([r.u_commanded for r in results]),
+            "u_applied": np.stack([r.u_applied for r in results]),
+            "output": np.where(keep[..., None], y, np.nan) if masked else y,
+        }
+        if self.full:
+            x = np.stack([r.state for r in results])
+            obs_x = np.stack([r.obs for r in results])[..., self._xs]  # float32, widened on store
+            block["state"] = np.where(keep[..., None, None], x, np.nan) if masked else x
+            block["x_measured"] = (
+                np.where(alive[..., None, None], obs_x, np.nan) if not alive.all() else obs_x
+            )
+            block["sensor_gain"] = np.stack([r.gamma for r in results])
+            block["reward"] = np.stack([r.reward for r in results])
+            block["fault_signals"] = np.stack([r.signals for r in results])[..., self._sig_cols]
+            for key in self._estimates:
+                fill = np.full(self._out[key].shape[:-1], np.nan)
+                block[key] = np.stack([step[1].get(key, fill) for step in steps])
+        n, k0 = len(steps), self._start
+        for name, values in block.items():
             out = self._out[name]
             lo = k0 + out.shape[-1] - self.n_steps  # +1 where sample 0 is the initial state
-            out[..., lo : lo + n] = np.moveaxis(block[:n], 0, -1)
-        self._count = 0
+            out[..., lo : lo + n] = np.moveaxis(values, 0, -1)

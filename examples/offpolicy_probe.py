@@ -8,7 +8,8 @@ evaluation SSE; at the end evaluate on 10 seeds and append a line to OUT.jsonl.
 
 Extra keys besides TrainConfig fields: name, budget (s of training), action_bound (override the
 action space; the same as action_limit), mask_time (zero the time feature), model_kw (model
-attributes to set), ctor_kw (extra constructor arguments, e.g. {"n_steps": 5}).
+attributes to set), ctor_kw (extra constructor arguments, e.g. {"n_steps": 5}), policy_kw (merged
+into the policy's keyword arguments, e.g. {"n_critics": 2} for TQC).
 """
 
 import json
@@ -20,6 +21,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 
+from training import model as M
 from training import train as T
 from training.config import TrainConfig
 
@@ -31,6 +33,7 @@ bound = spec.pop("action_bound", None)
 mask_time = spec.pop("mask_time", False)
 model_kw = spec.pop("model_kw", {})
 ctor_kw = spec.pop("ctor_kw", {})
+policy_kw = spec.pop("policy_kw", {})
 budget = spec.pop("budget", 150)
 cfg = TrainConfig(**{"eval_seeds": 5, "eval_freq": 10**9, **spec})
 venv = T.make_vec_env(cfg)
@@ -54,11 +57,14 @@ if mask_time:
 
     venv.step_wait, venv.reset = sw, rs
 venv = T._wrap(cfg, venv)
-if ctor_kw:
-    import functools
+if ctor_kw or policy_kw:
+    cls = M.ALGOS[cfg.algo]
 
-    cls = T.ALGOS[cfg.algo]
-    T.ALGOS[cfg.algo] = functools.partial(cls, **ctor_kw)
+    def with_extras(*args, **kwargs):
+        kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), **policy_kw}
+        return cls(*args, **{**kwargs, **ctor_kw})
+
+    M.ALGOS[cfg.algo] = with_extras
 model = T.build_model(cfg, venv, None)
 for k, v in model_kw.items():
     setattr(model, k, v)

@@ -116,6 +116,13 @@ class Network:
             return np.zeros(self.fresh.shape[:2], np.int64)
         return (self.exists[None] & ~self.fresh).sum(axis=2)
 
+    def stale_links_of(self, e: int) -> list[int]:
+        """Row ``e`` of :meth:`stale_links` as Python ints (the ParallelEnv's per-agent info,
+        every step: without a DoS attack no array is built)."""
+        if self.dos is None:
+            return [0] * self.fresh.shape[1]
+        return self.stale_links()[e].tolist()
+
     def local_error(self, x_meas1: np.ndarray) -> np.ndarray:
         """Measured tracking error: ``x̄_i1 - y_r`` (global) or the neighbourhood error
         ``ε_i = Σ_j a_ij (x̄_i1 - ŷ_j) + b_i (x̄_i1 - ŷ_r)`` (graph, eq. 3.1) from received values."""

@@ -20,6 +20,9 @@ from mas_envs.batched import FAULT_SIGNALS, SIGNALS, BatchedCore, StepResult
 INFO_KEYS = ("time", "state", "tracking_error", "u_commanded", "u_applied", "diverged",
              *FAULT_SIGNALS, "sensor_gain", "sensor_injection", "links_blocked")  # fmt: skip
 
+#: the columns of ``StepResult.signals`` that :func:`agent_infos` reads, looked up once
+_RHO, _ZETA, _D, _OMEGA, _U_APPLIED = (SIGNALS[k] for k in (*FAULT_SIGNALS, "u_applied"))
+
 
 def batch_info(core: BatchedCore, res: StepResult) -> dict[str, np.ndarray]:
     """Every info key as a fresh array over the core's envs (leading axis ``E``): the
@@ -56,7 +59,7 @@ def agent_infos(core: BatchedCore, res: StepResult, e: int = 0) -> list[dict[str
     number for a scalar per follower), the env-wide entries as they are. The ParallelEnv builds
     these every step, so each array is split with one call (the same values as splitting
     :func:`step_info`: tests/test_info.py)."""
-    rho, zeta, d, om, u_a = (SIGNALS[k] for k in (*FAULT_SIGNALS, "u_applied"))
+    rho, zeta, d, om, u_a = _RHO, _ZETA, _D, _OMEGA, _U_APPLIED
     sig = res.signals[e].tolist()  # one row of Python floats per follower
     err, u_c = res.tracking_error[e].tolist(), res.u_commanded[e].tolist()
     state, gamma, inj = (
@@ -64,7 +67,7 @@ def agent_infos(core: BatchedCore, res: StepResult, e: int = 0) -> list[dict[str
         list(res.gamma[e].copy()),
         list(res.injection[e].copy()),
     )
-    blocked = core.network.stale_links()[e].tolist()
+    blocked = core.network.stale_links_of(e)
     t, div = float(res.time[e]), bool(res.diverged[e])
     return [
         {"time": t, "state": state[i], "tracking_error": err[i], "u_commanded": u_c[i],
