@@ -255,10 +255,6 @@ class BatchedCore:
         """
         if self._needs_reset:
             raise RuntimeError("step() called before reset(); call reset() first")
-        if self.n_envs < kernel_small.BLOCK_MIN_ENVS and self._holds_in_one_pass(1):
-            # one env: the one-pass hold of one step (one compiled call instead of two and the
-            # Python between them; the same bits, tests/test_held.py)
-            return self._step_held_compiled(u, 1, advance)
         sc = self.scenario
         u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
         live = self._active if advance is None else self._active & advance

@@ -76,17 +76,6 @@ def test_a_held_decision_in_one_pass_gives_the_bits_of_the_step_by_step_hold(nam
     assert ended_inside["terminated"] > 0 or n_envs < 3
 
 
-@pytest.mark.parametrize("name", GLOBAL_PRESETS)
-def test_one_env_steps_through_the_one_pass_with_the_bits_of_the_step(name):
-    # E = 1: step() itself is the one-pass hold of one step. 250 steps of a 2-s episode (200):
-    # a truncated env that is not reset at once steps past the end of the reference grid,
-    # where step() takes its own path (the grid is extended)
-    core = BatchedCore(mas_envs.make_scenario(name, duration=2.0), 1)
-    core.reset(seeds=[0])
-    assert core._holds_in_one_pass(1)
-    _run(name, 1, {"duration": 2.0}, steps=250, k=1)
-
-
 def test_euler_and_a_hold_that_outlasts_the_episode():
     ended_inside = _run("paper-fault-attack", 9, {"integrator": "euler", "duration": 0.5}, 20, 13)
     assert ended_inside["truncated"] > 0

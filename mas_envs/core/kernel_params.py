@@ -111,8 +111,9 @@ class KernelParams(NamedTuple):
     """Everything the kernels read besides the state and the inputs, built once per core and
     rebuilt (``BatchedCore._params``, on the next step) after a reset redraws per-env rows:
     the small-batch kernel's ``follower`` tables, the block kernel's ``slots`` (each kernel is
-    handed only its own: every field of a tuple argument is checked at every call, which cost
-    the small kernel 4 µs per step at E = 1 when it was handed both), and ``time_exact`` True
+    handed only its own, as a plain tuple: :func:`mas_envs.core.jit.plain`; every field of a
+    tuple argument is checked at every call, which cost the small kernel 4 µs per step at E = 1
+    when it was handed both), and ``time_exact`` True
     when a time argument (``freq·t + phase`` up to the episode's end) can leave the fast
     sin/cos range, which forces libm everywhere."""
 
