@@ -6,7 +6,7 @@ Measured:
 
 * ``parallel_env``: the PettingZoo ParallelEnv on ``paper-fault-attack`` stepped with
   pre-generated action dicts (reset when the episode ends, reset time included), alternated
-  with the ``mpe2`` run three times, the best of each;
+  with the ``mpe2`` run ``--rounds`` times (default 9), the best of each;
 * ``batched``: :class:`mas_envs.BatchedCore` at E in {1, 64, 1024, 4096} envs at the default
   settings (RK4, h = 2.5 ms: 4 substeps per control step, docs/accuracy.md), pre-generated
   ``u`` arrays, done envs reset with a masked reset (included in the time); E = 4096 also at
@@ -17,12 +17,13 @@ Measured:
 
 * ``vmas``: VMAS ``simple_spread`` (N = 3, continuous) at E = 4096 on the CPU with 1 and 2
   torch threads, random actions (``pip install -e ".[bench]"``; skipped with a message when
-  vmas does not import).
+  vmas does not import), alternated ``--vmas-rounds`` times (default 3) with the batched core
+  at E = 4096, the best of each.
 
 Targets: ParallelEnv >= 10x mpe2, batched at E = 4096 >= 2x VMAS simple_spread (2 torch
 threads, same run) and >= 1e6 agent-steps/s at E = 64.
 
-Usage: ``python benchmarks/env_throughput.py [--quick] [--json PATH]``.
+Usage: ``python benchmarks/env_throughput.py [--quick] [--rounds R] [--vmas-rounds R] [--json PATH]``.
 """
 
 from __future__ import annotations
@@ -143,6 +144,8 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--json", metavar="PATH", help="write the results as JSON")
     p.add_argument("--steps", type=int, default=None, help="ParallelEnv / mpe2 steps")
     p.add_argument("--seconds", type=float, default=None, help="min time per batched size")
+    p.add_argument("--rounds", type=int, default=9, help="ParallelEnv / mpe2 alternations")
+    p.add_argument("--vmas-rounds", type=int, default=3, help="E = 4096 / VMAS alternations")
     args = p.parse_args(argv)
     steps = args.steps or (300 if args.quick else 2000)
     seconds = args.seconds or (0.3 if args.quick else 2.0)
@@ -151,9 +154,10 @@ def main(argv: list[str] | None = None) -> dict:
 
     import mas_envs  # noqa: F401 - compile / load the kernels before timing
 
-    # alternated, the best of 3 each: the ratio is not left to one busy moment of the machine
+    # alternated, the best of each: the ratio is not left to one busy moment of the machine
+    # (with 3 rounds, three runs on one quiet afternoon gave 8.1x, 8.7x and 10.1x)
     pars, mpes = [], []
-    for _ in range(3):
+    for _ in range(args.rounds):
         pars.append(bench_parallel_env(steps))
         mpes.append(bench_mpe2(steps))
     par = max(pars)
@@ -169,7 +173,16 @@ def main(argv: list[str] | None = None) -> dict:
     one_thread = bench_batched(4096, seconds)[0]
     numba.set_num_threads(n_threads)
 
-    vmas_rates = {t: bench_vmas(4096, t, seconds) for t in (1, 2)}
+    # E = 4096 and VMAS alternated, the best of each (measured once each, 1.31x to 1.98x in
+    # three runs of one afternoon)
+    at_4096, vmas_runs = [batched["4096"]], {1: [], 2: []}
+    for r in range(args.vmas_rounds):
+        if r:
+            at_4096.append(bench_batched(4096, seconds)[0])
+        for t in vmas_runs:
+            vmas_runs[t].append(bench_vmas(4096, t, seconds))
+    batched["4096"] = max(at_4096)
+    vmas_rates = {t: None if None in runs else max(runs) for t, runs in vmas_runs.items()}
     if vmas_rates[1] is None:
         print("vmas not installed (pip install -e '.[bench]'): skipping the VMAS rows")
     rows = [("mas_envs ParallelEnv (paper-fault-attack)", par, "")]
