@@ -95,10 +95,22 @@ def build_policy(policy: Any, core: BatchedCore, decision_interval: int | None, 
     )
 
 
-#: control steps a :class:`Recorder` holds before copying them into its time-last arrays:
-#: writing one step time-last touches a cache line per element (measured at E = 1024, N = 4,
-#: m = 2: 4.8 ms per recorded step that way, 1.0 ms with blocks of 128)
+#: control steps a :class:`Recorder` holds time-first before copying them into its time-last
+#: arrays: writing one step time-last touches a cache line per element (measured at E = 1024,
+#: N = 4, m = 2: 4.8 ms per recorded step that way, 1.0 ms with blocks of 128)
 BLOCK = 128
+
+#: batches of at most this many envs keep each step's results and write them into the block
+#: once it is full (one append per step instead of ten array writes: about 10 µs per step at
+#: E = 1); larger batches write each step into the block at once, while its arrays are still
+#: in cache (keeping them cost 4-11 % of a rollout at E = 1024, measured side by side)
+KEEP_MAX_ENVS = 64
+
+
+def _stack(arrays: list[np.ndarray]) -> np.ndarray:
+    """``np.stack(arrays)``; one array as a view (the step written into the block at once:
+    one copy, not two)."""
+    return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
 
 
 class _TimeLast:
@@ -125,12 +137,11 @@ class Recorder:
     and the policy's ``estimates`` (name -> ``(E, N, ..., T)``). Samples after every env
     diverged keep their fill (NaN for states and estimates, 0 for the rest).
 
-    A step is kept as it came (its StepResult, which the core never writes again, and the
-    estimates) and a block of :data:`BLOCK` steps is stacked time-first and copied into the
-    time-last arrays at once (or when an array is read): the arrays are the ones writing
-    every step time-last gives, bit for bit. Keeping the step costs one append; writing its
-    ten arrays into blocks cost about 10 µs per step at E = 1 (the paper's own setting records
-    20 000 steps).
+    Steps are written time-first into a block of :data:`BLOCK` steps and copied into the
+    time-last arrays a block at once (or when an array is read): the arrays are the ones
+    writing every step time-last gives, bit for bit. Small batches (:data:`KEEP_MAX_ENVS`)
+    keep each step as it came (its StepResult, which the core never writes again, and the
+    estimates) and write them into the block when it is full.
     """
 
     output = _TimeLast()
@@ -147,9 +158,11 @@ class Recorder:
         self.full, self.n_steps = full, T
         self.divergence = DivergenceMask(E)
         self._out: dict[str, np.ndarray] = {}  # name -> time-last array
-        #: steps not yet copied: (StepResult, estimates, keep_state, alive) each
+        self._block: dict[str, np.ndarray] = {}  # name -> (BLOCK, ...) steps not yet copied
+        self._start, self._count = 0, 0  # first step in the block, steps written into it
+        #: steps kept, not yet written into the block: (StepResult, estimates, keep, alive)
         self._pending: list[tuple[Any, dict[str, np.ndarray], np.ndarray, np.ndarray]] = []
-        self._start = 0  # the first pending step
+        self._keep_steps = E <= KEEP_MAX_ENVS
         self._alloc("output", (E, N), np.nan, T + 1)
         self._alloc("u_commanded", (E, N), 0.0, T)
         self._alloc("u_applied", (E, N), 0.0, T)
@@ -158,7 +171,9 @@ class Recorder:
         if not full:
             return
         self._xs = core.layout["x_measured"]
-        self._sig_cols = [SIGNALS[name] for name in FAULT_SIGNALS]
+        cols = [SIGNALS[name] for name in FAULT_SIGNALS]
+        contiguous = cols == list(range(cols[0], cols[0] + len(cols)))
+        self._sig_cols = slice(cols[0], cols[0] + len(cols)) if contiguous else cols  # a view
         self._alloc("state", (E, N, m), np.nan, T + 1)
         self._alloc("x_measured", (E, N, m), np.nan, T + 1)
         self._alloc("sensor_gain", (E, N, m), 0.0, T + 1)
@@ -170,6 +185,7 @@ class Recorder:
 
     def _alloc(self, name: str, shape: tuple[int, ...], fill: float, samples: int) -> None:
         self._out[name] = np.full(shape + (samples,), fill)
+        self._block[name] = np.empty((min(BLOCK, self.n_steps),) + shape)
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:
@@ -182,46 +198,57 @@ class Recorder:
         arrays); steps come in order 0, 1, …"""
         estimates = estimates if self.full and estimates else {}
         new = [key for key in estimates if key not in self._estimates]
-        if new or len(self._pending) == BLOCK:
+        if new or self._count + len(self._pending) == BLOCK:
             self._flush()  # a full block, or a new estimate: its block starts at this step
         for key in new:
             self._estimates.append(key)
             self._alloc(key, np.shape(estimates[key]), np.nan, self.n_steps)
-        if not self._pending:
+        if self._count == 0 and not self._pending:
             self._start = k
         keep, alive = self.divergence.update(res, k)  # fresh masks whenever they change
         self._pending.append((res, estimates, keep, alive))
+        if not self._keep_steps:
+            self._write()
 
-    def _flush(self) -> None:
-        """Stack the pending steps and copy them into the time-last arrays."""
+    def _write(self) -> None:
+        """Write the kept steps into the block, time-first."""
         steps, self._pending = self._pending, []
         if not steps:
             return
         results = [step[0] for step in steps]
-        keep = np.stack([step[2] for step in steps])  # (n, E)
-        alive = np.stack([step[3] for step in steps])
+        keep = _stack([step[2] for step in steps])  # (n, E)
+        alive = _stack([step[3] for step in steps])
         masked = not keep.all()  # else the masks select everything
-        y = np.stack([r.state[..., 0] for r in results])
-        block = {
-            "u_commanded": np.stack([r.u_commanded for r in results]),
-            "u_applied": np.stack([r.u_applied for r in results]),
+        y = _stack([r.state[..., 0] for r in results])
+        rows = {
+            "u_commanded": _stack([r.u_commanded for r in results]),
+            "u_applied": _stack([r.u_applied for r in results]),
             "output": np.where(keep[..., None], y, np.nan) if masked else y,
         }
         if self.full:
-            x = np.stack([r.state for r in results])
-            obs_x = np.stack([r.obs for r in results])[..., self._xs]  # float32, widened on store
-            block["state"] = np.where(keep[..., None, None], x, np.nan) if masked else x
-            block["x_measured"] = (
+            x = _stack([r.state for r in results])
+            obs_x = _stack([r.obs[..., self._xs] for r in results])  # float32, widened on store
+            rows["state"] = np.where(keep[..., None, None], x, np.nan) if masked else x
+            rows["x_measured"] = (
                 np.where(alive[..., None, None], obs_x, np.nan) if not alive.all() else obs_x
             )
-            block["sensor_gain"] = np.stack([r.gamma for r in results])
-            block["reward"] = np.stack([r.reward for r in results])
-            block["fault_signals"] = np.stack([r.signals for r in results])[..., self._sig_cols]
+            rows["sensor_gain"] = _stack([r.gamma for r in results])
+            rows["reward"] = _stack([r.reward for r in results])
+            rows["fault_signals"] = _stack([r.signals[..., self._sig_cols] for r in results])
             for key in self._estimates:
                 fill = np.full(self._out[key].shape[:-1], np.nan)
-                block[key] = np.stack([step[1].get(key, fill) for step in steps])
-        n, k0 = len(steps), self._start
-        for name, values in block.items():
+                rows[key] = _stack([step[1].get(key, fill) for step in steps])
+        j, n = self._count, len(steps)
+        for name, values in rows.items():
+            self._block[name][j : j + n] = values
+        self._count += n
+
+    def _flush(self) -> None:
+        """Copy the block's steps into the time-last arrays."""
+        self._write()
+        n, k0 = self._count, self._start
+        for name, block in self._block.items():
             out = self._out[name]
             lo = k0 + out.shape[-1] - self.n_steps  # +1 where sample 0 is the initial state
-            out[..., lo : lo + n] = np.moveaxis(values, 0, -1)
+            out[..., lo : lo + n] = np.moveaxis(block[:n], 0, -1)
+        self._count = 0
