@@ -1,0 +1,158 @@
+"""Side by side in one process: the working tree against an earlier commit, interleaved.
+
+These 2-core VMs move ±40 % from one minute to the next, so two runs of a benchmark at
+different moments do not compare code. This script puts both versions in one process: it
+exports ``mas_envs``, ``controllers`` and ``evaluation`` at ``REF`` (``git archive``) into a
+temporary directory under new names (``mas_envs_ref`` …, every import rewritten), compiles
+both, then runs short trials of each case alternately, old then new, and reports the best of
+each and their ratio. A busy moment slows one trial of each version, not all of one.
+
+Cases (``paper-fault-attack``): ``parallel`` / ``lean`` the ParallelEnv step with full / lean
+infos; ``core1`` / ``core8`` / ``core1024`` ``BatchedCore.step`` at E = 1 / 8 / 1024;
+``held8`` / ``held32`` a decision held for 10 steps at E = 8 / 32; ``paper`` a rollout of
+``adaptive-fuzzy`` in the paper's setting (one env, Δ = h = 1 ms, 2 s); ``batch`` a rollout
+of ``adaptive-fuzzy`` over 1024 seeds (2 s, no estimates recorded).
+
+Usage: ``python benchmarks/ab_inprocess.py REF [--rounds N] [--cases a,b,…] [--json PATH]``
+(the first run compiles the old version's kernels into its temporary copy: about a minute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import io
+import json
+import re
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("mas_envs", "controllers", "evaluation")
+_IMPORT = re.compile(r"\b(" + "|".join(PACKAGES) + r")\b(?!_)")
+
+
+def export(ref: str, dest: Path) -> None:
+    """The packages at ``ref`` into ``dest`` as ``<name>_ref``, every reference renamed."""
+    tar = subprocess.run(["git", "-C", str(ROOT), "archive", ref, *PACKAGES], check=True,
+                         capture_output=True).stdout  # fmt: skip
+    with tarfile.open(fileobj=io.BytesIO(tar)) as t:
+        for m in t.getmembers():
+            if not m.isfile():
+                continue
+            top, _, rest = m.name.partition("/")
+            path = dest / f"{top}_ref" / rest
+            path.parent.mkdir(parents=True, exist_ok=True)
+            data = t.extractfile(m).read()
+            if path.suffix == ".py":
+                data = _IMPORT.sub(r"\1_ref", data.decode()).encode()
+            path.write_bytes(data)
+
+
+def _timer(fn, n):
+    def trial():
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        return (time.perf_counter() - t0) / n * 1e6
+
+    return trial
+
+
+def parallel_case(pkg, lean):
+    env = pkg.parallel_env("paper-fault-attack", lean_info=lean)
+    env.reset(seed=0)
+    acts = {a: np.array([0.01], np.float32) for a in env.agents}
+
+    def step():
+        env.step(acts)
+        if not env.agents:
+            env.reset()
+
+    return _timer(step, 200)
+
+
+def core_case(pkg, n_envs, k):
+    core = pkg.BatchedCore(pkg.make_scenario("paper-fault-attack"), n_envs)
+    core.reset(seeds=list(range(n_envs)))
+    u = np.full((n_envs, 4), 0.5)
+    seeds = list(range(n_envs))
+
+    def step():
+        core.step_held(u, k)
+        if core.steps[0] > 1700:
+            core.reset(seeds=seeds)
+
+    return _timer(step, max(5, 200 // (k * max(1, n_envs // 64))))
+
+
+def rollout_case(rollout, pkg, n_envs, **over):
+    sc = pkg.make_scenario("paper-fault-attack", duration=2.0, **over)
+    steps = sc.max_steps
+
+    def run():
+        rollout("adaptive-fuzzy", sc, list(range(n_envs)), record_estimates=n_envs == 1)
+
+    return lambda: _timer(run, 1)() / steps  # µs per control step
+
+
+def cases(pkg, rollout):
+    return {
+        "parallel": lambda: parallel_case(pkg, False),
+        "lean": lambda: parallel_case(pkg, True),
+        "core1": lambda: core_case(pkg, 1, 1),
+        "core8": lambda: core_case(pkg, 8, 1),
+        "core1024": lambda: core_case(pkg, 1024, 1),
+        "held8": lambda: core_case(pkg, 8, 10),
+        "held32": lambda: core_case(pkg, 32, 10),
+        "paper": lambda: rollout_case(rollout, pkg, 1, control_dt=0.001, sim_dt=0.001),
+        "batch": lambda: rollout_case(rollout, pkg, 1024),
+    }
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("ref", help="the commit to compare the working tree with")
+    ap.add_argument("--rounds", type=int, default=20)
+    ap.add_argument("--cases", default=",".join(cases(None, None)))
+    ap.add_argument("--json", metavar="PATH")
+    args = ap.parse_args(argv)
+    names = args.cases.split(",")
+    with tempfile.TemporaryDirectory(prefix="ab-") as tmp:
+        export(args.ref, Path(tmp))
+        sys.path.insert(0, tmp)
+        sys.path.insert(0, str(ROOT))
+        old_pkg, new_pkg = (
+            importlib.import_module("mas_envs_ref"),
+            importlib.import_module("mas_envs"),
+        )
+        old_ro = importlib.import_module("evaluation_ref.rollout").rollout
+        new_ro = importlib.import_module("evaluation.rollout").rollout
+        old_cases, new_cases = cases(old_pkg, old_ro), cases(new_pkg, new_ro)
+        trials = {n: (old_cases[n](), new_cases[n]()) for n in names}
+        for f_old, f_new in trials.values():  # compile and warm both
+            f_old(), f_new()
+        best = {n: [np.inf, np.inf] for n in names}
+        for _ in range(args.rounds):
+            for n, (f_old, f_new) in trials.items():
+                best[n][0] = min(best[n][0], f_old())
+                best[n][1] = min(best[n][1], f_new())
+    print(f"# {args.ref} against the working tree, best of {args.rounds} interleaved trials")
+    print(f"{'case':10s} {'ref µs':>10s} {'new µs':>10s} {'new/ref':>8s}")
+    for n, (o, w) in best.items():
+        print(f"{n:10s} {o:10.1f} {w:10.1f} {w / o:8.3f}")
+    result = {"ref": args.ref, "rounds": args.rounds,
+              "us": {n: {"ref": o, "new": w, "ratio": w / o} for n, (o, w) in best.items()}}  # fmt: skip
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=1))
+    return result
+
+
+if __name__ == "__main__":
+    main()
