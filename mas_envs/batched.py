@@ -23,7 +23,7 @@ from mas_envs.core.attacks import (
     BoundedInjection,
 )
 from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
-from mas_envs.core.held import held_steps
+from mas_envs.core.held import held_buffers, held_steps
 from mas_envs.core.network import Network
 from mas_envs.core.observation import (
     OBS_CLIP,
@@ -344,14 +344,16 @@ class BatchedCore:
         u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
         u = np.ascontiguousarray(u)
         p = self._params()
-        x, obs, e_true, r, t, truncated, active, u_prev, sig, gamma, inj, taken = held_steps(
+        out = held_buffers(self.n_envs, self.n_agents, self.m, self.obs_dim)
+        held_steps(
             self.x, u, k, self._all_envs if advance is None else np.asarray(advance, bool),
             self.steps, self._ref_grid, self._reward_t, self.u_prev, self.diverged, self._active,
             self.network.leader, self._all_links, self.sensor, self._has_sensor, self._offsets,
             self.obs_dim, sc.sim_dt, sc.substeps, sc.integrator == "rk4", jit.plain(p.follower),
             jit.plain(p.slots), p.time_exact, self.gain, self.bias, self.chgain, self.inj,
-            self.n_envs < kernel_small.BLOCK_MIN_ENVS,
+            self.n_envs < kernel_small.BLOCK_MIN_ENVS, out,
         )  # fmt: skip
+        x, obs, e_true, r, t, truncated, active, u_prev, sig, gamma, inj, taken = out
         self.x, self._active, self.u_prev = x, active, u_prev
         return StepResult(
             obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,

@@ -30,10 +30,23 @@ from mas_envs.core.sensor_signals import sensor_kernel
 from mas_envs.core.step_tail import step_tail, tail_buffers
 
 
+def held_buffers(n_env: int, n_agents: int, m: int, obs_dim: int) -> tuple[np.ndarray, ...]:
+    """The arrays :func:`held_steps` fills, fresh: ``(x, obs, e_true, reward, t, truncated,
+    active, u_prev, signals, gamma, inj, taken)``. The caller allocates them: an array a
+    compiled function returns costs about 1 µs to hand back to Python (12 per hold)."""
+    return (
+        np.empty((n_env, n_agents, m)), np.empty((n_env, n_agents, obs_dim), np.float32),
+        np.empty((n_env, n_agents)), np.zeros((n_env, n_agents)), np.empty(n_env),
+        np.empty(n_env, np.bool_), np.empty(n_env, np.bool_), np.empty((n_env, n_agents)),
+        np.empty((n_env, n_agents, 5)), np.zeros((n_env, n_agents, m)),
+        np.zeros((n_env, n_agents, m)), np.zeros(n_env, np.int64),
+    )  # fmt: skip
+
+
 @nb.njit(**JIT)
 def held_steps(x, u, k, advance, steps, ref_grid, reward_table, u_prev, diverged, active, leader,
                all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, rk4, follower, slots,
-               time_exact, gain, bias, chgain, inj, small):  # fmt: skip
+               time_exact, gain, bias, chgain, inj, small, out):  # fmt: skip
     """Hold the clipped command ``u`` ``(E, N)`` for up to ``k`` control steps from state ``x``.
 
     ``advance`` ``(E,)`` the envs that take the first step (all, for a plain hold), ``active``
@@ -45,16 +58,16 @@ def held_steps(x, u, k, advance, steps, ref_grid, reward_table, u_prev, diverged
     per-env rows env first (for the small-batch kernel, ``small``). The caller guarantees that
     the reference grid ``ref_grid`` covers ``steps + k``.
 
-    Returns ``(x, obs, e_true, reward, t, truncated, active, u_prev, signals, gamma, inj,
-    taken)``: the last step's results, with ``reward`` summed and ``signals`` taken from
-    each env's last step, ``taken`` the control steps each env took.
+    Fills ``out`` = :func:`held_buffers` ``(x, obs, e_true, reward, t, truncated, active,
+    u_prev, signals, gamma, inj, taken)``: the last step's results, with ``reward`` summed and
+    ``signals`` taken from each env's last step, ``taken`` the control steps each env took.
     """
     n_env, n_agents, m = x.shape
+    x_out, obs, e_out, reward, t_out, trunc_out, active_out, u_out, sig, gamma, injection, taken = (
+        out
+    )
     dt = RewardParams(*reward_table).dt
     running = advance.copy()
-    taken = np.zeros(n_env, np.int64)
-    reward = np.zeros((n_env, n_agents))
-    sig = np.empty((n_env, n_agents, 5))
     sig_j = np.empty((n_env, n_agents, 5))
     x_cur = x
     n_blocks = SlotParams(*slots).blocks.shape[0]
@@ -81,28 +94,10 @@ def held_steps(x, u, k, advance, steps, ref_grid, reward_table, u_prev, diverged
             kernel._blocks(x_cur, u, t0, h, n_sub, rk4, slots, live, x_new, sig_j, 0, n_blocks,
                            time_exact)  # fmt: skip
         x_cur = x_new
-        out = tail_buffers(n_env, n_agents, m, obs_dim, False)
-        step_tail(
-            x_new,
-            u,
-            live,
-            running,
-            steps,
-            ref_grid,
-            reward_table,
-            u_prev,
-            diverged,
-            leader,
-            all_links,
-            False,
-            sensor,
-            False,
-            offsets,
-            obs_dim,
-            False,
-            out,
-        )
-        _, e_true, r, t, truncated, active, u_prev, _, _, _ = out
+        tail = tail_buffers(n_env, n_agents, m, obs_dim, False)
+        step_tail(x_new, u, live, running, steps, ref_grid, reward_table, u_prev, diverged,
+                  leader, all_links, False, sensor, False, offsets, obs_dim, False, tail)  # fmt: skip
+        _, e_true, r, t, truncated, active, u_prev, _, _, _ = tail
         for e in range(n_env):
             if first or running[e]:
                 taken[e] += live[e]
@@ -117,10 +112,12 @@ def held_steps(x, u, k, advance, steps, ref_grid, reward_table, u_prev, diverged
         for i in range(n_agents):
             for c in range(m + 1):
                 leader[e, i, c] = ref_grid[steps[e], c]
-    gamma = np.zeros((n_env, n_agents, m))
-    injection = np.zeros((n_env, n_agents, m))
     if has_sensor:
         sensor_kernel(sensor, t, m, gamma, injection)
-    obs = np.empty((n_env, n_agents, obs_dim), np.float32)
     assemble_global(x_cur, t, leader, u_prev, gamma, injection, has_sensor, offsets, obs)
-    return x_cur, obs, e_true, reward, t, truncated, active, u_prev, sig, gamma, injection, taken
+    x_out[...] = x_cur
+    e_out[...] = e_true
+    t_out[...] = t
+    trunc_out[...] = truncated
+    active_out[...] = active
+    u_out[...] = u_prev
