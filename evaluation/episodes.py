@@ -236,8 +236,11 @@ class Recorder:
             rows["reward"] = _stack([r.reward for r in results])
             rows["fault_signals"] = _stack([r.signals[..., self._sig_cols] for r in results])
             for key in self._estimates:
-                fill = np.full(self._out[key].shape[:-1], np.nan)
-                rows[key] = _stack([step[1].get(key, fill) for step in steps])
+                values = [step[1].get(key) for step in steps]
+                if any(v is None for v in values):  # a step without it: NaN
+                    fill = np.full(self._out[key].shape[:-1], np.nan)
+                    values = [fill if v is None else v for v in values]
+                rows[key] = _stack(values)
         j, n = self._count, len(steps)
         for name, values in rows.items():
             self._block[name][j : j + n] = values

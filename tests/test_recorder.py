@@ -45,9 +45,11 @@ def _naive(core, obs, x0, gamma0, results, estimates, n_steps=None):
     return out, est
 
 
+@pytest.mark.parametrize("keep_max_envs", [0, 64])  # each step written at once / kept
 @pytest.mark.parametrize("block", [7, 128])
-def test_blocks_give_the_time_last_arrays(monkeypatch, block):
+def test_blocks_give_the_time_last_arrays(monkeypatch, block, keep_max_envs):
     monkeypatch.setattr(episodes, "BLOCK", block)
+    monkeypatch.setattr(episodes, "KEEP_MAX_ENVS", keep_max_envs)
     sc = mas_envs.make_scenario("severe-fault", duration=3.0)
     core = mas_envs.BatchedCore(sc, 3)
     pol, k_hold, obs = start_episodes("adaptive-fuzzy", core, [0, 1, 2])
@@ -59,6 +61,8 @@ def test_blocks_give_the_time_last_arrays(monkeypatch, block):
         est = {"rho_hat": np.array(pol.estimates["rho_hat"])}
         if k >= 150:
             est["late"] = np.full((3, core.n_agents), float(k))
+        if k % 50 != 7:  # an estimate missing from some steps after it first appeared: NaN
+            est["gappy"] = np.full((3, core.n_agents), -float(k))
         rec.add(k, res, est)
         results.append(res)
         estimates.append(est)
@@ -68,15 +72,20 @@ def test_blocks_give_the_time_last_arrays(monkeypatch, block):
         got = getattr(rec, name)
         assert got.shape == arr.shape and got.flags.c_contiguous, name
         np.testing.assert_array_equal(got, arr, err_msg=name)
-    assert sorted(rec.estimates) == ["late", "rho_hat"]
+    assert sorted(rec.estimates) == ["gappy", "late", "rho_hat"]
     for key, arr in want_est.items():
         np.testing.assert_array_equal(rec.estimates[key], arr, err_msg=key)
     assert np.isnan(rec.estimates["late"][..., :150]).all()
+    assert (
+        np.isnan(rec.estimates["gappy"][..., 57]).all() and rec.estimates["gappy"][0, 0, 58] == -58
+    )
 
 
-def test_a_batch_that_diverges_keeps_its_fill(monkeypatch):
+@pytest.mark.parametrize("keep_max_envs", [0, 64])
+def test_a_batch_that_diverges_keeps_its_fill(monkeypatch, keep_max_envs):
     """drive stops once every env diverged; the samples after that keep NaN / 0."""
     monkeypatch.setattr(episodes, "BLOCK", 16)
+    monkeypatch.setattr(episodes, "KEEP_MAX_ENVS", keep_max_envs)
     sc = mas_envs.make_scenario("paper-nominal", duration=2.0)
     core = mas_envs.BatchedCore(sc, 2)
     obs = core.reset(seeds=[0, 1])
