@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from mas_envs.batched import FAULT_SIGNALS, SIGNALS, BatchedCore
+from mas_envs.batched import FAULT_SIGNAL_COLUMNS, FAULT_SIGNALS, BatchedCore
 
 
 def start_episodes(
@@ -171,9 +171,6 @@ class Recorder:
         if not full:
             return
         self._xs = core.layout["x_measured"]
-        cols = [SIGNALS[name] for name in FAULT_SIGNALS]
-        contiguous = cols == list(range(cols[0], cols[0] + len(cols)))
-        self._sig_cols = slice(cols[0], cols[0] + len(cols)) if contiguous else cols  # a view
         self._alloc("state", (E, N, m), np.nan, T + 1)
         self._alloc("x_measured", (E, N, m), np.nan, T + 1)
         self._alloc("sensor_gain", (E, N, m), 0.0, T + 1)
@@ -216,9 +213,12 @@ class Recorder:
         if not steps:
             return
         results = [step[0] for step in steps]
-        keep = _stack([step[2] for step in steps])  # (n, E)
-        alive = _stack([step[3] for step in steps])
-        masked = not keep.all()  # else the masks select everything
+        if self.divergence.all_alive:  # no env has diverged: the masks select everything
+            masked = masked_x = False
+        else:
+            keep = _stack([step[2] for step in steps])  # (n, E)
+            alive = _stack([step[3] for step in steps])
+            masked, masked_x = not keep.all(), not alive.all()
         y = _stack([r.state[..., 0] for r in results])
         rows = {
             "u_commanded": _stack([r.u_commanded for r in results]),
@@ -230,11 +230,11 @@ class Recorder:
             obs_x = _stack([r.obs[..., self._xs] for r in results])  # float32, widened on store
             rows["state"] = np.where(keep[..., None, None], x, np.nan) if masked else x
             rows["x_measured"] = (
-                np.where(alive[..., None, None], obs_x, np.nan) if not alive.all() else obs_x
+                np.where(alive[..., None, None], obs_x, np.nan) if masked_x else obs_x
             )
             rows["sensor_gain"] = _stack([r.gamma for r in results])
             rows["reward"] = _stack([r.reward for r in results])
-            rows["fault_signals"] = _stack([r.signals[..., self._sig_cols] for r in results])
+            rows["fault_signals"] = _stack([r.signals[..., FAULT_SIGNAL_COLUMNS] for r in results])
             for key in self._estimates:
                 values = [step[1].get(key) for step in steps]
                 if any(v is None for v in values):  # a step without it: NaN

@@ -65,6 +65,8 @@ SIGNALS = {"gain_fault": SIG_RHO, "bias_fault": SIG_ZETA, "channel_gain": SIG_D,
            "channel_injection": SIG_OMEGA, "u_applied": SIG_U_APPLIED}  # fmt: skip
 #: the fault and attack signals among :data:`SIGNALS` (what a rollout records as ``signals``)
 FAULT_SIGNALS = ("gain_fault", "bias_fault", "channel_gain", "channel_injection")
+#: their columns, in that order (consecutive in the kernel's layout: a slice is a view)
+FAULT_SIGNAL_COLUMNS = slice(SIG_RHO, SIG_OMEGA + 1)
 
 
 @dataclass

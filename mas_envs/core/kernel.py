@@ -248,7 +248,7 @@ def _blocks(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, b0, b1, time
     each block's states gathered once from ``(E, N, m)`` into slot-innermost scratch,
     integrated there and scattered back once. The serial entry point itself (a wrapper around
     it would re-optimise all of its code once more when compiled). ``slots`` is a
-    :class:`SlotParams` as a plain tuple (:func:`~mas_envs.core.kernel_params.plain`)."""
+    :class:`SlotParams` as a plain tuple (:func:`mas_envs.core.jit.plain`)."""
     p = SlotParams(*slots)
     m = x.shape[2]
     nb_ = BLOCK

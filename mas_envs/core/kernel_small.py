@@ -148,7 +148,7 @@ def _small(x, u, t0, h, n_sub, rk4, follower, gain, bias, chgain, inj, active, o
     """The kernel for a single env (any batch works): state ``(E, N, m)`` and rows env first,
     no transposes and no vector-loop set-up per call (the faster of the two for one env).
     ``follower`` is a :class:`FollowerParams` as a plain tuple
-    (:func:`~mas_envs.core.kernel_params.plain`)."""
+    (:func:`mas_envs.core.jit.plain`)."""
     p = FollowerParams(*follower)
     n_env, n_agents, m = x.shape
     limit = FAST_RANGE / p.x_scale
