@@ -95,27 +95,25 @@ def build_policy(policy: Any, core: BatchedCore, decision_interval: int | None, 
     )
 
 
-#: control steps a :class:`Recorder` holds time-first before copying them into its time-last
-#: arrays: writing one step time-last touches a cache line per element (measured at E = 1024,
-#: N = 4, m = 2: 4.8 ms per recorded step that way, 1.0 ms with blocks of 128)
+#: control steps a small batch's :class:`Recorder` keeps (their StepResults) before writing
+#: them into its arrays at once
 BLOCK = 128
 
-#: batches of at most this many envs keep each step's results and write them into the block
-#: once it is full (one append per step instead of ten array writes: about 10 µs per step at
-#: E = 1); larger batches write each step into the block at once, while its arrays are still
-#: in cache (keeping them cost 4-11 % of a rollout at E = 1024, measured side by side)
+#: batches of at most this many envs keep each step's results and write :data:`BLOCK` of them
+#: at once (one append per step instead of ten array writes: about 10 µs per step at E = 1);
+#: larger batches write each step at once, while its arrays are still in cache (keeping them
+#: cost 4-11 % of a rollout at E = 1024, measured side by side)
 KEEP_MAX_ENVS = 64
 
 
 def _stack(arrays: list[np.ndarray]) -> np.ndarray:
-    """``np.stack(arrays)``; one array as a view (the step written into the block at once:
-    one copy, not two)."""
+    """``np.stack(arrays)``; one array as a view (one copy into the record, not two)."""
     return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
 
 
 class _TimeLast:
-    """A :class:`Recorder` array, read time-last (``rec.state`` ``(E, N, m, T+1)``) once the
-    steps recorded so far are copied in from the time-first block."""
+    """A :class:`Recorder` array, read time-last (``rec.state`` ``(E, N, m, T+1)``): a view of
+    the time-first array the steps are written into."""
 
     def __set_name__(self, owner: type, name: str) -> None:
         self.name = name
@@ -123,8 +121,7 @@ class _TimeLast:
     def __get__(self, rec: Recorder | None, owner: type | None = None) -> Any:
         if rec is None:
             return self
-        rec._flush()
-        return rec._out[self.name]
+        return rec._time_last(self.name)
 
 
 class Recorder:
@@ -137,11 +134,12 @@ class Recorder:
     and the policy's ``estimates`` (name -> ``(E, N, ..., T)``). Samples after every env
     diverged keep their fill (NaN for states and estimates, 0 for the rest).
 
-    Steps are written time-first into a block of :data:`BLOCK` steps and copied into the
-    time-last arrays a block at once (or when an array is read): the arrays are the ones
-    writing every step time-last gives, bit for bit. Small batches (:data:`KEEP_MAX_ENVS`)
-    keep each step as it came (its StepResult, which the core never writes again, and the
-    estimates) and write them into the block when it is full.
+    Each array is stored time-first (``(T+1, E, N, m)``: one step is one contiguous write)
+    and read as its time-last view (``np.moveaxis``, not C-contiguous; no copy). Copying
+    into C-contiguous time-last arrays cost more than the env itself at E = 1024: a strided
+    write per element, 2.3 s per 131 MB array. Small batches (:data:`KEEP_MAX_ENVS`) keep
+    each step as it came (its StepResult, which the core never writes again, and the
+    estimates) and write :data:`BLOCK` of them at once.
     """
 
     output = _TimeLast()
@@ -157,58 +155,61 @@ class Recorder:
         E, N, m, T = core.n_envs, core.n_agents, core.m, n_steps
         self.full, self.n_steps = full, T
         self.divergence = DivergenceMask(E)
-        self._out: dict[str, np.ndarray] = {}  # name -> time-last array
-        self._block: dict[str, np.ndarray] = {}  # name -> (BLOCK, ...) steps not yet copied
-        self._start, self._count = 0, 0  # first step in the block, steps written into it
-        #: steps kept, not yet written into the block: (StepResult, estimates, keep, alive)
+        #: name -> (time-first array, fill, offset: 1 where sample 0 is the initial state)
+        self._out: dict[str, tuple[np.ndarray, float, int]] = {}
+        self._written = 0  # steps written into the arrays (the rest show their fill)
+        #: steps kept, not yet written: (StepResult, estimates, keep, alive)
         self._pending: list[tuple[Any, dict[str, np.ndarray], np.ndarray, np.ndarray]] = []
         self._keep_steps = E <= KEEP_MAX_ENVS
-        self._alloc("output", (E, N), np.nan, T + 1)
-        self._alloc("u_commanded", (E, N), 0.0, T)
-        self._alloc("u_applied", (E, N), 0.0, T)
-        self._out["output"][..., 0] = core.x[..., 0]
-        self._estimates: list[str] = []  # the policy's estimates, the same names every step
+        self._alloc("output", (E, N), np.nan, 1)[0] = core.x[..., 0]
+        self._alloc("u_commanded", (E, N), 0.0)
+        self._alloc("u_applied", (E, N), 0.0)
+        self._estimates: list[str] = []  # the policy's estimates, in the order they came
         if not full:
             return
         self._xs = core.layout["x_measured"]
-        self._alloc("state", (E, N, m), np.nan, T + 1)
-        self._alloc("x_measured", (E, N, m), np.nan, T + 1)
-        self._alloc("sensor_gain", (E, N, m), 0.0, T + 1)
-        self._alloc("reward", (E, N), 0.0, T)
-        self._alloc("fault_signals", (E, N, len(FAULT_SIGNALS)), 0.0, T)
-        self._out["state"][..., 0] = core.x
-        self._out["x_measured"][..., 0] = obs[..., self._xs].astype(float)
-        self._out["sensor_gain"][..., 0] = core.measured()[1]
+        self._alloc("state", (E, N, m), np.nan, 1)[0] = core.x
+        self._alloc("x_measured", (E, N, m), np.nan, 1)[0] = obs[..., self._xs].astype(float)
+        self._alloc("sensor_gain", (E, N, m), 0.0, 1)[0] = core.measured()[1]
+        self._alloc("reward", (E, N), 0.0)
+        self._alloc("fault_signals", (E, N, len(FAULT_SIGNALS)), 0.0)
 
-    def _alloc(self, name: str, shape: tuple[int, ...], fill: float, samples: int) -> None:
-        self._out[name] = np.full(shape + (samples,), fill)
-        self._block[name] = np.empty((min(BLOCK, self.n_steps),) + shape)
+    def _alloc(self, name: str, shape: tuple[int, ...], fill: float, offset: int = 0):
+        """A time-first array of ``offset + n_steps`` samples; filled only where no step is
+        written (:meth:`_time_last`), so the record is one pass over its memory."""
+        arr = np.empty((offset + self.n_steps,) + shape)
+        self._out[name] = (arr, fill, offset)
+        return arr
+
+    def _time_last(self, name: str) -> np.ndarray:
+        self._write()
+        arr, fill, offset = self._out[name]
+        arr[offset + self._written :] = fill  # the steps not recorded (yet)
+        return np.moveaxis(arr, 0, -1)
 
     @property
     def estimates(self) -> dict[str, np.ndarray]:
         """The policy's estimates, name -> ``(E, N, ..., T)``."""
-        self._flush()
-        return {key: self._out[key] for key in self._estimates}
+        return {key: self._time_last(key) for key in self._estimates}
 
     def add(self, k: int, res: Any, estimates: dict[str, np.ndarray] | None = None) -> None:
         """Record control step ``k`` (``res`` its StepResult; ``estimates`` the policy's, fresh
         arrays); steps come in order 0, 1, …"""
+        if k != self._written + len(self._pending):
+            raise ValueError(f"steps come in order: got step {k}, expected "
+                             f"{self._written + len(self._pending)}")  # fmt: skip
         estimates = estimates if self.full and estimates else {}
-        new = [key for key in estimates if key not in self._estimates]
-        if new or self._count + len(self._pending) == BLOCK:
-            self._flush()  # a full block, or a new estimate: its block starts at this step
-        for key in new:
-            self._estimates.append(key)
-            self._alloc(key, np.shape(estimates[key]), np.nan, self.n_steps)
-        if self._count == 0 and not self._pending:
-            self._start = k
+        for key in estimates:
+            if key not in self._out:  # an estimate first seen at step k: NaN before it
+                self._estimates.append(key)
+                self._alloc(key, np.shape(estimates[key]), np.nan)[:k] = np.nan
         keep, alive = self.divergence.update(res, k)  # fresh masks whenever they change
         self._pending.append((res, estimates, keep, alive))
-        if not self._keep_steps:
+        if not self._keep_steps or len(self._pending) == BLOCK:
             self._write()
 
     def _write(self) -> None:
-        """Write the kept steps into the block, time-first."""
+        """Write the kept steps into the arrays, time-first."""
         steps, self._pending = self._pending, []
         if not steps:
             return
@@ -238,20 +239,11 @@ class Recorder:
             for key in self._estimates:
                 values = [step[1].get(key) for step in steps]
                 if any(v is None for v in values):  # a step without it: NaN
-                    fill = np.full(self._out[key].shape[:-1], np.nan)
+                    fill = np.full(self._out[key][0].shape[1:], np.nan)
                     values = [fill if v is None else v for v in values]
                 rows[key] = _stack(values)
-        j, n = self._count, len(steps)
+        k0, n = self._written, len(steps)
         for name, values in rows.items():
-            self._block[name][j : j + n] = values
-        self._count += n
-
-    def _flush(self) -> None:
-        """Copy the block's steps into the time-last arrays."""
-        self._write()
-        n, k0 = self._count, self._start
-        for name, block in self._block.items():
-            out = self._out[name]
-            lo = k0 + out.shape[-1] - self.n_steps  # +1 where sample 0 is the initial state
-            out[..., lo : lo + n] = np.moveaxis(block[:n], 0, -1)
-        self._count = 0
+            arr, _, offset = self._out[name]
+            arr[offset + k0 : offset + k0 + n] = values
+        self._written += n

@@ -63,10 +63,28 @@ def _time(t: npt.ArrayLike, name: str = "t", min_len: int = 1) -> FloatArray:
     return arr
 
 
+#: time samples copied at once by :func:`_time_last` (64-128 were fastest at E = 1024)
+_COPY_BLOCK = 64
+
+
+def _time_last(arr: FloatArray) -> FloatArray:
+    """``arr`` as a C-contiguous array, so that every reduction over time runs in numpy's
+    pairwise order whatever the input's memory layout (a Recorder's arrays are time-last views
+    of time-first memory, whose reductions numpy would sum step by step: other last bits).
+    Copied a block of time samples at a time: numpy's one-pass copy of such a view is 2-3x
+    slower (8.2 M samples at E = 1024: 0.08 s in blocks, 0.23 s in one pass)."""
+    if arr.flags.c_contiguous:
+        return arr
+    out = np.empty(arr.shape)
+    for t0 in range(0, arr.shape[-1], _COPY_BLOCK):
+        out[..., t0 : t0 + _COPY_BLOCK] = arr[..., t0 : t0 + _COPY_BLOCK]
+    return out
+
+
 def _signal(
     x: npt.ArrayLike, t: FloatArray, name: str, tname: str = "t", min_ndim: int = 1
 ) -> FloatArray:
-    arr = np.asarray(x, dtype=float)
+    arr = _time_last(np.asarray(x, dtype=float))
     if arr.ndim < min_ndim:
         raise ValueError(f"{name} must have at least {min_ndim} axes; got shape {arr.shape}")
     if arr.shape[-1] != t.size:

@@ -1,6 +1,7 @@
-"""evaluation.episodes.Recorder: the time-first blocks give exactly the time-last arrays that
-writing every step in place gives (across block boundaries, a partial last block, an estimate
-that first appears mid-block, and an episode batch that stops early when every env diverged)."""
+"""evaluation.episodes.Recorder: its time-first record, read time-last, gives exactly the arrays
+that writing every step time-last in place gives (steps written at once or kept in blocks, across
+block boundaries, a partial last block, an estimate that first appears mid-block, and an episode
+batch that stops early when every env diverged)."""
 
 import numpy as np
 import pytest
@@ -47,7 +48,7 @@ def _naive(core, obs, x0, gamma0, results, estimates, n_steps=None):
 
 @pytest.mark.parametrize("keep_max_envs", [0, 64])  # each step written at once / kept
 @pytest.mark.parametrize("block", [7, 128])
-def test_blocks_give_the_time_last_arrays(monkeypatch, block, keep_max_envs):
+def test_the_record_gives_the_time_last_arrays(monkeypatch, block, keep_max_envs):
     monkeypatch.setattr(episodes, "BLOCK", block)
     monkeypatch.setattr(episodes, "KEEP_MAX_ENVS", keep_max_envs)
     sc = mas_envs.make_scenario("severe-fault", duration=3.0)
@@ -70,7 +71,8 @@ def test_blocks_give_the_time_last_arrays(monkeypatch, block, keep_max_envs):
     want, want_est = _naive(core, obs, x0, gamma0, results, estimates)
     for name, arr in want.items():
         got = getattr(rec, name)
-        assert got.shape == arr.shape and got.flags.c_contiguous, name
+        assert got.shape == arr.shape, name
+        assert np.moveaxis(got, -1, 0).flags.c_contiguous, name  # one step: one contiguous write
         np.testing.assert_array_equal(got, arr, err_msg=name)
     assert sorted(rec.estimates) == ["gappy", "late", "rho_hat"]
     for key, arr in want_est.items():
@@ -109,3 +111,16 @@ def test_a_batch_that_diverges_keeps_its_fill(monkeypatch, keep_max_envs):
     assert np.isnan(rec.output[..., n + 1 :]).all() and np.isnan(rec.state[..., n + 1 :]).all()
     assert (rec.u_commanded[..., n:] == 0).all() and (rec.reward[..., n:] == 0).all()
     assert np.isfinite(rec.output[..., : rec.divergence.step.min() + 1]).all()
+
+
+def test_steps_out_of_order_are_rejected_and_change_nothing():
+    sc = mas_envs.make_scenario("paper-nominal", duration=0.1)
+    core = mas_envs.BatchedCore(sc, 2)
+    obs = core.reset(seeds=[0, 1])
+    rec = Recorder(core, obs, sc.max_steps)
+    res = core.step(np.zeros((2, core.n_agents)))
+    rec.add(0, res)
+    before = rec.output.copy()
+    with pytest.raises(ValueError, match="got step 2, expected 1"):
+        rec.add(2, core.step(np.zeros((2, core.n_agents))))
+    np.testing.assert_array_equal(rec.output, before)
