@@ -5,7 +5,9 @@ Runs the command (``--out`` a temporary directory) in a fresh process three time
 cached there), then twice warm (everything loads from that cache). Reports the wall times,
 their ratio (target: cold <= 2x warm) and, with ``--split``, which compilations cost what:
 the same command in-process with numba's compile events recorded (seconds per compiled
-function, nested compilations counted in their caller too).
+function, nested compilations counted in their caller too), and the wall time of the second
+process that compiles the block kernel meanwhile (:mod:`mas_envs.core.side_compile`), timed
+alone from another empty cache.
 
 Usage: ``python benchmarks/cold_start.py [--json PATH] [--split] [-- extra compare args]``.
 """
@@ -75,24 +77,31 @@ def main(argv=None) -> int:
         cache = str(Path(tmp) / "numba-cache")
         cold = timed_compare(cache, str(Path(tmp) / "cold"), args.extra)
         warm = min(timed_compare(cache, str(Path(tmp) / f"warm{k}"), args.extra) for k in (1, 2))
-        split = []
+        split, side_s = [], None
         if args.split:
             env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "split-cache"))
             cmd = [sys.executable, __file__, "--inner-split", *args.extra]
             res = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
             split = json.loads(res.stdout.strip().splitlines()[-1])
+            env["NUMBA_CACHE_DIR"] = str(Path(tmp) / "side-cache")
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "mas_envs.core.side_compile"], env=env,
+                           check=True)  # fmt: skip
+            side_s = time.perf_counter() - t0
     ratio = cold / warm
     flag = "" if ratio <= TARGET_RATIO else "  (MISSED)"
     print(f"mas-envs compare: cold {cold:.1f} s, warm {warm:.1f} s, cold/warm {ratio:.2f} "
           f"(target <= {TARGET_RATIO:g}){flag}")  # fmt: skip
     for name, sec in split[:20]:
         print(f"  compile {sec:6.2f} s  {name}")
+    if side_s is not None:
+        print(f"  meanwhile, in a second process: the block kernel, {side_s:.1f} s wall")
     if args.json:
         from mas_envs.files import write_json
 
         write_json(args.json, {"benchmark": "cold_start", "command": "mas-envs compare", "cold_s": cold,
                        "warm_s": warm, "ratio": ratio, "target_ratio": TARGET_RATIO,
-                       "compile_s": dict(split)}, indent=2)  # fmt: skip
+                       "compile_s": dict(split), "side_compile_s": side_s}, indent=2)  # fmt: skip
     return 0
 
 

@@ -96,12 +96,12 @@ def compare(
         "decision_interval": rates,  # control steps per decision, per policy
         "scenarios": {},
     }
-    # ---- compile (first run) before the progress bar starts, so its rate and ETA are real
-    if progress:
-        from mas_envs.core.jit import compile_notice
+    # ---- compile (first run: on both cores) before the progress bar starts, so its rate and
+    # ETA are real
+    from mas_envs.core.jit import compile_notice
 
-        with compile_notice(log):
-            _warm_up(jobs, built, learned, seeds, rates)
+    with compile_notice(log if progress else lambda s: None):
+        _warm_up(jobs, built, learned, seeds, rates)
     # ---- run, into a temporary directory that replaces `out` only when complete
     done: list[tuple[str, str]] = []
     try:
@@ -169,20 +169,30 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
 
 def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
     """One decision and one step of every analytic job at its batch size: compiles (or loads
-    from the cache) every kernel the runs will call."""
+    from the cache) every kernel the runs will call, the block kernel in a second process
+    (:mod:`mas_envs.core.side_compile`) while this one compiles the laws."""
     from evaluation.episodes import start_episodes
     from mas_envs import BatchedCore
+    from mas_envs.core import side_compile
 
-    for scen, pol in jobs:
-        if pol in learned:
-            continue
-        core = BatchedCore(built[scen], seeds)
-        try:
-            ctl, _, obs = start_episodes(pol, core, list(range(seeds)), rates[pol])
-        except ValueError:  # skipped in the run too (e.g. smc-paper on a graph-mode scenario)
-            continue
-        a = np.asarray(ctl.act_batch(obs), dtype=np.float32).astype(float)
-        core.step(a.reshape(core.n_envs, core.n_agents) * core.scenario.u_max)
+    # the block kernel compiles in a second process while this one compiles the laws
+    side, steps, ok = side_compile.start(), [], False
+    try:
+        for scen, pol in jobs:
+            if pol in learned:
+                continue
+            core = BatchedCore(built[scen], seeds)
+            try:
+                ctl, _, obs = start_episodes(pol, core, list(range(seeds)), rates[pol])
+            except ValueError:  # skipped in the run too (e.g. smc-paper on a graph-mode scenario)
+                continue
+            a = np.asarray(ctl.act_batch(obs), dtype=np.float32).astype(float)
+            steps.append((core, a.reshape(core.n_envs, core.n_agents) * core.scenario.u_max))
+        ok = True
+    finally:
+        side_compile.finish(side, cancel=not ok)
+    for core, u in steps:
+        core.step(u)
 
 
 def _load_policies(methods: Sequence[Method]) -> dict[str, Any]:
