@@ -11,9 +11,11 @@ Cases (``paper-fault-attack``): ``parallel`` / ``lean`` the ParallelEnv step wit
 infos; ``core1`` / ``core8`` / ``core1024`` ``BatchedCore.step`` at E = 1 / 8 / 1024;
 ``held8`` / ``held32`` a decision held for 10 steps at E = 8 / 32; ``paper`` a rollout of
 ``adaptive-fuzzy`` in the paper's setting (one env, Δ = h = 1 ms, 2 s); ``batch`` a rollout
-of ``adaptive-fuzzy`` over 1024 seeds (2 s, no estimates recorded).
+of ``adaptive-fuzzy`` over 1024 seeds (2 s, no estimates recorded), ``batch20`` the same over
+20 s (``controller_throughput.py``'s case), ``chunk`` a sweep chunk's work (1024 episodes of
+20 s, outputs and inputs recorded, then the metrics).
 
-Usage: ``python benchmarks/ab_inprocess.py REF [--rounds N] [--cases a,b,…] [--json PATH]``
+Usage: ``python benchmarks/ab_inprocess.py REF [--rounds N] [--cases a,b,…] [--cpu] [--json PATH]``
 (the first run compiles the old version's kernels into its temporary copy: about a minute).
 """
 
@@ -55,12 +57,18 @@ def export(ref: str, dest: Path) -> None:
             path.write_bytes(data)
 
 
+#: the clock of a trial: wall time, or the process's CPU time with ``--cpu`` (every thread's;
+#: with ``NUMBA_NUM_THREADS=1`` a neighbour's load then only slows it through the caches)
+CLOCK = [time.perf_counter]
+
+
 def _timer(fn, n):
     def trial():
-        t0 = time.perf_counter()
+        clock = CLOCK[0]
+        t0 = clock()
         for _ in range(n):
             fn()
-        return (time.perf_counter() - t0) / n * 1e6
+        return (clock() - t0) / n * 1e6
 
     return trial
 
@@ -93,13 +101,37 @@ def core_case(pkg, n_envs, k):
 
 
 def rollout_case(rollout, pkg, n_envs, **over):
-    sc = pkg.make_scenario("paper-fault-attack", duration=2.0, **over)
+    sc = pkg.make_scenario("paper-fault-attack", **{"duration": 2.0, **over})
     steps = sc.max_steps
 
     def run():
         rollout("adaptive-fuzzy", sc, list(range(n_envs)), record_estimates=n_envs == 1)
 
     return lambda: _timer(run, 1)() / steps  # µs per control step
+
+
+def chunk_case(pkg, n_envs):
+    """A sweep chunk's work (``evaluation.chunks.run_chunk``): the episodes run with the
+    outputs and inputs recorded, then the §7 metrics (20 s, ``adaptive-fuzzy``)."""
+    ev = pkg.__name__.replace("mas_envs", "evaluation")
+    episodes = importlib.import_module(f"{ev}.episodes")
+    metrics = importlib.import_module(f"{ev}.metrics")
+    sc = pkg.make_scenario("paper-fault-attack")
+    T = sc.max_steps
+    t = np.arange(T + 1) * sc.control_dt
+    y_r = sc.reference.derivatives(t, sc.order)[:, 0]
+
+    def run():
+        core = pkg.BatchedCore(sc, n_envs)
+        pol, k_hold, obs = episodes.start_episodes("adaptive-fuzzy", core, list(range(n_envs)))
+        rec = episodes.Recorder(core, obs, T, full=False)
+        for k, res in episodes.drive(pol, core, obs, k_hold, T):
+            rec.add(k, res)
+        y = rec.output
+        metrics.compute_all(t, y - y_r, y, rec.u_commanded, rec.u_applied,
+                            diverged=~rec.divergence.alive, t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
+
+    return lambda: _timer(run, 1)() / T  # µs per control step
 
 
 def cases(pkg, rollout):
@@ -113,6 +145,8 @@ def cases(pkg, rollout):
         "held32": lambda: core_case(pkg, 32, 10),
         "paper": lambda: rollout_case(rollout, pkg, 1, control_dt=0.001, sim_dt=0.001),
         "batch": lambda: rollout_case(rollout, pkg, 1024),
+        "batch20": lambda: rollout_case(rollout, pkg, 1024, duration=20.0),
+        "chunk": lambda: chunk_case(pkg, 1024),
     }
 
 
@@ -122,7 +156,10 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--rounds", type=int, default=20)
     ap.add_argument("--cases", default=",".join(cases(None, None)))
     ap.add_argument("--json", metavar="PATH")
+    ap.add_argument("--cpu", action="store_true", help="time CPU (process_time), not wall")
     args = ap.parse_args(argv)
+    if args.cpu:
+        CLOCK[0] = time.process_time
     names = args.cases.split(",")
     with tempfile.TemporaryDirectory(prefix="ab-") as tmp:
         export(args.ref, Path(tmp))
