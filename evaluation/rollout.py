@@ -31,6 +31,10 @@ class Rollout:
     Sample grids: ``t`` ``(T+1,)`` = 0, Δ, …, T·Δ for states, errors and measurements;
     inputs and fault/attack signals are held over ``[t_k, t_{k+1})`` and have ``T`` samples
     on ``t[:-1]``. After a seed diverges its errors and states are NaN (metrics: inf).
+
+    A fresh rollout's arrays are time-last views of time-first memory (the record writes one
+    step contiguously; ``np.ascontiguousarray`` gives a C-contiguous copy); a loaded one's
+    are C-contiguous. The values, and every metric, are the same either way.
     """
 
     scenario: dict[str, Any]
