@@ -175,8 +175,7 @@ def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
     from mas_envs import BatchedCore
     from mas_envs.core import side_compile
 
-    # the block kernel compiles in a second process while this one compiles the laws
-    side, steps, ok = side_compile.start(), [], False
+    side, steps, ok = side_compile.start(), [], False  # the steps wait for the side process
     try:
         for scen, pol in jobs:
             if pol in learned:

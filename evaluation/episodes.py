@@ -111,6 +111,10 @@ def _stack(arrays: list[np.ndarray]) -> np.ndarray:
     return arrays[0][None] if len(arrays) == 1 else np.stack(arrays)
 
 
+#: the prefix of an estimate's array in a Recorder (an estimate may share a recorded name)
+_ESTIMATE = "estimate:"
+
+
 class _TimeLast:
     """A :class:`Recorder` array, read time-last (``rec.state`` ``(E, N, m, T+1)``): a view of
     the time-first array the steps are written into."""
@@ -136,8 +140,8 @@ class Recorder:
 
     Each array is stored time-first (``(T+1, E, N, m)``: one step is one contiguous write)
     and read as its time-last view (``np.moveaxis``, not C-contiguous; no copy). Copying
-    into C-contiguous time-last arrays cost more than the env itself at E = 1024: a strided
-    write per element, 2.3 s per 131 MB array. Small batches (:data:`KEEP_MAX_ENVS`) keep
+    the steps into C-contiguous time-last arrays, 128 steps at a time, took 1.38 s of a
+    2.99 s rollout of 1024 seeds × 5 s (the ``zero`` controller, profiled). Small batches (:data:`KEEP_MAX_ENVS`) keep
     each step as it came (its StepResult, which the core never writes again, and the
     estimates) and write :data:`BLOCK` of them at once.
     """
@@ -182,6 +186,7 @@ class Recorder:
         return arr
 
     def _time_last(self, name: str) -> np.ndarray:
+        """The array ``name`` as recorded so far, time last (a view)."""
         self._write()
         arr, fill, offset = self._out[name]
         arr[offset + self._written :] = fill  # the steps not recorded (yet)
@@ -190,7 +195,7 @@ class Recorder:
     @property
     def estimates(self) -> dict[str, np.ndarray]:
         """The policy's estimates, name -> ``(E, N, ..., T)``."""
-        return {key: self._time_last(key) for key in self._estimates}
+        return {key: self._time_last(_ESTIMATE + key) for key in self._estimates}
 
     def add(self, k: int, res: Any, estimates: dict[str, np.ndarray] | None = None) -> None:
         """Record control step ``k`` (``res`` its StepResult; ``estimates`` the policy's, fresh
@@ -200,9 +205,9 @@ class Recorder:
                              f"{self._written + len(self._pending)}")  # fmt: skip
         estimates = estimates if self.full and estimates else {}
         for key in estimates:
-            if key not in self._out:  # an estimate first seen at step k: NaN before it
+            if key not in self._estimates:  # an estimate first seen at step k: NaN before it
                 self._estimates.append(key)
-                self._alloc(key, np.shape(estimates[key]), np.nan)[:k] = np.nan
+                self._alloc(_ESTIMATE + key, np.shape(estimates[key]), np.nan)[:k] = np.nan
         keep, alive = self.divergence.update(res, k)  # fresh masks whenever they change
         self._pending.append((res, estimates, keep, alive))
         if not self._keep_steps or len(self._pending) == BLOCK:
@@ -239,9 +244,9 @@ class Recorder:
             for key in self._estimates:
                 values = [step[1].get(key) for step in steps]
                 if any(v is None for v in values):  # a step without it: NaN
-                    fill = np.full(self._out[key][0].shape[1:], np.nan)
+                    fill = np.full(self._out[_ESTIMATE + key][0].shape[1:], np.nan)
                     values = [fill if v is None else v for v in values]
-                rows[key] = _stack(values)
+                rows[_ESTIMATE + key] = _stack(values)
         k0, n = self._written, len(steps)
         for name, values in rows.items():
             arr, _, offset = self._out[name]

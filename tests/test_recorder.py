@@ -64,6 +64,7 @@ def test_the_record_gives_the_time_last_arrays(monkeypatch, block, keep_max_envs
             est["late"] = np.full((3, core.n_agents), float(k))
         if k % 50 != 7:  # an estimate missing from some steps after it first appeared: NaN
             est["gappy"] = np.full((3, core.n_agents), -float(k))
+        est["reward"] = np.full((3, core.n_agents), 2.0 * k)  # an estimate named as a record
         rec.add(k, res, est)
         results.append(res)
         estimates.append(est)
@@ -74,7 +75,7 @@ def test_the_record_gives_the_time_last_arrays(monkeypatch, block, keep_max_envs
         assert got.shape == arr.shape, name
         assert np.moveaxis(got, -1, 0).flags.c_contiguous, name  # one step: one contiguous write
         np.testing.assert_array_equal(got, arr, err_msg=name)
-    assert sorted(rec.estimates) == ["gappy", "late", "rho_hat"]
+    assert sorted(rec.estimates) == ["gappy", "late", "reward", "rho_hat"]
     for key, arr in want_est.items():
         np.testing.assert_array_equal(rec.estimates[key], arr, err_msg=key)
     assert np.isnan(rec.estimates["late"][..., :150]).all()

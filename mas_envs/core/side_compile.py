@@ -4,9 +4,9 @@ On a first run (an empty numba cache) the env's block kernel (:func:`mas_envs.co
 _blocks`, with the right-hand side it calls) is about half of all compilation, and numba
 compiles one function at a time in a process. :func:`start` runs ``python -m
 mas_envs.core.side_compile`` beside the caller, which compiles that kernel into the shared
-on-disk cache while the caller compiles the rest (controller laws, observation, reward); the
-caller :func:`finish` es it before its first env step, which then loads the kernel from the
-cache. When the kernel is already cached, when there is one CPU, or with
+on-disk cache while the caller compiles the rest (controller laws, observation, reward). The
+caller waits for it (:func:`finish`) before its first env step, which then loads the kernel
+from the cache. When the kernel is already cached, when there is one CPU, or with
 ``MAS_ENVS_SIDE_COMPILE=0``, nothing is started and the caller compiles as before.
 """
 
