@@ -13,7 +13,7 @@ infos; ``core1`` / ``core8`` / ``core1024`` ``BatchedCore.step`` at E = 1 / 8 / 
 ``adaptive-fuzzy`` in the paper's setting (one env, Δ = h = 1 ms, 2 s); ``batch`` a rollout
 of ``adaptive-fuzzy`` over 1024 seeds (2 s, no estimates recorded), ``batch20`` the same over
 20 s (``controller_throughput.py``'s case), ``chunk`` a sweep chunk's work (1024 episodes of
-20 s, outputs and inputs recorded, then the metrics).
+20 s across the gain fault's amplitude: ``evaluation.chunks.run_chunk``).
 
 Usage: ``python benchmarks/ab_inprocess.py REF [--rounds N] [--cases a,b,…] [--cpu] [--json PATH]``
 (the first run compiles the old version's kernels into its temporary copy: about a minute).
@@ -111,27 +111,18 @@ def rollout_case(rollout, pkg, n_envs, **over):
 
 
 def chunk_case(pkg, n_envs):
-    """A sweep chunk's work (``evaluation.chunks.run_chunk``): the episodes run with the
-    outputs and inputs recorded, then the §7 metrics (20 s, ``adaptive-fuzzy``)."""
+    """One sweep chunk (``evaluation.chunks.run_chunk``): ``n_envs`` episodes of
+    ``adaptive-fuzzy`` on ``paper-fault-attack`` (20 s) across its gain fault's amplitude,
+    outputs and inputs recorded, then the §7 metrics of each."""
     ev = pkg.__name__.replace("mas_envs", "evaluation")
-    episodes = importlib.import_module(f"{ev}.episodes")
-    metrics = importlib.import_module(f"{ev}.metrics")
-    sc = pkg.make_scenario("paper-fault-attack")
-    T = sc.max_steps
-    t = np.arange(T + 1) * sc.control_dt
-    y_r = sc.reference.derivatives(t, sc.order)[:, 0]
-
-    def run():
-        core = pkg.BatchedCore(sc, n_envs)
-        pol, k_hold, obs = episodes.start_episodes("adaptive-fuzzy", core, list(range(n_envs)))
-        rec = episodes.Recorder(core, obs, T, full=False)
-        for k, res in episodes.drive(pol, core, obs, k_hold, T):
-            rec.add(k, res)
-        y = rec.output
-        metrics.compute_all(t, y - y_r, y, rec.u_commanded, rec.u_applied,
-                            diverged=~rec.divergence.alive, t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
-
-    return lambda: _timer(run, 1)() / T  # µs per control step
+    chunks, grid = (importlib.import_module(f"{ev}.{m}") for m in ("chunks", "grid"))
+    methods = importlib.import_module(f"{ev}.methods").resolve(["adaptive-fuzzy"], [])
+    g = grid.Grid("paper-fault-attack", [grid.Axis.parse("faults.gain[0].amplitude=0:0.5:32")])
+    seeds = list(range(n_envs // g.n_cells))
+    (chunk,) = chunks.plan(g, 1, seeds, n_envs)
+    thr = chunks.Thresholds()
+    steps = g.scenario(0).max_steps
+    return lambda: _timer(lambda: chunks.run_chunk(g, chunk, methods[0], thr), 1)() / steps
 
 
 def cases(pkg, rollout):
