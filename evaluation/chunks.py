@@ -15,7 +15,7 @@ import numpy as np
 from evaluation.episodes import Recorder, drive, start_episodes
 from evaluation.grid import Grid, SweepError
 from evaluation.methods import Method, policy_of
-from evaluation.metrics import COLUMNS, METRICS, compute_all
+from evaluation.metrics import COLUMNS, METRICS, compute_all, time_last
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_range
 from mas_envs.files import safe_name
@@ -89,7 +89,7 @@ def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.n
     for k, res in drive(pol, core, obs, k_hold, T):
         rec.add(k, res)
     t = np.arange(T + 1) * sc.control_dt
-    y = rec.output
+    y = time_last(rec.output)  # once, so the error below is C-contiguous too
     error = y - sc.reference.derivatives(t, sc.order)[:, 0]
     m = compute_all(t, error, y, rec.u_commanded, rec.u_applied,
                     diverged=~rec.divergence.alive, delta=thr.delta, t_ss=thr.t_ss,

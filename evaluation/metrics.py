@@ -63,11 +63,11 @@ def _time(t: npt.ArrayLike, name: str = "t", min_len: int = 1) -> FloatArray:
     return arr
 
 
-#: time samples copied at once by :func:`_time_last` (64-128 were fastest at E = 1024)
+#: time samples copied at once by :func:`time_last` (64-128 were fastest at E = 1024)
 _COPY_BLOCK = 64
 
 
-def _time_last(arr: FloatArray) -> FloatArray:
+def time_last(arr: FloatArray) -> FloatArray:
     """``arr`` as a C-contiguous array, so that every reduction over time runs in numpy's
     pairwise order whatever the input's memory layout (a Recorder's arrays are time-last views
     of time-first memory, whose reductions numpy would sum step by step: other last bits).
@@ -84,7 +84,7 @@ def _time_last(arr: FloatArray) -> FloatArray:
 def _signal(
     x: npt.ArrayLike, t: FloatArray, name: str, tname: str = "t", min_ndim: int = 1
 ) -> FloatArray:
-    arr = _time_last(np.asarray(x, dtype=float))
+    arr = time_last(np.asarray(x, dtype=float))
     if arr.ndim < min_ndim:
         raise ValueError(f"{name} must have at least {min_ndim} axes; got shape {arr.shape}")
     if arr.shape[-1] != t.size:

@@ -353,3 +353,28 @@ def test_control_effort_is_absolutely_homogeneous(u: np.ndarray, a: float) -> No
     assert control_effort(t, a * u) == pytest.approx(
         abs(a) * control_effort(t, u), rel=1e-9, abs=1e-9
     )
+
+
+def test_a_time_last_view_of_time_first_memory_gives_the_same_bits():
+    """A Recorder's arrays are time-last views of time-first memory; numpy would sum their
+    strided time axis step by step instead of pairwise. The metrics copy them time-last first
+    (``time_last``, in blocks of samples), so every metric has the bits of a C-contiguous input."""
+    from evaluation.metrics import compute_all, time_last
+
+    rng = np.random.default_rng(3)
+    T = 1001
+    t = np.arange(T) * 0.02
+    e_first = rng.normal(size=(T, 5, 3))  # time-first memory
+    u_first = rng.normal(size=(T - 1, 5, 3)) * 10
+    e, u = np.moveaxis(e_first, 0, -1), np.moveaxis(u_first, 0, -1)
+    assert not e.flags.c_contiguous
+    copy = time_last(e)
+    assert copy.flags.c_contiguous and np.array_equal(copy, e)
+    assert time_last(copy) is copy  # a C-contiguous array is not copied again
+    got = compute_all(t, e, e, u, u, t_u=t[:-1], dt=0.02)
+    ec, uc = np.ascontiguousarray(e), np.ascontiguousarray(u)
+    want = compute_all(t, ec, ec, uc, uc, t_u=t[:-1], dt=0.02)
+    for k in want:
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    # what the copy prevents: the step-by-step sum of the strided axis differs in its last bits
+    assert not np.array_equal(np.sum(np.abs(e), axis=-1), np.sum(np.abs(ec), axis=-1))
