@@ -76,6 +76,12 @@ def plan(grid: Grid, n_methods: int, seeds: Sequence[int], chunk_size: int) -> l
 
 
 # ------------------------------------------------------------------------------ one chunk
+#: episodes whose metrics are computed at once: their time-last copies (the record is stored
+#: time-first) stay small enough to be reused from the heap instead of paging in fresh memory
+#: (all 1024 of a chunk at once: 1.04x the eighth session's chunk, side by side)
+METRIC_SLAB = 64
+
+
 def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
     """``(n_episodes, len(COLUMNS))`` float64 metrics of ``chunk``: the numbers
     :func:`evaluation.rollout.rollout` + ``Rollout.metrics`` give for each episode's
@@ -89,14 +95,16 @@ def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.n
     for k, res in drive(pol, core, obs, k_hold, T):
         rec.add(k, res)
     t = np.arange(T + 1) * sc.control_dt
-    y = time_last(rec.output)  # once, so the error below is C-contiguous too
-    error = y - sc.reference.derivatives(t, sc.order)[:, 0]
-    m = compute_all(t, error, y, rec.u_commanded, rec.u_applied,
-                    diverged=~rec.divergence.alive, delta=thr.delta, t_ss=thr.t_ss,
-                    t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
+    y_r = sc.reference.derivatives(t, sc.order)[:, 0]
+    y_all, u_c, u_a, alive = rec.output, rec.u_commanded, rec.u_applied, rec.divergence.alive
     out = np.empty((core.n_envs, len(COLUMNS)))
-    for j, key in enumerate(METRICS.values()):
-        out[:, j] = m[key]
+    for e0 in range(0, core.n_envs, METRIC_SLAB):  # each episode's metrics are its own
+        sl = slice(e0, e0 + METRIC_SLAB)
+        y = time_last(y_all[sl])  # once, so the error below is C-contiguous too
+        m = compute_all(t, y - y_r, y, u_c[sl], u_a[sl], diverged=~alive[sl], delta=thr.delta,
+                        t_ss=thr.t_ss, t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
+        for j, key in enumerate(METRICS.values()):
+            out[sl, j] = m[key]
     out[:, -1] = success(out, thr)
     return out
 

@@ -368,3 +368,22 @@ def test_a_learned_run_sweeps_like_its_compare_run(tmp_path):
         m = rollout(load_policy(run), sc, [int(r["seed"])]).metrics()
         assert float(r["steady_state_error"]) == float(m["team_steady_state_error"][0])
         assert float(r["control_effort"]) == float(m["team_control_effort"][0])
+
+
+def test_a_chunk_gives_the_same_metrics_whatever_its_metric_slab(monkeypatch):
+    """run_chunk computes its episodes' metrics METRIC_SLAB at a time: slabs that cut the
+    chunk anywhere give the rows of one slab, bit for bit."""
+    from evaluation import chunks
+    from evaluation.grid import Axis, Grid
+    from evaluation.methods import resolve
+
+    grid = Grid(mas_envs.make_scenario("paper-fault-attack", duration=10.0),
+                [Axis.parse("faults.gain[0].amplitude=0:0.5:4")])  # fmt: skip
+    (chunk,) = chunks.plan(grid, 1, [0, 1], 8)
+    method, thr = resolve(["adaptive-fuzzy"], [])[0], chunks.Thresholds()
+    rows = {}
+    for slab in (3, 8):
+        monkeypatch.setattr(chunks, "METRIC_SLAB", slab)
+        rows[slab] = chunks.run_chunk(grid, chunk, method, thr)
+    assert rows[3].shape == (8, len(chunks.COLUMNS)) and np.isfinite(rows[3][:, 0]).all()
+    np.testing.assert_array_equal(rows[3], rows[8])
