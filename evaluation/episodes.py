@@ -141,9 +141,9 @@ class Recorder:
     Each array is stored time-first (``(T+1, E, N, m)``: one step is one contiguous write)
     and read as its time-last view (``np.moveaxis``, not C-contiguous; no copy). Copying
     the steps into C-contiguous time-last arrays, 128 steps at a time, took 1.38 s of a
-    2.99 s rollout of 1024 seeds × 5 s (the ``zero`` controller, profiled). Small batches (:data:`KEEP_MAX_ENVS`) keep
-    each step as it came (its StepResult, which the core never writes again, and the
-    estimates) and write :data:`BLOCK` of them at once.
+    2.99 s rollout of 1024 seeds × 5 s (the ``zero`` controller, profiled). Small batches
+    (:data:`KEEP_MAX_ENVS`) keep each step as it came (its StepResult, which the core never
+    writes again, and the estimates) and write :data:`BLOCK` of them at once.
     """
 
     output = _TimeLast()
