@@ -9,7 +9,10 @@ evaluation SSE; at the end evaluate on 10 seeds and append a line to OUT.jsonl.
 Extra keys besides TrainConfig fields: name, budget (s of training), action_bound (override the
 action space; the same as action_limit), mask_time (zero the time feature), model_kw (model
 attributes to set), ctor_kw (extra constructor arguments, e.g. {"n_steps": 5}), policy_kw (merged
-into the policy's keyword arguments, e.g. {"n_critics": 2} for TQC).
+into the policy's keyword arguments, e.g. {"n_critics": 2} for TQC); and the tenth session's
+advantage_scale (a critic Q = V(s) + c·A(s, a) with c the given scale), increment (the action
+moves the command: u = u_prev + increment·a·u_max, through a residual on a "hold" law) and
+critic_layernorm (LayerNorm after every hidden layer of the critics).
 """
 
 import json
@@ -35,6 +38,35 @@ model_kw = spec.pop("model_kw", {})
 ctor_kw = spec.pop("ctor_kw", {})
 policy_kw = spec.pop("policy_kw", {})
 budget = spec.pop("budget", 150)
+adv = spec.pop("advantage_scale", None)
+increment = spec.pop("increment", None)
+if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
+    import stable_baselines3.common.policies as sb3_policies
+    from torch import nn
+
+    def mlp_ln(input_dim, output_dim, net_arch, activation_fn=nn.ReLU, **kw):
+        layers, last = [], input_dim
+        for width in net_arch:
+            layers += [nn.Linear(last, width), nn.LayerNorm(width), activation_fn()]
+            last = width
+        return layers + [nn.Linear(last, output_dim)]
+
+    sb3_policies.create_mlp = mlp_ln
+if increment is not None:  # the command moves by increment·a from the previous one
+    import controllers
+    from controllers.base import Policy
+
+    class HoldController(Policy):
+        name = "hold"
+
+        def __init__(self, layout, scenario, n_envs=1, **gains):
+            super().__init__(layout, scenario, n_envs)
+
+        def _act(self, obs):
+            return obs[..., self.layout["u_prev"]][..., 0].astype(float)
+
+    controllers.CONTROLLERS["hold"] = HoldController
+    spec.update(residual="hold", residual_scale=increment)
 cfg = TrainConfig(**{"eval_seeds": 5, "eval_freq": 10**9, **spec})
 venv = T.make_vec_env(cfg)
 if bound:
@@ -57,6 +89,53 @@ if mask_time:
 
     venv.step_wait, venv.reset = sw, rs
 venv = T._wrap(cfg, venv)
+if adv is not None:  # Q(s, a) = V(s) + adv·A(s, a) (docs/experiments.md, tenth session)
+    from stable_baselines3.common.policies import ContinuousCritic
+    from stable_baselines3.common.torch_layers import create_mlp
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
+    from torch import nn
+
+    class AdvantageCritic(ContinuousCritic):  # the parent's q_networks are the A networks
+        def __init__(self, *args, advantage_scale=1.0, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.scale = advantage_scale
+            self.v_networks = []
+            for idx in range(self.n_critics):
+                v_net = nn.Sequential(*create_mlp(kwargs["features_dim"], 1, kwargs["net_arch"]))
+                self.add_module(f"vf{idx}", v_net)
+                self.v_networks.append(v_net)
+
+        def forward(self, obs, actions):
+            with torch.set_grad_enabled(not self.share_features_extractor):
+                f = self.extract_features(obs, self.features_extractor)
+            qa = torch.cat([f, actions], dim=1)
+            return tuple(
+                v(f) + self.scale * q(qa) for v, q in zip(self.v_networks, self.q_networks)
+            )
+
+        def q1_forward(self, obs, actions):
+            with torch.no_grad():
+                f = self.extract_features(obs, self.features_extractor)
+            return self.v_networks[0](f) + self.scale * self.q_networks[0](
+                torch.cat([f, actions], 1)
+            )
+
+    def make_critic(self, features_extractor=None):
+        kw = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        return AdvantageCritic(**kw, advantage_scale=self.advantage_scale).to(self.device)
+
+    def policy_with_advantage(base):
+        def __init__(self, *args, advantage_scale=1.0, **kwargs):
+            self.advantage_scale = advantage_scale
+            base.__init__(self, *args, **kwargs)
+
+        return type(
+            f"Advantage{base.__name__}", (base,), {"__init__": __init__, "make_critic": make_critic}
+        )
+
+    policy_kw["advantage_scale"] = adv
+    ctor_kw["policy"] = policy_with_advantage(TD3Policy if cfg.algo == "td3" else SACPolicy)
 if ctor_kw or policy_kw:
     cls = M.ALGOS[cfg.algo]
 
