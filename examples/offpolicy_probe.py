@@ -181,8 +181,10 @@ class Probe(BaseCallback):
                     sat=round(float((a.abs() > 0.95).float().mean()), 3),
                     r=round(float(b.rewards.mean()), 4),
                 )
-                if hasattr(m, "log_ent_coef"):
+                if getattr(m, "log_ent_coef", None) is not None:
                     rec["alpha"] = round(float(m.log_ent_coef.detach().exp()), 5)
+                elif getattr(m, "ent_coef_tensor", None) is not None:  # a fixed coefficient
+                    rec["alpha"] = round(float(m.ent_coef_tensor), 5)
             rec["obs_std"] = [round(float(v), 2) for v in np.sqrt(venv.obs_rms.var)]
             ev = T.evaluate(cfg, m, venv)
             rec.update(
