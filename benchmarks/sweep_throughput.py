@@ -47,6 +47,15 @@ def main() -> int:
     axes = [f"faults.gain[0].value=0.05:1:{n}", f"attacks.sensor[0].amplitude=0:0.5:{n}"]
     ctls = [c for c in args.controllers.split(",") if c]
     backends = [b for b in args.backends.split(",") if b]
+    unknown = [b for b in backends if b not in ("local", "ray")]
+    if unknown:
+        p.error(f"unknown backend(s) {unknown}; allowed: local, ray")
+    if "ray" in backends:  # checked before the local sweep runs, not after it
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            print('ray does not import: the Ray row is skipped (pip install -e ".[ray]")')
+            backends.remove("ray")
     scenario = os.path.join(os.path.dirname(__file__), "..", "examples", "scenarios",
                             "robust-loss-deception.yaml")  # fmt: skip
     common = dict(scenario=scenario, axes=axes, controllers=ctls, seeds=args.seeds,
