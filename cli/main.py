@@ -57,7 +57,7 @@ def _sweep(args: argparse.Namespace) -> int:
                      success_fraction=args.success_fraction)  # fmt: skip
     sweep(args.scenario, args.axis or [], ctls, _methods(args.policy), args.seeds, args.out,
           random_init=args.random_init, thresholds=thr, backend=args.backend,
-          address=args.address, chunk_size=args.chunk_size, diff=diff,
+          address=args.address, chunk_size=args.chunk_size, workers=args.workers, diff=diff,
           figures=not args.no_figures, progress=not args.no_progress)  # fmt: skip
     return 0
 
@@ -196,6 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument(
         "--chunk-size", type=int, default=1024, help="episodes per batched core (default 1024)"
     )
+    w.add_argument(
+        "--workers", type=int, default=None,
+        help="local processes (1: this one; default one per CPU when there is enough work)",
+    )  # fmt: skip
     w.add_argument("--out", default="results/sweep")
     w.add_argument("--no-figures", action="store_true")
     w.add_argument("--no-progress", action="store_true")

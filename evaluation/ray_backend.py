@@ -1,20 +1,11 @@
 """``--backend ray``: a sweep's chunks as Ray tasks (one CPU each), bit-identical to the local
-run because a chunk is computed by the same :func:`~evaluation.chunks.run_chunk`."""
+run because a chunk is computed by the same :func:`~evaluation.chunks.run_chunk`
+(:func:`~evaluation.workers.chunk_on_one_core`, as in a local worker)."""
 
 from __future__ import annotations
 
-import numpy as np
-
-from evaluation.chunks import Chunk, Thresholds, run_chunk
-from evaluation.grid import Grid, SweepError
-from evaluation.methods import Method
-
-
-def _ray_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
-    import numba
-
-    numba.set_num_threads(1)  # one core per task: Ray runs a task per CPU
-    return run_chunk(grid, chunk, method, thr)
+from evaluation.grid import SweepError
+from evaluation.workers import chunk_on_one_core
 
 
 def connect(address: str | None):
@@ -32,7 +23,7 @@ def connect(address: str | None):
 
 def run_on_ray(ray, grid, todo, methods, thr, save) -> None:
     """Run the chunks ``todo`` as Ray tasks; ``save(chunk, rows)`` each as it finishes."""
-    task = ray.remote(num_cpus=1)(_ray_chunk)
+    task = ray.remote(num_cpus=1)(chunk_on_one_core)  # a task per CPU
     grid_ref, thr_ref = ray.put(grid), ray.put(thr)
     pending = {task.remote(grid_ref, c, methods[c.method], thr_ref): c for c in todo}
     try:

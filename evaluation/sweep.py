@@ -8,9 +8,10 @@ in fault, attack or initial-state parameters share one batched core (per-env par
 Work is cut into chunks (one method, at most ``chunk_size`` episodes of one core); each chunk's
 metrics are written atomically to ``OUT/chunks/`` as soon as they exist. A sweep re-run with the
 same arguments skips the chunks on disk, so an interrupted sweep continues where it stopped and
-ends with exactly the files an uninterrupted run writes. Chunks run in this process
-(``backend="local"``) or as Ray tasks (``backend="ray"``, bit-identical: a chunk is computed the
-same way wherever it runs). docs/robustness.md shows the maps and the commands that made them.
+ends with exactly the files an uninterrupted run writes. Chunks run locally (``backend="local"``:
+in this process, or in ``workers`` processes, one per CPU by default when there is enough work,
+:mod:`evaluation.workers`) or as Ray tasks (``backend="ray"``); the files are bit-identical
+either way, since a chunk is computed the same way wherever it runs. docs/robustness.md shows the maps and the commands that made them.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from evaluation.grid import Axis, Grid, SweepError
 from evaluation.methods import Method, policy_of, resolve
 from evaluation.metrics import COLUMNS, check_horizon
 from evaluation.ray_backend import connect, run_on_ray
+from evaluation.workers import default_workers, run_in_workers
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_integer
 from mas_envs.files import (
@@ -60,6 +62,7 @@ def sweep(
     backend: str = "local",
     address: str | None = None,
     chunk_size: int = 1024,
+    workers: int | None = None,
     diff: tuple[str, str] | None = None,
     figures: bool = True,
     progress: bool = True,
@@ -69,13 +72,19 @@ def sweep(
 
     ``axes``: ``"PATH=LO:HI:N"`` / ``"PATH=v1,v2,..."`` strings or :class:`Axis`; one or two
     make a line plot or a map, more go to the data files only. ``seeds`` K: seeds 0…K-1 in
-    every cell. ``diff``: the two methods of the difference map (default: the first learned
+    every cell. ``workers``: local processes (1: this process; None: one per CPU when at least
+    two chunks and :data:`evaluation.workers.MIN_EPISODES` episodes are to run, else 1).
+    ``diff``: the two methods of the difference map (default: the first learned
     policy against the first controller, else the first two methods).
     """
     # ---- validate everything before computing or writing anything
     out = check_out_dir(out_dir, "sweep", replace=False)
     check_integer("seeds", seeds, 1, "seeds 0..K-1", SweepError)
     check_integer("chunk_size", chunk_size, 1, error=SweepError)
+    if workers is not None:
+        check_integer("workers", workers, 1, "1 = this process", SweepError)
+        if backend != "local":
+            raise SweepError("workers is for --backend local (Ray places its own tasks)")
     if backend not in BACKENDS:
         raise SweepError(f"backend {backend!r} is not one of {', '.join(BACKENDS)}")
     if address is not None and backend != "ray":
@@ -123,7 +132,10 @@ def sweep(
             bar.update(len(chunk.cells))
 
     try:
-        if ray is None:
+        n_workers = default_workers(todo) if workers is None else workers
+        if ray is None and n_workers > 1 and len(todo) > 1:
+            run_in_workers(n_workers, grid, todo, methods, thr, save)
+        elif ray is None:
             for chunk in todo:
                 save(chunk, run_chunk(grid, chunk, methods[chunk.method], thr))
         else:

@@ -304,6 +304,46 @@ def test_the_same_sweep_again_rewrites_identical_files(small_sweep):
     assert tree(out) == before
 
 
+def test_worker_processes_write_the_files_of_one_process(small_sweep, tmp_path):
+    """Chunks in 2 worker processes (numba on one thread each) give the in-process sweep's
+    sweep.csv and summary byte for byte, and every chunk's rows bit for bit."""
+    out, _ = small_sweep
+    for name, kw in (("one", dict(workers=1)), ("two", dict(workers=2))):
+        sweep(**SMALL, out_dir=tmp_path / name, chunk_size=5, progress=False,
+              figures=False, log=lambda s: None, **kw)  # fmt: skip
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert len(list((two / "chunks").glob("*.npy"))) == 6  # 12 episodes of 2 methods, by 5
+    for f in ("sweep.csv", "summary.md"):
+        assert (two / f).read_bytes() == (one / f).read_bytes() == (out / f).read_bytes()
+    for npy in (one / "chunks").glob("*.npy"):
+        assert np.array_equal(np.load(npy), np.load(two / "chunks" / npy.name), equal_nan=True)
+
+
+@pytest.mark.parametrize(
+    "kw, message",
+    [(dict(workers=0), "workers = 0"), (dict(workers=2, backend="ray"), "--backend local")],
+)
+def test_bad_workers_are_refused_before_writing(tmp_path, kw, message):
+    with pytest.raises(SweepError, match=message):
+        sweep(**SMALL, out_dir=tmp_path / "w", progress=False, **kw)
+    assert not (tmp_path / "w").exists()
+
+
+def test_small_sweeps_stay_in_process_and_large_ones_use_a_worker_per_cpu(monkeypatch):
+    from evaluation import workers
+    from evaluation.chunks import Chunk
+
+    def chunks(n, size):
+        return [Chunk(0, 0, i, tuple(range(size)), (0,) * size) for i in range(n)]
+
+    monkeypatch.setattr(workers.os, "cpu_count", lambda: 2)
+    assert workers.default_workers(chunks(1, 4096)) == 1  # one chunk: nothing to share
+    assert workers.default_workers(chunks(4, 100)) == 1  # too little work for the start-up
+    assert workers.default_workers(chunks(4, 1024)) == 2
+    monkeypatch.setattr(workers.os, "cpu_count", lambda: 8)
+    assert workers.default_workers(chunks(3, 1024)) == 3  # never more than the chunks
+
+
 def test_ray_backend_without_ray_names_the_extra(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     with pytest.raises(SweepError, match=r'extra "ray".*pip install -e ".\[ray\]"'):
@@ -318,12 +358,13 @@ RESUME_ARGS = ["sweep", "--axis", f"{GAIN}=0:0.6:4", "--axis", f"{SENSOR}=0,0.4"
                "--chunk-size", "4", "--no-progress"]  # fmt: skip
 
 
+@pytest.mark.parametrize("workers", [[], ["--workers", "2"]], ids=["in-process", "2-workers"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 @pytest.mark.slow
-def test_an_interrupted_sweep_resumes_to_exactly_the_uninterrupted_files(tmp_path, sig):
+def test_an_interrupted_sweep_resumes_to_exactly_the_uninterrupted_files(tmp_path, sig, workers):
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     assert main([*RESUME_ARGS, "--out", str(whole)]) == 0
-    proc = spawn(*RESUME_ARGS, "--out", str(cut))
+    proc = spawn(*RESUME_ARGS, *workers, "--out", str(cut))
     chunks = cut / "chunks"
     wait_for(lambda: len(list(chunks.glob("*.npy"))) >= 2, proc=proc)
     proc.send_signal(sig)
