@@ -12,8 +12,11 @@ Each backend writes into a fresh temporary directory (nothing under the reposito
 figures are off (the compute is what is measured). Kernels are compiled and Ray is started
 before the clock runs (Ray's start-up is printed separately).
 
+The local backend runs as ``mas-envs sweep`` does, one worker process per CPU
+(``--workers 1``: in the benchmark's own process, as before the tenth session).
+
 Usage: ``python benchmarks/sweep_throughput.py [--grid 24] [--seeds 10]
-[--controllers a,b,...] [--backends local,ray] [--chunk-size 1024] [--json PATH]``.
+[--controllers a,b,...] [--backends local,ray] [--chunk-size 1024] [--workers W] [--json PATH]``.
 The Ray rows need the ``ray`` extra (``pip install -e ".[ray]"``).
 """
 
@@ -38,6 +41,8 @@ def main() -> int:
     p.add_argument("--controllers", default=CONTROLLERS)
     p.add_argument("--backends", default="local,ray")
     p.add_argument("--chunk-size", type=int, default=1024)
+    p.add_argument("--workers", type=int, default=None,
+                   help="local processes (default: as mas-envs sweep, one per CPU)")  # fmt: skip
     p.add_argument("--json", default=None)
     args = p.parse_args()
 
@@ -79,8 +84,11 @@ def main() -> int:
                          "backend": "ray", "out_dir": os.path.join(root, "warm-ray")})  # fmt: skip
                 extra["ray_start_s"] = round(time.perf_counter() - t0, 2)
             out = os.path.join(root, backend)
+            if backend == "local":
+                extra["workers"] = args.workers or "one per CPU"
             t0 = time.perf_counter()
-            sweep(**common, backend=backend, out_dir=out)
+            sweep(**common, backend=backend, out_dir=out,
+                  workers=args.workers if backend == "local" else 1)  # fmt: skip
             wall = time.perf_counter() - t0
             with open(os.path.join(out, "sweep.csv"), "rb") as f:
                 csvs[backend] = f.read()

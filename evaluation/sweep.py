@@ -9,9 +9,9 @@ Work is cut into chunks (one method, at most ``chunk_size`` episodes of one core
 metrics are written atomically to ``OUT/chunks/`` as soon as they exist. A sweep re-run with the
 same arguments skips the chunks on disk, so an interrupted sweep continues where it stopped and
 ends with exactly the files an uninterrupted run writes. Chunks run locally (``backend="local"``:
-in this process, or in ``workers`` processes, one per CPU by default when there is enough work,
-:mod:`evaluation.workers`) or as Ray tasks (``backend="ray"``); the files are bit-identical
-either way, since a chunk is computed the same way wherever it runs. docs/robustness.md shows the maps and the commands that made them.
+in this process, or in ``workers`` processes — ``mas-envs sweep`` uses one per CPU when there
+is enough work, :mod:`evaluation.workers`) or as Ray tasks (``backend="ray"``); the files are
+bit-identical either way, since a chunk is computed the same way wherever it runs. docs/robustness.md shows the maps and the commands that made them.
 """
 
 from __future__ import annotations
@@ -62,7 +62,7 @@ def sweep(
     backend: str = "local",
     address: str | None = None,
     chunk_size: int = 1024,
-    workers: int | None = None,
+    workers: int | None = 1,
     diff: tuple[str, str] | None = None,
     figures: bool = True,
     progress: bool = True,
@@ -72,8 +72,9 @@ def sweep(
 
     ``axes``: ``"PATH=LO:HI:N"`` / ``"PATH=v1,v2,..."`` strings or :class:`Axis`; one or two
     make a line plot or a map, more go to the data files only. ``seeds`` K: seeds 0…K-1 in
-    every cell. ``workers``: local processes (1: this process; None: one per CPU when at least
-    two chunks and :data:`evaluation.workers.MIN_EPISODES` episodes are to run, else 1).
+    every cell. ``workers``: local processes (1, the default: this process; None: one per CPU
+    when at least two chunks and :data:`evaluation.workers.MIN_EPISODES` episodes are to run,
+    else 1; more than one from a script only under ``if __name__ == "__main__":``).
     ``diff``: the two methods of the difference map (default: the first learned
     policy against the first controller, else the first two methods).
     """
@@ -83,8 +84,8 @@ def sweep(
     check_integer("chunk_size", chunk_size, 1, error=SweepError)
     if workers is not None:
         check_integer("workers", workers, 1, "1 = this process", SweepError)
-        if backend != "local":
-            raise SweepError("workers is for --backend local (Ray places its own tasks)")
+    if backend != "local" and workers not in (None, 1):
+        raise SweepError("workers is for --backend local (Ray places its own tasks)")
     if backend not in BACKENDS:
         raise SweepError(f"backend {backend!r} is not one of {', '.join(BACKENDS)}")
     if address is not None and backend != "ray":

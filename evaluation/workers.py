@@ -8,7 +8,12 @@ files are bit-identical (tests/test_sweep.py). The parent saves each chunk as it
 an interrupted sweep keeps every finished chunk, as in-process.
 
 Workers are started with ``spawn`` (a fork would copy numba's thread pool in whatever state
-it is in) and ignore SIGINT: Ctrl-C reaches the parent, which stops them.
+it is in), with ``NUMBA_NUM_THREADS`` and ``OMP_NUM_THREADS`` at 1 from their start: a worker
+whose numba pool has a second, idle thread spinning takes CPU from the other worker. They
+ignore SIGINT: Ctrl-C reaches the parent, which stops them. ``spawn`` imports the caller's
+``__main__`` module in every worker, so a script that sweeps with ``workers > 1`` must do it
+under ``if __name__ == "__main__":`` (``mas-envs sweep`` does); the Python API's default is
+therefore one process.
 """
 
 from __future__ import annotations
@@ -16,7 +21,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 
@@ -47,6 +53,25 @@ def default_workers(todo: Sequence[Chunk]) -> int:
     return min(cpus, len(todo))
 
 
+#: the environment a worker starts with: one thread for numba and for OpenMP
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+@contextmanager
+def _environment(values: dict[str, str]) -> Iterator[None]:
+    """``os.environ`` updated with ``values`` inside the block, restored after it."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
@@ -63,7 +88,8 @@ def run_in_workers(
     """Run ``todo`` in ``workers`` processes; ``save(chunk, rows)`` each as it finishes."""
     ctx = multiprocessing.get_context("spawn")
     tasks = [(i, grid, c, methods[c.method], thr) for i, c in enumerate(todo)]
-    pool = ctx.Pool(min(workers, len(todo)), initializer=_ignore_sigint)
+    with _environment(WORKER_ENV):  # the workers are spawned here, with this environment
+        pool = ctx.Pool(min(workers, len(todo)), initializer=_ignore_sigint)
     try:
         for index, rows in pool.imap_unordered(_task, tasks):
             save(todo[index], rows)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import signal
 import sys
 
@@ -308,6 +309,7 @@ def test_worker_processes_write_the_files_of_one_process(small_sweep, tmp_path):
     """Chunks in 2 worker processes (numba on one thread each) give the in-process sweep's
     sweep.csv and summary byte for byte, and every chunk's rows bit for bit."""
     out, _ = small_sweep
+    env = {k: os.environ.get(k) for k in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS")}
     for name, kw in (("one", dict(workers=1)), ("two", dict(workers=2))):
         sweep(**SMALL, out_dir=tmp_path / name, chunk_size=5, progress=False,
               figures=False, log=lambda s: None, **kw)  # fmt: skip
@@ -317,6 +319,7 @@ def test_worker_processes_write_the_files_of_one_process(small_sweep, tmp_path):
         assert (two / f).read_bytes() == (one / f).read_bytes() == (out / f).read_bytes()
     for npy in (one / "chunks").glob("*.npy"):
         assert np.array_equal(np.load(npy), np.load(two / "chunks" / npy.name), equal_nan=True)
+    assert {k: os.environ.get(k) for k in env} == env  # the workers' one-thread settings
 
 
 @pytest.mark.parametrize(
