@@ -8,8 +8,8 @@ files are bit-identical (tests/test_sweep.py). The parent saves each chunk as it
 an interrupted sweep keeps every finished chunk, as in-process.
 
 Workers are started with ``spawn`` (a fork would copy numba's thread pool in whatever state
-it is in), with ``NUMBA_NUM_THREADS`` and ``OMP_NUM_THREADS`` at 1 from their start: a worker
-whose numba pool has a second, idle thread spinning takes CPU from the other worker. They
+it is in), with ``NUMBA_NUM_THREADS`` and ``OMP_NUM_THREADS`` at 1 from their start, so that
+no second thread of one worker competes with the other worker for its core. They
 ignore SIGINT: Ctrl-C reaches the parent, which stops them. ``spawn`` imports the caller's
 ``__main__`` module in every worker, so a script that sweeps with ``workers > 1`` must do it
 under ``if __name__ == "__main__":`` (``mas-envs sweep`` does); the Python API's default is
