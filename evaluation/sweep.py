@@ -11,7 +11,8 @@ same arguments skips the chunks on disk, so an interrupted sweep continues where
 ends with exactly the files an uninterrupted run writes. Chunks run locally (``backend="local"``:
 in this process, or in ``workers`` processes — ``mas-envs sweep`` uses one per CPU when there
 is enough work, :mod:`evaluation.workers`) or as Ray tasks (``backend="ray"``); the files are
-bit-identical either way, since a chunk is computed the same way wherever it runs. docs/robustness.md shows the maps and the commands that made them.
+bit-identical either way, since a chunk is computed the same way wherever it runs.
+docs/robustness.md shows the maps and the commands that made them.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """A local sweep's chunks in worker processes, one per CPU (``sweep(workers=W)``).
 
 One process steps a chunk's batched core with numba's threads, but the adaptive laws and the
-rollout loop run on one thread, so a second core idles for about half of a sweep. Chunks are
+rollout loop run on one thread, so the second core idles while they run. Chunks are
 independent: ``W`` processes, each on one numba thread, run ``W`` chunks at a time. Each chunk
 is computed by the same :func:`~evaluation.chunks.run_chunk` as in-process and on Ray, so the
 files are bit-identical (tests/test_sweep.py). The parent saves each chunk as it arrives, so
