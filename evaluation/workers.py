@@ -30,9 +30,9 @@ from evaluation.chunks import Chunk, Thresholds, run_chunk
 from evaluation.grid import Grid
 from evaluation.methods import Method
 
-#: below this many episodes to run, a sweep stays in its own process: starting a worker
-#: (imports, loading the compiled kernels) costs a few seconds, a chunk of 1024 episodes
-#: of 20 s about ten
+#: below this many episodes to run, a sweep stays in its own process: starting two workers
+#: (imports, loading the compiled kernels) took about 2 s on the project's 2-core machine,
+#: against about 10 s for a chunk of 1024 episodes of 20 s
 MIN_EPISODES = 1024
 
 
