@@ -170,7 +170,8 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
 def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
     """One decision and one step of every analytic job at its batch size: compiles (or loads
     from the cache) every kernel the runs will call, the block kernel in a second process
-    (:mod:`mas_envs.core.side_compile`) while this one compiles the laws."""
+    (:mod:`mas_envs.core.side_compile`) while this one compiles the laws and the step's tail
+    (:meth:`~mas_envs.BatchedCore.compile_step_tail`)."""
     from evaluation.episodes import start_episodes
     from mas_envs import BatchedCore
     from mas_envs.core import side_compile
@@ -187,6 +188,8 @@ def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
                 continue
             a = np.asarray(ctl.act_batch(obs), dtype=np.float32).astype(float)
             steps.append((core, a.reshape(core.n_envs, core.n_agents) * core.scenario.u_max))
+        if steps:  # the step's tail compiles here, while the block kernel compiles beside
+            steps[0][0].compile_step_tail()
         ok = True
     finally:
         side_compile.finish(side, cancel=not ok)

@@ -263,7 +263,24 @@ class BatchedCore:
         t0 = self.steps * sc.control_dt
         x_new, sig = self._integrate(u, t0, live)
         self.x = x_new
-        net = self.network
+        obs, e_true, r, t, truncated, active, u_prev, ref, gamma, inj = self._tail(
+            x_new, u, live, advance
+        )
+        self._active, self.u_prev = active, u_prev
+        if sc.graph.mode != "global":
+            obs, gamma, inj = self._observe(t, ref)
+        return StepResult(
+            obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
+            diverged=self.diverged.copy(), time=t, state=x_new,
+            tracking_error=e_true, u_commanded=u, u_applied=sig[..., SIG_U_APPLIED].copy(), signals=sig,
+            gamma=gamma, injection=inj, steps_taken=live.astype(np.int64),
+        )  # fmt: skip
+
+    def _tail(self, x_new: np.ndarray, u: np.ndarray, live: np.ndarray,
+              advance: np.ndarray | None) -> tuple:  # fmt: skip
+        """:func:`~mas_envs.core.step_tail.step_tail` after the plant moved to ``x_new``: its
+        ``out`` tuple; ``steps``, ``diverged`` and the received leader signal advance in place."""
+        sc, net = self.scenario, self.network
         glob = sc.graph.mode == "global"
         use_ok = glob and net.dos is not None
         if use_ok:  # the DoS schedule at the new time decides which leader links deliver
@@ -278,16 +295,22 @@ class BatchedCore:
             use_ok, self.sensor, self._has_sensor, self._offsets, self.obs_dim, glob, out,
         ):  # fmt: skip
             self._extend_grid()
-        obs, e_true, r, t, truncated, active, u_prev, ref, gamma, inj = out
-        self._active, self.u_prev = active, u_prev
-        if not glob:
-            obs, gamma, inj = self._observe(t, ref)
-        return StepResult(
-            obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
-            diverged=self.diverged.copy(), time=t, state=x_new,
-            tracking_error=e_true, u_commanded=u, u_applied=sig[..., SIG_U_APPLIED].copy(), signals=sig,
-            gamma=gamma, injection=inj, steps_taken=live.astype(np.int64),
-        )  # fmt: skip
+        return out
+
+    def compile_step_tail(self) -> None:
+        """Compile (or load from the cache) the compiled tail of :meth:`step` without taking a
+        step: the tail of a zero command on the current state, whose in-place changes are
+        undone, so the core is as before. A cold start calls this while the block kernel
+        compiles in a second process (:mod:`mas_envs.core.side_compile`), which the first
+        :meth:`step` waits for."""
+        if self._needs_reset:
+            raise RuntimeError("compile_step_tail() called before reset(); call reset() first")
+        kept = (self.steps.copy(), self.diverged.copy(), self.network.leader.copy())
+        try:
+            self._tail(np.array(self.x, dtype=float, order="C"),
+                       np.zeros((self.n_envs, self.n_agents)), self._active, None)  # fmt: skip
+        finally:
+            self.steps[...], self.diverged[...], self.network.leader[...] = kept
 
     def step_held(self, u: np.ndarray, k: int = 1, advance: np.ndarray | None = None) -> StepResult:
         """Hold ``u`` for ``k`` control steps (one decision per ``k·control_dt``).

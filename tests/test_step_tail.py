@@ -80,3 +80,22 @@ def test_compiled_tail_gives_the_bits_of_the_separate_calls(name, overrides, n_e
         np.testing.assert_array_equal(*(c.network.leader for c in cores))
         np.testing.assert_array_equal(*(np.asarray(c.network.fresh) for c in cores))
     assert cores[0].diverged.any() or n_envs == 1
+
+
+def test_compiling_the_step_tail_leaves_the_core_as_it_was():
+    """compile_step_tail runs the tail on copies of what it changes in place: the next step
+    is the step an untouched core takes, bit for bit."""
+    sc = mas_envs.make_scenario("paper-fault-attack", random_init=True)
+    a, b = BatchedCore(sc, 3), BatchedCore(sc, 3)
+    a.reset(seeds=[0, 1, 2])
+    b.reset(seeds=[0, 1, 2])
+    u = np.full((3, sc.n_agents), 3.0)
+    a.step(u)
+    b.step(u)
+    a.compile_step_tail()
+    ra, rb = a.step(u), b.step(u)
+    for name in ("obs", "reward", "state", "time", "tracking_error"):
+        assert np.array_equal(getattr(ra, name), getattr(rb, name)), name
+    assert np.array_equal(a.steps, b.steps) and np.array_equal(a.network.leader, b.network.leader)
+    with pytest.raises(RuntimeError, match="before reset"):
+        BatchedCore(sc, 1).compile_step_tail()
