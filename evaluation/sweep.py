@@ -134,8 +134,8 @@ def sweep(
             bar.update(len(chunk.cells))
 
     try:
-        n_workers = default_workers(todo) if workers is None else workers
-        if ray is None and n_workers > 1 and len(todo) > 1:
+        n_workers = min(default_workers(todo) if workers is None else workers, len(todo))
+        if ray is None and n_workers > 1:
             run_in_workers(n_workers, grid, todo, methods, thr, save)
         elif ray is None:
             for chunk in todo:

@@ -89,7 +89,7 @@ def run_in_workers(
     ctx = multiprocessing.get_context("spawn")
     tasks = [(i, grid, c, methods[c.method], thr) for i, c in enumerate(todo)]
     with _environment(WORKER_ENV):  # the workers are spawned here, with this environment
-        pool = ctx.Pool(min(workers, len(todo)), initializer=_ignore_sigint)
+        pool = ctx.Pool(workers, initializer=_ignore_sigint)
     try:
         for index, rows in pool.imap_unordered(_task, tasks):
             save(todo[index], rows)

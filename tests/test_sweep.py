@@ -319,7 +319,7 @@ def test_worker_processes_write_the_files_of_one_process(small_sweep, tmp_path):
         assert (two / f).read_bytes() == (one / f).read_bytes() == (out / f).read_bytes()
     for npy in (one / "chunks").glob("*.npy"):
         assert np.array_equal(np.load(npy), np.load(two / "chunks" / npy.name), equal_nan=True)
-    assert {k: os.environ.get(k) for k in env} == env  # the workers' one-thread settings
+    assert {k: os.environ.get(k) for k in env} == env  # restored once the workers started
 
 
 @pytest.mark.parametrize(
