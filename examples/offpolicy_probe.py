@@ -1,7 +1,8 @@
 """The SAC/TD3 probes of docs/experiments.md ("SAC and TD3: diagnosis"): train with TrainConfig
 overrides for a wall-time budget; every 20 k decisions log the critic (mean and min of
 min(Q1, Q2) at the actor's action over 2048 replay samples), the actor's mean |a| and saturated
-share, the buffer's mean reward, SAC's entropy coefficient, the observation std and the
+share, the buffer's mean reward, SAC's entropy coefficient and its policy's entropy (−mean log π
+on those samples), the observation std and the
 evaluation SSE; at the end evaluate on 10 seeds and append a line to OUT.jsonl.
 
     python examples/offpolicy_probe.py '{"name": "sac-b04", "algo": "sac", "budget": 150}' [OUT.jsonl]
@@ -12,7 +13,16 @@ attributes to set), ctor_kw (extra constructor arguments, e.g. {"n_steps": 5}), 
 into the policy's keyword arguments, e.g. {"n_critics": 2} for TQC); and the tenth session's
 advantage_scale (a critic Q = V(s) + c·A(s, a) with c the given scale), increment (the action
 moves the command: u = u_prev + increment·a·u_max, through a residual on a "hold" law) and
-critic_layernorm (LayerNorm after every hidden layer of the critics).
+critic_layernorm (LayerNorm after every hidden layer of the critics); and the eleventh session's
+error_integral (τ in s: every observation gains a leaky integral of its measured error,
+I ← e^(−T/τ)·I + T·e at every decision, T the decision's duration, zero at a reset — in
+training and in the evaluations); action_power p (the applied action is s·sign(a/s)·|a/s|^p
+for an action a in Box(−s, s): fine resolution near zero, the full bound at ±s); quadratic_critic
+(every critic is Q(s, a) = V(s) − ½·softplus(P(s))·(a − tanh(M(s)))², one network with the three
+heads: the normalised-advantage-function form of Gu et al. 2016, whose greedy action M is a
+network output instead of the argmax of a generic Q); hard_target (SAC's TD target without the
+entropy term, r + γ·min Q'(s', a'), a' ~ π: the critic estimates the plain return of the
+stochastic policy, the entropy stays in the actor's and α's losses only).
 """
 
 import json
@@ -40,6 +50,10 @@ policy_kw = spec.pop("policy_kw", {})
 budget = spec.pop("budget", 150)
 adv = spec.pop("advantage_scale", None)
 increment = spec.pop("increment", None)
+tau = spec.pop("error_integral", None)
+power = spec.pop("action_power", None)
+quadratic = spec.pop("quadratic_critic", False)
+hard_target = spec.pop("hard_target", False)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -88,6 +102,81 @@ if mask_time:
         return o
 
     venv.step_wait, venv.reset = sw, rs
+if tau is not None:  # append I = leaky ∫ error_measured to every row's observation
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from training.policy import LearnedPolicy
+
+    T_dec = cfg.decision_interval * 0.01
+    lam = float(np.exp(-T_dec / tau))
+    col = venv.observation_layout["error_measured"].start
+
+    class ErrorIntegral(VecEnvWrapper):
+        def __init__(self, v):
+            lo = np.append(v.observation_space.low, -np.inf).astype(np.float32)
+            hi = np.append(v.observation_space.high, np.inf).astype(np.float32)
+            super().__init__(v, observation_space=spaces.Box(lo, hi, dtype=np.float32))
+            self.acc = np.zeros(v.num_envs, np.float64)
+
+        def reset(self):
+            o = self.venv.reset()
+            self.acc = T_dec * o[:, col].astype(np.float64)
+            return np.concatenate([o, self.acc[:, None].astype(np.float32)], 1)
+
+        def step_wait(self):
+            o, r, d, infos = self.venv.step_wait()
+            for i in np.flatnonzero(d):
+                term = infos[i].get("terminal_observation")
+                if term is not None:
+                    last = lam * self.acc[i] + T_dec * float(term[col])
+                    infos[i]["terminal_observation"] = np.append(term, np.float32(last))
+            self.acc = np.where(d, 0.0, lam * self.acc) + T_dec * o[:, col]
+            return np.concatenate([o, self.acc[:, None].astype(np.float32)], 1), r, d, infos
+
+    venv = ErrorIntegral(venv)
+    base_alloc, base_reset, base_stacked = (
+        LearnedPolicy._alloc, LearnedPolicy._reset_state, LearnedPolicy._stacked
+    )  # fmt: skip
+
+    def _alloc(self, n_envs):
+        base_alloc(self, n_envs)
+        self._acc = np.zeros(n_envs * self.n_agents, np.float64)
+
+    def _reset_state(self, mask):
+        base_reset(self, mask)
+        self._acc[self._rows(mask)] = 0.0
+
+    def _stacked(self, flat):
+        self._acc = lam * self._acc + T_dec * flat[:, col]
+        return base_stacked(self, np.concatenate([flat, self._acc[:, None].astype(np.float32)], 1))
+
+    LearnedPolicy._alloc, LearnedPolicy._reset_state, LearnedPolicy._stacked = (
+        _alloc, _reset_state, _stacked
+    )  # fmt: skip
+if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evaluations
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from training.policy import LearnedPolicy
+
+    s_lim = cfg.action_limit
+
+    def curve(a):
+        a = np.asarray(a, dtype=float)
+        return s_lim * np.sign(a) * np.abs(a / s_lim) ** power
+
+    class ActionPower(VecEnvWrapper):
+        def reset(self):
+            return self.venv.reset()
+
+        def step_async(self, actions):
+            self.venv.step_async(curve(actions).astype(np.float32))
+
+        def step_wait(self):
+            return self.venv.step_wait()
+
+    venv = ActionPower(venv)
+    base_act = LearnedPolicy.act_batch
+    LearnedPolicy.act_batch = lambda self, obs: curve(base_act(self, obs))
 venv = T._wrap(cfg, venv)
 if adv is not None:  # Q(s, a) = V(s) + adv·A(s, a) (docs/experiments.md, tenth session)
     from stable_baselines3.common.policies import ContinuousCritic
@@ -136,6 +225,51 @@ if adv is not None:  # Q(s, a) = V(s) + adv·A(s, a) (docs/experiments.md, tenth
 
     policy_kw["advantage_scale"] = adv
     ctor_kw["policy"] = policy_with_advantage(TD3Policy if cfg.algo == "td3" else SACPolicy)
+if quadratic:  # Q = V − ½·softplus(P)·(a − tanh(M))² (NAF form), for SAC and TD3
+    from stable_baselines3.common.policies import ContinuousCritic
+    from stable_baselines3.common.torch_layers import create_mlp
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
+    from torch import nn
+    from torch.nn import functional as F
+
+    class QuadraticCritic(ContinuousCritic):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.n_act = int(np.prod(kwargs["action_space"].shape))
+            self.q_networks = []
+            for idx in range(self.n_critics):  # replaces the parent's qf{idx} modules
+                net = nn.Sequential(
+                    *create_mlp(kwargs["features_dim"], 1 + 2 * self.n_act, kwargs["net_arch"])
+                )
+                self.add_module(f"qf{idx}", net)
+                self.q_networks.append(net)
+
+            def q(net, f, a):
+                out = net(f)
+                v, p, m = out[:, :1], out[:, 1 : 1 + self.n_act], out[:, 1 + self.n_act :]
+                return v - 0.5 * (F.softplus(p) * (a - torch.tanh(m)) ** 2).sum(1, keepdim=True)
+
+            self._q = q
+
+        def forward(self, obs, actions):
+            with torch.set_grad_enabled(not self.share_features_extractor):
+                f = self.extract_features(obs, self.features_extractor)
+            return tuple(self._q(net, f, actions) for net in self.q_networks)
+
+        def q1_forward(self, obs, actions):
+            with torch.no_grad():
+                f = self.extract_features(obs, self.features_extractor)
+            return self._q(self.q_networks[0], f, actions)
+
+    def make_quadratic_critic(self, features_extractor=None):
+        kw = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        return QuadraticCritic(**kw).to(self.device)
+
+    base_policy = TD3Policy if cfg.algo == "td3" else SACPolicy
+    ctor_kw["policy"] = type(
+        f"Quadratic{base_policy.__name__}", (base_policy,), {"make_critic": make_quadratic_critic}
+    )
 if ctor_kw or policy_kw:
     cls = M.ALGOS[cfg.algo]
 
@@ -147,6 +281,15 @@ if ctor_kw or policy_kw:
 model = T.build_model(cfg, venv, None)
 for k, v in model_kw.items():
     setattr(model, k, v)
+print("critic", type(getattr(model, "critic", None)).__name__, flush=True)
+log_prob_of = getattr(getattr(model, "actor", None), "action_log_prob", None)
+if hard_target:  # SAC computes the target's log π(a'|s') under no_grad only: zero it there
+
+    def action_log_prob(obs):
+        a, lp = log_prob_of(obs)
+        return a, lp if torch.is_grad_enabled() else torch.zeros_like(lp)
+
+    model.actor.action_log_prob = action_log_prob
 log = []
 
 
@@ -181,6 +324,9 @@ class Probe(BaseCallback):
                     sat=round(float((a.abs() > 0.95).float().mean()), 3),
                     r=round(float(b.rewards.mean()), 4),
                 )
+                if log_prob_of is not None:  # the policy's entropy estimate
+                    with torch.no_grad():
+                        rec["entropy"] = round(float(-log_prob_of(b.observations)[1].mean()), 3)
                 if getattr(m, "log_ent_coef", None) is not None:
                     rec["alpha"] = round(float(m.log_ent_coef.detach().exp()), 5)
                 elif getattr(m, "ent_coef_tensor", None) is not None:  # a fixed coefficient
