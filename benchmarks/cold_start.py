@@ -9,6 +9,10 @@ function, nested compilations counted in their caller too), and the wall time of
 process that compiles the block kernel meanwhile (:mod:`mas_envs.core.side_compile`), timed
 alone from another empty cache.
 
+Every child runs in a process group of its own: when this script is interrupted (Ctrl-C) or
+terminated (SIGTERM), the child and what it started (the second compiling process) are stopped
+with it, instead of being left running.
+
 Usage: ``python benchmarks/cold_start.py [--json PATH] [--split] [-- extra compare args]``.
 """
 
@@ -17,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -26,11 +31,34 @@ from pathlib import Path
 TARGET_RATIO = 2.0
 
 
+def _run(cmd: list[str], env: dict, capture: bool = False) -> str:
+    """Run ``cmd`` in a new process group and return its stdout (``capture``); if this process
+    is interrupted or the child fails, stop the whole group (SIGTERM, then SIGKILL)."""
+    out = subprocess.PIPE if capture else subprocess.DEVNULL
+    proc = subprocess.Popen(cmd, env=env, stdout=out, text=True, start_new_session=True)
+    try:
+        stdout, _ = proc.communicate()
+    except BaseException:
+        for sig, wait in ((signal.SIGTERM, 5.0), (signal.SIGKILL, None)):
+            try:
+                os.killpg(proc.pid, sig)
+                proc.wait(wait)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+            except ProcessLookupError:
+                break
+        raise
+    if proc.returncode:
+        raise subprocess.CalledProcessError(proc.returncode, cmd)
+    return stdout or ""
+
+
 def timed_compare(cache_dir: str, out_dir: str, extra: list[str]) -> float:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
     cmd = [sys.executable, "-m", "cli.main", "compare", "--out", out_dir, *extra]
     t0 = time.perf_counter()
-    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+    _run(cmd, env)
     return time.perf_counter() - t0
 
 
@@ -63,6 +91,10 @@ def compile_split(extra: list[str]) -> list[tuple[str, float]]:
     return sorted(lis.done.items(), key=lambda kv: -kv[1])
 
 
+def _terminated(signum, frame):
+    raise SystemExit(128 + signum)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--json")
@@ -70,6 +102,7 @@ def main(argv=None) -> int:
     p.add_argument("--inner-split", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("extra", nargs="*", help="extra arguments for mas-envs compare")
     args = p.parse_args(argv)
+    signal.signal(signal.SIGTERM, _terminated)  # SIGTERM unwinds like Ctrl-C: children stopped
     if args.inner_split:  # the child process of --split (empty cache set by the parent)
         print(json.dumps(compile_split(args.extra)))
         return 0
@@ -81,12 +114,10 @@ def main(argv=None) -> int:
         if args.split:
             env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "split-cache"))
             cmd = [sys.executable, __file__, "--inner-split", *args.extra]
-            res = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
-            split = json.loads(res.stdout.strip().splitlines()[-1])
+            split = json.loads(_run(cmd, env, capture=True).strip().splitlines()[-1])
             env["NUMBA_CACHE_DIR"] = str(Path(tmp) / "side-cache")
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "mas_envs.core.side_compile"], env=env,
-                           check=True)  # fmt: skip
+            _run([sys.executable, "-m", "mas_envs.core.side_compile"], env)
             side_s = time.perf_counter() - t0
     ratio = cold / warm
     flag = "" if ratio <= TARGET_RATIO else "  (MISSED)"
