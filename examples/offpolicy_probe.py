@@ -22,7 +22,9 @@ for an action a in Box(−s, s): fine resolution near zero, the full bound at ±
 heads: the normalised-advantage-function form of Gu et al. 2016, whose greedy action M is a
 network output instead of the argmax of a generic Q); hard_target (SAC's TD target without the
 entropy term, r + γ·min Q'(s', a'), a' ~ π: the critic estimates the plain return of the
-stochastic policy, the entropy stays in the actor's and α's losses only).
+stochastic policy, the entropy stays in the actor's and α's losses only); fine_error w (every
+observation gains clip(e/w, −1, 1) of its measured error e: a feature that resolves small errors
+whatever the normalisation's scale, in training and in the evaluations).
 """
 
 import json
@@ -54,6 +56,7 @@ tau = spec.pop("error_integral", None)
 power = spec.pop("action_power", None)
 quadratic = spec.pop("quadratic_critic", False)
 hard_target = spec.pop("hard_target", False)
+fine = spec.pop("fine_error", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -153,6 +156,36 @@ if tau is not None:  # append I = leaky ∫ error_measured to every row's observ
     LearnedPolicy._alloc, LearnedPolicy._reset_state, LearnedPolicy._stacked = (
         _alloc, _reset_state, _stacked
     )  # fmt: skip
+if fine is not None:  # append clip(e/w, -1, 1) to every row's observation
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from training.policy import LearnedPolicy
+
+    col_e = venv.observation_layout["error_measured"].start
+
+    def with_fine(o):
+        f = np.clip(o[..., col_e : col_e + 1] / fine, -1.0, 1.0)
+        return np.concatenate([o, f], -1).astype(np.float32)
+
+    class FineError(VecEnvWrapper):
+        def __init__(self, v):
+            lo = np.append(v.observation_space.low, -1.0).astype(np.float32)
+            hi = np.append(v.observation_space.high, 1.0).astype(np.float32)
+            super().__init__(v, observation_space=spaces.Box(lo, hi, dtype=np.float32))
+
+        def reset(self):
+            return with_fine(self.venv.reset())
+
+        def step_wait(self):
+            o, r, d, infos = self.venv.step_wait()
+            for i in np.flatnonzero(d):
+                if infos[i].get("terminal_observation") is not None:
+                    infos[i]["terminal_observation"] = with_fine(infos[i]["terminal_observation"])
+            return with_fine(o), r, d, infos
+
+    venv = FineError(venv)
+    fine_stacked = LearnedPolicy._stacked
+    LearnedPolicy._stacked = lambda self, flat: fine_stacked(self, with_fine(flat))
 if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evaluations
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
