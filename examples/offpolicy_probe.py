@@ -24,7 +24,11 @@ network output instead of the argmax of a generic Q); hard_target (SAC's TD targ
 entropy term, r + γ·min Q'(s', a'), a' ~ π: the critic estimates the plain return of the
 stochastic policy, the entropy stays in the actor's and α's losses only); fine_error w (every
 observation gains clip(e/w, −1, 1) of its measured error e: a feature that resolves small errors
-whatever the normalisation's scale, in training and in the evaluations).
+whatever the normalisation's scale, in training and in the evaluations); awr β (SAC's actor
+update replaced by an advantage-weighted log-likelihood of the replay buffer's actions, weights
+softmax(A/(β·std A)) over the batch with A = min Q(s, a) − mean of min Q(s, a′) over 4 a′ ~ π;
+the entropy term and the critic stay SAC's: the policy's mean learns from which actions did
+better, as PPO's does, not from the critic's slope in the action).
 """
 
 import json
@@ -57,6 +61,7 @@ power = spec.pop("action_power", None)
 quadratic = spec.pop("quadratic_critic", False)
 hard_target = spec.pop("hard_target", False)
 fine = spec.pop("fine_error", None)
+awr_beta = spec.pop("awr", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -303,6 +308,60 @@ if quadratic:  # Q = V − ½·softplus(P)·(a − tanh(M))² (NAF form), for SA
     ctor_kw["policy"] = type(
         f"Quadratic{base_policy.__name__}", (base_policy,), {"make_critic": make_quadratic_critic}
     )
+if awr_beta is not None:  # SAC with an advantage-weighted actor update
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.utils import polyak_update
+    from torch.nn import functional as F
+
+    def min_q(critic, obs, actions):
+        return torch.cat(critic(obs, actions), 1).min(1, keepdim=True).values
+
+    class AdvantageWeightedSAC(SAC):
+        def train(self, gradient_steps, batch_size=64):
+            self.policy.set_training_mode(True)
+            opts = [self.actor.optimizer, self.critic.optimizer]
+            self._update_learning_rate(opts + [o for o in [self.ent_coef_optimizer] if o])
+            for _ in range(gradient_steps):
+                data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+                obs = data.observations
+                actions_pi, log_prob = self.actor.action_log_prob(obs)
+                log_prob = log_prob.reshape(-1, 1)
+                if self.ent_coef_optimizer is not None:
+                    ent_coef = torch.exp(self.log_ent_coef.detach())
+                    ent_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach())
+                    self.ent_coef_optimizer.zero_grad()
+                    ent_loss.mean().backward()
+                    self.ent_coef_optimizer.step()
+                else:
+                    ent_coef = self.ent_coef_tensor
+                with torch.no_grad():  # SAC's critic update, unchanged
+                    na, nlp = self.actor.action_log_prob(data.next_observations)
+                    nq = min_q(self.critic_target, data.next_observations, na)
+                    nq = nq - ent_coef * nlp.reshape(-1, 1)
+                    target = data.rewards + (1 - data.dones) * self.gamma * nq
+                q_now = self.critic(obs, data.actions)
+                critic_loss = 0.5 * sum(F.mse_loss(q, target) for q in q_now)
+                self.critic.optimizer.zero_grad()
+                critic_loss.backward()
+                self.critic.optimizer.step()
+                with torch.no_grad():  # A = Q(s, a_buffer) - E_pi Q(s, a')
+                    rep = obs.repeat(4, 1)
+                    a4, _ = self.actor.action_log_prob(rep)
+                    v = min_q(self.critic, rep, a4).reshape(4, -1).mean(0)
+                    adv = min_q(self.critic, obs, data.actions).flatten() - v
+                    w = torch.softmax(adv / (awr_beta * adv.std() + 1e-8), 0) * len(adv)
+                    w = w.clamp(max=20.0).reshape(-1, 1)
+                mean, log_std, _ = self.actor.get_action_dist_params(obs)
+                dist = self.actor.action_dist.proba_distribution(mean, log_std)
+                logp_buf = dist.log_prob(data.actions.clamp(-1 + 1e-6, 1 - 1e-6)).reshape(-1, 1)
+                actor_loss = -(w * logp_buf).mean() + (ent_coef * log_prob).mean()
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            self._n_updates += gradient_steps
+
+    M.ALGOS["sac"] = AdvantageWeightedSAC
 if ctor_kw or policy_kw:
     cls = M.ALGOS[cfg.algo]
 
@@ -314,7 +373,7 @@ if ctor_kw or policy_kw:
 model = T.build_model(cfg, venv, None)
 for k, v in model_kw.items():
     setattr(model, k, v)
-print("critic", type(getattr(model, "critic", None)).__name__, flush=True)
+print(type(model).__name__, "critic", type(getattr(model, "critic", None)).__name__, flush=True)
 log_prob_of = getattr(getattr(model, "actor", None), "action_log_prob", None)
 if hard_target:  # SAC computes the target's log π(a'|s') under no_grad only: zero it there
 
