@@ -28,7 +28,9 @@ whatever the normalisation's scale, in training and in the evaluations); awr β 
 update replaced by an advantage-weighted log-likelihood of the replay buffer's actions, weights
 softmax(A/(β·std A)) over the batch with A = min Q(s, a) − mean of min Q(s, a′) over 4 a′ ~ π;
 the entropy term and the critic stay SAC's: the policy's mean learns from which actions did
-better, as PPO's does, not from the critic's slope in the action).
+better, as PPO's does, not from the critic's slope in the action); action_penalty λ (TD3: the
+actor maximises Q/mean|Q| − λ·a², the TD3+BC normalisation with an action-size term in place of
+behaviour cloning, against its actor's drift to the bound).
 """
 
 import json
@@ -62,6 +64,7 @@ quadratic = spec.pop("quadratic_critic", False)
 hard_target = spec.pop("hard_target", False)
 fine = spec.pop("fine_error", None)
 awr_beta = spec.pop("awr", None)
+action_penalty = spec.pop("action_penalty", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -375,6 +378,14 @@ for k, v in model_kw.items():
     setattr(model, k, v)
 print(type(model).__name__, "critic", type(getattr(model, "critic", None)).__name__, flush=True)
 log_prob_of = getattr(getattr(model, "actor", None), "action_log_prob", None)
+if action_penalty is not None:  # TD3's actor loss is -q1_forward(s, π(s)).mean(): reshape it
+    q1_of = model.critic.q1_forward
+
+    def q1_forward(obs, actions):
+        q = q1_of(obs, actions)
+        return q / q.abs().mean().detach().clamp(min=1e-6) - action_penalty * actions.pow(2)
+
+    model.critic.q1_forward = q1_forward
 if hard_target:  # SAC computes the target's log π(a'|s') under no_grad only: zero it there
 
     def action_log_prob(obs):

@@ -267,6 +267,11 @@ def test_off_policy_run_trains_loads_and_acts_within_its_limit(tmp_path, algo):
     run = rollout(pol, mas_envs.make_scenario(SCENARIO, duration=2.0), [0, 1])
     assert np.abs(run.u_commanded).max() <= lim * 50.0 + 1e-4
     assert len((out / "eval.jsonl").read_text().splitlines()) == 1
+    if algo == "td3":  # the loaded model keeps the penalised actor objective it trained with
+        from training.td3_policy import ActorObjectiveCritic
+
+        assert isinstance(pol.model.critic, ActorObjectiveCritic)
+        assert pol.model.critic.action_penalty == pol.config.action_penalty == 0.3
 
 
 # --------------------------------------------------------------------------------- central mode

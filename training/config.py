@@ -60,9 +60,9 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "sac": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
             "decision_interval": 2},
-    "td3": {"timesteps": 200_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 5_000, "eval_freq": 25_000, "action_limit": 1.0,
-            "decision_interval": 10},
+    "td3": {"timesteps": 800_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 0, "eval_freq": 50_000, "action_limit": 1.0,
+            "decision_interval": 10, "action_penalty": 0.3},
     "tqc": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
             "decision_interval": 10},
@@ -70,6 +70,8 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
                "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
                "decision_interval": 10},
 }  # fmt: skip
+for _defaults in ALGO_DEFAULTS.values():  # the actor's action penalty is TD3's only
+    _defaults.setdefault("action_penalty", 0.0)
 ALGO_DEFAULTS["recurrent-ppo"] = dict(ALGO_DEFAULTS["ppo"])  # PPO with an LSTM: PPO's defaults
 
 
@@ -117,7 +119,10 @@ class TrainConfig:
     PPO (and RecurrentPPO): learning_rate, n_steps (rollout length per slot), batch_size,
         n_epochs, gamma, gae_lambda, ent_coef, clip_range; lstm_hidden_size (RecurrentPPO).
     SAC / TD3 / TQC / CrossQ: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
-        gradient_steps, tau (not CrossQ), gamma, action_noise (TD3 Gaussian σ), init_ent_coef (SAC's
+        gradient_steps, tau (not CrossQ), gamma, action_noise (TD3 Gaussian σ), action_penalty
+        (TD3 only, default 0.3: its actor maximises ``Q/mean|Q| − action_penalty·|a|²`` instead
+        of Q, which keeps it off the action bound it otherwise goes to within 20 k decisions;
+        :class:`training.td3_policy.PenalisedTD3Policy`, docs/experiments.md), init_ent_coef (SAC's
         automatically tuned entropy coefficient starts here; SB3's 1.0 — starting at 0.01 was
         measured worse, docs/experiments.md).
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
@@ -125,7 +130,7 @@ class TrainConfig:
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,
         to ``DIR/eval.jsonl`` (learning curves).
     Fields left ``None`` (timesteps, n_envs, batch_size, normalize_reward, learning_starts,
-    eval_freq, action_limit) take the algorithm's defaults, :data:`ALGO_DEFAULTS`.
+    eval_freq, action_limit, action_penalty) take the algorithm's defaults, :data:`ALGO_DEFAULTS`.
     Checkpoints: every ``checkpoint_freq`` steps to ``DIR/checkpoints``.
     time_budget_s: stop training (and save) after this much wall time, whatever ``timesteps``
         says — for experiments with a CPU-time budget.
@@ -168,6 +173,7 @@ class TrainConfig:
     gradient_steps: int = 4
     tau: float = 0.005
     action_noise: float = 0.1
+    action_penalty: float | None = None
     init_ent_coef: float = 1.0
     eval_freq: int | None = None
     eval_seeds: int = 4
@@ -201,6 +207,12 @@ class TrainConfig:
         check_range("ent_coef", self.ent_coef, 0.0, error=TrainConfigError)
         check_range("tau", self.tau, 0.0, 1.0, low_open=True, error=TrainConfigError)
         check_range("action_noise", self.action_noise, 0.0, error=TrainConfigError)
+        check_range("action_penalty", self.action_penalty, 0.0, error=TrainConfigError)
+        if self.action_penalty > 0 and self.algo != "td3":
+            raise TrainConfigError(
+                f"action_penalty = {self.action_penalty!r} applies to td3 only (algo "
+                f"{self.algo!r}); allowed for {self.algo}: 0"
+            )
         check_range("init_ent_coef", self.init_ent_coef, 0.0, low_open=True, error=TrainConfigError)
         check_range(
             "residual_scale", self.residual_scale, 0.0, 2.0, low_open=True, error=TrainConfigError
