@@ -80,6 +80,19 @@ def test_td3_defaults_to_the_penalty_and_no_random_warm_up_and_only_td3_takes_it
         TrainConfig(algo="td3", action_penalty=-0.1)
 
 
+def test_a_td3_run_written_before_the_penalty_loads_without_it(tmp_path):
+    """A run's config.yaml without ``action_penalty`` was trained on the plain Q: it loads (and
+    would resume) with 0, whatever today's default; a --config file takes the default."""
+    from tests.helpers import write_config
+
+    cfg = TrainConfig(algo="td3").to_dict()
+    assert TrainConfig.from_run(write_config(tmp_path / "a.yaml", **cfg)).action_penalty == 0.3
+    cfg.pop("action_penalty")
+    path = write_config(tmp_path / "b.yaml", **cfg)
+    assert TrainConfig.from_run(path).action_penalty == 0.0
+    assert TrainConfig.from_yaml(path).action_penalty == 0.3
+
+
 def test_td3_without_the_penalty_builds_sb3s_own_policy():
     from mas_envs.envs.vec_env import MultiAgentVecEnv
     from training.model import build_model

@@ -274,10 +274,12 @@ class TrainConfig:
         """The configuration a run directory's ``config.yaml`` records. A run written before
         ``action_limit`` existed acted in the full range: its missing limit is 1, not today's
         per-algorithm default; likewise a missing ``decision_interval`` is the 10 every run
-        had before it had a per-algorithm default."""
+        had before it had a per-algorithm default, and a missing ``action_penalty`` the 0 of
+        every TD3 run before it existed (its actor trained on the plain Q)."""
         data = cls.yaml_data(path)
         data.setdefault("action_limit", 1.0)
         data.setdefault("decision_interval", 10)
+        data.setdefault("action_penalty", 0.0)
         return cls.from_dict(data)
 
     @staticmethod

@@ -7,9 +7,11 @@ the second term penalises the size of the action, where TD3+BC has its behaviour
 The critics' own training (``forward``) is unchanged.
 
 Why: without it, TD3's deterministic actor puts 30–95 % of its actions at the bound within its
-first 20 k decisions, and the plant settles at a far equilibrium, worse than zero control. With
-λ = 0.3 and no random warm-up (``learning_starts`` 0), the actor stays off the bound and TD3
-tracks after 300–400 k decisions.
+first 20 k decisions, and the plant settles at a far equilibrium, worse than zero control on
+four of five seeds. With λ = 0.3 and no random warm-up (``learning_starts`` 0) no action is at
+the bound, TD3 is better than zero control on every seed, and three of five seeds track after
+300–400 k decisions (the other two start at a far equilibrium and are still leaving it at
+800 k).
 """
 
 from __future__ import annotations
