@@ -113,87 +113,82 @@ if mask_time:
         return o
 
     venv.step_wait, venv.reset = sw, rs
-if tau is not None:  # append I = leaky ∫ error_measured to every row's observation
+
+
+def append_column(venv, column):
+    """Every row's observation gains ``column(obs_rows, previous, fresh)`` (its previous value,
+    ``fresh``: the rows whose episode starts), in training (a VecEnv wrapper) and in the
+    evaluations (LearnedPolicy, which keeps the previous value per row the same way)."""
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     from training.policy import LearnedPolicy
 
-    T_dec = cfg.decision_interval * 0.01
-    lam = float(np.exp(-T_dec / tau))
-    col = venv.observation_layout["error_measured"].start
+    def appended(o, col):
+        return np.concatenate([o, np.asarray(col, np.float32)[..., None]], -1)
 
-    class ErrorIntegral(VecEnvWrapper):
+    class AppendColumn(VecEnvWrapper):
         def __init__(self, v):
             lo = np.append(v.observation_space.low, -np.inf).astype(np.float32)
             hi = np.append(v.observation_space.high, np.inf).astype(np.float32)
             super().__init__(v, observation_space=spaces.Box(lo, hi, dtype=np.float32))
-            self.acc = np.zeros(v.num_envs, np.float64)
+            self.prev = np.zeros(v.num_envs)
 
         def reset(self):
             o = self.venv.reset()
-            self.acc = T_dec * o[:, col].astype(np.float64)
-            return np.concatenate([o, self.acc[:, None].astype(np.float32)], 1)
+            self.prev = column(o, self.prev, np.ones(len(o), bool))
+            return appended(o, self.prev)
 
         def step_wait(self):
             o, r, d, infos = self.venv.step_wait()
-            for i in np.flatnonzero(d):
+            for i in np.flatnonzero(d):  # the finished episode's last observation
                 term = infos[i].get("terminal_observation")
                 if term is not None:
-                    last = lam * self.acc[i] + T_dec * float(term[col])
-                    infos[i]["terminal_observation"] = np.append(term, np.float32(last))
-            self.acc = np.where(d, 0.0, lam * self.acc) + T_dec * o[:, col]
-            return np.concatenate([o, self.acc[:, None].astype(np.float32)], 1), r, d, infos
+                    last = column(term[None], self.prev[i : i + 1], np.zeros(1, bool))
+                    infos[i]["terminal_observation"] = appended(term, last[0])
+            self.prev = column(o, self.prev, d)
+            return appended(o, self.prev), r, d, infos
 
-    venv = ErrorIntegral(venv)
+    key = f"_column_{id(column)}"  # this column's state on a LearnedPolicy
     base_alloc, base_reset, base_stacked = (
         LearnedPolicy._alloc, LearnedPolicy._reset_state, LearnedPolicy._stacked
     )  # fmt: skip
 
     def _alloc(self, n_envs):
         base_alloc(self, n_envs)
-        self._acc = np.zeros(n_envs * self.n_agents, np.float64)
+        rows = n_envs * self.n_agents
+        setattr(self, key, (np.zeros(rows), np.ones(rows, bool)))
 
     def _reset_state(self, mask):
         base_reset(self, mask)
-        self._acc[self._rows(mask)] = 0.0
+        getattr(self, key)[1][self._rows(mask)] = True
 
     def _stacked(self, flat):
-        self._acc = lam * self._acc + T_dec * flat[:, col]
-        return base_stacked(self, np.concatenate([flat, self._acc[:, None].astype(np.float32)], 1))
+        prev, fresh = getattr(self, key)
+        col = column(flat, prev, fresh)
+        setattr(self, key, (col, np.zeros_like(fresh)))
+        return base_stacked(self, appended(flat, col))
 
     LearnedPolicy._alloc, LearnedPolicy._reset_state, LearnedPolicy._stacked = (
         _alloc, _reset_state, _stacked
     )  # fmt: skip
-if fine is not None:  # append clip(e/w, -1, 1) to every row's observation
-    from stable_baselines3.common.vec_env import VecEnvWrapper
+    return AppendColumn(venv)
 
-    from training.policy import LearnedPolicy
 
-    col_e = venv.observation_layout["error_measured"].start
+E_COL = venv.observation_layout["error_measured"].start
+if tau is not None:  # I ← e^(−T/τ)·I + T·e of error_measured per decision, 0 at a reset
+    T_dec = cfg.decision_interval * 0.01
+    lam = float(np.exp(-T_dec / tau))
 
-    def with_fine(o):
-        f = np.clip(o[..., col_e : col_e + 1] / fine, -1.0, 1.0)
-        return np.concatenate([o, f], -1).astype(np.float32)
+    def leaky_integral(o, prev, fresh):
+        return np.where(fresh, 0.0, lam * prev) + T_dec * o[:, E_COL].astype(np.float64)
 
-    class FineError(VecEnvWrapper):
-        def __init__(self, v):
-            lo = np.append(v.observation_space.low, -1.0).astype(np.float32)
-            hi = np.append(v.observation_space.high, 1.0).astype(np.float32)
-            super().__init__(v, observation_space=spaces.Box(lo, hi, dtype=np.float32))
+    venv = append_column(venv, leaky_integral)
+if fine is not None:  # clip(e/w, -1, 1) of error_measured
 
-        def reset(self):
-            return with_fine(self.venv.reset())
+    def fine_error(o, prev, fresh):
+        return np.clip(o[:, E_COL].astype(np.float64) / fine, -1.0, 1.0)
 
-        def step_wait(self):
-            o, r, d, infos = self.venv.step_wait()
-            for i in np.flatnonzero(d):
-                if infos[i].get("terminal_observation") is not None:
-                    infos[i]["terminal_observation"] = with_fine(infos[i]["terminal_observation"])
-            return with_fine(o), r, d, infos
-
-    venv = FineError(venv)
-    fine_stacked = LearnedPolicy._stacked
-    LearnedPolicy._stacked = lambda self, flat: fine_stacked(self, with_fine(flat))
+    venv = append_column(venv, fine_error)
 if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evaluations
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
