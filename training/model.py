@@ -36,14 +36,14 @@ def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
     if cfg.algo in ("sac", "tqc", "crossq"):
         kwargs["policy_kwargs"]["log_std_init"] = cfg.log_std_init
         kwargs["ent_coef"] = f"auto_{cfg.init_ent_coef}"
-    if cfg.algo == "td3" and cfg.action_penalty > 0:
-        from training.td3_policy import PenalisedTD3Policy
-
-        common["policy"] = PenalisedTD3Policy
-        kwargs["policy_kwargs"]["action_penalty"] = cfg.action_penalty
     if cfg.algo == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
 
         dim = venv.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), cfg.action_noise * np.ones(dim))
+        if cfg.action_penalty > 0:  # the penalised actor objective (training/td3_policy.py)
+            from training.td3_policy import PenalisedTD3Policy
+
+            common["policy"] = PenalisedTD3Policy
+            kwargs["policy_kwargs"]["action_penalty"] = cfg.action_penalty
     return algo(**common, **kwargs)
