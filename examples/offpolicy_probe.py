@@ -28,9 +28,9 @@ whatever the normalisation's scale, in training and in the evaluations); awr β 
 update replaced by an advantage-weighted log-likelihood of the replay buffer's actions, weights
 softmax(A/(β·std A)) over the batch with A = min Q(s, a) − mean of min Q(s, a′) over 4 a′ ~ π;
 the entropy term and the critic stay SAC's: the policy's mean learns from which actions did
-better, as PPO's does, not from the critic's slope in the action); action_penalty λ (TD3: the
-actor maximises Q/mean|Q| − λ·a², the TD3+BC normalisation with an action-size term in place of
-behaviour cloning, against its actor's drift to the bound).
+better, as PPO's does, not from the critic's slope in the action). The eleventh session's TD3
+action penalty is a TrainConfig field now (``action_penalty``, training/td3_policy.py), so a
+spec sets it like any other field.
 """
 
 import json
@@ -64,7 +64,6 @@ quadratic = spec.pop("quadratic_critic", False)
 hard_target = spec.pop("hard_target", False)
 fine = spec.pop("fine_error", None)
 awr_beta = spec.pop("awr", None)
-action_penalty = spec.pop("action_penalty", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -214,11 +213,31 @@ if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evalu
     base_act = LearnedPolicy.act_batch
     LearnedPolicy.act_batch = lambda self, obs: curve(base_act(self, obs))
 venv = T._wrap(cfg, venv)
+
+
+def policy_with_critic(critic_cls, **critic_kw):
+    """SAC's or TD3's policy class whose critics are ``critic_cls(**kwargs, **critic_kw)``."""
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
+
+    base = TD3Policy if cfg.algo == "td3" else SACPolicy
+
+    def __init__(self, *args, action_penalty=0.0, **kwargs):
+        if action_penalty:  # build_model passes TD3's penalty, which these critics lack
+            raise ValueError(f"{critic_cls.__name__} probes need action_penalty 0 in the spec")
+        base.__init__(self, *args, **kwargs)
+
+    def make_critic(self, features_extractor=None):
+        kw = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        return critic_cls(**kw, **critic_kw).to(self.device)
+
+    name = f"{critic_cls.__name__}{base.__name__}"
+    return type(name, (base,), {"__init__": __init__, "make_critic": make_critic})
+
+
 if adv is not None:  # Q(s, a) = V(s) + adv·A(s, a) (docs/experiments.md, tenth session)
     from stable_baselines3.common.policies import ContinuousCritic
     from stable_baselines3.common.torch_layers import create_mlp
-    from stable_baselines3.sac.policies import SACPolicy
-    from stable_baselines3.td3.policies import TD3Policy
     from torch import nn
 
     class AdvantageCritic(ContinuousCritic):  # the parent's q_networks are the A networks
@@ -246,26 +265,10 @@ if adv is not None:  # Q(s, a) = V(s) + adv·A(s, a) (docs/experiments.md, tenth
                 torch.cat([f, actions], 1)
             )
 
-    def make_critic(self, features_extractor=None):
-        kw = self._update_features_extractor(self.critic_kwargs, features_extractor)
-        return AdvantageCritic(**kw, advantage_scale=self.advantage_scale).to(self.device)
-
-    def policy_with_advantage(base):
-        def __init__(self, *args, advantage_scale=1.0, **kwargs):
-            self.advantage_scale = advantage_scale
-            base.__init__(self, *args, **kwargs)
-
-        return type(
-            f"Advantage{base.__name__}", (base,), {"__init__": __init__, "make_critic": make_critic}
-        )
-
-    policy_kw["advantage_scale"] = adv
-    ctor_kw["policy"] = policy_with_advantage(TD3Policy if cfg.algo == "td3" else SACPolicy)
+    ctor_kw["policy"] = policy_with_critic(AdvantageCritic, advantage_scale=adv)
 if quadratic:  # Q = V − ½·softplus(P)·(a − tanh(M))² (NAF form), for SAC and TD3
     from stable_baselines3.common.policies import ContinuousCritic
     from stable_baselines3.common.torch_layers import create_mlp
-    from stable_baselines3.sac.policies import SACPolicy
-    from stable_baselines3.td3.policies import TD3Policy
     from torch import nn
     from torch.nn import functional as F
 
@@ -298,14 +301,7 @@ if quadratic:  # Q = V − ½·softplus(P)·(a − tanh(M))² (NAF form), for SA
                 f = self.extract_features(obs, self.features_extractor)
             return self._q(self.q_networks[0], f, actions)
 
-    def make_quadratic_critic(self, features_extractor=None):
-        kw = self._update_features_extractor(self.critic_kwargs, features_extractor)
-        return QuadraticCritic(**kw).to(self.device)
-
-    base_policy = TD3Policy if cfg.algo == "td3" else SACPolicy
-    ctor_kw["policy"] = type(
-        f"Quadratic{base_policy.__name__}", (base_policy,), {"make_critic": make_quadratic_critic}
-    )
+    ctor_kw["policy"] = policy_with_critic(QuadraticCritic)
 if awr_beta is not None:  # SAC with an advantage-weighted actor update
     from stable_baselines3 import SAC
     from stable_baselines3.common.utils import polyak_update
@@ -373,14 +369,6 @@ for k, v in model_kw.items():
     setattr(model, k, v)
 print(type(model).__name__, "critic", type(getattr(model, "critic", None)).__name__, flush=True)
 log_prob_of = getattr(getattr(model, "actor", None), "action_log_prob", None)
-if action_penalty is not None:  # TD3's actor loss is -q1_forward(s, π(s)).mean(): reshape it
-    q1_of = model.critic.q1_forward
-
-    def q1_forward(obs, actions):
-        q = q1_of(obs, actions)
-        return q / q.abs().mean().detach().clamp(min=1e-6) - action_penalty * actions.pow(2)
-
-    model.critic.q1_forward = q1_forward
 if hard_target:  # SAC computes the target's log π(a'|s') under no_grad only: zero it there
 
     def action_log_prob(obs):
