@@ -30,7 +30,8 @@ softmax(A/(β·std A)) over the batch with A = min Q(s, a) − mean of min Q(s, 
 the entropy term and the critic stay SAC's: the policy's mean learns from which actions did
 better, as PPO's does, not from the critic's slope in the action). The eleventh session's TD3
 action penalty is a TrainConfig field now (``action_penalty``, training/td3_policy.py), so a
-spec sets it like any other field.
+spec sets it like any other field; the twelfth session's sac_penalty λ gives SAC's actor that
+penalty in Q's own units, ``Q − λ·mean|Q|·|a|²`` (its critics' training unchanged).
 """
 
 import json
@@ -64,6 +65,7 @@ quadratic = spec.pop("quadratic_critic", False)
 hard_target = spec.pop("hard_target", False)
 fine = spec.pop("fine_error", None)
 awr_beta = spec.pop("awr", None)
+sac_penalty = spec.pop("sac_penalty", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -302,6 +304,26 @@ if quadratic:  # Q = V − ½·softplus(P)·(a − tanh(M))² (NAF form), for SA
             return self._q(self.q_networks[0], f, actions)
 
     ctor_kw["policy"] = policy_with_critic(QuadraticCritic)
+if sac_penalty is not None:  # SAC's actor maximises Q − λ·mean|Q|·|a|² (TD3's penalty)
+    from stable_baselines3.common.policies import ContinuousCritic
+
+    class PenalisedActorCritic(ContinuousCritic):
+        """The critics' outputs, only where the actions carry the actor's gradient (SAC's
+        actor loss), lose ``λ·mean|Q|·|a|²``: TD3's penalised objective in Q's own units, so
+        that SAC's entropy term keeps its weight. The critics' training is unchanged."""
+
+        def __init__(self, *args, penalty=0.0, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.penalty = penalty
+
+        def forward(self, obs, actions):
+            qs = super().forward(obs, actions)
+            if not actions.requires_grad:
+                return qs
+            size = actions.pow(2).sum(1, keepdim=True)
+            return tuple(q - self.penalty * q.abs().mean().detach() * size for q in qs)
+
+    ctor_kw["policy"] = policy_with_critic(PenalisedActorCritic, penalty=sac_penalty)
 if awr_beta is not None:  # SAC with an advantage-weighted actor update
     from stable_baselines3 import SAC
     from stable_baselines3.common.utils import polyak_update

@@ -3,7 +3,7 @@
 # seeds, one comparison against every analytic controller on 6 scenarios (evaluation seeds 0–9,
 # random initial states), then the IQM / bootstrap report and learning curves.
 # Re-running skips the runs that are complete (model.zip present). Wall time: see
-# docs/experiments.md (about 2 h 40 min on a 2-core machine, plus 25 min per seed of direction-aware,
+# docs/experiments.md (about 2 h 33 min on a 2-core machine, plus 25 min per seed of direction-aware,
 # which trains to its time budget).
 set -euo pipefail
 cd "$(dirname "$0")/.."

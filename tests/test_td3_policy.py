@@ -70,7 +70,7 @@ def test_the_penalty_pulls_the_actor_off_the_bound():
 
 def test_td3_defaults_to_the_penalty_and_no_random_warm_up_and_only_td3_takes_it():
     cfg = TrainConfig(algo="td3")
-    assert cfg.action_penalty == 0.3 and cfg.learning_starts == 0
+    assert cfg.action_penalty == 1.0 and cfg.learning_starts == 0
     for algo in ("ppo", "sac", "tqc", "crossq", "recurrent-ppo"):
         assert TrainConfig(algo=algo).action_penalty == 0.0, algo
     assert TrainConfig(algo="td3").updated(algo="sac").action_penalty == 0.0
@@ -86,11 +86,11 @@ def test_a_td3_run_written_before_the_penalty_loads_without_it(tmp_path):
     from tests.helpers import write_config
 
     cfg = TrainConfig(algo="td3").to_dict()
-    assert TrainConfig.from_run(write_config(tmp_path / "a.yaml", **cfg)).action_penalty == 0.3
+    assert TrainConfig.from_run(write_config(tmp_path / "a.yaml", **cfg)).action_penalty == 1.0
     cfg.pop("action_penalty")
     path = write_config(tmp_path / "b.yaml", **cfg)
     assert TrainConfig.from_run(path).action_penalty == 0.0
-    assert TrainConfig.from_yaml(path).action_penalty == 0.3
+    assert TrainConfig.from_yaml(path).action_penalty == 1.0
 
 
 def test_td3_without_the_penalty_builds_sb3s_own_policy():
@@ -103,4 +103,4 @@ def test_td3_without_the_penalty_builds_sb3s_own_policy():
     assert type(plain.policy) is TD3Policy and type(plain.critic) is ContinuousCritic
     penalised = build_model(TrainConfig(**base), venv, None)
     assert type(penalised.policy) is PenalisedTD3Policy
-    assert penalised.critic.action_penalty == 0.3
+    assert penalised.critic.action_penalty == 1.0

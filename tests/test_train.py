@@ -271,7 +271,7 @@ def test_off_policy_run_trains_loads_and_acts_within_its_limit(tmp_path, algo):
         from training.td3_policy import ActorObjectiveCritic
 
         assert isinstance(pol.model.critic, ActorObjectiveCritic)
-        assert pol.model.critic.action_penalty == pol.config.action_penalty == 0.3
+        assert pol.model.critic.action_penalty == pol.config.action_penalty == 1.0
 
 
 # --------------------------------------------------------------------------------- central mode

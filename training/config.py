@@ -62,7 +62,7 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
             "decision_interval": 2},
     "td3": {"timesteps": 800_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 50_000, "action_limit": 1.0,
-            "decision_interval": 10, "action_penalty": 0.3},
+            "decision_interval": 10, "action_penalty": 1.0},
     "tqc": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
             "decision_interval": 10},
@@ -120,8 +120,9 @@ class TrainConfig:
         n_epochs, gamma, gae_lambda, ent_coef, clip_range; lstm_hidden_size (RecurrentPPO).
     SAC / TD3 / TQC / CrossQ: learning_rate, buffer_size, learning_starts, batch_size, train_freq,
         gradient_steps, tau (not CrossQ), gamma, action_noise (TD3 Gaussian σ), action_penalty
-        (TD3 only, default 0.3: its actor maximises ``Q/mean|Q| − action_penalty·|a|²`` instead
+        (TD3 only, default 1: its actor maximises ``Q/mean|Q| − action_penalty·|a|²`` instead
         of Q, which keeps it off the action bound it otherwise goes to within 20 k decisions;
+        1 rather than 0.3 for the worse seeds, 0.99 against 2.42 over five;
         :class:`training.td3_policy.PenalisedTD3Policy`, docs/experiments.md), init_ent_coef (SAC's
         automatically tuned entropy coefficient starts here; SB3's 1.0 — starting at 0.01 was
         measured worse, docs/experiments.md).

@@ -8,10 +8,10 @@ The critics' own training (``forward``) is unchanged.
 
 Why: without it, TD3's deterministic actor puts 30–95 % of its actions at the bound within its
 first 20 k decisions, and the plant settles at a far equilibrium, worse than zero control on
-four of five seeds. With λ = 0.3 and no random warm-up (``learning_starts`` 0) no action is at
-the bound, TD3 is better than zero control on every seed, and three of five seeds track after
-300–400 k decisions (the other two start at a far equilibrium and are still leaving it at
-800 k).
+four of five seeds. With a penalty and no random warm-up (``learning_starts`` 0) no action is at
+the bound and TD3 is better than zero control on every seed. The default λ = 1 gives SSE
+0.58–0.99 on five seeds. λ = 0.3 tracks better on three of them (0.45–0.52), but the other two
+start at a far equilibrium and are still leaving it at 800 k decisions (1.63 and 2.42).
 """
 
 from __future__ import annotations
