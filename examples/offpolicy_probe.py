@@ -31,7 +31,8 @@ the entropy term and the critic stay SAC's: the policy's mean learns from which 
 better, as PPO's does, not from the critic's slope in the action). The eleventh session's TD3
 action penalty is a TrainConfig field now (``action_penalty``, training/td3_policy.py), so a
 spec sets it like any other field; the twelfth session's sac_penalty λ gives SAC's actor that
-penalty in Q's own units, ``Q − λ·mean|Q|·|a|²`` (its critics' training unchanged).
+penalty in Q's own units, ``Q − λ·mean|Q|·|a|²`` (its critics' training unchanged); peng
+[λ, H] makes SAC's critic target Peng's Q(λ) return over H stored decisions (PengBuffer).
 """
 
 import json
@@ -66,6 +67,7 @@ hard_target = spec.pop("hard_target", False)
 fine = spec.pop("fine_error", None)
 awr_beta = spec.pop("awr", None)
 sac_penalty = spec.pop("sac_penalty", None)
+peng = spec.pop("peng", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -378,6 +380,69 @@ if awr_beta is not None:  # SAC with an advantage-weighted actor update
             self._n_updates += gradient_steps
 
     M.ALGOS["sac"] = AdvantageWeightedSAC
+if peng is not None:  # SAC's critic target: Peng's Q(λ) return over H stored decisions
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.buffers import ReplayBuffer
+    from stable_baselines3.common.type_aliases import ReplayBufferSamples
+
+    lam, horizon = float(peng[0]), int(peng[1])
+
+    class PengBuffer(ReplayBuffer):
+        """While ``active`` (SAC's own updates), a sample's reward is the λ-return
+        ``G_k = r_k + γ(1 − term_k)·[(1 − λc_k)·V(s'_k) + λc_k·G_{k+1}]`` over the H stored
+        decisions of the same slot from the sampled one on (c_k = 0 where an episode ends, a
+        truncation bootstraps with V), V(s') = min Q_target(s', a') − α·log π(a'|s'), a' ~ π,
+        and its ``dones`` are 1, so SAC's target r + (1 − d)·γ·V′ is that return (Kozuno et al.
+        2021, Peng's Q(λ) without corrections)."""
+
+        active, model = False, None
+
+        def sample(self, batch_size, env=None):
+            if not self.active or (not self.full and self.pos <= horizon):
+                return super().sample(batch_size, env=env)
+            if self.full:
+                starts = (
+                    self.pos + np.random.randint(0, self.buffer_size - horizon, batch_size)
+                ) % self.buffer_size
+            else:
+                starts = np.random.randint(0, self.pos - horizon, batch_size)
+            slot = np.random.randint(0, self.n_envs, batch_size)
+            idx = (starts[:, None] + np.arange(horizon)) % self.buffer_size
+            sl = slot[:, None]
+            r = self._normalize_reward(self.rewards[idx, sl], env).astype(np.float32)
+            end = self.dones[idx, sl].astype(np.float32)
+            term = end * (1 - self.timeouts[idx, sl])
+            nobs = self._normalize_obs(self.next_observations[idx, sl, :], env)
+            m = self.model
+            with torch.no_grad():
+                flat = self.to_torch(nobs.reshape(batch_size * horizon, -1))
+                a2, lp = m.actor.action_log_prob(flat)
+                q = torch.cat(m.critic_target(flat, a2), 1).min(1).values
+                alpha = torch.exp(m.log_ent_coef) if m.ent_coef_optimizer else m.ent_coef_tensor
+                v = (q - alpha * lp.reshape(-1)).reshape(batch_size, horizon).cpu().numpy()
+            g = r[:, -1] + m.gamma * (1 - term[:, -1]) * v[:, -1]
+            for k in range(horizon - 2, -1, -1):
+                c = lam * (1 - end[:, k])
+                g = r[:, k] + m.gamma * (1 - term[:, k]) * ((1 - c) * v[:, k] + c * g)
+            data = (
+                self._normalize_obs(self.observations[starts, slot, :], env),
+                self.actions[starts, slot, :],
+                nobs[:, 0, :],
+                np.ones((batch_size, 1), np.float32),
+                g.reshape(-1, 1).astype(np.float32),
+            )
+            return ReplayBufferSamples(*tuple(map(self.to_torch, data)))
+
+    class PengSAC(SAC):
+        def train(self, gradient_steps, batch_size=64):
+            self.replay_buffer.model, self.replay_buffer.active = self, True
+            try:
+                super().train(gradient_steps, batch_size)
+            finally:
+                self.replay_buffer.active = False
+
+    ctor_kw["replay_buffer_class"] = PengBuffer
+    M.ALGOS["sac"] = PengSAC
 if ctor_kw or policy_kw:
     cls = M.ALGOS[cfg.algo]
 
