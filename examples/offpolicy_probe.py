@@ -32,7 +32,9 @@ better, as PPO's does, not from the critic's slope in the action). The eleventh 
 action penalty is a TrainConfig field now (``action_penalty``, training/td3_policy.py), so a
 spec sets it like any other field; the twelfth session's sac_penalty λ gives SAC's actor that
 penalty in Q's own units, ``Q − λ·mean|Q|·|a|²`` (its critics' training unchanged); peng
-[λ, H] makes SAC's critic target Peng's Q(λ) return over H stored decisions (PengBuffer).
+[λ, H] makes SAC's critic target Peng's Q(λ) return over H stored decisions (PengBuffer);
+penalty_schedule [λ_end, t0, t1] moves TD3's action penalty linearly from its value to λ_end
+between decisions t0 and t1.
 """
 
 import json
@@ -68,6 +70,7 @@ fine = spec.pop("fine_error", None)
 awr_beta = spec.pop("awr", None)
 sac_penalty = spec.pop("sac_penalty", None)
 peng = spec.pop("peng", None)
+schedule = spec.pop("penalty_schedule", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -472,10 +475,18 @@ class Probe(BaseCallback):
         self.next = 20_000
 
     def _on_step(self):
+        if schedule is not None:  # TD3's λ moves linearly to λ_end between decisions t0 and t1
+            end, t0, t1 = schedule
+            frac = min(max((self.num_timesteps - t0) / (t1 - t0), 0.0), 1.0)
+            self.model.critic.action_penalty = cfg.action_penalty + frac * (
+                end - cfg.action_penalty
+            )
         if self.num_timesteps >= self.next:
             self.next += 20_000
             m = self.model
             rec = {"t": self.num_timesteps, "wall": round(time.perf_counter() - self.t0, 1)}
+            if schedule is not None:
+                rec["lam"] = round(self.model.critic.action_penalty, 3)
             if m.replay_buffer.size() > 50 and m.__class__.__name__ != "CrossQ":
                 b = m.replay_buffer.sample(2048, env=m._vec_normalize_env)
                 with torch.no_grad():
