@@ -8,7 +8,8 @@ evaluation SSE; at the end evaluate on 10 seeds and append a line to OUT.jsonl.
     python examples/offpolicy_probe.py '{"name": "sac-b04", "algo": "sac", "budget": 150}' [OUT.jsonl]
 
 Extra keys besides TrainConfig fields: name, budget (s of training), action_bound (override the
-action space; the same as action_limit), mask_time (zero the time feature), model_kw (model
+action space; the same as action_limit), mask (observation fields to zero, e.g. ["u_prev"], in
+training and in the evaluations; mask_time: true is ["time"]), model_kw (model
 attributes to set), ctor_kw (extra constructor arguments, e.g. {"n_steps": 5}), policy_kw (merged
 into the policy's keyword arguments, e.g. {"n_critics": 2} for TQC); and the tenth session's
 advantage_scale (a critic Q = V(s) + c·A(s, a) with c the given scale), increment (the action
@@ -56,6 +57,7 @@ spec = json.loads(sys.argv[1])
 name = spec.pop("name")
 bound = spec.pop("action_bound", None)
 mask_time = spec.pop("mask_time", False)
+masked = list(spec.pop("mask", [])) + (["time"] if mask_time else [])
 model_kw = spec.pop("model_kw", {})
 ctor_kw = spec.pop("ctor_kw", {})
 policy_kw = spec.pop("policy_kw", {})
@@ -102,23 +104,32 @@ cfg = TrainConfig(**{"eval_seeds": 5, "eval_freq": 10**9, **spec})
 venv = T.make_vec_env(cfg)
 if bound:
     venv.action_space = spaces.Box(-bound, bound, (1,), np.float32)
-if mask_time:
-    orig = venv.step_wait, venv.reset
+if masked:  # zero these observation fields, in training and in the evaluations
+    from stable_baselines3.common.vec_env import VecEnvWrapper
 
-    def sw():
-        o, r, d, i = orig[0]()
-        o[:, 0] = 0
-        for x in i:
-            if "terminal_observation" in x:
-                x["terminal_observation"][0] = 0
-        return o, r, d, i
+    from training.policy import LearnedPolicy
 
-    def rs():
-        o = orig[1]()
-        o[:, 0] = 0
+    cols = np.concatenate([np.arange(120)[venv.observation_layout[f]] for f in masked])
+
+    def zeroed(o):
+        o = np.array(o, copy=True)
+        o[..., cols] = 0
         return o
 
-    venv.step_wait, venv.reset = sw, rs
+    class Masked(VecEnvWrapper):
+        def reset(self):
+            return zeroed(self.venv.reset())
+
+        def step_wait(self):
+            o, r, d, infos = self.venv.step_wait()
+            for x in infos:
+                if "terminal_observation" in x:
+                    x["terminal_observation"] = zeroed(x["terminal_observation"])
+            return zeroed(o), r, d, infos
+
+    venv = Masked(venv)
+    base_stacked_masked = LearnedPolicy._stacked
+    LearnedPolicy._stacked = lambda self, flat: base_stacked_masked(self, zeroed(flat))
 
 
 def append_column(venv, column):
