@@ -1,0 +1,111 @@
+"""Does an off-policy run's critic know what one decision's action is worth? (docs/experiments.md,
+"SAC and TD3: diagnosis", twelfth session.)
+
+For decisions k of one episode of the run's policy π (``paper-fault-attack``, random initial
+state, evaluation seed 1000; every ~0.2 s from 2 s on), the *true* one-decision advantage of
+PPO's action: the return G (discounted per decision by the run's γ, per follower) of the same
+episode with PPO's action at decision k and π's before and after, minus π's own, from k on.
+Beside it the critic's estimate of the same thing, ``min Q(s_k, a_PPO) − min Q(s_k, a_π)``. A
+critic that guides its actor well has estimates correlated with the true values.
+
+    python examples/offpolicy_critic_check.py RUN_DIR [--ppo examples/runs/ppo-randomized-s0] [--out F.json]
+
+Deterministic (no sampling); about 20 s for a TD3 run (a decision every 0.1 s) and 80 s for a
+SAC run (every 0.02 s) on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import torch
+
+import mas_envs
+from training.policy import load_policy
+
+
+def episode(env, pol, ppo, n_dec: int, deviate: int | None = None):
+    """Rewards (decisions × followers) of one episode of ``pol``; at decision ``deviate`` the
+    action is PPO's. Returns the rewards and (observation, π's action, PPO's action) there."""
+    agents = env.possible_agents
+    obs, _ = env.reset(seed=1000)
+    rewards, at = [], None
+    for k in range(n_dec):
+        o = np.stack([obs[a] for a in agents])[None]
+        a, b = pol.act_batch(o)[0], ppo.act_batch(o)[0]
+        if k == deviate:
+            at = (o[0].copy(), a.copy(), b.copy())
+            a = b
+        obs, r, *_ = env.step({ag: np.array([a[i]], np.float32) for i, ag in enumerate(agents)})
+        rewards.append([r[ag] for ag in agents])
+        if not env.agents:
+            break
+    return np.array(rewards), at
+
+
+def check(run: str, ppo_run: str) -> dict:
+    torch.set_num_threads(1)
+    pol = load_policy(run, "paper-fault-attack")
+    ppo = load_policy(ppo_run, "paper-fault-attack")
+    sc = mas_envs.make_scenario("paper-fault-attack", random_init=True)
+    cfg = pol.config
+    env = mas_envs.parallel_env(sc, decision_interval=cfg.decision_interval)
+    dt = cfg.decision_interval * sc.control_dt
+    n_dec = int(round(sc.duration / dt))
+
+    def ret(r, k):  # the discounted return from decision k on, per follower
+        g = r[k:]
+        return (g * cfg.gamma ** np.arange(len(g))[:, None]).sum(0)
+
+    def scaled(a):  # the critic's action: the command's share of the action bound
+        return torch.as_tensor(np.clip(a / cfg.action_limit, -1, 1), dtype=torch.float32)[:, None]
+
+    base, _ = episode(env, pol, ppo, n_dec)
+    rows = []
+    for k in range(int(round(2.0 / dt)), n_dec - 1, max(1, n_dec // 90)):
+        r, (o, a_pi, a_ppo) = episode(env, pol, ppo, n_dec, k)
+        true = ret(r, k) - ret(base, k)
+        x = torch.as_tensor(pol._normalise(o))
+        with torch.no_grad():
+            q_pi = torch.cat(pol.model.critic(x, scaled(a_pi)), 1).min(1).values.numpy()
+            q_ppo = torch.cat(pol.model.critic(x, scaled(a_ppo)), 1).min(1).values.numpy()
+        for i in range(len(o)):
+            rows.append({"t": float(o[i, 0]), "error": float(o[i, 6]),
+                         "u_pi": sc.u_max * float(a_pi[i]), "u_ppo": sc.u_max * float(a_ppo[i]),
+                         "true": float(true[i]), "critic": float(q_ppo[i] - q_pi[i])})  # fmt: skip
+    t = np.array([r["true"] for r in rows])
+    c = np.array([r["critic"] for r in rows])
+    summary = {
+        "run": run, "algo": cfg.algo, "decision_s": dt, "pairs": len(rows),
+        "true_mean": float(t.mean()), "true_std": float(t.std()), "true_positive": float(np.mean(t > 0)),
+        "critic_mean": float(c.mean()), "critic_std": float(c.std()),
+        "critic_positive": float(np.mean(c > 0)),
+        "sign_agreement": float(np.mean(np.sign(t) == np.sign(c))),
+        "correlation": float(np.corrcoef(t, c)[0, 1]),
+    }  # fmt: skip
+    return {"summary": summary, "rows": rows}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("run")
+    ap.add_argument("--ppo", default="examples/runs/ppo-randomized-s0")
+    ap.add_argument("--out")
+    args = ap.parse_args()
+    res = check(args.run, args.ppo)
+    s = res["summary"]
+    print(f"{s['run']} ({s['algo']}, a decision every {s['decision_s']:.2f} s): {s['pairs']} pairs")
+    print(f"  true advantage of PPO's action: mean {s['true_mean']:.5f}, std {s['true_std']:.5f}, "
+          f"> 0 on {s['true_positive']:.0%}")  # fmt: skip
+    print(f"  the critic's estimate:          mean {s['critic_mean']:.5f}, std {s['critic_std']:.5f}, "
+          f"> 0 on {s['critic_positive']:.0%}")  # fmt: skip
+    print(f"  signs agree on {s['sign_agreement']:.0%}; correlation {s['correlation']:.2f}")
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(res, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
