@@ -8,7 +8,9 @@ episode with PPO's action at decision k and π's before and after, minus π's ow
 Beside it the critic's estimate of the same thing, ``min Q(s_k, a_PPO) − min Q(s_k, a_π)``. A
 critic that guides its actor well has estimates correlated with the true values.
 
-    python examples/offpolicy_critic_check.py RUN_DIR [--ppo examples/runs/ppo-randomized-s0] [--out F.json]
+    python examples/offpolicy_critic_check.py RUN_DIR [RUN_DIR ...] [--ppo PPO_RUN] [--out F.json]
+
+(``--ppo`` defaults to the committed ``examples/runs/ppo-randomized-s0``.)
 
 Deterministic (no sampling); about 20 s for a TD3 run (a decision every 0.1 s) and 80 s for a
 SAC run (every 0.02 s) on one core.
@@ -88,23 +90,44 @@ def check(run: str, ppo_run: str) -> dict:
     return {"summary": summary, "rows": rows}
 
 
+COLUMNS = ("t", "error", "u_pi", "u_ppo", "true", "critic")
+
+
+def write(results: list[dict], path: str) -> None:
+    """The checks as JSON, one line per (state, follower) row (columns ``COLUMNS``)."""
+    lines = ["{", f' "columns": {json.dumps(COLUMNS)},', ' "runs": [']
+    for j, res in enumerate(results):
+        rows = [json.dumps([round(row[c], 6) for c in COLUMNS]) for row in res["rows"]]
+        lines += ['  {"summary": ' + json.dumps(res["summary"]) + ",", '   "rows": [']
+        lines += [
+            ",\n".join("    " + r for r in rows),
+            "   ]}" + ("," if j < len(results) - 1 else ""),
+        ]
+    with open(path, "w") as f:
+        f.write("\n".join([*lines, " ]", "}"]) + "\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("run")
+    ap.add_argument("runs", nargs="+")
     ap.add_argument("--ppo", default="examples/runs/ppo-randomized-s0")
     ap.add_argument("--out")
     args = ap.parse_args()
-    res = check(args.run, args.ppo)
-    s = res["summary"]
-    print(f"{s['run']} ({s['algo']}, a decision every {s['decision_s']:.2f} s): {s['pairs']} pairs")
-    print(f"  true advantage of PPO's action: mean {s['true_mean']:.5f}, std {s['true_std']:.5f}, "
-          f"> 0 on {s['true_positive']:.0%}")  # fmt: skip
-    print(f"  the critic's estimate:          mean {s['critic_mean']:.5f}, std {s['critic_std']:.5f}, "
-          f"> 0 on {s['critic_positive']:.0%}")  # fmt: skip
-    print(f"  signs agree on {s['sign_agreement']:.0%}; correlation {s['correlation']:.2f}")
+    results = []
+    for run in args.runs:
+        res = check(run, args.ppo)
+        results.append(res)
+        s = res["summary"]
+        print(
+            f"{s['run']} ({s['algo']}, a decision every {s['decision_s']:.2f} s): {s['pairs']} pairs"
+        )
+        print(f"  true advantage of PPO's action: mean {s['true_mean']:.5f}, "
+              f"std {s['true_std']:.5f}, > 0 on {s['true_positive']:.0%}")  # fmt: skip
+        print(f"  the critic's estimate:          mean {s['critic_mean']:.5f}, "
+              f"std {s['critic_std']:.5f}, > 0 on {s['critic_positive']:.0%}")  # fmt: skip
+        print(f"  signs agree on {s['sign_agreement']:.0%}; correlation {s['correlation']:.2f}")
     if args.out:
-        with open(args.out, "w") as f:
-            json.dump(res, f, indent=1)
+        write(results, args.out)
 
 
 if __name__ == "__main__":
