@@ -12,7 +12,7 @@ critic that guides its actor well has estimates correlated with the true values.
 
 (``--ppo`` defaults to the committed ``examples/runs/ppo-randomized-s0``.)
 
-Deterministic (no sampling); about 20 s for a TD3 run (a decision every 0.1 s) and 80 s for a
+Deterministic (no sampling); about 15 s for a TD3 run (a decision every 0.1 s) and 50 s for a
 SAC run (every 0.02 s) on one core.
 """
 
@@ -36,8 +36,9 @@ def episode(env, pol, ppo, n_dec: int, deviate: int | None = None):
     rewards, at = [], None
     for k in range(n_dec):
         o = np.stack([obs[a] for a in agents])[None]
-        a, b = pol.act_batch(o)[0], ppo.act_batch(o)[0]
-        if k == deviate:
+        a = pol.act_batch(o)[0]
+        if k == deviate:  # PPO's policy has no memory: asking it only here is the same
+            b = ppo.act_batch(o)[0]
             at = (o[0].copy(), a.copy(), b.copy())
             a = b
         obs, r, *_ = env.step({ag: np.array([a[i]], np.float32) for i, ag in enumerate(agents)})
@@ -56,6 +57,7 @@ def check(run: str, ppo_run: str) -> dict:
     env = mas_envs.parallel_env(sc, decision_interval=cfg.decision_interval)
     dt = cfg.decision_interval * sc.control_dt
     n_dec = int(round(sc.duration / dt))
+    t_col, e_col = (sc.observation_layout[f].start for f in ("time", "error_measured"))
 
     def ret(r, k):  # the discounted return from decision k on, per follower
         g = r[k:]
@@ -74,7 +76,7 @@ def check(run: str, ppo_run: str) -> dict:
             q_pi = torch.cat(pol.model.critic(x, scaled(a_pi)), 1).min(1).values.numpy()
             q_ppo = torch.cat(pol.model.critic(x, scaled(a_ppo)), 1).min(1).values.numpy()
         for i in range(len(o)):
-            rows.append({"t": float(o[i, 0]), "error": float(o[i, 6]),
+            rows.append({"t": float(o[i, t_col]), "error": float(o[i, e_col]),
                          "u_pi": sc.u_max * float(a_pi[i]), "u_ppo": sc.u_max * float(a_ppo[i]),
                          "true": float(true[i]), "critic": float(q_ppo[i] - q_pi[i])})  # fmt: skip
     t = np.array([r["true"] for r in rows])

@@ -109,7 +109,7 @@ if masked:  # zero these observation fields, in training and in the evaluations
 
     from training.policy import LearnedPolicy
 
-    cols = np.concatenate([np.arange(120)[venv.observation_layout[f]] for f in masked])
+    cols = np.r_[tuple(venv.observation_layout[f] for f in masked)]
 
     def zeroed(o):
         o = np.array(o, copy=True)
