@@ -6,7 +6,9 @@ state, evaluation seed 1000; every ~0.2 s from 2 s on), the *true* one-decision 
 PPO's action: the return G (discounted per decision by the run's γ, per follower) of the same
 episode with PPO's action at decision k and π's before and after, minus π's own, from k on.
 Beside it the critic's estimate of the same thing, ``min Q(s_k, a_PPO) − min Q(s_k, a_π)``. A
-critic that guides its actor well has estimates correlated with the true values.
+critic that guides its actor well has estimates correlated with the true values. With
+``--step U`` the swapped action is π's moved by U (in u) towards PPO's instead: the local slope
+that an actor's gradient follows.
 
     python examples/offpolicy_critic_check.py RUN_DIR [RUN_DIR ...] [--ppo PPO_RUN] [--out F.json]
 
@@ -28,9 +30,10 @@ import mas_envs
 from training.policy import load_policy
 
 
-def episode(env, pol, ppo, n_dec: int, deviate: int | None = None):
+def episode(env, pol, ppo, n_dec: int, deviate: int | None = None, step: float | None = None):
     """Rewards (decisions × followers) of one episode of ``pol``; at decision ``deviate`` the
-    action is PPO's. Returns the rewards and (observation, π's action, PPO's action) there."""
+    action is PPO's (or, with ``step``, π's moved by ``step``, in units of u_max, towards PPO's).
+    Returns the rewards and (observation, π's action, the action taken) there."""
     agents = env.possible_agents
     obs, _ = env.reset(seed=1000)
     rewards, at = [], None
@@ -39,6 +42,8 @@ def episode(env, pol, ppo, n_dec: int, deviate: int | None = None):
         a = pol.act_batch(o)[0]
         if k == deviate:  # PPO's policy has no memory: asking it only here is the same
             b = ppo.act_batch(o)[0]
+            if step is not None:
+                b = np.clip(a + step * np.sign(b - a), -1.0, 1.0)
             at = (o[0].copy(), a.copy(), b.copy())
             a = b
         obs, r, *_ = env.step({ag: np.array([a[i]], np.float32) for i, ag in enumerate(agents)})
@@ -48,7 +53,9 @@ def episode(env, pol, ppo, n_dec: int, deviate: int | None = None):
     return np.array(rewards), at
 
 
-def check(run: str, ppo_run: str) -> dict:
+def check(run: str, ppo_run: str, step_u: float | None = None) -> dict:
+    """The check of one run; ``step_u`` (in u) replaces PPO's action by π's moved that far
+    towards it: the local slope an actor's gradient follows instead of a whole other action."""
     torch.set_num_threads(1)
     pol = load_policy(run, "paper-fault-attack")
     ppo = load_policy(ppo_run, "paper-fault-attack")
@@ -69,7 +76,8 @@ def check(run: str, ppo_run: str) -> dict:
     base, _ = episode(env, pol, ppo, n_dec)
     rows = []
     for k in range(int(round(2.0 / dt)), n_dec - 1, max(1, n_dec // 90)):
-        r, (o, a_pi, a_ppo) = episode(env, pol, ppo, n_dec, k)
+        step = None if step_u is None else step_u / sc.u_max
+        r, (o, a_pi, a_ppo) = episode(env, pol, ppo, n_dec, k, step)
         true = ret(r, k) - ret(base, k)
         x = torch.as_tensor(pol._normalise(o))
         with torch.no_grad():
@@ -82,7 +90,7 @@ def check(run: str, ppo_run: str) -> dict:
     t = np.array([r["true"] for r in rows])
     c = np.array([r["critic"] for r in rows])
     summary = {
-        "run": run, "algo": cfg.algo, "decision_s": dt, "pairs": len(rows),
+        "run": run, "algo": cfg.algo, "decision_s": dt, "step_u": step_u, "pairs": len(rows),
         "true_mean": float(t.mean()), "true_std": float(t.std()), "true_positive": float(np.mean(t > 0)),
         "critic_mean": float(c.mean()), "critic_std": float(c.std()),
         "critic_positive": float(np.mean(c > 0)),
@@ -113,17 +121,19 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("runs", nargs="+")
     ap.add_argument("--ppo", default="examples/runs/ppo-randomized-s0")
+    ap.add_argument("--step", type=float, help="deviate by this much in u towards PPO's action")
     ap.add_argument("--out")
     args = ap.parse_args()
     results = []
     for run in args.runs:
-        res = check(run, args.ppo)
+        res = check(run, args.ppo, args.step)
         results.append(res)
         s = res["summary"]
         print(
             f"{s['run']} ({s['algo']}, a decision every {s['decision_s']:.2f} s): {s['pairs']} pairs"
         )
-        print(f"  true advantage of PPO's action: mean {s['true_mean']:.5f}, "
+        what = "PPO's action" if s["step_u"] is None else f"a step of {s['step_u']:g} towards it"
+        print(f"  true advantage of {what}: mean {s['true_mean']:.5f}, "
               f"std {s['true_std']:.5f}, > 0 on {s['true_positive']:.0%}")  # fmt: skip
         print(f"  the critic's estimate:          mean {s['critic_mean']:.5f}, "
               f"std {s['critic_std']:.5f}, > 0 on {s['critic_positive']:.0%}")  # fmt: skip
