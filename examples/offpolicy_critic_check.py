@@ -8,7 +8,9 @@ episode with PPO's action at decision k and π's before and after, minus π's ow
 Beside it the critic's estimate of the same thing, ``min Q(s_k, a_PPO) − min Q(s_k, a_π)``. A
 critic that guides its actor well has estimates correlated with the true values. With
 ``--step U`` the swapped action is π's moved by U (in u) towards PPO's instead: the local slope
-that an actor's gradient follows.
+that an actor's gradient follows. With ``--noise-seeds N`` π continues with its own stochastic
+actions (SAC's critic values that policy), the same noise with and without the swap, and the
+true advantage is the mean over N noise seeds.
 
     python examples/offpolicy_critic_check.py RUN_DIR [RUN_DIR ...] [--ppo PPO_RUN] [--out F.json]
 
@@ -30,16 +32,24 @@ import mas_envs
 from training.policy import load_policy
 
 
-def episode(env, pol, ppo, n_dec: int, deviate: int | None = None, step: float | None = None):
+def episode(env, pol, ppo, n_dec: int, deviate=None, step=None, noise_seed=None):
     """Rewards (decisions × followers) of one episode of ``pol``; at decision ``deviate`` the
     action is PPO's (or, with ``step``, π's moved by ``step``, in units of u_max, towards PPO's).
-    Returns the rewards and (observation, π's action, the action taken) there."""
+    With ``noise_seed`` π acts stochastically, its noise drawn from that torch seed (the same
+    draws with and without the deviation: common random numbers). Returns the rewards and
+    (observation, π's action, the action taken) there."""
     agents = env.possible_agents
     obs, _ = env.reset(seed=1000)
+    if noise_seed is not None:
+        torch.manual_seed(noise_seed)
     rewards, at = [], None
     for k in range(n_dec):
         o = np.stack([obs[a] for a in agents])[None]
-        a = pol.act_batch(o)[0]
+        if noise_seed is None:
+            a = pol.act_batch(o)[0]
+        else:  # π's own sample, as SAC's critic assumes of the continuation
+            x = pol._normalise(o[0])
+            a = np.clip(pol.model.predict(x, deterministic=False)[0].reshape(-1), -1.0, 1.0)
         if k == deviate:  # PPO's policy has no memory: asking it only here is the same
             b = ppo.act_batch(o)[0]
             if step is not None:
@@ -53,9 +63,11 @@ def episode(env, pol, ppo, n_dec: int, deviate: int | None = None, step: float |
     return np.array(rewards), at
 
 
-def check(run: str, ppo_run: str, step_u: float | None = None) -> dict:
+def check(run: str, ppo_run: str, step_u: float | None = None, noise_seeds: int = 0) -> dict:
     """The check of one run; ``step_u`` (in u) replaces PPO's action by π's moved that far
-    towards it: the local slope an actor's gradient follows instead of a whole other action."""
+    towards it: the local slope an actor's gradient follows instead of a whole other action.
+    ``noise_seeds`` > 0: π continues stochastically, and the true advantage is the mean over
+    that many noise seeds (SAC's critic estimates the value of its stochastic policy)."""
     torch.set_num_threads(1)
     pol = load_policy(run, "paper-fault-attack")
     ppo = load_policy(ppo_run, "paper-fault-attack")
@@ -73,12 +85,15 @@ def check(run: str, ppo_run: str, step_u: float | None = None) -> dict:
     def scaled(a):  # the critic's action: the command's share of the action bound
         return torch.as_tensor(np.clip(a / cfg.action_limit, -1, 1), dtype=torch.float32)[:, None]
 
-    base, _ = episode(env, pol, ppo, n_dec)
+    seeds = list(range(noise_seeds)) or [None]
+    base = [episode(env, pol, ppo, n_dec, noise_seed=n)[0] for n in seeds]
+    step = None if step_u is None else step_u / sc.u_max
     rows = []
     for k in range(int(round(2.0 / dt)), n_dec - 1, max(1, n_dec // 90)):
-        step = None if step_u is None else step_u / sc.u_max
-        r, (o, a_pi, a_ppo) = episode(env, pol, ppo, n_dec, k, step)
-        true = ret(r, k) - ret(base, k)
+        true = 0.0
+        for n, b in zip(seeds, base):
+            r, (o, a_pi, a_ppo) = episode(env, pol, ppo, n_dec, k, step, n)
+            true = true + (ret(r, k) - ret(b, k)) / len(seeds)
         x = torch.as_tensor(pol._normalise(o))
         with torch.no_grad():
             q_pi = torch.cat(pol.model.critic(x, scaled(a_pi)), 1).min(1).values.numpy()
@@ -90,7 +105,8 @@ def check(run: str, ppo_run: str, step_u: float | None = None) -> dict:
     t = np.array([r["true"] for r in rows])
     c = np.array([r["critic"] for r in rows])
     summary = {
-        "run": run, "algo": cfg.algo, "decision_s": dt, "step_u": step_u, "pairs": len(rows),
+        "run": run, "algo": cfg.algo, "decision_s": dt, "step_u": step_u,
+        "noise_seeds": noise_seeds, "pairs": len(rows),
         "true_mean": float(t.mean()), "true_std": float(t.std()), "true_positive": float(np.mean(t > 0)),
         "critic_mean": float(c.mean()), "critic_std": float(c.std()),
         "critic_positive": float(np.mean(c > 0)),
@@ -122,11 +138,13 @@ def main() -> None:
     ap.add_argument("runs", nargs="+")
     ap.add_argument("--ppo", default="examples/runs/ppo-randomized-s0")
     ap.add_argument("--step", type=float, help="deviate by this much in u towards PPO's action")
+    ap.add_argument("--noise-seeds", type=int, default=0,
+                    help="continue with π's stochastic actions, averaged over this many seeds")  # fmt: skip
     ap.add_argument("--out")
     args = ap.parse_args()
     results = []
     for run in args.runs:
-        res = check(run, args.ppo, args.step)
+        res = check(run, args.ppo, args.step, args.noise_seeds)
         results.append(res)
         s = res["summary"]
         print(
