@@ -32,6 +32,11 @@ import mas_envs
 from training.policy import load_policy
 
 
+def min_q(critic, obs, actions):
+    """The minimum over a critic's Q-networks (the Q that SAC's and TD3's actors maximise)."""
+    return torch.cat(critic(obs, actions), 1).min(1, keepdim=True).values
+
+
 def episode(env, pol, ppo, n_dec: int, deviate=None, step=None, noise_seed=None):
     """Rewards (decisions × followers) of one episode of ``pol``; at decision ``deviate`` the
     action is PPO's (or, with ``step``, π's moved by ``step``, in units of u_max, towards PPO's).
@@ -96,8 +101,8 @@ def check(run: str, ppo_run: str, step_u: float | None = None, noise_seeds: int 
             true = true + (ret(r, k) - ret(b, k)) / len(seeds)
         x = torch.as_tensor(pol._normalise(o))
         with torch.no_grad():
-            q_pi = torch.cat(pol.model.critic(x, scaled(a_pi)), 1).min(1).values.numpy()
-            q_ppo = torch.cat(pol.model.critic(x, scaled(a_ppo)), 1).min(1).values.numpy()
+            q_pi, q_ppo = (min_q(pol.model.critic, x, scaled(a)).reshape(-1).numpy()
+                           for a in (a_pi, a_ppo))  # fmt: skip
         for i in range(len(o)):
             rows.append({"t": float(o[i, t_col]), "error": float(o[i, e_col]),
                          "u_pi": sc.u_max * float(a_pi[i]), "u_ppo": sc.u_max * float(a_ppo[i]),

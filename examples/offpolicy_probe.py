@@ -233,6 +233,11 @@ if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evalu
 venv = T._wrap(cfg, venv)
 
 
+def min_q(critic, obs, actions):
+    """The minimum over a critic's Q-networks, ``(batch, 1)``: SAC's and TD3's pessimistic Q."""
+    return torch.cat(critic(obs, actions), 1).min(1, keepdim=True).values
+
+
 def policy_with_critic(critic_cls, **critic_kw):
     """SAC's or TD3's policy class whose critics are ``critic_cls(**kwargs, **critic_kw)``."""
     from stable_baselines3.sac.policies import SACPolicy
@@ -345,9 +350,6 @@ if awr_beta is not None:  # SAC with an advantage-weighted actor update
     from stable_baselines3.common.utils import polyak_update
     from torch.nn import functional as F
 
-    def min_q(critic, obs, actions):
-        return torch.cat(critic(obs, actions), 1).min(1, keepdim=True).values
-
     class AdvantageWeightedSAC(SAC):
         def train(self, gradient_steps, batch_size=64):
             self.policy.set_training_mode(True)
@@ -431,7 +433,7 @@ if peng is not None:  # SAC's critic target: Peng's Q(λ) return over H stored d
             with torch.no_grad():
                 flat = self.to_torch(nobs.reshape(batch_size * horizon, -1))
                 a2, lp = m.actor.action_log_prob(flat)
-                q = torch.cat(m.critic_target(flat, a2), 1).min(1).values
+                q = min_q(m.critic_target, flat, a2).reshape(-1)
                 alpha = torch.exp(m.log_ent_coef) if m.ent_coef_optimizer else m.ent_coef_tensor
                 v = (q - alpha * lp.reshape(-1)).reshape(batch_size, horizon).cpu().numpy()
             g = r[:, -1] + m.gamma * (1 - term[:, -1]) * v[:, -1]
