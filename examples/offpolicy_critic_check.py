@@ -117,8 +117,21 @@ def check(run: str, ppo_run: str, step_u: float | None = None, noise_seeds: int 
         "critic_positive": float(np.mean(c > 0)),
         "sign_agreement": float(np.mean(np.sign(t) == np.sign(c))),
         "correlation": float(np.corrcoef(t, c)[0, 1]),
+        **gains(rows, step_u),
     }  # fmt: skip
     return {"summary": summary, "rows": rows}
+
+
+def gains(rows: list[dict], step_u: float | None) -> dict:
+    """The effective proportional gains at the states the check visited: the least-squares
+    slope of −u against the measured error, of π's action (its sample with ``--noise-seeds``)
+    and of PPO's (None with ``--step``: the swapped action is then π's moved, not PPO's)."""
+    e = np.array([r["error"] for r in rows])
+
+    def slope(key):
+        return float(-np.polyfit(e, np.array([r[key] for r in rows]), 1)[0])
+
+    return {"gain_pi": slope("u_pi"), "gain_ppo": None if step_u is not None else slope("u_ppo")}
 
 
 COLUMNS = ("t", "error", "u_pi", "u_ppo", "true", "critic")
@@ -161,6 +174,8 @@ def main() -> None:
         print(f"  the critic's estimate:          mean {s['critic_mean']:.5f}, "
               f"std {s['critic_std']:.5f}, > 0 on {s['critic_positive']:.0%}")  # fmt: skip
         print(f"  signs agree on {s['sign_agreement']:.0%}; correlation {s['correlation']:.2f}")
+        ppo_gain = "" if s["gain_ppo"] is None else f", PPO's {s['gain_ppo']:.1f}"
+        print(f"  effective gain (slope of -u on the measured error): π's {s['gain_pi']:.2f}{ppo_gain}")
     if args.out:
         write(results, args.out)
 
