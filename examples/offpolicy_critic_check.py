@@ -175,7 +175,9 @@ def main() -> None:
               f"std {s['critic_std']:.5f}, > 0 on {s['critic_positive']:.0%}")  # fmt: skip
         print(f"  signs agree on {s['sign_agreement']:.0%}; correlation {s['correlation']:.2f}")
         ppo_gain = "" if s["gain_ppo"] is None else f", PPO's {s['gain_ppo']:.1f}"
-        print(f"  effective gain (slope of -u on the measured error): π's {s['gain_pi']:.2f}{ppo_gain}")
+        print(
+            f"  effective gain (slope of -u on the measured error): π's {s['gain_pi']:.2f}{ppo_gain}"
+        )
     if args.out:
         write(results, args.out)
 
