@@ -35,7 +35,11 @@ spec sets it like any other field; the twelfth session's sac_penalty λ gives SA
 penalty in Q's own units, ``Q − λ·mean|Q|·|a|²`` (its critics' training unchanged); peng
 [λ, H] makes SAC's critic target Peng's Q(λ) return over H stored decisions (PengBuffer);
 penalty_schedule [λ_end, t0, t1] moves TD3's action penalty linearly from its value to λ_end
-between decisions t0 and t1.
+between decisions t0 and t1; and the thirteenth session's shaping [w, λ]: potential-based reward
+shaping in training (Ng et al. 1999: r + γ·Φ(s') − Φ(s), which leaves the optimal policy
+unchanged) with Φ = −w·min(σ², 25) on the measured sliding variable σ = ė + λ·e, so that one
+decision's action has an immediate effect on the reward (through ė) instead of one of order
+T² through e.
 """
 
 import json
@@ -73,6 +77,7 @@ awr_beta = spec.pop("awr", None)
 sac_penalty = spec.pop("sac_penalty", None)
 peng = spec.pop("peng", None)
 schedule = spec.pop("penalty_schedule", None)
+shaping = spec.pop("shaping", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -230,6 +235,41 @@ if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evalu
     venv = ActionPower(venv)
     base_act = LearnedPolicy.act_batch
     LearnedPolicy.act_batch = lambda self, obs: curve(base_act(self, obs))
+if shaping is not None:  # potential-based shaping on the sliding variable, in training only
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    w_phi, lam_s = shaping
+    lay = venv.observation_layout
+    X2, R1 = lay["x_measured"].start + 1, lay["ref"].start + 1
+    cap2 = 25.0  # the reward's error cap squared: Φ stays bounded far from the reference
+
+    def potential(o):
+        """Φ = −w·min(σ², 25), σ = (x̄_2 − ẏ_r) + λ·ē (measured): Ng et al. 1999."""
+        sigma = (o[:, X2] - o[:, R1] + lam_s * o[:, E_COL]).astype(np.float64)
+        return -w_phi * np.minimum(sigma**2, cap2)
+
+    class Shaped(VecEnvWrapper):
+        """r + γ·Φ(s') − Φ(s); Φ = 0 after a divergence, Φ(last observation) on the time
+        limit (the buffer bootstraps there)."""
+
+        def reset(self):
+            o = self.venv.reset()
+            self.phi = potential(o)
+            return o
+
+        def step_wait(self):
+            o, r, d, infos = self.venv.step_wait()
+            nxt = potential(o)
+            end = nxt.copy()
+            for i in np.flatnonzero(d):
+                term = infos[i].get("terminal_observation")
+                trunc = infos[i].get("TimeLimit.truncated", False)
+                end[i] = potential(term[None])[0] if trunc and term is not None else 0.0
+            r = r + cfg.gamma * end - self.phi
+            self.phi = nxt
+            return o, r.astype(np.float32), d, infos
+
+    venv = Shaped(venv)
 venv = T._wrap(cfg, venv)
 
 

@@ -22,10 +22,12 @@ def validate_action_dict(actions: object, agents: Sequence[str], limit: float = 
             v = actions.get(agent)
             if type(v) is not np.ndarray or v.shape != (1,) or v.dtype.kind != "f":
                 break
-            x = float(v[0])
-            if not -math.inf < x < math.inf:  # NaN and ±inf: the checks below name them
-                break
-            out.append(min(max(x, -limit), limit))
+            x = v.item()
+            if not -limit <= x <= limit:  # clipped, or NaN / ±inf: the checks below name them
+                if not -math.inf < x < math.inf:
+                    break
+                x = limit if x > 0 else -limit
+            out.append(x)
         else:
             return np.array(out)
     if not isinstance(actions, Mapping):

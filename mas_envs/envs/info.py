@@ -62,11 +62,7 @@ def agent_infos(core: BatchedCore, res: StepResult, e: int = 0) -> list[dict[str
     rho, zeta, d, om, u_a = _RHO, _ZETA, _D, _OMEGA, _U_APPLIED
     sig = res.signals[e].tolist()  # one row of Python floats per follower
     err, u_c = res.tracking_error[e].tolist(), res.u_commanded[e].tolist()
-    state, gamma, inj = (
-        list(res.state[e].copy()),
-        list(res.gamma[e].copy()),
-        list(res.injection[e].copy()),
-    )
+    state, gamma, inj = res.state[e].copy(), res.gamma[e].copy(), res.injection[e].copy()
     blocked = core.network.stale_links_of(e)
     t, div = float(res.time[e]), bool(res.diverged[e])
     return [
