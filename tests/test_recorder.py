@@ -125,3 +125,23 @@ def test_steps_out_of_order_are_rejected_and_change_nothing():
     with pytest.raises(ValueError, match="got step 2, expected 1"):
         rec.add(2, core.step(np.zeros((2, core.n_agents))))
     np.testing.assert_array_equal(rec.output, before)
+
+
+def test_stack_of_kept_steps_is_numpy_stack():
+    """The record's stack of kept steps (concatenated and reshaped when every step has one
+    shape) is ``np.stack``: the same values, dtype and shape, strided views included; other
+    inputs go to ``np.stack`` itself, which names a shape mismatch."""
+    rng = np.random.default_rng(0)
+    base = rng.normal(size=(5, 3, 4))
+    cases = [
+        [rng.normal(size=(2, 4)) for _ in range(5)],
+        [base[k, :, 1] for k in range(5)],  # strided views
+        [rng.normal(size=(1, 4, 2)).astype(np.float32) for _ in range(3)],
+        [np.float64(k) for k in range(4)],  # 0-d: np.stack's own path
+    ]
+    for arrays in cases:
+        got, want = episodes._stack(arrays), np.stack(arrays)
+        assert got.shape == want.shape and got.dtype == want.dtype
+        np.testing.assert_array_equal(got, want)
+    with pytest.raises(ValueError, match="same shape"):
+        episodes._stack([np.zeros((2, 4)), np.zeros((1, 4)), np.zeros((3, 4))])
