@@ -37,7 +37,7 @@ penalty in Q's own units, ``Q − λ·mean|Q|·|a|²`` (its critics' training un
 penalty_schedule [λ_end, t0, t1] moves TD3's action penalty linearly from its value to λ_end
 between decisions t0 and t1; and the thirteenth session's shaping [w, λ]: potential-based reward
 shaping in training (Ng et al. 1999: r + γ·Φ(s') − Φ(s), which leaves the optimal policy
-unchanged) with Φ = −w·min(σ², 25) on the measured sliding variable σ = ė + λ·e, so that one
+unchanged) with Φ = −w·min(σ², e_cap²) on the measured sliding variable σ = ė + λ·e, so that one
 decision's action has an immediate effect on the reward (through ė) instead of one of order
 T² through e.
 """
@@ -238,13 +238,16 @@ if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evalu
 if shaping is not None:  # potential-based shaping on the sliding variable, in training only
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
+    import mas_envs
+
     w_phi, lam_s = shaping
     lay = venv.observation_layout
     X2, R1 = lay["x_measured"].start + 1, lay["ref"].start + 1
-    cap2 = 25.0  # the reward's error cap squared: Φ stays bounded far from the reference
+    # the reward's error cap squared (25 in `randomized`): Φ stays bounded far from the reference
+    cap2 = mas_envs.make_scenario(cfg.scenario).reward.error_cap ** 2
 
     def potential(o):
-        """Φ = −w·min(σ², 25), σ = (x̄_2 − ẏ_r) + λ·ē (measured): Ng et al. 1999."""
+        """Φ = −w·min(σ², e_cap²), σ = (x̄_2 − ẏ_r) + λ·ē (measured): Ng et al. 1999."""
         sigma = (o[:, X2] - o[:, R1] + lam_s * o[:, E_COL]).astype(np.float64)
         return -w_phi * np.minimum(sigma**2, cap2)
 
