@@ -39,7 +39,9 @@ between decisions t0 and t1; and the thirteenth session's shaping [w, λ]: poten
 shaping in training (Ng et al. 1999: r + γ·Φ(s') − Φ(s), which leaves the optimal policy
 unchanged) with Φ = −w·min(σ², e_cap²) on the measured sliding variable σ = ė + λ·e, so that one
 decision's action has an immediate effect on the reward (through ė) instead of one of order
-T² through e.
+T² through e; sigma_cost [w, λ]: the training reward pays T·w·min(s², e_cap²) more per decision,
+s = e + ė/λ at the decision's end (a cost on the sliding variable, in the error's units: it
+changes the objective, towards tracking with ė → −λ·e).
 """
 
 import json
@@ -78,6 +80,7 @@ sac_penalty = spec.pop("sac_penalty", None)
 peng = spec.pop("peng", None)
 schedule = spec.pop("penalty_schedule", None)
 shaping = spec.pop("shaping", None)
+sigma_cost = spec.pop("sigma_cost", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -235,25 +238,38 @@ if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evalu
     venv = ActionPower(venv)
     base_act = LearnedPolicy.act_batch
     LearnedPolicy.act_batch = lambda self, obs: curve(base_act(self, obs))
-if shaping is not None:  # potential-based shaping on the sliding variable, in training only
+if shaping is not None or sigma_cost is not None:  # on the sliding variable, training only
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     import mas_envs
 
-    w_phi, lam_s = shaping
     lay = venv.observation_layout
     X2, R1 = lay["x_measured"].start + 1, lay["ref"].start + 1
-    # the reward's error cap squared (25 in `randomized`): Φ stays bounded far from the reference
+    # the reward's error cap squared (25 in `randomized`): both stay bounded far from the reference
     cap2 = mas_envs.make_scenario(cfg.scenario).reward.error_cap ** 2
+    T_dec = cfg.decision_interval * 0.01
+
+    def sliding(o, lam):
+        """s = ē + (x̄_2 − ẏ_r)/λ (measured; in the error's units)."""
+        return (o[:, E_COL] + (o[:, X2] - o[:, R1]) / lam).astype(np.float64)
 
     def potential(o):
-        """Φ = −w·min(σ², e_cap²), σ = (x̄_2 − ẏ_r) + λ·ē (measured): Ng et al. 1999."""
-        sigma = (o[:, X2] - o[:, R1] + lam_s * o[:, E_COL]).astype(np.float64)
-        return -w_phi * np.minimum(sigma**2, cap2)
+        """Φ = −w·min((λ·s)², e_cap²), λ·s = ė + λ·e: Ng et al. 1999 (0 without shaping)."""
+        if shaping is None:
+            return np.zeros(len(o))
+        w_phi, lam_s = shaping
+        return -w_phi * np.minimum((lam_s * sliding(o, lam_s)) ** 2, cap2)
+
+    def cost(o):
+        """The decision's sliding-variable cost T·w·min(s², e_cap²) (0 without sigma_cost)."""
+        if sigma_cost is None:
+            return np.zeros(len(o))
+        w_s, lam_c = sigma_cost
+        return T_dec * w_s * np.minimum(sliding(o, lam_c) ** 2, cap2)
 
     class Shaped(VecEnvWrapper):
-        """r + γ·Φ(s') − Φ(s); Φ = 0 after a divergence, Φ(last observation) on the time
-        limit (the buffer bootstraps there)."""
+        """r + γ·Φ(s') − Φ(s) − cost(s'); Φ = 0 after a divergence, Φ(last observation) on
+        the time limit (the buffer bootstraps there); the cost at the last observation."""
 
         def reset(self):
             o = self.venv.reset()
@@ -262,13 +278,15 @@ if shaping is not None:  # potential-based shaping on the sliding variable, in t
 
         def step_wait(self):
             o, r, d, infos = self.venv.step_wait()
-            nxt = potential(o)
+            nxt, last = potential(o), o.copy()
             end = nxt.copy()
             for i in np.flatnonzero(d):
                 term = infos[i].get("terminal_observation")
+                if term is not None:
+                    last[i] = term
                 trunc = infos[i].get("TimeLimit.truncated", False)
                 end[i] = potential(term[None])[0] if trunc and term is not None else 0.0
-            r = r + cfg.gamma * end - self.phi
+            r = r + cfg.gamma * end - self.phi - cost(last)
             self.phi = nxt
             return o, r.astype(np.float32), d, infos
 
