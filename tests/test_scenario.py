@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -374,4 +375,21 @@ def test_random_junk_in_any_field_raises_only_the_config_error(data, key, junk):
     # some junk is valid (e.g. an empty list of faults): then it must simulate
     env = parallel_env(sc)
     obs, _ = env.reset(seed=0)
+    assert all(np.all(np.isfinite(o)) for o in obs.values())
+
+
+EXAMPLE_SCENARIOS = sorted(
+    (Path(__file__).resolve().parents[1] / "examples" / "scenarios").glob("*.yaml")
+)
+
+
+@pytest.mark.parametrize("path", EXAMPLE_SCENARIOS, ids=lambda p: p.stem)
+def test_every_example_scenario_loads_under_its_file_name_and_steps(path):
+    """The training scenarios the docs' commands name: each loads, is named after its file,
+    and an episode of it resets and steps to finite observations."""
+    sc = make_scenario(str(path))
+    assert sc.name == path.stem
+    env = parallel_env(sc)
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step({a: np.zeros(1, np.float32) for a in env.agents})
     assert all(np.all(np.isfinite(o)) for o in obs.values())
