@@ -53,6 +53,7 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.callbacks import BaseCallback
 
+import mas_envs
 from training import model as M
 from training import train as T
 from training.config import TrainConfig
@@ -200,12 +201,13 @@ def append_column(venv, column):
 
 
 E_COL = venv.observation_layout["error_measured"].start
+TRAIN_SC = mas_envs.make_scenario(cfg.scenario)
+T_DEC = cfg.decision_interval * TRAIN_SC.control_dt  # one decision's duration
 if tau is not None:  # I ← e^(−T/τ)·I + T·e of error_measured per decision, 0 at a reset
-    T_dec = cfg.decision_interval * 0.01
-    lam = float(np.exp(-T_dec / tau))
+    lam = float(np.exp(-T_DEC / tau))
 
     def leaky_integral(o, prev, fresh):
-        return np.where(fresh, 0.0, lam * prev) + T_dec * o[:, E_COL].astype(np.float64)
+        return np.where(fresh, 0.0, lam * prev) + T_DEC * o[:, E_COL].astype(np.float64)
 
     venv = append_column(venv, leaky_integral)
 if fine is not None:  # clip(e/w, -1, 1) of error_measured
@@ -241,13 +243,10 @@ if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evalu
 if shaping is not None or sigma_cost is not None:  # on the sliding variable, training only
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
-    import mas_envs
-
     lay = venv.observation_layout
     X2, R1 = lay["x_measured"].start + 1, lay["ref"].start + 1
     # the reward's error cap squared (25 in `randomized`): both stay bounded far from the reference
-    cap2 = mas_envs.make_scenario(cfg.scenario).reward.error_cap ** 2
-    T_dec = cfg.decision_interval * 0.01
+    cap2 = TRAIN_SC.reward.error_cap**2
 
     def sliding(o, lam):
         """s = ē + (x̄_2 − ẏ_r)/λ (measured; in the error's units)."""
@@ -265,7 +264,7 @@ if shaping is not None or sigma_cost is not None:  # on the sliding variable, tr
         if sigma_cost is None:
             return np.zeros(len(o))
         w_s, lam_c = sigma_cost
-        return T_dec * w_s * np.minimum(sliding(o, lam_c) ** 2, cap2)
+        return T_DEC * w_s * np.minimum(sliding(o, lam_c) ** 2, cap2)
 
     class Shaped(VecEnvWrapper):
         """r + γ·Φ(s') − Φ(s) − cost(s'); Φ = 0 after a divergence, Φ(last observation) on
