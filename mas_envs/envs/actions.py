@@ -23,7 +23,7 @@ def validate_action_dict(actions: object, agents: Sequence[str], limit: float = 
             if type(v) is not np.ndarray or v.shape != (1,) or v.dtype.kind != "f":
                 break
             x = v.item()
-            if not -limit <= x <= limit:  # clipped, or NaN / ±inf: the checks below name them
+            if not -limit <= x <= limit:  # out of range: clipped; NaN, ±inf: named below
                 if not -math.inf < x < math.inf:
                     break
                 x = limit if x > 0 else -limit
