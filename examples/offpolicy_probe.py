@@ -240,56 +240,38 @@ if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evalu
     venv = ActionPower(venv)
     base_act = LearnedPolicy.act_batch
     LearnedPolicy.act_batch = lambda self, obs: curve(base_act(self, obs))
-if shaping is not None or sigma_cost is not None:  # on the sliding variable, training only
+if shaping is not None:  # the library's potential-based shaping (training/shaping.py)
+    from training.shaping import SlidingShaping
+
+    venv = SlidingShaping(venv, *shaping, cfg.gamma, TRAIN_SC.reward.error_cap)
+if sigma_cost is not None:  # a cost on the sliding variable, in training only
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     lay = venv.observation_layout
     X2, R1 = lay["x_measured"].start + 1, lay["ref"].start + 1
-    # the reward's error cap squared (25 in `randomized`): both stay bounded far from the reference
-    cap2 = TRAIN_SC.reward.error_cap**2
-
-    def sliding(o, lam):
-        """s = ē + (x̄_2 − ẏ_r)/λ (measured; in the error's units)."""
-        return (o[:, E_COL] + (o[:, X2] - o[:, R1]) / lam).astype(np.float64)
-
-    def potential(o):
-        """Φ = −w·min((λ·s)², e_cap²), λ·s = ė + λ·e: Ng et al. 1999 (0 without shaping)."""
-        if shaping is None:
-            return np.zeros(len(o))
-        w_phi, lam_s = shaping
-        return -w_phi * np.minimum((lam_s * sliding(o, lam_s)) ** 2, cap2)
+    w_s, lam_c = sigma_cost
+    cap2 = TRAIN_SC.reward.error_cap**2  # bounded far from the reference, like the error term
 
     def cost(o):
-        """The decision's sliding-variable cost T·w·min(s², e_cap²) (0 without sigma_cost)."""
-        if sigma_cost is None:
-            return np.zeros(len(o))
-        w_s, lam_c = sigma_cost
-        return T_DEC * w_s * np.minimum(sliding(o, lam_c) ** 2, cap2)
+        """The decision's cost T·w·min(s², e_cap²), s = ē + (x̄₂ − ẏ_r)/λ (in the error's units)."""
+        s_ = (o[:, E_COL] + (o[:, X2] - o[:, R1]) / lam_c).astype(np.float64)
+        return T_DEC * w_s * np.minimum(s_**2, cap2)
 
-    class Shaped(VecEnvWrapper):
-        """r + γ·Φ(s') − Φ(s) − cost(s'); Φ = 0 after a divergence, Φ(last observation) on
-        the time limit (the buffer bootstraps there); the cost at the last observation."""
+    class SlidingCost(VecEnvWrapper):
+        """r − cost(o'), o' the decision's last observation (an episode's own at its end)."""
 
         def reset(self):
-            o = self.venv.reset()
-            self.phi = potential(o)
-            return o
+            return self.venv.reset()
 
         def step_wait(self):
             o, r, d, infos = self.venv.step_wait()
-            nxt, last = potential(o), o.copy()
-            end = nxt.copy()
+            last = o.copy()
             for i in np.flatnonzero(d):
-                term = infos[i].get("terminal_observation")
-                if term is not None:
-                    last[i] = term
-                trunc = infos[i].get("TimeLimit.truncated", False)
-                end[i] = potential(term[None])[0] if trunc and term is not None else 0.0
-            r = r + cfg.gamma * end - self.phi - cost(last)
-            self.phi = nxt
-            return o, r.astype(np.float32), d, infos
+                if infos[i].get("terminal_observation") is not None:
+                    last[i] = infos[i]["terminal_observation"]
+            return o, (r - cost(last)).astype(np.float32), d, infos
 
-    venv = Shaped(venv)
+    venv = SlidingCost(venv)
 venv = T._wrap(cfg, venv)
 
 

@@ -126,6 +126,13 @@ class TrainConfig:
         :class:`training.td3_policy.PenalisedTD3Policy`, docs/experiments.md), init_ent_coef (SAC's
         automatically tuned entropy coefficient starts here; SB3's 1.0 — starting at 0.01 was
         measured worse, docs/experiments.md).
+    Shaping (shared mode; off by default): shaping_weight w > 0 adds the potential-based term
+        ``γ·Φ(o') − Φ(o)``, ``Φ = −w·min((ė + λ·e)², e_cap²)`` on the measured error, to every
+        decision's training reward, with λ = shaping_rate (1/s) (:mod:`training.shaping`).
+        It leaves the optimal policy unchanged and gives one action an immediate effect. TD3
+        with ``shaping_weight: 1`` and 160 k decisions (``examples/td3_shaped.yaml``): median
+        SSE 0.50 over five seeds in a fifth of the defaults' time, but a worst seed of 1.45
+        (the defaults: 0.71 and 0.99; docs/experiments.md).
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
         initial states when ``eval_random_init``) for ``eval_seeds`` seeds (1000, 1001, …);
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,
@@ -175,6 +182,8 @@ class TrainConfig:
     tau: float = 0.005
     action_noise: float = 0.1
     action_penalty: float | None = None
+    shaping_weight: float = 0.0
+    shaping_rate: float = 5.0
     init_ent_coef: float = 1.0
     eval_freq: int | None = None
     eval_seeds: int = 4
@@ -215,6 +224,13 @@ class TrainConfig:
                 f"{self.algo!r}); allowed for {self.algo}: 0"
             )
         check_range("init_ent_coef", self.init_ent_coef, 0.0, low_open=True, error=TrainConfigError)
+        check_range("shaping_weight", self.shaping_weight, 0.0, error=TrainConfigError)
+        check_range("shaping_rate", self.shaping_rate, 0.0, low_open=True, error=TrainConfigError)
+        if self.shaping_weight > 0 and self.mode != "shared":
+            raise TrainConfigError(
+                f"shaping_weight = {self.shaping_weight!r} needs mode 'shared' (the shaping reads "
+                f"each follower's own observation); mode is {self.mode!r}"
+            )
         check_range(
             "residual_scale", self.residual_scale, 0.0, 2.0, low_open=True, error=TrainConfigError
         )
