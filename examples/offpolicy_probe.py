@@ -247,14 +247,15 @@ if shaping is not None:  # the library's potential-based shaping (training/shapi
 if sigma_cost is not None:  # a cost on the sliding variable, in training only
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
-    lay = venv.observation_layout
-    X2, R1 = lay["x_measured"].start + 1, lay["ref"].start + 1
+    from training.shaping import sliding_columns, sliding_variable
+
+    cols = sliding_columns(venv.observation_layout)
     w_s, lam_c = sigma_cost
     cap2 = TRAIN_SC.reward.error_cap**2  # bounded far from the reference, like the error term
 
     def cost(o):
-        """The decision's cost T·w·min(s², e_cap²), s = ē + (x̄₂ − ẏ_r)/λ (in the error's units)."""
-        s_ = (o[:, E_COL] + (o[:, X2] - o[:, R1]) / lam_c).astype(np.float64)
+        """The decision's cost T·w·min(s², e_cap²), s = σ/λ = ē + (x̄₂ − ẏ_r)/λ (the error's units)."""
+        s_ = sliding_variable(o, cols, lam_c) / lam_c
         return T_DEC * w_s * np.minimum(s_**2, cap2)
 
     class SlidingCost(VecEnvWrapper):

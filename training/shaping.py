@@ -22,27 +22,36 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 
+def sliding_columns(layout: dict) -> tuple[int, int, int]:
+    """The observation columns of x̄₂, ẏ_r and ē (the measured error) in ``layout``."""
+    xs = layout["x_measured"]
+    if xs.stop - xs.start < 2:
+        raise ValueError("shaping needs the measured ẋ₁ = x₂ (a plant of order m ≥ 2)")
+    return xs.start + 1, layout["ref"].start + 1, layout["error_measured"].start
+
+
+def sliding_variable(obs: np.ndarray, cols: tuple[int, int, int], rate: float) -> np.ndarray:
+    """``σ = (x̄₂ − ẏ_r) + λ·ē`` of every row of ``obs`` ``(slots, D)``, ``cols`` from
+    :func:`sliding_columns` (in the observation's float32, then widened)."""
+    x2, ref1, err = cols
+    o = np.asarray(obs)
+    return (o[:, x2] - o[:, ref1] + rate * o[:, err]).astype(np.float64)
+
+
 class SlidingShaping(VecEnvWrapper):
     """The native shared-mode VecEnv (one slot per follower) with the shaped reward
     ``r + γ·Φ(o') − Φ(o)``; ``weight`` w, ``rate`` λ (1/s), ``gamma`` the learner's discount."""
 
     def __init__(self, venv, weight: float, rate: float, gamma: float, error_cap: float):
         super().__init__(venv)
-        layout = venv.observation_layout
-        xs = layout["x_measured"]
-        if xs.stop - xs.start < 2:
-            raise ValueError("shaping needs the measured ẋ₁ = x₂ (a plant of order m ≥ 2)")
-        self._x2, self._ref1 = xs.start + 1, layout["ref"].start + 1
-        self._err = layout["error_measured"].start
+        self._cols = sliding_columns(venv.observation_layout)
         self.weight, self.rate, self.gamma = float(weight), float(rate), float(gamma)
         self._cap2 = float(error_cap) ** 2
         self._phi = np.zeros(venv.num_envs)
 
     def potential(self, obs: np.ndarray) -> np.ndarray:
-        """``Φ`` of every row of ``obs`` ``(slots, D)`` (σ in the observation's float32, then
-        widened)."""
-        o = np.asarray(obs)
-        sigma = (o[:, self._x2] - o[:, self._ref1] + self.rate * o[:, self._err]).astype(np.float64)
+        """``Φ`` of every row of ``obs`` ``(slots, D)``."""
+        sigma = sliding_variable(obs, self._cols, self.rate)
         return -self.weight * np.minimum(sigma**2, self._cap2)
 
     def reset(self):
