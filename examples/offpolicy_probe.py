@@ -82,6 +82,7 @@ peng = spec.pop("peng", None)
 schedule = spec.pop("penalty_schedule", None)
 shaping = spec.pop("shaping", None)
 sigma_cost = spec.pop("sigma_cost", None)
+model_actor = spec.pop("model_actor", None)
 if spec.pop("critic_layernorm", False):  # LayerNorm after every hidden layer of the critics
     import stable_baselines3.common.policies as sb3_policies
     from torch import nn
@@ -439,6 +440,111 @@ if awr_beta is not None:  # SAC with an advantage-weighted actor update
             self._n_updates += gradient_steps
 
     M.ALGOS["sac"] = AdvantageWeightedSAC
+if model_actor is not None:  # SAC whose actor's gradient goes through a learned one-step model
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.utils import polyak_update
+    from torch import nn
+    from torch.nn import functional as F
+
+    mopt = {"hidden": 128, "lr": 1e-3, "mix": 0.0, "svg": 1.0, "sigma": None, **model_actor}
+    from training.shaping import sliding_columns
+
+    m_cols = sliding_columns(venv.venv.observation_layout)  # under VecNormalize
+
+    class ModelSAC(SAC):
+        """SVG(1) (Heess et al. 2015) on SAC's critic: a network learns the one-step model
+        (o, a) -> (o' - o, r) on the replay batches (normalised observations), and the actor
+        maximises r̂(o, a) + γ·[min Q(ô', a') − α·log π(a'|ô')], ô' = o + Δ̂(o, a), a' ~ π(ô'),
+        with its gradient through the model: the action's worth is read from the critic's
+        slope in the *state* (large: the error's cost) times the model's slope in the action
+        (well resolved: a deterministic plant), not from the critic's slope in the action.
+        ``mix`` adds that much of SAC's own actor loss. The critic's update is SAC's."""
+
+        def _setup_model(self):
+            super()._setup_model()
+            n_obs = self.observation_space.shape[0]
+            n_act = self.action_space.shape[0]
+            h = int(mopt["hidden"])
+            self.dyn = nn.Sequential(nn.Linear(n_obs + n_act, h), nn.ReLU(), nn.Linear(h, h),
+                                     nn.ReLU(), nn.Linear(h, n_obs + 1))  # fmt: skip
+            self.dyn_opt = torch.optim.Adam(self.dyn.parameters(), lr=float(mopt["lr"]))
+
+        def predict_next(self, obs, a):
+            out = self.dyn(torch.cat([obs, a], 1))
+            return obs + out[:, :-1], out[:, -1:]
+
+        def train(self, gradient_steps, batch_size=64):
+            self.policy.set_training_mode(True)
+            opts = [self.actor.optimizer, self.critic.optimizer]
+            self._update_learning_rate(opts + [o for o in [self.ent_coef_optimizer] if o])
+            for _ in range(gradient_steps):
+                data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+                obs = data.observations
+                actions_pi, log_prob = self.actor.action_log_prob(obs)
+                log_prob = log_prob.reshape(-1, 1)
+                if self.ent_coef_optimizer is not None:
+                    ent_coef = torch.exp(self.log_ent_coef.detach())
+                    ent_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach())
+                    self.ent_coef_optimizer.zero_grad()
+                    ent_loss.mean().backward()
+                    self.ent_coef_optimizer.step()
+                else:
+                    ent_coef = self.ent_coef_tensor
+                with torch.no_grad():  # SAC's critic update, unchanged
+                    na, nlp = self.actor.action_log_prob(data.next_observations)
+                    nq = min_q(self.critic_target, data.next_observations, na)
+                    nq = nq - ent_coef * nlp.reshape(-1, 1)
+                    target = data.rewards + (1 - data.dones) * self.gamma * nq
+                q_now = self.critic(obs, data.actions)
+                critic_loss = 0.5 * sum(F.mse_loss(q, target) for q in q_now)
+                self.critic.optimizer.zero_grad()
+                critic_loss.backward()
+                self.critic.optimizer.step()
+                # the model, on transitions that did not end (a terminal obs is a reset's)
+                keep = data.dones.flatten() < 0.5
+                pn, pr = self.predict_next(obs[keep], data.actions[keep])
+                dyn_loss = F.mse_loss(pn, data.next_observations[keep]) + F.mse_loss(
+                    pr, data.rewards[keep]
+                )
+                self.dyn_opt.zero_grad()
+                dyn_loss.backward()
+                self.dyn_opt.step()
+                for prm in self.dyn.parameters():
+                    prm.requires_grad_(False)
+                nxt, r_hat = self.predict_next(obs, actions_pi)
+                actor_loss = 0.0
+                if mopt["svg"]:
+                    a2, lp2 = self.actor.action_log_prob(nxt)
+                    v2 = min_q(self.critic, nxt, a2) - ent_coef * lp2.reshape(-1, 1)
+                    actor_loss = (
+                        float(mopt["svg"]) * (ent_coef * log_prob - r_hat - self.gamma * v2).mean()
+                    )
+                if mopt["sigma"] is not None:  # w·σ̂'² of the predicted next observation
+                    w_sig, lam_sig = mopt["sigma"]
+                    rms = self._vec_normalize_env.obs_rms
+                    sd = torch.as_tensor(np.sqrt(rms.var + 1e-8), dtype=nxt.dtype)
+                    mu = torch.as_tensor(rms.mean, dtype=nxt.dtype)
+                    raw = nxt * sd + mu
+                    x2, ref1, err = m_cols
+                    sig = raw[:, x2] - raw[:, ref1] + lam_sig * raw[:, err]
+                    actor_loss = actor_loss + w_sig * (sig**2).clamp(max=25.0).mean()
+                if mopt["mix"]:
+                    actor_loss = (
+                        actor_loss
+                        + float(mopt["mix"])
+                        * (ent_coef * log_prob - min_q(self.critic, obs, actions_pi)).mean()
+                    )
+                self.actor.optimizer.zero_grad()
+                actor_loss.backward()
+                self.actor.optimizer.step()
+                for prm in self.dyn.parameters():
+                    prm.requires_grad_(True)
+                self.critic.optimizer.zero_grad()  # the actor's loss reached the critic
+                polyak_update(self.critic.parameters(), self.critic_target.parameters(), self.tau)
+            self._n_updates += gradient_steps
+            self.last_dyn_loss = float(dyn_loss.detach())
+
+    M.ALGOS["sac"] = ModelSAC
 if peng is not None:  # SAC's critic target: Peng's Q(λ) return over H stored decisions
     from stable_baselines3 import SAC
     from stable_baselines3.common.buffers import ReplayBuffer
@@ -567,6 +673,8 @@ class Probe(BaseCallback):
                 if log_prob_of is not None:  # the policy's entropy estimate
                     with torch.no_grad():
                         rec["entropy"] = round(float(-log_prob_of(b.observations)[1].mean()), 3)
+                if hasattr(m, "last_dyn_loss"):
+                    rec["dyn_loss"] = round(m.last_dyn_loss, 5)
                 if getattr(m, "log_ent_coef", None) is not None:
                     rec["alpha"] = round(float(m.log_ent_coef.detach().exp()), 5)
                 elif getattr(m, "ent_coef_tensor", None) is not None:  # a fixed coefficient

@@ -22,6 +22,8 @@ from mas_envs.config.validation import (
 
 #: the learners of ``mas-envs train``: SB3's, and sb3-contrib's TQC, CrossQ and RecurrentPPO
 ALGO_NAMES = ("ppo", "sac", "td3", "tqc", "crossq", "recurrent-ppo")
+#: the replay-buffer learners, whose actors :mod:`training.sliding_actor` can extend
+OFF_POLICY = ("sac", "td3", "tqc", "crossq")
 #: the learners with a recurrent (LSTM) policy: a policy carries its state between decisions
 RECURRENT = ("recurrent-ppo",)
 
@@ -72,6 +74,7 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
 }  # fmt: skip
 for _defaults in ALGO_DEFAULTS.values():  # the actor's action penalty is TD3's only
     _defaults.setdefault("action_penalty", 0.0)
+    _defaults.setdefault("sliding_weight", 0.0)
 ALGO_DEFAULTS["recurrent-ppo"] = dict(ALGO_DEFAULTS["ppo"])  # PPO with an LSTM: PPO's defaults
 
 
@@ -184,6 +187,8 @@ class TrainConfig:
     action_penalty: float | None = None
     shaping_weight: float = 0.0
     shaping_rate: float = 5.0
+    sliding_weight: float | None = None
+    sliding_rate: float = 5.0
     init_ent_coef: float = 1.0
     eval_freq: int | None = None
     eval_seeds: int = 4
@@ -222,6 +227,14 @@ class TrainConfig:
             raise TrainConfigError(
                 f"action_penalty = {self.action_penalty!r} applies to td3 only (algo "
                 f"{self.algo!r}); allowed for {self.algo}: 0"
+            )
+        check_range("sliding_weight", self.sliding_weight, 0.0, error=TrainConfigError)
+        check_range("sliding_rate", self.sliding_rate, 0.0, low_open=True, error=TrainConfigError)
+        if self.sliding_weight > 0 and (self.algo not in OFF_POLICY or self.mode != "shared"):
+            raise TrainConfigError(
+                f"sliding_weight = {self.sliding_weight!r} needs an off-policy algo "
+                f"({', '.join(OFF_POLICY)}) in mode 'shared' (the term reads each follower's own "
+                f"observation); algo is {self.algo!r}, mode {self.mode!r}"
             )
         check_range("init_ent_coef", self.init_ent_coef, 0.0, low_open=True, error=TrainConfigError)
         check_range("shaping_weight", self.shaping_weight, 0.0, error=TrainConfigError)

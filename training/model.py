@@ -36,6 +36,17 @@ def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
     if cfg.algo in ("sac", "tqc", "crossq"):
         kwargs["policy_kwargs"]["log_std_init"] = cfg.log_std_init
         kwargs["ent_coef"] = f"auto_{cfg.init_ent_coef}"
+    layout = getattr(venv, "observation_layout", None)  # None: a spaces-only env (loading)
+    if cfg.sliding_weight > 0 and layout is not None:  # training/sliding_actor.py
+        from training.shaping import sliding_columns
+        from training.sliding_actor import with_sliding_actor
+
+        width = venv.observation_space.shape[0] // cfg.frame_stack
+        offset = (cfg.frame_stack - 1) * width  # VecFrameStack puts the newest frame last
+        algo = with_sliding_actor(algo)
+        kwargs.update(sliding_weight=cfg.sliding_weight, sliding_rate=cfg.sliding_rate,
+                      sliding_columns=[c + offset for c in sliding_columns(layout)],
+                      sliding_cap=venv.core.scenario.reward.error_cap)  # fmt: skip
     if cfg.algo == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
 
