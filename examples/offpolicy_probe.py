@@ -527,7 +527,8 @@ if model_actor is not None:  # SAC whose actor's gradient goes through a learned
                     raw = nxt * sd + mu
                     x2, ref1, err = m_cols
                     sig = raw[:, x2] - raw[:, ref1] + lam_sig * raw[:, err]
-                    actor_loss = actor_loss + w_sig * (sig**2).clamp(max=25.0).mean()
+                    cap2 = (lam_sig * TRAIN_SC.reward.error_cap) ** 2  # as training.sliding_actor
+                    actor_loss = actor_loss + w_sig * (sig**2).clamp(max=cap2).mean()
                 if mopt["mix"]:
                     actor_loss = (
                         actor_loss

@@ -25,7 +25,7 @@ def _model(algo="sac", **kw):
 
 
 def _sigma_sq_by_hand(model, venv, nxt):
-    """min(σ², cap²) of the model's next observations, from the layout and VecNormalize."""
+    """min(σ², (λ·cap)²) of the model's next observations, from the layout and VecNormalize."""
     lay = venv.observation_layout
     rms = venv.obs_rms
     raw = nxt.detach().numpy() * np.sqrt(rms.var + venv.epsilon) + rms.mean
@@ -33,7 +33,7 @@ def _sigma_sq_by_hand(model, venv, nxt):
     yd = raw[:, lay["ref"].start + 1]
     e = raw[:, lay["error_measured"].start]
     cap = venv.core.scenario.reward.error_cap
-    return np.minimum((x2 - yd + LAM * e) ** 2, cap**2)
+    return np.minimum((x2 - yd + LAM * e) ** 2, (LAM * cap) ** 2)
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])

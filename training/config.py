@@ -136,6 +136,12 @@ class TrainConfig:
         with ``shaping_weight: 1`` and 160 k decisions (``examples/td3_shaped.yaml``): median
         SSE 0.50 over five seeds in a fifth of the defaults' time, but a worst seed of 1.45
         (the defaults: 0.71 and 0.99; docs/experiments.md).
+    Sliding term (off-policy learners, shared mode): sliding_weight w > 0 adds
+        ``w·mean(min(σ̂'², (λ·e_cap)²))`` to the actor's loss, σ̂' = ė + λ·e (λ = sliding_rate,
+        1/s) of the next observation that a one-step model, learned from the replay batches,
+        predicts for the actor's action (:mod:`training.sliding_actor`): a well-resolved
+        gradient towards the sliding surface where the critic's slope in the action is noise.
+        It changes the actor's objective; the critic is the algorithm's own.
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
         initial states when ``eval_random_init``) for ``eval_seeds`` seeds (1000, 1001, …);
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,

@@ -7,10 +7,12 @@ track, one decision's action is worth 10⁻⁵–10⁻⁴ of return, and the cri
 of PPO's feedback gain and leave a steady error of 0.3–0.7. This module gives the actor a
 second, well-resolved term. Its loss becomes
 
-    L_actor + w · mean( min(σ̂'², e_cap²) ),    σ̂' = (x̄̂₂' − ŷ̇_r') + λ·ê',
+    L_actor + w · mean( min(σ̂'², (λ·e_cap)²) ),    σ̂' = (x̄̂₂' − ŷ̇_r') + λ·ê',
     ô' = o + Δ_θ(o, π(o)),
 
-where σ is the measured sliding variable of :func:`training.shaping.sliding_variable` (the
+(capped where its error part alone reaches the reward's error cap e_cap; a cap at e_cap itself
+left no gradient at |e| > e_cap/λ, and with λ ≥ 10 the policy then drifted to far
+equilibria from time to time), where σ is the measured sliding variable of :func:`training.shaping.sliding_variable` (the
 follower's measured error ē and its derivative x̄₂ − ẏ_r, so σ → 0 means ė = −λ·e) and Δ_θ is a
 small network that learns the next observation from the replay batches (normalised
 observations, transitions that did not end). The plant is deterministic given the
@@ -58,7 +60,7 @@ class StepModel(nn.Module):
 
 
 def sliding_sq(raw: torch.Tensor, cols: tuple[int, int, int], rate: float, cap2: float):
-    """``min(σ², e_cap²)`` of every row of the (unnormalised) observations ``raw``, ``σ`` as
+    """``min(σ², cap2)`` of every row of the (unnormalised) observations ``raw``, ``σ`` as
     :func:`training.shaping.sliding_variable` computes it from ``cols`` (x̄₂, ẏ_r, ē)."""
     x2, ref1, err = cols
     sigma = raw[:, x2] - raw[:, ref1] + rate * raw[:, err]
@@ -78,7 +80,7 @@ def with_sliding_actor(algo: type) -> type:
             self.sliding_weight = float(sliding_weight)
             self.sliding_rate = float(sliding_rate)
             self.sliding_columns = tuple(int(c) for c in sliding_columns)
-            self.sliding_cap2 = float(sliding_cap) ** 2
+            self.sliding_cap2 = (self.sliding_rate * float(sliding_cap)) ** 2  # σ's scale: λ·e
             super().__init__(*args, **kwargs)
 
         def _setup_model(self) -> None:
@@ -105,7 +107,7 @@ def with_sliding_actor(algo: type) -> type:
             return sample(obs)[0] if sample is not None else self.actor(obs)
 
         def sliding_loss(self, obs: torch.Tensor) -> torch.Tensor:
-            """``w · mean(min(σ̂'², e_cap²))`` at the predicted next observations (gradient to
+            """``w · mean(min(σ̂'², (λ·e_cap)²))`` at the predicted next observations (gradient to
             the actor only: the model's weights are held)."""
             for p in self.step_model.parameters():
                 p.requires_grad_(False)
