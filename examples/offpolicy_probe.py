@@ -41,7 +41,16 @@ unchanged) with Φ = −w·min(σ², e_cap²) on the measured sliding variable �
 decision's action has an immediate effect on the reward (through ė) instead of one of order
 T² through e; sigma_cost [w, λ]: the training reward pays T·w·min(s², e_cap²) more per decision,
 s = e + ė/λ at the decision's end (a cost on the sliding variable, in the error's units: it
-changes the objective, towards tracking with ė → −λ·e).
+changes the objective, towards tracking with ė → −λ·e); and the fourteenth session's model_actor
+{"svg": s, "mix": m, "sigma": [w, λ], "hidden": 128, "lr": 1e-3}: SAC with a one-step model
+(o, a) → (o′, r) learned from the replay batches, whose actor loss is s × the SVG(1) objective
+(−r̂ − γ·V(ô′) through the model, Heess et al. 2015) + m × SAC's own + w·mean(min(σ̂′²,
+(λ·e_cap)²)) at the predicted next observation (the library's ``sliding_weight``,
+training/sliding_actor.py, written out here as one joint loss).
+
+Since the fourteenth session SAC's and TD3's defaults include the sliding term (``sliding_weight``
+3, ``sliding_rate`` 12) and TD3's budget is 100 k decisions: to repeat an earlier probe add
+``"sliding_weight": 0`` (and for TD3 ``"timesteps": 800000, "eval_freq": 50000``) to its spec.
 """
 
 import json
@@ -440,6 +449,8 @@ if awr_beta is not None:  # SAC with an advantage-weighted actor update
             self._n_updates += gradient_steps
 
     M.ALGOS["sac"] = AdvantageWeightedSAC
+if model_actor is not None and cfg.sliding_weight > 0:
+    raise SystemExit('model_actor writes the sliding term itself: add "sliding_weight": 0')
 if model_actor is not None:  # SAC whose actor's gradient goes through a learned one-step model
     from stable_baselines3 import SAC
     from stable_baselines3.common.utils import polyak_update

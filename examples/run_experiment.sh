@@ -3,8 +3,8 @@
 # seeds, one comparison against every analytic controller on 6 scenarios (evaluation seeds 0–9,
 # random initial states), then the IQM / bootstrap report and learning curves.
 # Re-running skips the runs that are complete (model.zip present). Wall time: see
-# docs/experiments.md (about 2 h 33 min on a 2-core machine, plus 25 min per seed of direction-aware,
-# which trains to its time budget).
+# docs/experiments.md (training about 1 h 5 min on a 2-core machine, plus 25 min per seed of
+# direction-aware, which trains to its time budget; then the comparison, a few minutes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUNS=${RUNS:-runs/experiment}

@@ -1,8 +1,9 @@
 """training.sliding_actor: the actor's optimiser steps on the algorithm's own gradient plus the
-gradient of w·mean(min(σ̂'², e_cap²)) — σ̂' computed here independently from the model's
+gradient of w·mean(min(σ̂'², (λ·e_cap)²)) — σ̂' computed here independently from the model's
 predicted, de-normalised next observation — while the model's weights stay out of it; the model
 learns the one-step map; the columns follow a frame stack; the hooks leave nothing behind;
-a run trained with the term loads as a plain model; and the option is checked before training."""
+a run trained with the term loads as a plain model; the option is on for SAC and TD3 and
+checked before training."""
 
 import numpy as np
 import pytest
@@ -73,7 +74,7 @@ def test_the_actor_steps_on_its_own_gradient_plus_the_sliding_term(algo, monkeyp
     with torch.no_grad():
         obs = data.observations
         nxt = model.step_model(obs, model._policy_actions(obs))
-    np.testing.assert_allclose(float(loss), W * _sigma_sq_by_hand(model, venv, nxt).mean(),
+    np.testing.assert_allclose(float(loss.detach()), W * _sigma_sq_by_hand(model, venv, nxt).mean(),
                                rtol=1e-5)  # fmt: skip
     assert any(t.abs().sum() > 0 for t in term)  # the term moves the actor
     for got, p, t in zip(seen["grads"], actor_params, term, strict=True):
@@ -124,9 +125,14 @@ def test_a_trained_run_loads_as_a_plain_model(tmp_path):
     assert type(resumed).__name__ == "SlidingSAC"
 
 
-def test_the_option_is_off_by_default_and_checked_before_training():
-    for algo in ("ppo", "sac", "td3", "tqc", "crossq"):
+def test_the_defaults_and_the_checks_before_training():
+    for algo in ("sac", "td3"):  # on for the two learners it was measured with
+        cfg = TrainConfig(algo=algo)
+        assert (cfg.sliding_weight, cfg.sliding_rate) == (3.0, 12.0)
+        assert cfg.updated(algo="ppo").sliding_weight == 0.0  # a default follows the algo
+    for algo in ("ppo", "recurrent-ppo", "tqc", "crossq"):
         assert TrainConfig(algo=algo).sliding_weight == 0.0
+    assert TrainConfig(algo="tqc", sliding_weight=2.0).sliding_weight == 2.0
     with pytest.raises(
         TrainConfigError, match=r"sliding_weight = -1.0 is out of range; allowed: \[0.0, inf\]"
     ):

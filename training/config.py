@@ -61,10 +61,10 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
             "decision_interval": 10},
     "sac": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
-            "decision_interval": 2},
-    "td3": {"timesteps": 800_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
-            "learning_starts": 0, "eval_freq": 50_000, "action_limit": 1.0,
-            "decision_interval": 10, "action_penalty": 1.0},
+            "decision_interval": 2, "sliding_weight": 3.0},
+    "td3": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
+            "learning_starts": 0, "eval_freq": 25_000, "action_limit": 1.0,
+            "decision_interval": 10, "action_penalty": 1.0, "sliding_weight": 3.0},
     "tqc": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
             "decision_interval": 10},
@@ -141,7 +141,10 @@ class TrainConfig:
         1/s) of the next observation that a one-step model, learned from the replay batches,
         predicts for the actor's action (:mod:`training.sliding_actor`): a well-resolved
         gradient towards the sliding surface where the critic's slope in the action is noise.
-        It changes the actor's objective; the critic is the algorithm's own.
+        It changes the actor's objective; the critic is the algorithm's own. Default w = 3
+        for SAC and TD3 (0 for the others), λ = 12: over five seeds SSE IQM 0.076 (SAC) and
+        0.092 (TD3) on ``paper-fault-attack``, against 0.51 and 0.70 without it; the term alone,
+        without the critic in the actor's loss, tracks as well (docs/experiments.md).
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
         initial states when ``eval_random_init``) for ``eval_seeds`` seeds (1000, 1001, …);
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,
@@ -194,7 +197,7 @@ class TrainConfig:
     shaping_weight: float = 0.0
     shaping_rate: float = 5.0
     sliding_weight: float | None = None
-    sliding_rate: float = 5.0
+    sliding_rate: float = 12.0
     init_ent_coef: float = 1.0
     eval_freq: int | None = None
     eval_seeds: int = 4

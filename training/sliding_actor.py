@@ -10,9 +10,9 @@ second, well-resolved term. Its loss becomes
     L_actor + w · mean( min(σ̂'², (λ·e_cap)²) ),    σ̂' = (x̄̂₂' − ŷ̇_r') + λ·ê',
     ô' = o + Δ_θ(o, π(o)),
 
-(capped where its error part alone reaches the reward's error cap e_cap; a cap at e_cap itself
-left no gradient at |e| > e_cap/λ, and with λ ≥ 10 the policy then drifted to far
-equilibria from time to time), where σ is the measured sliding variable of :func:`training.shaping.sliding_variable` (the
+(capped where its error part alone reaches the reward's error cap e_cap: a cap at e_cap itself
+left no gradient at |e| > e_cap/λ, and runs with λ ≥ 8 then left the reference in their first
+25 k decisions and, with λ ≥ 10, now and then later), where σ is the measured sliding variable of :func:`training.shaping.sliding_variable` (the
 follower's measured error ē and its derivative x̄₂ − ẏ_r, so σ → 0 means ė = −λ·e) and Δ_θ is a
 small network that learns the next observation from the replay batches (normalised
 observations, transitions that did not end). The plant is deterministic given the
