@@ -291,6 +291,46 @@ def min_q(critic, obs, actions):
     return torch.cat(critic(obs, actions), 1).min(1, keepdim=True).values
 
 
+def sac_batches(model, gradient_steps, batch_size):
+    """SAC's training loop up to its actor's update, as SB3 does it: per gradient step one
+    replay batch, the entropy coefficient's and the critic's updates; yields ``(batch,
+    actions, log_prob (batch, 1), α)`` (the actor's reparameterised actions at the batch's
+    observations) for a probe's own actor loss."""
+    model.policy.set_training_mode(True)
+    opts = [model.actor.optimizer, model.critic.optimizer]
+    model._update_learning_rate(opts + [o for o in [model.ent_coef_optimizer] if o])
+    for _ in range(gradient_steps):
+        data = model.replay_buffer.sample(batch_size, env=model._vec_normalize_env)
+        yield (data, *_sac_entropy_and_critic_step(model, data))
+
+
+def _sac_entropy_and_critic_step(model, data):
+    from torch.nn import functional as F
+
+    obs = data.observations
+    actions_pi, log_prob = model.actor.action_log_prob(obs)
+    log_prob = log_prob.reshape(-1, 1)
+    if model.ent_coef_optimizer is not None:
+        ent_coef = torch.exp(model.log_ent_coef.detach())
+        ent_loss = -(model.log_ent_coef * (log_prob + model.target_entropy).detach())
+        model.ent_coef_optimizer.zero_grad()
+        ent_loss.mean().backward()
+        model.ent_coef_optimizer.step()
+    else:
+        ent_coef = model.ent_coef_tensor
+    with torch.no_grad():  # SAC's critic update, unchanged
+        na, nlp = model.actor.action_log_prob(data.next_observations)
+        nq = min_q(model.critic_target, data.next_observations, na)
+        nq = nq - ent_coef * nlp.reshape(-1, 1)
+        target = data.rewards + (1 - data.dones) * model.gamma * nq
+    q_now = model.critic(obs, data.actions)
+    critic_loss = 0.5 * sum(F.mse_loss(q, target) for q in q_now)
+    model.critic.optimizer.zero_grad()
+    critic_loss.backward()
+    model.critic.optimizer.step()
+    return actions_pi, log_prob, ent_coef
+
+
 def policy_with_critic(critic_cls, **critic_kw):
     """SAC's or TD3's policy class whose critics are ``critic_cls(**kwargs, **critic_kw)``."""
     from stable_baselines3.sac.policies import SACPolicy
@@ -405,32 +445,8 @@ if awr_beta is not None:  # SAC with an advantage-weighted actor update
 
     class AdvantageWeightedSAC(SAC):
         def train(self, gradient_steps, batch_size=64):
-            self.policy.set_training_mode(True)
-            opts = [self.actor.optimizer, self.critic.optimizer]
-            self._update_learning_rate(opts + [o for o in [self.ent_coef_optimizer] if o])
-            for _ in range(gradient_steps):
-                data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            for data, _, log_prob, ent_coef in sac_batches(self, gradient_steps, batch_size):
                 obs = data.observations
-                actions_pi, log_prob = self.actor.action_log_prob(obs)
-                log_prob = log_prob.reshape(-1, 1)
-                if self.ent_coef_optimizer is not None:
-                    ent_coef = torch.exp(self.log_ent_coef.detach())
-                    ent_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach())
-                    self.ent_coef_optimizer.zero_grad()
-                    ent_loss.mean().backward()
-                    self.ent_coef_optimizer.step()
-                else:
-                    ent_coef = self.ent_coef_tensor
-                with torch.no_grad():  # SAC's critic update, unchanged
-                    na, nlp = self.actor.action_log_prob(data.next_observations)
-                    nq = min_q(self.critic_target, data.next_observations, na)
-                    nq = nq - ent_coef * nlp.reshape(-1, 1)
-                    target = data.rewards + (1 - data.dones) * self.gamma * nq
-                q_now = self.critic(obs, data.actions)
-                critic_loss = 0.5 * sum(F.mse_loss(q, target) for q in q_now)
-                self.critic.optimizer.zero_grad()
-                critic_loss.backward()
-                self.critic.optimizer.step()
                 with torch.no_grad():  # A = Q(s, a_buffer) - E_pi Q(s, a')
                     rep = obs.repeat(4, 1)
                     a4, _ = self.actor.action_log_prob(rep)
@@ -485,32 +501,10 @@ if model_actor is not None:  # SAC whose actor's gradient goes through a learned
             return obs + out[:, :-1], out[:, -1:]
 
         def train(self, gradient_steps, batch_size=64):
-            self.policy.set_training_mode(True)
-            opts = [self.actor.optimizer, self.critic.optimizer]
-            self._update_learning_rate(opts + [o for o in [self.ent_coef_optimizer] if o])
-            for _ in range(gradient_steps):
-                data = self.replay_buffer.sample(batch_size, env=self._vec_normalize_env)
+            for data, actions_pi, log_prob, ent_coef in sac_batches(
+                self, gradient_steps, batch_size
+            ):
                 obs = data.observations
-                actions_pi, log_prob = self.actor.action_log_prob(obs)
-                log_prob = log_prob.reshape(-1, 1)
-                if self.ent_coef_optimizer is not None:
-                    ent_coef = torch.exp(self.log_ent_coef.detach())
-                    ent_loss = -(self.log_ent_coef * (log_prob + self.target_entropy).detach())
-                    self.ent_coef_optimizer.zero_grad()
-                    ent_loss.mean().backward()
-                    self.ent_coef_optimizer.step()
-                else:
-                    ent_coef = self.ent_coef_tensor
-                with torch.no_grad():  # SAC's critic update, unchanged
-                    na, nlp = self.actor.action_log_prob(data.next_observations)
-                    nq = min_q(self.critic_target, data.next_observations, na)
-                    nq = nq - ent_coef * nlp.reshape(-1, 1)
-                    target = data.rewards + (1 - data.dones) * self.gamma * nq
-                q_now = self.critic(obs, data.actions)
-                critic_loss = 0.5 * sum(F.mse_loss(q, target) for q in q_now)
-                self.critic.optimizer.zero_grad()
-                critic_loss.backward()
-                self.critic.optimizer.step()
                 # the model, on transitions that did not end (a terminal obs is a reset's)
                 keep = data.dones.flatten() < 0.5
                 pn, pr = self.predict_next(obs[keep], data.actions[keep])
