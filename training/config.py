@@ -150,7 +150,8 @@ class TrainConfig:
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,
         to ``DIR/eval.jsonl`` (learning curves).
     Fields left ``None`` (timesteps, n_envs, batch_size, normalize_reward, learning_starts,
-    eval_freq, action_limit, action_penalty) take the algorithm's defaults, :data:`ALGO_DEFAULTS`.
+    eval_freq, action_limit, action_penalty, sliding_weight) take the algorithm's defaults,
+    :data:`ALGO_DEFAULTS`.
     Checkpoints: every ``checkpoint_freq`` steps to ``DIR/checkpoints``.
     time_budget_s: stop training (and save) after this much wall time, whatever ``timesteps``
         says — for experiments with a CPU-time budget.

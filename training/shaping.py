@@ -30,12 +30,18 @@ def sliding_columns(layout: dict) -> tuple[int, int, int]:
     return xs.start + 1, layout["ref"].start + 1, layout["error_measured"].start
 
 
-def sliding_variable(obs: np.ndarray, cols: tuple[int, int, int], rate: float) -> np.ndarray:
-    """``σ = (x̄₂ − ẏ_r) + λ·ē`` of every row of ``obs`` ``(slots, D)``, ``cols`` from
-    :func:`sliding_columns` (in the observation's float32, then widened)."""
+def sigma_of(o, cols: tuple[int, int, int], rate: float):
+    """``σ = (x̄₂ − ẏ_r) + λ·ē`` of every row of ``o`` ``(rows, D)``, a numpy array or a torch
+    tensor (the one formula of the measured sliding variable; ``cols`` from
+    :func:`sliding_columns`)."""
     x2, ref1, err = cols
-    o = np.asarray(obs)
-    return (o[:, x2] - o[:, ref1] + rate * o[:, err]).astype(np.float64)
+    return o[:, x2] - o[:, ref1] + rate * o[:, err]
+
+
+def sliding_variable(obs: np.ndarray, cols: tuple[int, int, int], rate: float) -> np.ndarray:
+    """:func:`sigma_of` of the observations ``obs`` ``(slots, D)`` (in the observation's
+    float32, then widened)."""
+    return sigma_of(np.asarray(obs), cols, rate).astype(np.float64)
 
 
 class SlidingShaping(VecEnvWrapper):

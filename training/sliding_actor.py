@@ -1,5 +1,5 @@
 """A sliding-surface term in an off-policy actor's objective, through a learned one-step model
-(docs/experiments.md, "SAC and TD3: diagnosis", fourteenth session; ``sliding_weight``).
+(docs/experiments.md, "SAC and TD3 that track"; TrainConfig ``sliding_weight``).
 
 SAC's and TD3's actors follow their critic's slope in the action. At the states where they
 track, one decision's action is worth 10⁻⁵–10⁻⁴ of return, and the critics do not resolve it
@@ -7,27 +7,32 @@ track, one decision's action is worth 10⁻⁵–10⁻⁴ of return, and the cri
 of PPO's feedback gain and leave a steady error of 0.3–0.7. This module gives the actor a
 second, well-resolved term. Its loss becomes
 
-    L_actor + w · mean( min(σ̂'², (λ·e_cap)²) ),    σ̂' = (x̄̂₂' − ŷ̇_r') + λ·ê',
-    ô' = o + Δ_θ(o, π(o)),
+    L_actor + w · mean(min(σ̂'², (λ·e_cap)²)),
+    σ̂' = (x̄̂₂' − ŷ̇_r') + λ·ê'  of  ô' = o + Δ_θ(o, π(o)),
 
-(capped where its error part alone reaches the reward's error cap e_cap: a cap at e_cap itself
-left no gradient at |e| > e_cap/λ, and runs with λ ≥ 8 then left the reference in their first
-25 k decisions and, with λ ≥ 10, now and then later), where σ is the measured sliding variable of :func:`training.shaping.sliding_variable` (the
-follower's measured error ē and its derivative x̄₂ − ẏ_r, so σ → 0 means ė = −λ·e) and Δ_θ is a
-small network that learns the next observation from the replay batches (normalised
-observations, transitions that did not end). The plant is deterministic given the
-observation's hidden faults, and one action moves x̄₂ by order T·u: the model's slope in the
-action is well resolved, so the gradient of σ̂'² tells the actor which way reduces the next
-decision's sliding variable — including the control direction, which the model learns from
-the data. This changes the actor's objective (a sliding-mode regulariser, as TD3's action
-penalty is an effort regulariser); the critic and its training are the algorithm's own.
+where σ is the measured sliding variable (:func:`training.shaping.sigma_of`: the follower's
+measured error ē and its derivative x̄₂ − ẏ_r, so σ → 0 means ė = −λ·e) and Δ_θ is a small
+network that learns the next observation from the replay batches (normalised observations,
+transitions that did not end). The cap is where σ's error part alone reaches the reward's
+error cap e_cap. A cap at e_cap itself left no gradient for |e| > e_cap/λ: runs with λ ≥ 8 then
+left the reference in their first 25 k decisions, and with λ ≥ 10 now and then later.
 
-Mechanics: :func:`with_sliding_actor` subclasses an SB3 off-policy algorithm. During
-``train`` it wraps the replay buffer's ``sample`` (each sampled batch trains the model once
-and is kept) and the actor optimiser's ``step`` (before the algorithm's own step the term's
-gradient, on the same batch's observations, is added to the actor's gradients: the joint
-loss, whatever the algorithm's actor loss is and whenever it updates the actor). The model is
-not part of the saved policy; a resumed run learns it again from its first batches.
+Why it works: one action moves x̄₂ by order T·u, and the plant is deterministic given its
+hidden faults, so the model's slope in the action is well resolved, and the gradient of σ̂'²
+tells the actor which way reduces the next decision's sliding variable. This changes the
+actor's objective (a sliding-mode regulariser, as TD3's action penalty is an effort
+regulariser); the critic and its training are the algorithm's own. With w = 3 and λ = 12 (the
+defaults of SAC and TD3) five seeds reach SSE 0.076 (SAC) and 0.092 (TD3) on
+``paper-fault-attack``, against 0.51 and 0.70 without it. The term alone, with no critic in the
+actor's loss, tracks as well (0.075): what learns is the one-step model and the policy fitted
+through it.
+
+Mechanics: :func:`with_sliding_actor` subclasses an SB3 off-policy algorithm. During ``train``
+it wraps the replay buffer's ``sample`` (each sampled batch trains the model once and is kept)
+and the actor optimiser's ``step`` (before the algorithm's own step, the term's gradient on the
+same batch's observations is added to the actor's gradients: the joint loss, whatever the
+algorithm's actor loss is and whenever it updates the actor). The model is not part of the
+saved policy; a resumed run learns it again from its first batches.
 """
 
 from __future__ import annotations
@@ -38,6 +43,8 @@ from typing import Any
 import torch
 from torch import nn
 from torch.nn import functional as F
+
+from training.shaping import sigma_of
 
 #: hidden units of the one-step model (two layers) and its learning rate
 MODEL_HIDDEN = 128
@@ -60,11 +67,9 @@ class StepModel(nn.Module):
 
 
 def sliding_sq(raw: torch.Tensor, cols: tuple[int, int, int], rate: float, cap2: float):
-    """``min(σ², cap2)`` of every row of the (unnormalised) observations ``raw``, ``σ`` as
-    :func:`training.shaping.sliding_variable` computes it from ``cols`` (x̄₂, ẏ_r, ē)."""
-    x2, ref1, err = cols
-    sigma = raw[:, x2] - raw[:, ref1] + rate * raw[:, err]
-    return (sigma**2).clamp(max=cap2)
+    """``min(σ², cap2)`` of every row of the (unnormalised) observations ``raw``, σ from
+    :func:`training.shaping.sigma_of` with ``cols`` (x̄₂, ẏ_r, ē)."""
+    return (sigma_of(raw, cols, rate) ** 2).clamp(max=cap2)
 
 
 def with_sliding_actor(algo: type) -> type:
