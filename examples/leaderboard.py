@@ -28,6 +28,12 @@ def training_cost(run: Path) -> str:
     return f"{steps:,} steps, {wall / 60:.1f} min" if steps else "—"
 
 
+def tuned_on(run: Path) -> str:
+    """The suite a run's configuration was tuned on (``meta.json``, ``--tuned-on-suite``)."""
+    meta = json.loads((run / "meta.json").read_text()) if (run / "meta.json").exists() else {}
+    return (meta.get("tuned_on_suite") or {}).get("suite", "—")
+
+
 def main(argv: list[str] | None = None) -> int:
     import controllers
     from cli.policies import policy_method
@@ -44,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
                      out_dir=args.out, progress=False)  # fmt: skip
     wall = time.perf_counter() - t0
     cost = {r.name: training_cost(r) for r in runs}
+    tuned = {r.name: tuned_on(r) for r in runs}
     tasks = list(next(iter(card["methods"].values()))["tasks"])
     lines = [
         f"# Leaderboard: suite {card['suite']}",
@@ -52,19 +59,23 @@ def main(argv: list[str] | None = None) -> int:
         f"with `mas-envs benchmark` on suite `{card['suite']}` (hash `{card['suite_hash'][:16]}…`,",
         "docs/benchmark.md). Score: the success rate (no divergence, settling time ≤ 5 s,",
         "steady-state error ≤ 0.15; docs/model.md §12) averaged over the suite's 11 tasks with",
-        "equal weight, with its 95 % stratified-bootstrap CI. Regenerate with",
+        'equal weight, with its 95 % stratified-bootstrap CI. "Tuned on": the suite whose tasks',
+        "guided the run's configuration (`mas-envs train --tuned-on-suite`, its `meta.json`).",
+        "Regenerate with",
         "`python examples/leaderboard.py` (this run: "
         f"{wall:.0f} s for {len(card['methods'])} methods on this machine's 2 cores).",
         "",
-        "| rank | method | kind | score [95 % CI] | training cost | " + " | ".join(tasks) + " |",
-        "|" + "---|" * (len(tasks) + 5),
+        "| rank | method | kind | score [95 % CI] | training cost | tuned on | "
+        + " | ".join(tasks)
+        + " |",
+        "|" + "---|" * (len(tasks) + 6),
     ]
     for rank, (name, m) in enumerate(card["methods"].items(), 1):
         lo, hi = m["score_ci"]
         kind = "learned" if m["kind"] == "policy" else "analytic"
         rates = " | ".join(f"{m['tasks'][t]['success_rate']:.2f}" for t in tasks)
         lines.append(f"| {rank} | {name} | {kind} | {m['score']:.3f} [{lo:.3f}, {hi:.3f}] | "
-                     f"{cost.get(name, '—')} | {rates} |")  # fmt: skip
+                     f"{cost.get(name, '—')} | {tuned.get(name, '—')} | {rates} |")  # fmt: skip
     lines += [
         "",
         "Score a new policy on the same suite: `mas-envs benchmark --controllers '' --policy "
