@@ -5,6 +5,8 @@ learns the one-step map; the columns follow a frame stack; the hooks leave nothi
 a run trained with the term loads as a plain model; the option is on for SAC and TD3 and
 checked before training."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -83,7 +85,6 @@ def test_the_actor_steps_on_its_own_gradient_plus_the_sliding_term(algo, monkeyp
 
 def test_the_step_model_learns_the_next_observation():
     cfg, venv, model = _model("td3")
-    data = None
     model.learn(400)
     losses = []
     for _ in range(300):
@@ -117,6 +118,10 @@ def test_a_trained_run_loads_as_a_plain_model(tmp_path):
     env = spaces_env(cfg, venv.observation_space.shape[0], 1)
     loaded = load_model(tmp_path / "model.zip", cfg, env)
     assert type(loaded).__name__ == "SAC"  # the term trains; the policy is SAC's own
+    import zipfile
+
+    data = json.loads(zipfile.ZipFile(tmp_path / "model.zip").read("data"))
+    assert not {"step_model", "step_model_optimizer"} & set(data)  # nothing of it pickled
     o = venv.reset()
     np.testing.assert_array_equal(
         loaded.predict(o, deterministic=True)[0], model.predict(o, deterministic=True)[0]

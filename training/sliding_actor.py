@@ -95,6 +95,10 @@ def with_sliding_actor(algo: type) -> type:
             self.step_model_optimizer = torch.optim.Adam(self.step_model.parameters(), lr=MODEL_LR)
             self.step_model_loss = float("nan")
 
+        def _excluded_save_params(self) -> list[str]:
+            # not pickled into the archive's data: a resumed run learns the model again
+            return [*super()._excluded_save_params(), "step_model", "step_model_optimizer"]
+
         def _raw(self, obs: torch.Tensor) -> torch.Tensor:
             """Normalised observations back in the env's units (VecNormalize's statistics)."""
             env = self._vec_normalize_env
