@@ -18,9 +18,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _meta(run: Path) -> dict:
+    return json.loads((run / "meta.json").read_text()) if (run / "meta.json").exists() else {}
+
+
 def training_cost(run: Path) -> str:
     log = run / "train_log.jsonl"
-    meta = json.loads((run / "meta.json").read_text()) if (run / "meta.json").exists() else {}
+    meta = _meta(run)
     wall = 0.0
     if log.exists():
         wall = sum(json.loads(x).get("wall_s", 0.0) for x in log.read_text().splitlines() if x)
@@ -30,8 +34,7 @@ def training_cost(run: Path) -> str:
 
 def tuned_on(run: Path) -> str:
     """The suite a run's configuration was tuned on (``meta.json``, ``--tuned-on-suite``)."""
-    meta = json.loads((run / "meta.json").read_text()) if (run / "meta.json").exists() else {}
-    return (meta.get("tuned_on_suite") or {}).get("suite", "—")
+    return (_meta(run).get("tuned_on_suite") or {}).get("suite", "—")
 
 
 def main(argv: list[str] | None = None) -> int:

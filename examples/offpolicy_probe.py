@@ -475,6 +475,7 @@ if model_actor is not None:  # SAC whose actor's gradient goes through a learned
 
     mopt = {"hidden": 128, "lr": 1e-3, "mix": 0.0, "svg": 1.0, "sigma": None, **model_actor}
     from training.shaping import sliding_columns
+    from training.sliding_actor import denormalized, sliding_sq
 
     m_cols = sliding_columns(venv.venv.observation_layout)  # under VecNormalize
 
@@ -526,14 +527,9 @@ if model_actor is not None:  # SAC whose actor's gradient goes through a learned
                     )
                 if mopt["sigma"] is not None:  # w·σ̂'² of the predicted next observation
                     w_sig, lam_sig = mopt["sigma"]
-                    rms = self._vec_normalize_env.obs_rms
-                    sd = torch.as_tensor(np.sqrt(rms.var + 1e-8), dtype=nxt.dtype)
-                    mu = torch.as_tensor(rms.mean, dtype=nxt.dtype)
-                    raw = nxt * sd + mu
-                    x2, ref1, err = m_cols
-                    sig = raw[:, x2] - raw[:, ref1] + lam_sig * raw[:, err]
+                    raw = denormalized(nxt, self._vec_normalize_env)
                     cap2 = (lam_sig * TRAIN_SC.reward.error_cap) ** 2  # as training.sliding_actor
-                    actor_loss = actor_loss + w_sig * (sig**2).clamp(max=cap2).mean()
+                    actor_loss = actor_loss + w_sig * sliding_sq(raw, m_cols, lam_sig, cap2).mean()
                 if mopt["mix"]:
                     actor_loss = (
                         actor_loss

@@ -72,6 +72,17 @@ def sliding_sq(raw: torch.Tensor, cols: tuple[int, int, int], rate: float, cap2:
     return (sigma_of(raw, cols, rate) ** 2).clamp(max=cap2)
 
 
+def denormalized(obs: torch.Tensor, env: Any) -> torch.Tensor:
+    """Normalised observations back in the env's units, with the statistics of ``env`` (a
+    VecNormalize, or None: ``obs`` as they are)."""
+    if env is None or not env.norm_obs:
+        return obs
+    rms = env.obs_rms
+    std = torch.as_tensor((rms.var + env.epsilon) ** 0.5, dtype=obs.dtype)
+    mean = torch.as_tensor(rms.mean, dtype=obs.dtype)
+    return obs * std.to(obs.device) + mean.to(obs.device)
+
+
 def with_sliding_actor(algo: type) -> type:
     """``algo`` (SAC, TD3, TQC, CrossQ) whose actor's loss gains the sliding term; the
     subclass takes ``sliding_weight`` w > 0, ``sliding_rate`` λ (1/s), ``sliding_columns``
@@ -99,16 +110,6 @@ def with_sliding_actor(algo: type) -> type:
             # not pickled into the archive's data: a resumed run learns the model again
             return [*super()._excluded_save_params(), "step_model", "step_model_optimizer"]
 
-        def _raw(self, obs: torch.Tensor) -> torch.Tensor:
-            """Normalised observations back in the env's units (VecNormalize's statistics)."""
-            env = self._vec_normalize_env
-            if env is None or not env.norm_obs:
-                return obs
-            rms = env.obs_rms
-            std = torch.as_tensor((rms.var + env.epsilon) ** 0.5, dtype=obs.dtype)
-            mean = torch.as_tensor(rms.mean, dtype=obs.dtype)
-            return obs * std.to(obs.device) + mean.to(obs.device)
-
         def _policy_actions(self, obs: torch.Tensor) -> torch.Tensor:
             """The actor's (reparameterised) action: a sample for SAC-like actors, μ(o) for
             TD3's deterministic one."""
@@ -122,7 +123,7 @@ def with_sliding_actor(algo: type) -> type:
                 p.requires_grad_(False)
             try:
                 nxt = self.step_model(obs, self._policy_actions(obs))
-                sq = sliding_sq(self._raw(nxt), self.sliding_columns, self.sliding_rate,
+                sq = sliding_sq(denormalized(nxt, self._vec_normalize_env), self.sliding_columns, self.sliding_rate,
                                 self.sliding_cap2)  # fmt: skip
                 return self.sliding_weight * sq.mean()
             finally:
