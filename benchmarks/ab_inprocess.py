@@ -134,7 +134,9 @@ def cases(pkg, rollout):
         "core1024": lambda: core_case(pkg, 1024, 1),
         "held8": lambda: core_case(pkg, 8, 10),
         "held32": lambda: core_case(pkg, 32, 10),
-        "paper": lambda: rollout_case(rollout, pkg, 1, control_dt=0.001, sim_dt=0.001),
+        "paper": lambda: rollout_case(
+            rollout, pkg, 1, control_dt=0.001, sim_dt=0.001, integrator="rk4"
+        ),
         "batch": lambda: rollout_case(rollout, pkg, 1024),
         "batch20": lambda: rollout_case(rollout, pkg, 1024, duration=20.0),
         "chunk": lambda: chunk_case(pkg, 1024),

@@ -1,23 +1,24 @@
-"""Integration error against scipy's ``solve_ivp`` versus the RK4 step h, for every preset.
+"""Integration error against scipy's ``solve_ivp`` versus the integrator and its step h, per preset.
 
-For each preset and each ``h`` (``sim_dt``) the batched core runs one episode (20 s) twice:
-closed loop under ``adaptive-fuzzy`` and open loop under random actions (seeded, held over each
-control step). The reference runs the same episode with every control step integrated by
-``solve_ivp(DOP853, rtol=1e-10, atol=1e-12)`` on a right-hand side evaluated in numpy from the
-scenario's compiled term tables (``ScipyCore``), so the only difference is the integrator.
-Reported: the largest |x_h - x_ref| over followers, states and time (until the first
-divergence, if any), and the default ``h`` this supports — the largest one that keeps every
-preset within 1e-6 in closed loop.
+For each preset and each setting ``INTEGRATOR:H`` (``integrator``, ``sim_dt``) the batched core
+runs one episode (20 s) twice: closed loop under ``adaptive-fuzzy`` and open loop under random
+actions (seeded, held over each control step). The reference runs the same episode with every
+control step integrated by ``solve_ivp(DOP853, rtol=1e-10, atol=1e-12)`` on a right-hand side
+evaluated in numpy from the scenario's compiled term tables (``ScipyCore``), so the only
+difference is the integration. Reported: the largest |x_h - x_ref| over followers, states and
+time (until the first divergence, if any) — the trajectory view of docs/accuracy.md.
 
-With ``--metrics`` it runs the study the default ``sim_dt`` rests on (docs/accuracy.md): every
+With ``--metrics`` it runs the study the default integration rests on (docs/accuracy.md): every
 docs/model.md §7 team metric of every analytic controller (and of the learned policies given
-with ``--policy``) on every preset, ``--seeds`` random initial states, at each ``h`` against
-the ``h = 1 ms`` result. The change of a metric is ``|m_h - m_1ms| / max(|m_1ms|, floor)``
+with ``--policy``) on every preset, ``--seeds`` random initial states, under each setting
+against RK4 at ``h = 1 ms``. The change of a metric is ``|m - m_ref| / max(|m_ref|, floor)``
 with ``floor = METRIC_FLOOR`` (in the metric's own unit: a metric near 0 is held to an
 absolute change of ``RULE · floor``); an infinite metric (never settled, diverged) must stay
-infinite. The default this supports: the largest ``h`` with every change ``<= RULE``.
+infinite. The default this supports: the setting with the fewest right-hand-side evaluations
+per control step that keeps every change ``<= RULE`` and one control step within
+``ONE_STEP_TOLERANCE`` of ``solve_ivp``.
 
-Usage: ``python benchmarks/accuracy.py [--steps 1e-3,2e-3,5e-3,1e-2] [--json PATH]``;
+Usage: ``python benchmarks/accuracy.py [--steps rk4:0.001,rk6:0.01] [--json PATH]``;
 ``python benchmarks/accuracy.py --metrics [--seeds 5] [--policy RUN_DIR] [--json PATH]``.
 """
 
@@ -95,7 +96,7 @@ def rhs_numpy(core: BatchedCore, e: int, x: np.ndarray, u: np.ndarray, t: float)
 
 
 class ScipyCore(BatchedCore):
-    """The batched core with every control step integrated by ``solve_ivp`` instead of RK4."""
+    """The batched core with every control step integrated by ``solve_ivp`` instead of the kernel."""
 
     def _integrate(self, u, t0, live):
         sc = self.scenario
@@ -149,8 +150,35 @@ def metric_change(m_h: np.ndarray, m_ref: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(m_h) != np.isfinite(m_ref), np.inf, rel)
 
 
-#: the finer step that tells whether the h = 1 ms result itself is converged (see below)
-FLOOR_H = 0.0005
+#: a setting is (integrator, h); the reference is RK4 at h = 1 ms and the finer step that
+#: tells whether the reference itself is converged is RK4 at 0.5 ms (see below)
+REF = ("rk4", 0.001)
+FLOOR_H = ("rk4", 0.0005)
+
+
+def parse_setting(text: str) -> tuple[str, float]:
+    """``"rk6:0.01"`` -> ("rk6", 0.01); a bare ``h`` means RK4 (the study's first form)."""
+    name, _, h = text.rpartition(":")
+    return (name or "rk4", float(h))
+
+
+def label(setting: tuple[str, float]) -> str:
+    return f"{setting[0]} h = {setting[1] * 1e3:5.2f} ms"
+
+
+def cost(setting: tuple[str, float], control_dt: float = 0.01) -> int:
+    """Right-hand-side evaluations per control step."""
+    from mas_envs.core.tableau import STAGES, method_code
+
+    return int(STAGES[method_code(setting[0])]) * round(control_dt / setting[1])
+
+
+def with_setting(sc, setting: tuple[str, float]):
+    return sc.replace(integrator=setting[0], sim_dt=setting[1])
+
+
+def _of(row: dict) -> tuple[str, float]:
+    return (row["integrator"], row["h"])
 
 
 def metrics_study(steps, presets, policies, seeds: int, log=print) -> list[dict]:
@@ -159,7 +187,9 @@ def metrics_study(steps, presets, policies, seeds: int, log=print) -> list[dict]
     Per seed, the rule applies when the run is *determined* by the integration: it does not
     diverge and h = 0.5 ms moves none of its metrics by more than RULE from h = 1 ms (else no
     step reproduces it to RULE: a loop that amplifies the float32 rounding of its actions).
-    Every seed must keep its divergence outcome. ``changes`` are over the determined seeds,
+    Every seed whose outcome h = 0.5 ms does not move (all its metric changes <= RULE, a
+    diverged seed included) must keep its divergence outcome (``same_divergence``;
+    ``same_divergence_all`` over every seed). ``changes`` are over the determined seeds,
     ``changes_all`` over every seed, ``floor`` the h = 0.5 ms changes.
     """
     from evaluation.rollout import rollout
@@ -171,37 +201,40 @@ def metrics_study(steps, presets, policies, seeds: int, log=print) -> list[dict]
         base = mas_envs.make_scenario(preset, random_init=True)
         for name in names:
             res = {}
-            for h in [0.001, FLOOR_H, *[h for h in steps if h != 0.001]]:
+            for h in [REF, FLOOR_H, *[h for h in steps if h != REF]]:
                 pol = load_policy(policies[name]) if name in policies else name
                 try:
-                    ro = rollout(pol, base.replace(sim_dt=h), seeds, record_estimates=False)
+                    ro = rollout(pol, with_setting(base, h), seeds, record_estimates=False)
                 except ValueError as exc:  # e.g. smc-paper on a graph-mode preset, as compare
                     log(f"skip {name} on {preset}: {exc}")
                     break
                 res[h] = (ro.metrics(), ro.diverged_step)
             if not res:
                 continue
-            ref, ref_div = res[0.001]
+            ref, ref_div = res[REF]
             ch = {h: {k: metric_change(m[k], ref[k]) for k in STUDY_METRICS}
                   for h, (m, _) in res.items()}  # fmt: skip
             floor = np.max([ch[FLOOR_H][k] for k in STUDY_METRICS], axis=0)  # per seed
-            determined = (floor <= RULE) & ~ref["diverged"]
-            for h in [h for h in res if h != 0.001]:
+            settled = floor <= RULE  # the outcome (diverged or not) is determined
+            determined = settled & ~ref["diverged"]
+            for h in [h for h in res if h != REF]:
                 m, div_step = res[h]
-                same_div = bool(np.array_equal(m["diverged"], ref["diverged"]))
+                same_div = bool(np.array_equal(m["diverged"][settled], ref["diverged"][settled]))
                 det = {k: float(np.max(v[determined], initial=0.0)) for k, v in ch[h].items()}
                 worst = max(det.values()) if same_div else float("inf")
                 rows.append({
-                    "preset": preset, "policy": name, "h": h, "worst": worst,
+                    "preset": preset, "policy": name, "integrator": h[0], "h": h[1],
+                    "worst": worst,
                     "changes": det, "changes_all": {k: float(np.max(v)) for k, v in ch[h].items()},
                     "determined_seeds": int(determined.sum()), "seeds": seeds,
                     "diverged": int(np.sum(m["diverged"])), "same_divergence": same_div,
+                    "same_divergence_all": bool(np.array_equal(m["diverged"], ref["diverged"])),
                     "diverged_step": [int(s) for s in div_step],
                     "diverged_step_ref": [int(s) for s in ref_div],
                     "floor": float(np.max(floor)),
                 })  # fmt: skip
                 top = max(det, key=det.get)
-                log(f"{preset:<22} {name:<24} h = {h * 1e3:5.2f} ms  worst {worst:.1e} ({top}; "
+                log(f"{preset:<22} {name:<24} {label(h)}  worst {worst:.1e} ({top}; "
                     f"{int(determined.sum())}/{seeds} seeds determined, floor "
                     f"{np.max(floor):.1e})  diverged {rows[-1]['diverged']}/{seeds}", flush=True)  # fmt: skip
     return rows
@@ -209,7 +242,11 @@ def metrics_study(steps, presets, policies, seeds: int, log=print) -> list[dict]
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--steps", default="0.001,0.002,0.0025,0.005,0.01", help="h values (s)")
+    p.add_argument(
+        "--steps",
+        default="rk4:0.001,rk4:0.0025,rk4:0.005,rk6:0.005,rk6:0.01",
+        help="settings INTEGRATOR:H (s), comma-separated; a bare H is RK4",
+    )
     p.add_argument("--presets", default=",".join(mas_envs.list_scenarios()))
     p.add_argument("--seed", type=int, default=3)
     p.add_argument("--json")
@@ -218,7 +255,7 @@ def main(argv=None) -> int:
     p.add_argument("--policy", action="append", default=[], help="learned run dir (--metrics)")
     p.add_argument("--one-step-only", action="store_true", help="only the one-step table")
     args = p.parse_args(argv)
-    steps = [float(h) for h in args.steps.split(",")]
+    steps = [parse_setting(h) for h in args.steps.split(",")]
     if args.one_step_only:
         one_step_study(steps, args.presets.split(","))
         return 0
@@ -231,18 +268,19 @@ def main(argv=None) -> int:
             base = mas_envs.make_scenario(preset)
             ref = episode(ScipyCore, base, args.seed, closed)
             for h in steps:
-                x = episode(BatchedCore, base.replace(sim_dt=h), args.seed, closed)
+                x = episode(BatchedCore, with_setting(base, h), args.seed, closed)
                 both = np.isfinite(ref) & np.isfinite(x)
                 err = float(np.max(np.abs(x - ref)[both])) if both.any() else float("nan")
                 valid = int(np.all(np.isfinite(ref), axis=(1, 2)).sum())
                 rows.append({"preset": preset, "loop": "closed" if closed else "open",
-                             "h": h, "max_error": err, "steps_compared": valid - 1})  # fmt: skip
-                print(f"{preset:<22} {rows[-1]['loop']:<6} h = {h * 1e3:5.2f} ms  "
+                             "integrator": h[0], "h": h[1], "max_error": err,
+                             "steps_compared": valid - 1})  # fmt: skip
+                print(f"{preset:<22} {rows[-1]['loop']:<6} {label(h)}  "
                       f"max |x - x_ref| = {err:.2e}  ({valid - 1} steps)", flush=True)  # fmt: skip
     ok = [h for h in steps if all(r["max_error"] <= TOLERANCE for r in rows
-                                  if r["h"] == h and r["loop"] == "closed")]  # fmt: skip
-    best = max(ok) if ok else None
-    print(f"\nlargest h keeping every preset within {TOLERANCE:g} in closed loop: {best}")
+                                  if _of(r) == h and r["loop"] == "closed")]  # fmt: skip
+    best = min(ok, key=cost) if ok else None
+    print(f"\ncheapest setting keeping every preset within {TOLERANCE:g} in closed loop: {best}")
     print(f"({time.perf_counter() - t_start:.0f} s)")
     if args.json:
         write_json(args.json, {"benchmark": "accuracy", "tolerance": TOLERANCE, "seed": args.seed,
@@ -279,9 +317,10 @@ def one_step_study(steps, presets, n_cases: int = 24, seed: int = 0, log=print) 
         k = rng.integers(0, sc.max_steps, n_cases)
         ref = _one_step(ScipyCore, sc, x, u, k)
         for h in steps:
-            err = float(np.max(np.abs(_one_step(BatchedCore, sc.replace(sim_dt=h), x, u, k) - ref)))
-            rows.append({"preset": preset, "h": h, "max_error": err, "cases": n_cases})
-            log(f"{preset:<22} h = {h * 1e3:5.2f} ms  one step: max |x - x_ref| = {err:.1e}")
+            err = float(np.max(np.abs(_one_step(BatchedCore, with_setting(sc, h), x, u, k) - ref)))
+            rows.append({"preset": preset, "integrator": h[0], "h": h[1], "max_error": err,
+                         "cases": n_cases})  # fmt: skip
+            log(f"{preset:<22} {label(h)}  one step: max |x - x_ref| = {err:.1e}")
     return rows
 
 
@@ -290,19 +329,21 @@ def main_metrics(args, steps) -> int:
     policies = {Path(p).name: p for p in args.policy}
     one = one_step_study(steps, args.presets.split(","))
     rows = metrics_study(steps, args.presets.split(","), policies, args.seeds)
-    ok = [h for h in steps if all(r["worst"] <= RULE for r in rows if r["h"] == h)
-          and all(r["max_error"] <= ONE_STEP_TOLERANCE for r in one if r["h"] == h)]  # fmt: skip
-    best = max(ok) if ok else None
-    loose = [r for r in rows if r["h"] == FLOOR_H and r["determined_seeds"] < r["seeds"]]
+    ok = [h for h in steps if all(r["worst"] <= RULE for r in rows if _of(r) == h)
+          and all(r["max_error"] <= ONE_STEP_TOLERANCE for r in one if _of(r) == h)]  # fmt: skip
+    best = min(ok, key=cost) if ok else None
+    loose = [r for r in rows if _of(r) == FLOOR_H and r["determined_seeds"] < r["seeds"]]
     for r in loose:
         print(f"  {r['preset']} / {r['policy']}: {r['seeds'] - r['determined_seeds']} seed(s) "
               f"not determined (diverged or h = 0.5 ms moves a metric by {r['floor']:.1e})")  # fmt: skip
-    print(f"\nlargest h keeping every metric within {RULE:g} of h = 1 ms and one step within "
+    print(f"\ncheapest setting (RHS evaluations per control step) keeping every metric within "
+          f"{RULE:g} of RK4 at h = 1 ms and one step within "
           f"{ONE_STEP_TOLERANCE:g} of solve_ivp: {best}")  # fmt: skip
-    for h in [h for h in steps if any(r["h"] == h for r in rows)]:
-        w = max((r for r in rows if r["h"] == h), key=lambda r: r["worst"])
-        wa = max((r for r in rows if r["h"] == h), key=lambda r: max(r["changes_all"].values()))
-        print(f"  h = {h * 1e3:5.2f} ms: worst {w['worst']:.2e} ({w['preset']}, {w['policy']}); "
+    for h in [h for h in steps if any(_of(r) == h for r in rows)]:
+        w = max((r for r in rows if _of(r) == h), key=lambda r: r["worst"])
+        wa = max((r for r in rows if _of(r) == h), key=lambda r: max(r["changes_all"].values()))
+        print(f"  {label(h)} ({cost(h)} evaluations): worst {w['worst']:.2e} ({w['preset']}, "
+              f"{w['policy']}); "
               f"over every seed {max(wa['changes_all'].values()):.2e} ({wa['preset']}, "
               f"{wa['policy']})")  # fmt: skip
     print(f"({time.perf_counter() - t_start:.0f} s)")

@@ -64,7 +64,11 @@ def bench(names: list[str], n_seeds: int, quick: bool, repeat: dict[str, int]) -
     import mas_envs
 
     paper = mas_envs.make_scenario(
-        "paper-fault-attack", control_dt=0.001, sim_dt=0.001, **({"duration": 5.0} if quick else {})
+        "paper-fault-attack",
+        control_dt=0.001,
+        sim_dt=0.001,
+        integrator="rk4",
+        **({"duration": 5.0} if quick else {}),
     )
     batch = mas_envs.make_scenario("paper-fault-attack", **({"duration": 5.0} if quick else {}))
     rows = []

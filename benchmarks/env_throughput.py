@@ -8,9 +8,10 @@ Measured:
   pre-generated action dicts (reset when the episode ends, reset time included), alternated
   with the ``mpe2`` run ``--rounds`` times (default 9), the best of each;
 * ``batched``: :class:`mas_envs.BatchedCore` at E in {1, 64, 1024, 4096} envs at the default
-  settings (RK4, h = 2.5 ms: 4 substeps per control step, docs/accuracy.md), pre-generated
-  ``u`` arrays, done envs reset with a masked reset (included in the time); E = 4096 also at
-  the paper's h = 1 ms (10 substeps, the previous default), side by side;
+  settings (one step of the sixth-order ``rk6`` per 10 ms control step: 7 right-hand-side
+  evaluations, docs/accuracy.md), pre-generated ``u`` arrays, done envs reset with a masked
+  reset (included in the time); E = 4096 also at the previous default (RK4, h = 2.5 ms: 16
+  evaluations), side by side;
 * ``mpe2``: ``mpe2.simple_spread_v4.parallel_env(N=3, continuous_actions=True)`` with
   pre-generated sampled actions, the same loop as ``parallel_env`` (skipped when mpe2 does
   not import).
@@ -167,7 +168,7 @@ def main(argv: list[str] | None = None) -> dict:
         rate, n, resets = bench_batched(e, seconds)
         batched[str(e)] = rate
         detail[e] = (n, resets)
-    old_h = bench_batched(4096, seconds, sim_dt=0.001)[0]
+    old_h = bench_batched(4096, seconds, integrator="rk4", sim_dt=0.0025)[0]
     n_threads = numba.get_num_threads()
     numba.set_num_threads(1)  # side by side with VMAS's 1 torch thread
     one_thread = bench_batched(4096, seconds)[0]
@@ -191,7 +192,7 @@ def main(argv: list[str] | None = None) -> dict:
     for e in BATCH_SIZES:
         n, resets = detail[e]
         rows.append((f"BatchedCore E={e} ({n} steps, {resets} env resets)", batched[str(e)], ""))
-    rows.append(("BatchedCore E=4096 at h = 1 ms (the previous default)", old_h, ""))
+    rows.append(("BatchedCore E=4096, RK4 at h = 2.5 ms (the previous default)", old_h, ""))
     rows.append(("BatchedCore E=4096, 1 numba thread", one_thread, ""))
     for t, rate in vmas_rates.items():
         if rate is not None:
@@ -230,9 +231,11 @@ def main(argv: list[str] | None = None) -> dict:
     b64 = batched["64"]
     print(f"  batched >= {TARGET_BATCHED_64:.0e} at E=64: {b64:.3e}  "
           f"-> {'MET' if b64 >= TARGET_BATCHED_64 else 'NOT MET'}")  # fmt: skip
-    result = {"parallel_env": par, "batched": batched, "mpe2": mpe, "batched_4096_h1ms": old_h,
+    result = {"parallel_env": par, "batched": batched, "mpe2": mpe,
+              "batched_4096_rk4_h2.5ms": old_h,
               "batched_4096_1_thread": one_thread,
               "sim_dt": mas_envs.make_scenario("paper-fault-attack").sim_dt,
+              "integrator": mas_envs.make_scenario("paper-fault-attack").integrator,
               "vmas_simple_spread_4096": {str(t): r for t, r in vmas_rates.items()}}  # fmt: skip
     if args.json:
         from mas_envs.files import write_json

@@ -4,7 +4,7 @@ The core is reset on ``paper-fault-attack`` (default settings) and stepped under
 commands (uniform in ±0.3·u_max, the accuracy study's open loop; the states stay in the
 kernel's fast range); each part of a step is timed on its own, with the inputs a step gives it:
 
-* ``rk4``: the integration kernel (:func:`mas_envs.core.kernel.control_step`, or the small-batch
+* ``kernel``: the integration kernel (:func:`mas_envs.core.kernel.control_step`, or the small-batch
   kernel for a single env, with the per-substep fault and channel signals ρ, ζ, d, Ω it evaluates
   inside) and the layout transposes around it;
 * ``tail``: everything after the integration in one compiled pass
@@ -66,7 +66,7 @@ def profile(n_envs: int, reps: int, scenario: str = "paper-fault-attack", **over
                   core.u_prev, div, leader, core._all_links, False, core.sensor,
                   core._has_sensor, core._offsets, core.obs_dim, glob, out)  # fmt: skip
 
-    parts = {"rk4": lambda: core._integrate(u, t0, live), "tail": tail}
+    parts = {"kernel": lambda: core._integrate(u, t0, live), "tail": tail}
     # rounds over every part in turn, the best of each: a busy moment of the machine then
     # slows one round of every part, not all rounds of one part
     parts["step"] = lambda: core.step(u)  # 5·reps steps in all: still inside the episode

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,9 @@ class Task:
     overrides: dict[str, Any] = field(default_factory=dict)
     axes: tuple[tuple[str, float, float, int], ...] = ()
     note: str = ""
+    #: the integration the suite was frozen with (``integrator``, ``sim_dt``): a later change
+    #: of the package's default does not change a frozen suite's episodes
+    integration: dict[str, Any] = field(default_factory=dict)
 
     def grid(self) -> Grid | _Single:
         """The task's cells (a map's grid, or one cell), random initial states."""
@@ -54,7 +57,9 @@ class Task:
         return _Single(self.scenario())
 
     def scenario(self) -> Scenario:
-        return make_scenario(self.base).replace(**{"random_init": True, **self.overrides})
+        return make_scenario(self.base).replace(
+            **{"random_init": True, **self.integration, **self.overrides}
+        )
 
     def n_episodes(self) -> int:
         return self.grid().n_cells * len(self.seeds)
@@ -109,11 +114,19 @@ class Suite:
 #: evaluation seeds of v1, disjoint from the training envs' seeds (``seed + e``, small)
 _SEEDS = tuple(range(10_000, 10_020))
 _MAP_SEEDS = tuple(range(10_000, 10_005))
+#: v1 was frozen under RK4 at h = 2.5 ms, the default of its day (docs/accuracy.md): its
+#: episodes keep it
+_V1_INTEGRATION = {"integrator": "rk4", "sim_dt": 0.0025}
+
+
+def _frozen_with(integration: dict[str, Any], tasks: tuple[Task, ...]) -> tuple[Task, ...]:
+    return tuple(replace(t, integration=integration) for t in tasks)
+
 
 V1 = Suite(
     version="v1",
     thresholds={"st_max": 5.0, "sse_max": 0.15, "delta": 0.1, "t_ss": 10.0},
-    tasks=(
+    tasks=_frozen_with(_V1_INTEGRATION, (
         Task("paper-nominal", "scenario", "paper-nominal", _SEEDS),
         Task("paper-fault-attack", "scenario", "paper-fault-attack", _SEEDS),
         Task("severe-fault", "scenario", "severe-fault", _SEEDS),
@@ -156,7 +169,7 @@ V1 = Suite(
             note="the paper's faults, a leader-link DoS (duty 0.2, mean 0.1 s) and a "
             "control-channel injection of amplitude 2 together (no training preset has either)",
         ),
-    ),
+    )),
 )  # fmt: skip
 
 SUITES: dict[str, Suite] = {"v1": V1}

@@ -35,6 +35,7 @@ from mas_envs.core.plant import compile_plant
 from mas_envs.core.reward import reward_params
 from mas_envs.core.sensor_signals import sensor_signals
 from mas_envs.core.step_tail import step_tail, tail_buffers
+from mas_envs.core.tableau import method_code
 from mas_envs.core.terms import SIG_D, SIG_OMEGA, SIG_RHO, SIG_U_APPLIED, SIG_ZETA
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
@@ -374,7 +375,7 @@ class BatchedCore:
             self.x, u, k, self._all_envs if advance is None else np.asarray(advance, bool),
             self.steps, self._ref_grid, self._reward_t, self.u_prev, self.diverged, self._active,
             self.network.leader, self._all_links, self.sensor, self._has_sensor, self._offsets,
-            self.obs_dim, sc.sim_dt, sc.substeps, sc.integrator == "rk4", jit.plain(p.follower),
+            self.obs_dim, sc.sim_dt, sc.substeps, method_code(sc.integrator), jit.plain(p.follower),
             jit.plain(p.slots), p.time_exact, self.gain, self.bias, self.chgain, self.inj,
             self.n_envs < kernel_small.BLOCK_MIN_ENVS, out,
         )  # fmt: skip
@@ -409,15 +410,22 @@ class BatchedCore:
         """``(x_new (E, N, m), signals (E, N, 5))`` after one control step (the kernel; a
         reference integrator can override this to check the kernel, benchmarks/accuracy.py)."""
         sc = self.scenario
-        rk4 = sc.integrator == "rk4"
+        method = method_code(sc.integrator)
         if self.n_envs < kernel_small.BLOCK_MIN_ENVS:
             rows = (self.gain, self.bias, self.chgain, self.inj)
             return kernel_small.control_step_small(
-                self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._params(),
+                self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, method, self._params(),
                 rows, live,
             )  # fmt: skip
         return kernel.control_step(
-            self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, rk4, self._params(), live
+            self.x,
+            np.ascontiguousarray(u),
+            t0,
+            sc.sim_dt,
+            sc.substeps,
+            method,
+            self._params(),
+            live,
         )
 
     def _params(self) -> kernel_params.KernelParams:

@@ -33,6 +33,7 @@ from mas_envs.core.graph import GraphConfig
 from mas_envs.core.observation import observation_layout, observation_size
 from mas_envs.core.plant import PlantConfig
 from mas_envs.core.reference import ReferenceConfig
+from mas_envs.core.tableau import INTEGRATORS
 
 #: sanity bounds (a larger value is a typo, not a scenario: it would exhaust memory or time)
 MAX_AGENTS = 10_000
@@ -95,19 +96,22 @@ class RewardConfig:
 class Scenario:
     """Everything a simulation needs; see docs/model.md for the meaning of each part.
 
-    Time: ``control_dt`` Δ (policy step), ``sim_dt`` h (integration step, must divide Δ;
-    default 2.5 ms, the largest step that keeps every §7 metric within 1e-4 of h = 1 ms and
-    one control step within 1e-8 of an adaptive reference integration: docs/accuracy.md), ``duration`` T. The paper's own setting is ``control_dt = sim_dt =
-    0.001``. Actuator limit ``u_max``; divergence threshold ``x_limit``.
+    Time: ``control_dt`` Δ (policy step), ``sim_dt`` h (integration step, must divide Δ) and
+    ``integrator`` (``rk6``, ``rk4`` or ``euler``: :mod:`mas_envs.core.tableau`); default one
+    10 ms step of the sixth-order ``rk6`` per control step, which keeps every §7 metric within
+    1e-4 of RK4 at h = 1 ms and one control step within 1e-8 of an adaptive reference
+    integration (docs/accuracy.md). ``duration`` T. The paper's own setting is ``control_dt =
+    sim_dt = 0.001`` with ``integrator = "rk4"``. Actuator limit ``u_max``; divergence
+    threshold ``x_limit``.
     """
 
     name: str = "custom"
     description: str = ""
     n_agents: int = 4
     control_dt: float = 0.01
-    sim_dt: float = 0.0025
+    sim_dt: float = 0.01
     duration: float = 20.0
-    integrator: str = "rk4"
+    integrator: str = "rk6"
     u_max: float = 50.0
     x_limit: float = 20.0
     random_init: bool = False
@@ -157,7 +161,7 @@ class Scenario:
             raise ScenarioError(
                 f"control_dt = {self.control_dt} does not divide duration = {self.duration}"
             )
-        check_choice("integrator", self.integrator, ("rk4", "euler"))
+        check_choice("integrator", self.integrator, INTEGRATORS)
         # actions are u/u_max in float32: beyond 1e6 a controller's command (|u| ≲ 1e2) would
         # round to a tiny normalised action or underflow to 0, and the control silently vanish
         check_range("u_max", self.u_max, 0.0, 1e6, low_open=True)

@@ -8,7 +8,8 @@ Implements the signal path of docs/model.md §2, steps 4-6, per follower i and s
     ẋ_ik    = x_i,k+1 + f_ik(x_i) + w_ik(t)  (k < m),   ẋ_im = f_im(x_i) + u_i^app + w_im(t)   eq. (2.1)
 
 with the commanded ``u_i`` held over the control step (zero-order hold) and ρ, ζ, d, Ω, w
-evaluated at every RK4 stage (or Euler substep). The term encodings are documented in
+evaluated at every Runge-Kutta stage (or Euler substep; ``method`` 0 Euler, 1 RK4, 2
+Butcher's sixth-order RK6). The term encodings are documented in
 :mod:`mas_envs.core.plant`, :mod:`mas_envs.core.faults` and :mod:`mas_envs.core.attacks`.
 Windows (fault / attack onset and end times) are tested at the midpoint of each substep, so
 a step that ends exactly at an onset is integrated entirely with the pre-onset value (the
@@ -28,6 +29,15 @@ _JIT = dict(cache=True, nogil=True, error_model="numpy")
 _C = np.array([0.0, 0.5, 0.5, 1.0])  # stage times (fraction of h)
 _A = np.array([0.5, 0.5, 1.0])  # next stage's offset along the current slope
 _W = np.array([1.0, 2.0, 2.0, 1.0])  # weights (/6)
+# Butcher's 7-stage sixth-order method (Hairer, Nørsett & Wanner, Solving ODEs I, §II.5),
+# written here in its textbook form x + h·Σ b_s·k_s (the kernels keep integer weights / 120)
+_C6 = np.array([0.0, 1 / 3, 2 / 3, 1 / 3, 1 / 2, 1 / 2, 1.0])
+_A6 = np.zeros((7, 7))
+for _s, _row in enumerate([[], [1 / 3], [0, 2 / 3], [1 / 12, 1 / 3, -1 / 12],
+                           [-1 / 16, 9 / 8, -3 / 16, -3 / 8], [0, 9 / 8, -3 / 8, -3 / 4, 1 / 2],
+                           [9 / 44, -9 / 11, 63 / 44, 18 / 11, 0, -16 / 11]]):  # fmt: skip
+    _A6[_s, : len(_row)] = _row
+_B6 = np.array([11 / 120, 0.0, 27 / 40, 27 / 40, -4 / 15, -4 / 15, 11 / 120])
 
 
 @nb.njit(inline="always", **_JIT)
@@ -114,7 +124,23 @@ def _deriv(x, out, u, t, tw, e, i, codes, params, dist, gain, bias, chgain, inj)
 
 @nb.njit(**_JIT)
 def _env_step(
-    e, x, u, t0, h, n_sub, rk4, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
+    e,
+    x,
+    u,
+    t0,
+    h,
+    n_sub,
+    method,
+    codes,
+    params,
+    dist,
+    gain,
+    bias,
+    chgain,
+    inj,
+    active,
+    out_x,
+    out_sig,
 ):
     """One control step of env ``e`` (all its followers); see :func:`control_step`."""
     n_agents, m = x.shape[1], x.shape[2]
@@ -140,7 +166,20 @@ def _env_step(
             for s in range(n_sub):
                 ts = t0[e] + s * h
                 tw = ts + 0.5 * h
-                if rk4:
+                if method == 2:
+                    ks = np.empty((7, m))
+                    for stage in range(7):
+                        for j in range(m):
+                            tmp[j] = xs[j]
+                            for q in range(stage):
+                                tmp[j] += h * _A6[stage, q] * ks[q, j]
+                        _deriv(tmp, kk, ui, ts + h * _C6[stage], tw, e, i, codes, params, dist,
+                               gain, bias, chgain, inj)  # fmt: skip
+                        ks[stage] = kk
+                    for j in range(m):
+                        for q in range(7):
+                            xs[j] += h * _B6[q] * ks[q, j]
+                elif method == 1:
                     # classical RK4: stages at ts, ts + h/2, ts + h/2, ts + h
                     for j in range(m):
                         acc[j] = 0.0
@@ -166,7 +205,7 @@ def _env_step(
 
 @nb.njit(**_JIT)
 def control_step_serial(
-    x, u, t0, h, n_sub, rk4, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
+    x, u, t0, h, n_sub, method, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
 ):
     """Advance ``x`` ``(E, N, m)`` by ``n_sub`` substeps of length ``h`` under commanded ``u``
     ``(E, N)`` from times ``t0`` ``(E,)``; envs with ``active[e] == False`` are copied.
@@ -181,7 +220,7 @@ def control_step_serial(
             t0,
             h,
             n_sub,
-            rk4,
+            method,
             codes,
             params,
             dist,
@@ -197,7 +236,7 @@ def control_step_serial(
 
 @nb.njit(parallel=True, **_JIT)
 def control_step_parallel(
-    x, u, t0, h, n_sub, rk4, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
+    x, u, t0, h, n_sub, method, codes, params, dist, gain, bias, chgain, inj, active, out_x, out_sig
 ):
     """:func:`control_step_serial` with the envs spread over threads."""
     for e in nb.prange(x.shape[0]):
@@ -208,7 +247,7 @@ def control_step_parallel(
             t0,
             h,
             n_sub,
-            rk4,
+            method,
             codes,
             params,
             dist,

@@ -10,28 +10,34 @@ import pytest
 import mas_envs
 from mas_envs.batched import BatchedCore
 from mas_envs.core import kernel, kernel_params, kernel_small
+from mas_envs.core.tableau import method_code
 from tests import reference_kernel as ref
 from tests.conftest import ROOT
 
 
-def _both(core: BatchedCore, x, u, t0, active, integrator="rk4"):
+def _both(core: BatchedCore, x, u, t0, active):
     sc = core.scenario
-    rk4 = integrator == "rk4"
+    method = method_code(sc.integrator)
     E, N, m = x.shape
     out_ref, sig_ref = np.empty_like(x), np.empty((E, N, 5))
-    ref.control_step_serial(x, u, t0, sc.sim_dt, sc.substeps, rk4, core.codes, core.params,
+    ref.control_step_serial(x, u, t0, sc.sim_dt, sc.substeps, method, core.codes, core.params,
                             core.dist, core.gain, core.bias, core.chgain, core.inj, active,
                             out_ref, sig_ref)  # fmt: skip
     p = kernel_params.make_params(core.codes, core.params, core.dist, core.gain, core.bias, core.chgain,
                            core.inj, sc.duration)  # fmt: skip
-    xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, rk4, p, active)
+    xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, method, p, active)
     return (out_ref, sig_ref), (xs, sig)
+
+
+#: the default (one RK6 step per control step) and the previous default (four RK4 substeps)
+SETTINGS = [{}, {"integrator": "rk4", "sim_dt": 0.0025}]
 
 
 @pytest.mark.parametrize("preset", mas_envs.list_scenarios())
 @pytest.mark.parametrize("n_env", [3, kernel.BLOCK + 5])  # one partial block; two blocks
-def test_new_kernel_equals_the_reference_kernel(preset, n_env):
-    sc = mas_envs.make_scenario(preset, random_init=True)
+@pytest.mark.parametrize("setting", SETTINGS, ids=["rk6-default", "rk4-2.5ms"])
+def test_new_kernel_equals_the_reference_kernel(preset, n_env, setting):
+    sc = mas_envs.make_scenario(preset, random_init=True, **setting)
     core = BatchedCore(sc, n_env)
     core.reset(seeds=7)
     rng = np.random.default_rng(0)
@@ -47,7 +53,7 @@ def test_new_kernel_equals_the_reference_kernel(preset, n_env):
 
 
 def test_euler_integrator_matches_too():
-    sc = mas_envs.make_scenario("severe-fault", integrator="euler")
+    sc = mas_envs.make_scenario("severe-fault", integrator="euler", sim_dt=0.0025)
     core = BatchedCore(sc, 4)
     core.reset(seeds=1)
     rng = np.random.default_rng(1)
@@ -106,8 +112,9 @@ def test_small_batch_kernel_gives_the_block_kernels_bits(preset):
     t0 = np.array([0.0, 4.99, 9.99])
     active = np.array([True, False, True])
     p = core._kparams
-    xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, True, p, active)
-    x2, sig2 = kernel_small.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, True, p,
+    meth = method_code(sc.integrator)
+    xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, meth, p, active)
+    x2, sig2 = kernel_small.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, meth, p,
                                          (core.gain, core.bias, core.chgain, core.inj), active)  # fmt: skip
     np.testing.assert_array_equal(x2, xs)
     np.testing.assert_array_equal(sig2, sig)
@@ -170,8 +177,9 @@ def test_the_slot_layout_gives_the_bits_of_the_env_by_env_kernel(preset, n_env):
     u = rng.uniform(-50, 50, (n_env, sc.n_agents))
     t0 = rng.uniform(0, 19.9, n_env).round(2)
     active = rng.random(n_env) < 0.8
-    xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, True, p, active)
-    x2, sig2 = kernel_small.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, True, p,
+    meth = method_code(sc.integrator)
+    xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, meth, p, active)
+    x2, sig2 = kernel_small.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, meth, p,
                                          (core.gain, core.bias, core.chgain, core.inj), active)  # fmt: skip
     np.testing.assert_array_equal(xs, x2)
     np.testing.assert_array_equal(sig, sig2)

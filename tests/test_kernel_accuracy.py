@@ -119,7 +119,7 @@ def test_one_step_matches_scipy_at_large_state_and_paper_setting():
     """Near the divergence threshold and with the paper's own Δ = h = 0.001."""
     for sc in (
         make_scenario("paper-fault-attack"),
-        make_scenario("paper-fault-attack", control_dt=0.001, sim_dt=0.001),
+        make_scenario("paper-fault-attack", control_dt=0.001, sim_dt=0.001, integrator="rk4"),
     ):
         core = BatchedCore(sc, 3)
         states = np.array(
@@ -183,7 +183,7 @@ def test_one_step_reversed_direction_matches_scipy():
 
 
 def test_euler_matches_own_explicit_euler_loop():
-    sc = make_scenario("paper-fault-attack", integrator="euler")
+    sc = make_scenario("paper-fault-attack", integrator="euler", sim_dt=0.0025)
     core = BatchedCore(sc, 5)
     states, steps, u = random_cases(5, 3, PAPER_STEPS)
     res = core_step_from(core, states, steps, u)
@@ -200,19 +200,24 @@ def test_euler_matches_own_explicit_euler_loop():
         assert np.abs(res.state[e] - exact).max() > 1e-7
 
 
-def test_rk4_is_fourth_order_in_sim_dt():
-    """Halving h divides the one-step error by ~2^4 (checks the stage times and weights)."""
+@pytest.mark.parametrize(
+    ("integrator", "steps", "ratio_range"),
+    [("rk4", (0.01, 0.005), (10.0, 25.0)), ("rk6", (0.02, 0.01), (40.0, 100.0))],
+)
+def test_order_in_sim_dt(integrator, steps, ratio_range):
+    """Halving h divides the one-step error by ~2^4 (RK4) or ~2^6 (RK6): checks the stage
+    times, the stage matrix and the weights of each tableau."""
     errs = []
     x0 = np.array([[1.2, -0.8], [-1.1, 0.9], [0.7, 1.3], [-0.4, -1.2]])
     u = np.array([[45.0, -40.0, 30.0, -35.0]])
-    for h in (0.01, 0.005):
-        sc = make_scenario("paper-fault-attack", control_dt=0.04, sim_dt=h)
+    for h in steps:
+        sc = make_scenario("paper-fault-attack", control_dt=0.04, sim_dt=h, integrator=integrator)
         core = BatchedCore(sc, 1)
         res = core_step_from(core, x0[None], np.array([25]), u)
         ref = reference_step(x0, 25 * 0.04, 0.04, u[0], rho_paper, zeta_paper)
         errs.append(np.abs(res.state[0] - ref).max())
     ratio = errs[0] / errs[1]
-    assert 10.0 < ratio < 25.0, (errs, ratio)
+    assert ratio_range[0] < ratio < ratio_range[1], (errs, ratio)
 
 
 # --------------------------------------------------------------------------- closed loop

@@ -48,8 +48,8 @@ def test_every_preset_builds_and_is_consistent(name):
     assert sc.name == name
     assert sc.description
     assert sc.n_agents == 4 and sc.order == 2
-    assert sc.control_dt == 0.01 and sc.sim_dt == 0.0025 and sc.duration == 20.0
-    assert sc.substeps == 4 and sc.max_steps == 2000
+    assert sc.control_dt == 0.01 and sc.sim_dt == 0.01 and sc.duration == 20.0
+    assert sc.integrator == "rk6" and sc.substeps == 1 and sc.max_steps == 2000
     assert sc.agents == [f"follower_{i}" for i in range(1, 5)]
     # a core can be built from it (graph, faults, attacks compile)
     core = mas_envs.BatchedCore(sc, 2)

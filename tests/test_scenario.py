@@ -158,12 +158,12 @@ def test_sim_dt_must_divide_control_dt():
         make_scenario("paper-nominal", sim_dt=0.02)
     with pytest.raises(ScenarioError, match=r"control_dt = 0\.03 does not divide duration = 20"):
         make_scenario("paper-nominal", control_dt=0.03)
-    # the paper's own setting is allowed (both steps set: the default sim_dt is 2.5 ms) ...
-    sc = make_scenario("paper-nominal", control_dt=0.001, sim_dt=0.001)
+    # the paper's own setting is allowed (both steps set: the default sim_dt is 10 ms) ...
+    sc = make_scenario("paper-nominal", control_dt=0.001, sim_dt=0.001, integrator="rk4")
     assert sc.substeps == 1 and sc.max_steps == 20000
     # ... and control_dt alone below the default sim_dt says what to set
     with pytest.raises(
-        ScenarioError, match=r"sim_dt = 0\.0025 does not divide control_dt = 0\.001.*sim_dt set too"
+        ScenarioError, match=r"sim_dt = 0\.01 does not divide control_dt = 0\.001.*sim_dt set too"
     ):
         make_scenario("paper-nominal", control_dt=0.001)
 
@@ -187,8 +187,8 @@ def test_mismatched_agent_counts():
 
 
 def test_other_choice_errors():
-    with pytest.raises(ScenarioError, match=r"integrator = 'rk5'.*did you mean 'rk4'"):
-        make_scenario("paper-nominal", integrator="rk5")
+    with pytest.raises(ScenarioError, match=r"integrator = 'rk-4'.*did you mean 'rk4'"):
+        make_scenario("paper-nominal", integrator="rk-4")
     with pytest.raises(ScenarioError, match=r"graph mode = 'globl'"):
         make_scenario("paper-nominal", **{"graph.mode": "globl"})
     with pytest.raises(ValueError, match=r"reference kind = 'cos'"):
@@ -307,7 +307,7 @@ def scenario_data(draw) -> dict:
         "control_dt": dt,
         "sim_dt": dt / sub,
         "duration": dt * draw(st.integers(5, 40)),
-        "integrator": draw(st.sampled_from(["rk4", "euler"])),
+        "integrator": draw(st.sampled_from(["rk6", "rk4", "euler"])),
         "u_max": draw(st.floats(1.0, 100.0)),
         "random_init": True,
         "graph": {"mode": mode},

@@ -45,14 +45,14 @@ def held_buffers(n_env: int, n_agents: int, m: int, obs_dim: int) -> tuple[np.nd
 
 @nb.njit(**JIT)
 def held_steps(x, u, k, advance, steps, ref_grid, reward_table, u_prev, diverged, active, leader,
-               all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, rk4, follower, slots,
+               all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, method, follower, slots,
                time_exact, gain, bias, chgain, inj, small, out):  # fmt: skip
     """Hold the clipped command ``u`` ``(E, N)`` for up to ``k`` control steps from state ``x``.
 
     ``advance`` ``(E,)`` the envs that take the first step (all, for a plain hold), ``active``
     the envs not frozen by a divergence; ``steps``, ``diverged`` and ``leader`` are updated in
     place as by ``k`` steps (``all_links`` the core's every-link-delivers placeholder); ``h``,
-    ``n_sub``, ``rk4`` the integration; ``follower``, ``slots``, ``time_exact`` the kernel
+    ``n_sub``, ``method`` the integration; ``follower``, ``slots``, ``time_exact`` the kernel
     parameters (:class:`~mas_envs.core.kernel_params.KernelParams`' fields, the tables and
     ``reward_table`` as plain tuples: :func:`mas_envs.core.jit.plain`) and ``gain`` … ``inj`` the
     per-env rows env first (for the small-batch kernel, ``small``). The caller guarantees that
@@ -88,10 +88,10 @@ def held_steps(x, u, k, advance, steps, ref_grid, reward_table, u_prev, diverged
             t0[e] = steps[e] * dt
         x_new = np.empty_like(x)
         if small:
-            kernel_small._small(x_cur, u, t0, h, n_sub, rk4, follower, gain, bias, chgain, inj,
+            kernel_small._small(x_cur, u, t0, h, n_sub, method, follower, gain, bias, chgain, inj,
                                 live, x_new, sig_j, time_exact)  # fmt: skip
         else:
-            kernel._blocks(x_cur, u, t0, h, n_sub, rk4, slots, live, x_new, sig_j, 0, n_blocks,
+            kernel._blocks(x_cur, u, t0, h, n_sub, method, slots, live, x_new, sig_j, 0, n_blocks,
                            time_exact)  # fmt: skip
         x_cur = x_new
         tail = tail_buffers(n_env, n_agents, m, obs_dim, False)

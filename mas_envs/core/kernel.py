@@ -7,7 +7,7 @@ Implements the signal path of docs/model.md §2, steps 4-6, per follower i and s
     ẋ_ik    = x_i,k+1 + f_ik(x_i) + w_ik(t)  (k < m),   ẋ_im = f_im(x_i) + u_i^app + w_im(t)   eq. (2.1)
 
 with the commanded ``u_i`` held over the control step (zero-order hold) and ρ, ζ, d, Ω, w
-evaluated at every RK4 stage (or Euler substep). Windows (fault / attack onset and end) follow
+evaluated at every stage of the integrator's tableau (:mod:`mas_envs.core.tableau`). Windows (fault / attack onset and end) follow
 the one rule, :func:`mas_envs.core.windowed.in_window`, tested at the midpoint of each substep.
 
 Layout: states ``(E, N, m)`` as the core keeps them (each block gathers its slots' states
@@ -32,15 +32,7 @@ import numpy as np
 from mas_envs.core import kernel_small
 from mas_envs.core.fastmath import FAST_RANGE, cos_checked, fcos, fsin, sin_checked
 from mas_envs.core.jit import JIT, dispatch, plain
-from mas_envs.core.kernel_params import (
-    BLOCK,
-    RK4_A,
-    RK4_C,
-    RK4_W,
-    KernelParams,
-    SlotParams,
-    make_params,
-)
+from mas_envs.core.kernel_params import BLOCK, KernelParams, SlotParams, make_params
 from mas_envs.core.plant import (
     CODE_CUBIC,
     CODE_LINEAR,
@@ -49,6 +41,7 @@ from mas_envs.core.plant import (
     CODE_X_COS,
     CODE_X_SIN,
 )
+from mas_envs.core.tableau import DEN, MAX_STAGES, STAGES, A, C, W
 from mas_envs.core.terms import (
     B_AMP,
     B_END,
@@ -243,7 +236,7 @@ def _deriv(p, g, xs, tc, tw, s0, n, u, kk, sc, tr, exact):
 
 # ------------------------------------------------------------------------------ one block
 @nb.njit(**JIT)
-def _blocks(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, b0, b1, time_exact):
+def _blocks(x, u, t0, h, n_sub, method, slots, active, out_x, out_sig, b0, b1, time_exact):
     """Blocks ``b0 … b1-1`` of the slot table's ``blocks`` (up to :data:`BLOCK` slots each):
     each block's states gathered once from ``(E, N, m)`` into slot-innermost scratch,
     integrated there and scattered back once. The serial entry point itself (a wrapper around
@@ -255,7 +248,7 @@ def _blocks(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, b0, b1, time
     xs = np.empty((m, nb_))
     tmp = np.empty((m, nb_))
     acc = np.empty((m, nb_))
-    kk = np.empty((m, nb_))
+    kk = np.empty((MAX_STAGES, m, nb_))
     sc = np.empty((5, nb_))
     tr = np.empty(nb_)
     ub = np.empty(nb_)
@@ -270,12 +263,12 @@ def _blocks(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, b0, b1, time
         g = p.blocks[blk, 0]
         s0 = nb.uint64(p.blocks[blk, 1])
         n = nb.uint64(p.blocks[blk, 2])
-        _one_block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, g, s0, n, time_exact, xs,
+        _one_block(x, u, t0, h, n_sub, method, p, active, out_x, out_sig, g, s0, n, time_exact, xs,
                    tmp, acc, kk, sc, tr, ub, tb, tc, tw, live, limit)  # fmt: skip
 
 
 @nb.njit(inline="always", **JIT)
-def _one_block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, g, s0, n, time_exact, xs, tmp,
+def _one_block(x, u, t0, h, n_sub, method, p, active, out_x, out_sig, g, s0, n, time_exact, xs, tmp,
                acc, kk, sc, tr, ub, tb, tc, tw, live, limit):  # fmt: skip
     """Slots ``s0 … s0+n-1`` (group ``g``) of :func:`_blocks` (scratch arrays given)."""
     m = x.shape[2]
@@ -295,35 +288,39 @@ def _one_block(x, u, t0, h, n_sub, rk4, p, active, out_x, out_sig, g, s0, n, tim
                 if live[e]:  # a frozen diverged env does not switch its block
                     big = max(big, abs(xs[k, e]))
         exact = time_exact or not (big <= limit)  # NaN: exact too
-        if rk4:
-            for k in range(m):
-                for e in range(n):
-                    acc[k, e] = 0.0
-                    tmp[k, e] = xs[k, e]
-            for stage in range(4):
-                for e in range(n):
-                    tc[e] = (tb[e] + s * h) + h * RK4_C[stage]
-                _deriv(p, g, tmp, tc, tw, s0, n, ub, kk, sc, tr, exact)
-                if s == 0 and stage == 0:
-                    _signals(p, out_sig, s0, n, sc, ub)
-                nxt = h * RK4_A[stage] if stage < 3 else 0.0
-                w = RK4_W[stage]
+        for stage in range(STAGES[method]):
+            for e in range(n):
+                tc[e] = (tb[e] + s * h) + h * C[method, stage]
+            if stage == 0:
+                arg = xs
+            else:
+                arg = tmp
                 for k in range(m):
                     for e in range(n):
-                        acc[k, e] += w * kk[k, e]
-                        tmp[k, e] = xs[k, e] + nxt * kk[k, e]
-            for k in range(m):
-                for e in range(n):
-                    xs[k, e] += h / 6.0 * acc[k, e]
-        else:
-            for e in range(n):
-                tc[e] = tb[e] + s * h
-            _deriv(p, g, xs, tc, tw, s0, n, ub, kk, sc, tr, exact)
-            if s == 0:
+                        tmp[k, e] = xs[k, e]
+                for j in range(stage):
+                    a = A[method, stage, j]
+                    if a != 0.0:
+                        ha = h * a
+                        for k in range(m):
+                            for e in range(n):
+                                tmp[k, e] += ha * kk[j, k, e]
+            _deriv(p, g, arg, tc, tw, s0, n, ub, kk[stage], sc, tr, exact)
+            if s == 0 and stage == 0:
                 _signals(p, out_sig, s0, n, sc, ub)
-            for k in range(m):
-                for e in range(n):
-                    xs[k, e] += h * kk[k, e]
+        for k in range(m):
+            for e in range(n):
+                acc[k, e] = 0.0
+        for stage in range(STAGES[method]):
+            w = W[method, stage]
+            if w != 0.0:
+                for k in range(m):
+                    for e in range(n):
+                        acc[k, e] += w * kk[stage, k, e]
+        hd = h / DEN[method]
+        for k in range(m):
+            for e in range(n):
+                xs[k, e] += hd * acc[k, e]
     for e in range(n):
         ee, i = p.slot_env[s0 + e], p.slot_agent[s0 + e]
         for k in range(m):
@@ -344,12 +341,12 @@ def _signals(p, out_sig, s0, n, sc, ub):
 
 # ------------------------------------------------------------------------------ entry points
 @nb.njit(parallel=True, **JIT)
-def _parallel(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, b0, b1, time_exact):
+def _parallel(x, u, t0, h, n_sub, method, slots, active, out_x, out_sig, b0, b1, time_exact):
     for b in nb.prange(b0, b1):
-        _blocks(x, u, t0, h, n_sub, rk4, slots, active, out_x, out_sig, b, b + 1, time_exact)
+        _blocks(x, u, t0, h, n_sub, method, slots, active, out_x, out_sig, b, b + 1, time_exact)
 
 
-def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
+def control_step(x, u, t0, h, n_sub, method, params: KernelParams, active):
     """Advance ``x`` ``(E, N, m)`` by ``n_sub`` substeps of length ``h`` under commanded ``u``
     ``(E, N)`` from times ``t0`` ``(E,)``; envs with ``active[e] == False`` are copied.
     Returns ``(x_new (E, N, m), signals (E, N, 5))``, the signals being (ρ, ζ, d, Ω,
@@ -358,7 +355,7 @@ def control_step(x, u, t0, h, n_sub, rk4, params: KernelParams, active):
     out_sig = np.empty((x.shape[0], x.shape[1], 5))
     fn = dispatch(_blocks, _parallel, x.shape[0])
     slots = params.slots
-    fn(x, u, t0, h, n_sub, rk4, plain(slots), active, out_x, out_sig, 0, len(slots.blocks),
+    fn(x, u, t0, h, n_sub, method, plain(slots), active, out_x, out_sig, 0, len(slots.blocks),
        params.time_exact)  # fmt: skip
     return out_x, out_sig
 
@@ -371,10 +368,10 @@ def warm_up(small: bool = True) -> None:
     z = np.zeros
     p = make_params(z((n, m, 1), np.int64), z((n, m, 1, 3)), z((n, m, 1, 3)), z((e, n, 1, 9)),
                     z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)))  # fmt: skip
-    control_step(z((e, n, m)), z((e, n)), z(e), 0.001, 1, True, p, np.ones(e, bool))
+    control_step(z((e, n, m)), z((e, n)), z(e), 0.001, 1, 1, p, np.ones(e, bool))
     if not small:
         return
     rows = (z((e, n, 1, 9)), z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)))
     kernel_small.control_step_small(
-        z((e, n, m)), z((e, n)), z(e), 0.001, 1, True, p, rows, np.ones(e, bool)
+        z((e, n, m)), z((e, n)), z(e), 0.001, 1, 1, p, rows, np.ones(e, bool)
     )

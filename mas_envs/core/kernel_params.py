@@ -1,5 +1,6 @@
 """What the two integration kernels share: their parameters (:class:`KernelParams`, built
-by :func:`make_params` from the core's arrays) and the RK4 tableau.
+by :func:`make_params` from the core's arrays; the integrators' tableaux are
+:mod:`mas_envs.core.tableau`).
 
 The block kernel (:mod:`mas_envs.core.kernel`, slots innermost, vectorised) and the small-batch
 kernel (:mod:`mas_envs.core.kernel_small`, one env at a time) read the same parameters and
@@ -46,11 +47,6 @@ from mas_envs.core.terms import (
 
 #: slots per block of the block kernel (a block's scratch arrays stay in L1/L2)
 BLOCK = 256
-
-#: the classical RK4 tableau, shared by both kernels
-RK4_C = (0.0, 0.5, 0.5, 1.0)  # stage times (fraction of h)
-RK4_A = (0.5, 0.5, 1.0)  # next stage's offset along the current slope (fraction of h)
-RK4_W = (1.0, 2.0, 2.0, 1.0)  # weights (/6)
 
 
 class FollowerParams(NamedTuple):

@@ -16,13 +16,14 @@ import numpy as np
 
 from mas_envs.core.fastmath import FAST_RANGE, cos_checked, fcos, fsin, sin_checked
 from mas_envs.core.jit import JIT, plain
-from mas_envs.core.kernel_params import RK4_A, RK4_C, RK4_W, FollowerParams, KernelParams
+from mas_envs.core.kernel_params import FollowerParams, KernelParams
 from mas_envs.core.plant import (
     CODE_SIN,
     CODE_TANH,
     CODE_X_COS,
     CODE_X_SIN,
 )
+from mas_envs.core.tableau import DEN, MAX_STAGES, STAGES, A, C, W
 from mas_envs.core.terms import (
     B_AMP,
     B_END,
@@ -143,7 +144,7 @@ def _signals_one(out_sig, e, i, sig, ui):
 
 
 @nb.njit(**JIT)
-def _small(x, u, t0, h, n_sub, rk4, follower, gain, bias, chgain, inj, active, out_x, out_sig,
+def _small(x, u, t0, h, n_sub, method, follower, gain, bias, chgain, inj, active, out_x, out_sig,
            time_exact):  # fmt: skip
     """The kernel for a single env (any batch works): state ``(E, N, m)`` and rows env first,
     no transposes and no vector-loop set-up per call (the faster of the two for one env).
@@ -152,7 +153,7 @@ def _small(x, u, t0, h, n_sub, rk4, follower, gain, bias, chgain, inj, active, o
     p = FollowerParams(*follower)
     n_env, n_agents, m = x.shape
     limit = FAST_RANGE / p.x_scale
-    xs, tmp, acc, kk = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    xs, tmp, acc, kk = np.empty(m), np.empty(m), np.empty(m), np.empty((MAX_STAGES, m))
     sig = np.empty(4)
     for e in range(n_env):
         for i in range(n_agents):
@@ -167,27 +168,33 @@ def _small(x, u, t0, h, n_sub, rk4, follower, gain, bias, chgain, inj, active, o
                     big = max(big, abs(xs[k]))
                 # a frozen diverged env keeps the fast path (its block twin does the same)
                 exact = (time_exact or not (big <= limit)) if active[e] else time_exact
-                if rk4:
-                    for k in range(m):
-                        acc[k] = 0.0
-                        tmp[k] = xs[k]
-                    for stage in range(4):
-                        _rhs_one(p, gain, bias, chgain, inj, e, i, tmp, kk, ui,
-                                 ts + h * RK4_C[stage], tw, exact, sig)  # fmt: skip
-                        if s == 0 and stage == 0:
-                            _signals_one(out_sig, e, i, sig, ui)
-                        nxt = h * RK4_A[stage] if stage < 3 else 0.0
+                for stage in range(STAGES[method]):
+                    if stage == 0:
+                        arg = xs
+                    else:
+                        arg = tmp
                         for k in range(m):
-                            acc[k] += RK4_W[stage] * kk[k]
-                            tmp[k] = xs[k] + nxt * kk[k]
-                    for k in range(m):
-                        xs[k] += h / 6.0 * acc[k]
-                else:
-                    _rhs_one(p, gain, bias, chgain, inj, e, i, xs, kk, ui, ts, tw, exact, sig)
-                    if s == 0:
+                            tmp[k] = xs[k]
+                        for j in range(stage):
+                            a = A[method, stage, j]
+                            if a != 0.0:
+                                ha = h * a
+                                for k in range(m):
+                                    tmp[k] += ha * kk[j, k]
+                    _rhs_one(p, gain, bias, chgain, inj, e, i, arg, kk[stage], ui,
+                             ts + h * C[method, stage], tw, exact, sig)  # fmt: skip
+                    if s == 0 and stage == 0:
                         _signals_one(out_sig, e, i, sig, ui)
-                    for k in range(m):
-                        xs[k] += h * kk[k]
+                for k in range(m):
+                    acc[k] = 0.0
+                for stage in range(STAGES[method]):
+                    w = W[method, stage]
+                    if w != 0.0:
+                        for k in range(m):
+                            acc[k] += w * kk[stage, k]
+                hd = h / DEN[method]
+                for k in range(m):
+                    xs[k] += hd * acc[k]
             for k in range(m):
                 out_x[e, i, k] = xs[k] if active[e] else x[e, i, k]
 
@@ -199,12 +206,12 @@ def _small(x, u, t0, h, n_sub, rk4, follower, gain, bias, chgain, inj, active, o
 BLOCK_MIN_ENVS = 2
 
 
-def control_step_small(x, u, t0, h, n_sub, rk4, params: KernelParams, rows, active):
+def control_step_small(x, u, t0, h, n_sub, method, params: KernelParams, rows, active):
     """:func:`control_step` env by env on the core's own layout: ``x`` ``(E, N, m)``,
     ``u`` ``(E, N)``, ``rows`` = (gain, bias, chgain, inj) env first. Returns ``(x_new (E, N,
     m), signals (E, N, 5))``."""
     out_x = np.empty_like(x)
     out_sig = np.empty((x.shape[0], x.shape[1], 5))
-    _small(x, u, t0, h, n_sub, rk4, plain(params.follower), *rows, active, out_x, out_sig,
+    _small(x, u, t0, h, n_sub, method, plain(params.follower), *rows, active, out_x, out_sig,
            params.time_exact)  # fmt: skip
     return out_x, out_sig

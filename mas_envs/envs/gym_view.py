@@ -31,7 +31,8 @@ class LeaderFollowerEnv(gym.Env):
     leader ``y_r(t)`` (paper: ``0.5 cos(0.5 t)``) while their actuators suffer gain and bias
     faults (``u^applied = ρ(x,t)·(d·u + Ω) + ζ(t)``) and an attacker deceives sensors,
     tampers with the control channel or jams links (DoS). One control step is ``control_dt``
-    (default 0.01 s) integrated with ``control_dt/sim_dt`` RK4 substeps (default 4). Made by
+    (default 0.01 s) integrated with ``control_dt/sim_dt`` substeps of ``integrator`` (default one
+    sixth-order ``rk6`` step). Made by
     ``gymnasium.make("mas_envs/LeaderFollower-v0", scenario=...)`` after ``import mas_envs``.
 
     ## Action space

@@ -26,7 +26,8 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     leader ``y_r(t)`` (paper: ``0.5 cos(0.5 t)``) while their actuators suffer gain and bias
     faults (``u^applied = ρ(x,t)·(d·u + Ω) + ζ(t)``) and an attacker deceives sensors,
     tampers with the control channel or jams links (DoS). One control step is ``control_dt``
-    (default 0.01 s) integrated with ``control_dt/sim_dt`` RK4 substeps (default 4).
+    (default 0.01 s) integrated with ``control_dt/sim_dt`` substeps of ``integrator`` (default one
+    sixth-order ``rk6`` step).
 
     ## Agents
     ``follower_1 … follower_N`` (``possible_agents``), all acting simultaneously.
