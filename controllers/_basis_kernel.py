@@ -4,8 +4,9 @@
 The basis is evaluated exactly as :class:`controllers.fuzzy.FuzzyBasis` does
 (log-memberships, maximum subtracted, clipped input, per-input normalisation, grid rules in C
 order as left-to-right products), and ``Ĥᵀφ`` is summed in numpy's pairwise order, so the
-results agree with the numpy formulation to the last bit except where numpy's SIMD ``exp`` /
-``pow`` differ from the C library's by one ulp (:mod:`controllers._kernels`).
+results agree with the numpy formulation to a few ulp: the memberships of equally spaced
+centres come from two exponentials and a recurrence (:func:`memberships`), and numpy's SIMD
+``exp`` / ``pow`` differ from the C library's by one ulp (:mod:`controllers._kernels`).
 """
 
 from __future__ import annotations
@@ -20,24 +21,75 @@ from mas_envs.core.jit import JIT as _JIT  # the project's numba settings (mas_e
 
 @nb.njit(**_JIT)
 def memberships(v, centres, sigma, lo, hi, out):
-    """Normalised 1-D memberships ``mu_l(v) / sum_l mu_l(v)`` into ``out`` (L,), computed
-    in log space with the maximum subtracted, like ``fuzzy._normalised_memberships``."""
+    """Normalised 1-D memberships ``mu_l(v) / sum_l mu_l(v)`` into ``out`` (L,), the Gaussians
+    ``exp(-((v - c_l)/sigma)^2 / 2)`` divided by their largest value (the maximum subtracted in
+    log space, like ``fuzzy._normalised_memberships``).
+
+    With equally spaced centres (every fuzzy set this project builds) two exponentials give
+    all L values: from the nearest centre l*, where the scaled value is 1, the ratio of
+    neighbours is ``w_{l+1}/w_l = exp(z_l·δ - δ²/2)`` (z_l = (v - c_l)/sigma, δ = spacing/sigma),
+    and each further step multiplies that ratio by ``exp(-δ²)``; going down, by symmetry. The
+    ratios only shrink away from l*, so nothing overflows. The result differs from the
+    L-exponential form by a few ulp (tests/test_controller_kernel.py holds it to 1e-12 of the
+    numpy basis); other centres take the L exponentials.
+    """
     n = centres.shape[0]
     vc = min(max(v, lo), hi)
-    top = -np.inf
+    if n >= 3 and _uniform(centres):
+        step = centres[1] - centres[0]
+        q0 = 0  # the nearest centre (the largest membership)
+        best = abs(vc - centres[0])
+        for q in range(1, n):
+            dq = abs(vc - centres[q])
+            if dq < best:
+                best, q0 = dq, q
+        dl = step / sigma
+        z0 = (vc - centres[q0]) / sigma
+        shrink = math.exp(-dl * dl)
+        out[q0] = 1.0
+        s = 1.0
+        r = math.exp(z0 * dl - 0.5 * dl * dl)  # w_{q0+1} / w_{q0}
+        w = 1.0
+        for q in range(q0 + 1, n):
+            w *= r
+            out[q] = w
+            s += w
+            r *= shrink
+        r = math.exp(-z0 * dl - 0.5 * dl * dl)  # w_{q0-1} / w_{q0}
+        w = 1.0
+        for q in range(q0 - 1, -1, -1):
+            w *= r
+            out[q] = w
+            s += w
+            r *= shrink
+    else:
+        top = -np.inf
+        for q in range(n):
+            zl = (vc - centres[q]) / sigma
+            lw = zl * zl * -0.5
+            out[q] = lw
+            if lw > top:
+                top = lw
+        s = 0.0
+        for q in range(n):
+            w = math.exp(out[q] - top)
+            out[q] = w
+            s += w
+    inv = 1.0 / s
     for q in range(n):
-        zl = (vc - centres[q]) / sigma
-        lw = zl * zl * -0.5
-        out[q] = lw
-        if lw > top:
-            top = lw
-    s = 0.0
-    for q in range(n):
-        w = math.exp(out[q] - top)
-        out[q] = w
-        s += w
-    for q in range(n):
-        out[q] /= s
+        out[q] *= inv
+
+
+@nb.njit(**_JIT)
+def _uniform(centres):
+    """Whether ``centres`` are increasing and equally spaced (to 1e-12 of the spacing)."""
+    step = centres[1] - centres[0]
+    if not step > 0.0:
+        return False
+    for q in range(2, centres.shape[0]):
+        if abs((centres[q] - centres[q - 1]) - step) > 1e-12 * step:
+            return False
+    return True
 
 
 @nb.njit(**_JIT)

@@ -132,9 +132,27 @@ def _finite(obs, start, n):
     return True
 
 
+#: envs per run of the parallel adaptive fuzzy law (one set of scratch arrays per run)
+AF_RUN = 16
+
+
 @nb.njit(inline="always", **_JIT)  # one call site per build: no extra compile level
-def _af_env(e, obs, fresh, S, aux, centres, prm, iprm):
-    """One control step of env ``e`` (all its followers); see :func:`adaptive_fuzzy_step_serial`."""
+def _af_envs(e0, e1, obs, fresh, S, aux, centres, prm, iprm):
+    """Envs ``e0 … e1-1`` of :func:`adaptive_fuzzy_step_serial`, with one set of scratch
+    arrays for all of them (four allocations per env cost about a tenth of the law)."""
+    m = iprm[4]
+    x = np.empty(m)
+    zz = np.empty(m)
+    w = np.empty(centres.shape[0])
+    phi = np.empty(iprm[5 + m])
+    for e in range(e0, e1):
+        _af_env(e, obs, fresh, S, aux, centres, prm, iprm, x, zz, w, phi)
+
+
+@nb.njit(inline="always", **_JIT)
+def _af_env(e, obs, fresh, S, aux, centres, prm, iprm, x, zz, w, phi):
+    """One control step of env ``e`` (all its followers); see :func:`adaptive_fuzzy_step_serial`
+    (``x``, ``zz``, ``w``, ``phi``: scratch)."""
     n_agents = S.shape[1]
     ox, oref, oerr, flags, m = iprm[0], iprm[1], iprm[2], iprm[3], iprm[4]
     offsets = iprm[5 : 6 + m]
@@ -150,10 +168,6 @@ def _af_env(e, obs, fresh, S, aux, centres, prm, iprm):
     graph = (flags & AF_GRAPH) != 0
     compensate = (flags & AF_COMPENSATE) != 0
     est_rho = (flags & AF_EST_RHO) != 0
-    x = np.empty(m)
-    zz = np.empty(m)
-    w = np.empty(centres.shape[0])
-    phi = np.empty(offsets[m])
     for i in range(n_agents):
         row = S[e, i]  # H | ρ̂ ζ̂ κ | r | z | f̂ | u act
         for k in range(m):
@@ -238,8 +252,7 @@ def adaptive_fuzzy_step_serial(obs, fresh, S, aux, centres, prm, iprm):
     """
     if not _finite(obs, iprm[0], iprm[4]):
         return False
-    for e in range(S.shape[0]):
-        _af_env(e, obs, fresh, S, aux, centres, prm, iprm)
+    _af_envs(0, S.shape[0], obs, fresh, S, aux, centres, prm, iprm)
     return True
 
 
@@ -248,8 +261,11 @@ def adaptive_fuzzy_step_parallel(obs, fresh, S, aux, centres, prm, iprm):
     """:func:`adaptive_fuzzy_step_serial` with the envs spread over threads."""
     if not _finite(obs, iprm[0], iprm[4]):
         return False
-    for e in nb.prange(S.shape[0]):
-        _af_env(e, obs, fresh, S, aux, centres, prm, iprm)
+    n_env = S.shape[0]
+    parts = (n_env + AF_RUN - 1) // AF_RUN  # runs of AF_RUN envs (the last one shorter)
+    for c in nb.prange(parts):
+        _af_envs(c * AF_RUN, min((c + 1) * AF_RUN, n_env), obs, fresh, S, aux, centres, prm,
+                 iprm)  # fmt: skip
     return True
 
 
