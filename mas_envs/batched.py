@@ -34,7 +34,7 @@ from mas_envs.core.observation import (
 from mas_envs.core.plant import compile_plant
 from mas_envs.core.reward import reward_params
 from mas_envs.core.sensor_signals import sensor_signals
-from mas_envs.core.step_tail import step_tail, tail_buffers
+from mas_envs.core.step_tail import step_tail, step_tail_parallel, tail_buffers
 from mas_envs.core.tableau import method_code
 from mas_envs.core.terms import SIG_D, SIG_OMEGA, SIG_RHO, SIG_U_APPLIED, SIG_ZETA
 from mas_envs.core.windowed import compile_terms
@@ -290,7 +290,8 @@ class BatchedCore:
         else:
             leader_ok = self._all_links
         out = tail_buffers(self.n_envs, self.n_agents, self.m, self.obs_dim, glob)
-        while not step_tail(
+        tail = jit.dispatch(step_tail, step_tail_parallel, self.n_envs)
+        while not tail(
             x_new, u, live, self._all_envs if advance is None else advance, self.steps,
             self._ref_grid, self._reward_t, self.u_prev, self.diverged, net.leader, leader_ok,
             use_ok, self.sensor, self._has_sensor, self._offsets, self.obs_dim, glob, out,

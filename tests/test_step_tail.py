@@ -10,7 +10,9 @@ import pytest
 
 import mas_envs
 from mas_envs.batched import SIG_U_APPLIED, BatchedCore, StepResult
+from mas_envs.core import jit
 from mas_envs.core.reward import step_reward
+from mas_envs.core.step_tail import TAIL_RUN
 
 
 class SeparateCallsCore(BatchedCore):
@@ -55,9 +57,10 @@ SCENARIOS = [
 ]
 
 
-@pytest.mark.parametrize("n_envs", [1, 9])
+@pytest.mark.parametrize("n_envs", [1, 9, 600])  # 600: the threaded tail, in three runs
 @pytest.mark.parametrize(("name", "overrides"), SCENARIOS)
 def test_compiled_tail_gives_the_bits_of_the_separate_calls(name, overrides, n_envs):
+    assert (n_envs >= jit.PARALLEL_MIN_ENVS) == (n_envs == 600) and 600 > 2 * TAIL_RUN
     sc = mas_envs.make_scenario(name, **overrides)
     cores = [cls(sc, n_envs) for cls in (BatchedCore, SeparateCallsCore)]
     for core in cores:

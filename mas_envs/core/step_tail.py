@@ -16,7 +16,7 @@ import numba as nb
 import numpy as np
 from numba.extending import register_jitable
 
-from mas_envs.core.jit import JIT
+from mas_envs.core.jit import JIT, PARALLEL_MIN_ENVS
 from mas_envs.core.observation import assemble_global
 from mas_envs.core.reward import RewardParams, reward_kernel
 from mas_envs.core.sensor_signals import sensor_kernel
@@ -87,3 +87,36 @@ def step_tail(x, u, live, advance, steps, ref_grid, reward_table, u_prev, diverg
             sensor_kernel(sensor, t, m, gamma, inj)
         assemble_global(x, t, leader, u_new, gamma, inj, has_sensor, offsets, obs)
     return True
+
+
+#: envs per run of :func:`step_tail_parallel` (one thread takes a run at a time)
+TAIL_RUN = 256
+
+
+@nb.njit(parallel=True, **JIT)
+def step_tail_parallel(x, u, live, advance, steps, ref_grid, reward_table, u_prev, diverged,
+                       leader, leader_ok, use_ok, sensor, has_sensor, offsets, obs_dim, assemble,
+                       out):  # fmt: skip
+    """:func:`step_tail` with the envs spread over threads in runs of :data:`TAIL_RUN` (every
+    env's tail is its own, so the bits are the same); for batches of at least
+    :data:`~mas_envs.core.jit.PARALLEL_MIN_ENVS` envs. The reference grid is checked for
+    every env first, so that a False return (the caller extends the grid) changes nothing."""
+    n_env = x.shape[0]
+    for e in range(n_env):
+        if steps[e] + live[e] >= ref_grid.shape[0]:
+            return False
+    obs, e_out, r_out, t, truncated, active, u_new, ref, gamma, inj = out
+    parts = (n_env + TAIL_RUN - 1) // TAIL_RUN
+    for c in nb.prange(parts):
+        a, b = c * TAIL_RUN, min((c + 1) * TAIL_RUN, n_env)
+        ka, kb = (a, b) if assemble else (0, 0)  # obs, gamma, inj are empty without assemble
+        ok_run = leader_ok[a:b] if use_ok else leader_ok[0:1]
+        run_out = (obs[ka:kb], e_out[a:b], r_out[a:b], t[a:b], truncated[a:b], active[a:b],
+                   u_new[a:b], ref[a:b], gamma[ka:kb], inj[ka:kb])  # fmt: skip
+        step_tail(x[a:b], u[a:b], live[a:b], advance[a:b], steps[a:b], ref_grid, reward_table,
+                  u_prev[a:b], diverged[a:b], leader[a:b], ok_run, use_ok, sensor[a:b],
+                  has_sensor, offsets, obs_dim, assemble, run_out)  # fmt: skip
+    return True
+
+
+assert TAIL_RUN <= PARALLEL_MIN_ENVS  # a parallel batch has at least two runs
