@@ -8,8 +8,8 @@ kernel's fast range); each part of a step is timed on its own, with the inputs a
   kernel for a single env, with the per-substep fault and channel signals ρ, ζ, d, Ω it evaluates
   inside) and the layout transposes around it;
 * ``tail``: everything after the integration in one compiled pass
-  (:func:`mas_envs.core.step_tail.step_tail`): the clock, the leader's signal (a table on the
-  control grid), the reward and divergence check (§10), the network's delivery (§4), the sensor
+  (:func:`mas_envs.core.step_tail.step_tail`, threaded from E = 512 on): the clock, the
+  leader's signal (a table on the control grid), the reward and divergence check (§10), the network's delivery (§4), the sensor
   deception Γ, a (eq. 2.2) and the observation assembly;
 * ``python``: the rest of ``step()`` (argument handling, bookkeeping, the result), measured
   as the whole step minus the parts.
@@ -30,8 +30,8 @@ import time
 import numpy as np
 
 import mas_envs
-from mas_envs.core import kernel
-from mas_envs.core.step_tail import step_tail, tail_buffers
+from mas_envs.core import jit, kernel
+from mas_envs.core.step_tail import step_tail, step_tail_parallel, tail_buffers
 from mas_envs.files import write_json
 
 BATCH_SIZES = (1, 64, 4096)
@@ -62,7 +62,8 @@ def profile(n_envs: int, reps: int, scenario: str = "paper-fault-attack", **over
 
     def tail():
         out = tail_buffers(*core.x.shape, core.obs_dim, glob)
-        step_tail(core.x, u, live, core._all_envs, steps, core._ref_grid, core._reward_t,
+        tail_fn = jit.dispatch(step_tail, step_tail_parallel, n_envs)  # what step() calls
+        tail_fn(core.x, u, live, core._all_envs, steps, core._ref_grid, core._reward_t,
                   core.u_prev, div, leader, core._all_links, False, core.sensor,
                   core._has_sensor, core._offsets, core.obs_dim, glob, out)  # fmt: skip
 
