@@ -123,25 +123,8 @@ def _deriv(x, out, u, t, tw, e, i, codes, params, dist, gain, bias, chgain, inj)
 
 
 @nb.njit(**_JIT)
-def _env_step(
-    e,
-    x,
-    u,
-    t0,
-    h,
-    n_sub,
-    method,
-    codes,
-    params,
-    dist,
-    gain,
-    bias,
-    chgain,
-    inj,
-    active,
-    out_x,
-    out_sig,
-):
+def _env_step(e, x, u, t0, h, n_sub, method, codes, params, dist, gain, bias, chgain, inj, active,
+              out_x, out_sig):  # fmt: skip
     """One control step of env ``e`` (all its followers); see :func:`control_step`."""
     n_agents, m = x.shape[1], x.shape[2]
     kk = np.empty(m)
@@ -213,25 +196,8 @@ def control_step_serial(
     ``out_sig`` ``(E, N, 5)`` receives (ρ, ζ, d, Ω, u_applied) at the start of the step.
     """
     for e in range(x.shape[0]):
-        _env_step(
-            e,
-            x,
-            u,
-            t0,
-            h,
-            n_sub,
-            method,
-            codes,
-            params,
-            dist,
-            gain,
-            bias,
-            chgain,
-            inj,
-            active,
-            out_x,
-            out_sig,
-        )
+        _env_step(e, x, u, t0, h, n_sub, method, codes, params, dist, gain, bias, chgain, inj, active,
+                  out_x, out_sig)  # fmt: skip
 
 
 @nb.njit(parallel=True, **_JIT)
@@ -240,25 +206,8 @@ def control_step_parallel(
 ):
     """:func:`control_step_serial` with the envs spread over threads."""
     for e in nb.prange(x.shape[0]):
-        _env_step(
-            e,
-            x,
-            u,
-            t0,
-            h,
-            n_sub,
-            method,
-            codes,
-            params,
-            dist,
-            gain,
-            bias,
-            chgain,
-            inj,
-            active,
-            out_x,
-            out_sig,
-        )
+        _env_step(e, x, u, t0, h, n_sub, method, codes, params, dist, gain, bias, chgain, inj, active,
+                  out_x, out_sig)  # fmt: skip
 
 
 PARALLEL_MIN_ENVS = 16

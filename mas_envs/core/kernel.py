@@ -7,8 +7,9 @@ Implements the signal path of docs/model.md §2, steps 4-6, per follower i and s
     ẋ_ik    = x_i,k+1 + f_ik(x_i) + w_ik(t)  (k < m),   ẋ_im = f_im(x_i) + u_i^app + w_im(t)   eq. (2.1)
 
 with the commanded ``u_i`` held over the control step (zero-order hold) and ρ, ζ, d, Ω, w
-evaluated at every stage of the integrator's tableau (:mod:`mas_envs.core.tableau`). Windows (fault / attack onset and end) follow
-the one rule, :func:`mas_envs.core.windowed.in_window`, tested at the midpoint of each substep.
+evaluated at every stage of the integrator's tableau (``method``: the code of
+:mod:`mas_envs.core.tableau`). Windows (fault / attack onset and end) follow the one rule,
+:func:`mas_envs.core.windowed.in_window`, tested at the midpoint of each substep.
 
 Layout: states ``(E, N, m)`` as the core keeps them (each block gathers its slots' states
 once into slot-innermost scratch and scatters them back once); a *slot* is one (follower, env)
