@@ -419,15 +419,9 @@ class BatchedCore:
                 rows, live,
             )  # fmt: skip
         return kernel.control_step(
-            self.x,
-            np.ascontiguousarray(u),
-            t0,
-            sc.sim_dt,
-            sc.substeps,
-            method,
-            self._params(),
+            self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, method, self._params(),
             live,
-        )
+        )  # fmt: skip
 
     def _params(self) -> kernel_params.KernelParams:
         """The kernel's parameters, built on the first step after the per-env rows change."""
