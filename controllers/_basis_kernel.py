@@ -27,11 +27,11 @@ def memberships(v, centres, sigma, lo, hi, out):
 
     With equally spaced centres (every fuzzy set this project builds) two exponentials give
     all L values: from the nearest centre l*, where the scaled value is 1, the ratio of
-    neighbours is ``w_{l+1}/w_l = exp(z_l·δ - δ²/2)`` (z_l = (v - c_l)/sigma, δ = spacing/sigma),
-    and each further step multiplies that ratio by ``exp(-δ²)``; going down, by symmetry. The
-    ratios only shrink away from l*, so nothing overflows. The result differs from the
-    L-exponential form by a few ulp (tests/test_controller_kernel.py holds it to 1e-12 of the
-    numpy basis); other centres take the L exponentials.
+    neighbours is ``w_{l+1}/w_l = exp(z_l·δ - δ²/2)`` (z_l = (v - c_l)/sigma,
+    δ = spacing/sigma), and each further step multiplies that ratio by ``exp(-δ²)``; going
+    down, by symmetry. The ratios only shrink away from l*, so nothing overflows. The result
+    differs from the L-exponential form by a few ulp (tests/test_controller_kernel.py holds it
+    to 1e-12 of the numpy basis); other centres take the L exponentials.
     """
     n = centres.shape[0]
     vc = min(max(v, lo), hi)
