@@ -45,12 +45,17 @@ def _kernel_phi(basis: FuzzyBasis, v: np.ndarray) -> np.ndarray:
         ((0.5,), 1.0, 2, "grid"),  # one set: a single rule
         (PAPER, 1.0, 2, "diagonal"),  # smc-paper's rule list
         ((-2.0, 0.0, 2.0), 0.8, 3, "diagonal"),
+        # narrow sets: the recurrence's far memberships underflow towards 0, as exp's do
+        (PAPER, 0.2, 2, "grid"),
     ],
 )
 def test_kernel_basis_equals_fuzzy_basis(centres, sigma, n, layout):
+    """The kernel's basis (two exponentials and a recurrence for equally spaced centres, the
+    L exponentials otherwise) against the numpy basis, far inputs and midpoints included."""
     rng = np.random.default_rng(7)
     v = rng.uniform(-7.0, 7.0, size=(300, n))
     v[:5] = [[1e3] * n, [-1e3] * n, [1e200] * n, [-1e300] * n, [0.0] * n]  # far away, clipped
+    v[5:8] = [[0.5] * n, [-4.5] * n, [2.5] * n]  # half-way between two centres (a tie)
     basis = FuzzyBasis(centres, sigma, n_inputs=n, layout=layout)
     ref = basis(v)
     got = _kernel_phi(basis, v)
