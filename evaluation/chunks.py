@@ -15,7 +15,7 @@ import numpy as np
 from evaluation.episodes import Recorder, drive, start_episodes
 from evaluation.grid import Grid, SweepError
 from evaluation.methods import Method, policy_of
-from evaluation.metrics import COLUMNS, METRICS, compute_all, time_last
+from evaluation.metrics import COLUMNS, METRICS, compute_all
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_range
 from mas_envs.files import safe_name
@@ -100,7 +100,7 @@ def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.n
     out = np.empty((core.n_envs, len(COLUMNS)))
     for e0 in range(0, core.n_envs, METRIC_SLAB):  # each episode's metrics are its own
         sl = slice(e0, e0 + METRIC_SLAB)
-        y = time_last(y_all[sl])  # once, so the error below is C-contiguous too
+        y = y_all[sl]  # time-last views: the compiled metrics read any layout
         m = compute_all(t, y - y_r, y, u_c[sl], u_a[sl], diverged=~alive[sl], delta=thr.delta,
                         t_ss=thr.t_ss, t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
         for j, key in enumerate(METRICS.values()):

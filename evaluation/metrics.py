@@ -82,9 +82,11 @@ def time_last(arr: FloatArray) -> FloatArray:
 
 
 def _signal(
-    x: npt.ArrayLike, t: FloatArray, name: str, tname: str = "t", min_ndim: int = 1
-) -> FloatArray:
-    arr = time_last(np.asarray(x, dtype=float))
+    x: npt.ArrayLike, t: FloatArray, name: str, tname: str = "t", min_ndim: int = 1,
+    contiguous: bool = True,
+) -> FloatArray:  # fmt: skip
+    arr = np.asarray(x, dtype=float)
+    arr = time_last(arr) if contiguous else arr
     if arr.ndim < min_ndim:
         raise ValueError(f"{name} must have at least {min_ndim} axes; got shape {arr.shape}")
     if arr.shape[-1] != t.size:
@@ -236,16 +238,7 @@ def detect_divergence(e: npt.ArrayLike, diverged: npt.ArrayLike | None = None) -
     e_arr = np.asarray(e, dtype=float)
     if e_arr.ndim < 2:
         raise ValueError(f"e must be shaped (..., N, T_steps); got shape {e_arr.shape}")
-    flag = ~np.all(np.isfinite(e_arr), axis=(-2, -1))
-    if diverged is None:
-        return np.asarray(flag)
-    d = np.asarray(diverged, dtype=bool)
-    try:
-        return np.asarray(flag | np.broadcast_to(d, flag.shape))
-    except ValueError:
-        raise ValueError(
-            f"diverged must broadcast to the batch shape {flag.shape}; got shape {d.shape}"
-        ) from None
+    return _with_flags(~np.all(np.isfinite(e_arr), axis=(-2, -1)), diverged)
 
 
 def team_metrics(per_follower: Mapping[str, npt.ArrayLike]) -> dict[str, FloatArray]:
@@ -291,31 +284,62 @@ def compute_all(
     :func:`detect_divergence`), both shaped (...,).
     """
     t_arr = _time(t)
-    e_arr = _signal(e, t_arr, "e", min_ndim=2)
-    y_arr = _signal(y, t_arr, "y", min_ndim=2)
+    e_arr = _signal(e, t_arr, "e", min_ndim=2, contiguous=False)
+    y_arr = _signal(y, t_arr, "y", min_ndim=2, contiguous=False)
     if y_arr.shape != e_arr.shape:
         raise ValueError(f"y must have the same shape as e {e_arr.shape}; got {y_arr.shape}")
     tu_arr = t_arr if t_u is None else _time(t_u, "t_u")
     tu_name = "t" if t_u is None else "t_u"
-    u_c = _signal(u_cmd, tu_arr, "u_cmd", tu_name)
-    u_a = _signal(u_applied, tu_arr, "u_applied", tu_name)
+    u_c = _signal(u_cmd, tu_arr, "u_cmd", tu_name, contiguous=False)
+    u_a = _signal(u_applied, tu_arr, "u_applied", tu_name, contiguous=False)
     for name, arr in (("u_cmd", u_c), ("u_applied", u_a)):
         if arr.shape[:-1] != e_arr.shape[:-1]:
             raise ValueError(
                 f"{name} must have the leading (batch, follower) shape {e_arr.shape[:-1]} "
                 f"of e; got {arr.shape[:-1]}"
             )
-    per = {
-        "settling_time": settling_time(t_arr, e_arr, delta),
-        "steady_state_error": steady_state_error(t_arr, e_arr, t_ss),
-        "control_effort": control_effort(tu_arr, u_c, dt),
-        "control_effort_applied": control_effort(tu_arr, u_a, dt),
-        "iae": iae(t_arr, e_arr),
-        "itae": itae(t_arr, e_arr),
-        "rmse": rmse(t_arr, e_arr, t_ss),
-        "max_u": max_input(u_c),
-    }
+    return _compute_compiled(t_arr, e_arr, y_arr, tu_arr, u_c, u_a, diverged, delta, t_ss, dt)
+
+
+def _compute_compiled(t_arr, e_arr, y_arr, tu_arr, u_c, u_a, diverged, delta, t_ss, dt):
+    """:func:`compute_all` after its shape checks, in one compiled pass per series
+    (:mod:`evaluation.metrics_kernel`: the same bits as the per-metric functions above, which
+    stay the reference and the public API; the same errors, from the same checks)."""
+    from evaluation.metrics_kernel import PER_FOLLOWER, series_metrics
+
+    delta = float(delta)
+    if not delta >= 0:
+        raise ValueError(f"delta must be a non-negative band half-width; got {delta}")
+    _time(t_arr, min_len=2)  # IAE and ITAE need an interval
+    window = _window(t_arr, t_ss)
+    _time(tu_arr, min_len=1 if dt is not None else 2)
+    if dt is None:
+        dt = float(tu_arr[-1] - tu_arr[-2])
+    elif not (np.isfinite(float(dt)) and float(dt) > 0):
+        raise ValueError(f"dt must be a finite control step > 0; got {dt}")
+    batch, n_f = e_arr.shape[:-2], e_arr.shape[-2]
+    flat = [a.reshape(-1, n_f, a.shape[-1]) for a in (e_arr, y_arr, u_c, u_a)]  # views, mostly
+    n_b = flat[0].shape[0]
+    per_arr = np.empty((n_b, n_f, len(PER_FOLLOWER)))
+    dis, nonfinite = np.empty(n_b), np.empty(n_b, np.bool_)
+    k_ss = int(np.argmax(window))  # t increases: the window is t[k_ss:]
+    seq = n_b * n_f > 1  # numpy's order for the RMSE window (metrics_kernel.series_metrics)
+    series_metrics(t_arr, *flat, tu_arr, float(dt), delta, k_ss, seq, per_arr, dis, nonfinite)
+    per = {name: per_arr[..., j].reshape(*batch, n_f) for j, name in enumerate(PER_FOLLOWER)}
     out: dict[str, np.ndarray] = dict(team_metrics(per))
-    out["disagreement"] = disagreement(t_arr, y_arr, t_ss)
-    out["diverged"] = detect_divergence(e_arr, diverged)
+    out["disagreement"] = dis.reshape(batch)
+    out["diverged"] = _with_flags(nonfinite.reshape(batch), diverged)
     return out
+
+
+def _with_flags(flag: BoolArray, diverged: npt.ArrayLike | None) -> BoolArray:
+    """``flag | diverged``, ``diverged`` broadcast to ``flag``'s (batch) shape."""
+    if diverged is None:
+        return np.asarray(flag)
+    d = np.asarray(diverged, dtype=bool)
+    try:
+        return np.asarray(flag | np.broadcast_to(d, flag.shape))
+    except ValueError:
+        raise ValueError(
+            f"diverged must broadcast to the batch shape {flag.shape}; got shape {d.shape}"
+        ) from None

@@ -378,3 +378,55 @@ def test_a_time_last_view_of_time_first_memory_gives_the_same_bits():
         np.testing.assert_array_equal(got[k], want[k], err_msg=k)
     # what the copy prevents: the step-by-step sum of the strided axis differs in its last bits
     assert not np.array_equal(np.sum(np.abs(e), axis=-1), np.sum(np.abs(ec), axis=-1))
+
+
+# --- the compiled pass of compute_all ------------------------------------------------------
+def _numpy_compute_all(t, e, y, u_c, u_a, diverged, tu, dt):
+    """compute_all written with the per-metric numpy functions (the reference)."""
+    import evaluation.metrics as m
+
+    per = {
+        "settling_time": m.settling_time(t, e, 0.1),
+        "steady_state_error": m.steady_state_error(t, e, 10.0),
+        "control_effort": m.control_effort(tu, u_c, dt),
+        "control_effort_applied": m.control_effort(tu, u_a, dt),
+        "iae": m.iae(t, e),
+        "itae": m.itae(t, e),
+        "rmse": m.rmse(t, e, 10.0),
+        "max_u": m.max_input(u_c),
+    }
+    out = dict(m.team_metrics(per))
+    out["disagreement"] = m.disagreement(t, y, 10.0)
+    out["diverged"] = m.detect_divergence(e, diverged)
+    return out
+
+
+@pytest.mark.parametrize("batch", [(37,), (1,), (), (3, 2)])
+@pytest.mark.parametrize("n_followers", [4, 1])
+def test_compiled_compute_all_gives_the_bits_of_the_numpy_functions(batch, n_followers):
+    """compute_all's one compiled pass per series (evaluation/metrics_kernel.py) against the
+    per-metric numpy functions: every key, bit for bit, on time-last views of time-first
+    memory (as a Recorder gives them), with NaN-padded, inf and settled series and both of
+    numpy's summation orders of the RMSE window (one series: pairwise; more: in order)."""
+    rng = np.random.default_rng(len(batch) * 10 + n_followers)
+    T = 2001
+    t = np.arange(T) * 0.01
+    shape = (*batch, n_followers)
+    e = np.moveaxis(rng.normal(0.0, 0.3, (T, *shape)), 0, -1)
+    flat = e.reshape(-1, T)  # a view: the edits below land in e
+    if flat.shape[0] > 3:
+        flat[0, 1500:] = np.nan  # diverged and padded
+        flat[1, 700] = np.inf
+        flat[2, 1999:] = -np.inf
+        flat[3] *= 0.01  # settles
+    y = e + 0.5 * np.cos(0.5 * t)
+    u_c = np.moveaxis(rng.normal(0.0, 5.0, (T - 1, *shape)), 0, -1)
+    u_a = 1.1 * u_c
+    u_a.reshape(-1, T - 1)[0, 3] = np.inf
+    diverged = (rng.random(batch) < 0.2) if batch else None
+    got = compute_all(t, e, y, u_c, u_a, diverged=diverged, t_u=t[:-1], dt=0.01)
+    ref = _numpy_compute_all(t, e, y, u_c, u_a, diverged, t[:-1], 0.01)
+    assert got.keys() == ref.keys()
+    for key in ref:
+        assert np.shape(got[key]) == np.shape(ref[key]), key
+        np.testing.assert_array_equal(got[key], ref[key], err_msg=key)
