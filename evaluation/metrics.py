@@ -325,7 +325,10 @@ def _compute_compiled(t_arr, e_arr, y_arr, tu_arr, u_c, u_a, diverged, delta, t_
     k_ss = int(np.argmax(window))  # t increases: the window is t[k_ss:]
     seq = n_b * n_f > 1  # numpy's order for the RMSE window (metrics_kernel.series_metrics)
     series_metrics(t_arr, *flat, tu_arr, float(dt), delta, k_ss, seq, per_arr, dis, nonfinite)
-    per = {name: per_arr[..., j].reshape(*batch, n_f) for j, name in enumerate(PER_FOLLOWER)}
+    # contiguous like the per-metric functions' results, so the team means below sum in the
+    # same order
+    per = {name: np.ascontiguousarray(per_arr[..., j]).reshape(*batch, n_f)
+           for j, name in enumerate(PER_FOLLOWER)}  # fmt: skip
     out: dict[str, np.ndarray] = dict(team_metrics(per))
     out["disagreement"] = dis.reshape(batch)
     out["diverged"] = _with_flags(nonfinite.reshape(batch), diverged)

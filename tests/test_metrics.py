@@ -402,7 +402,7 @@ def _numpy_compute_all(t, e, y, u_c, u_a, diverged, tu, dt):
 
 
 @pytest.mark.parametrize("batch", [(37,), (1,), (), (3, 2)])
-@pytest.mark.parametrize("n_followers", [4, 1])
+@pytest.mark.parametrize("n_followers", [4, 1, 9])  # 9: the team means sum pairwise
 def test_compiled_compute_all_gives_the_bits_of_the_numpy_functions(batch, n_followers):
     """compute_all's one compiled pass per series (evaluation/metrics_kernel.py) against the
     per-metric numpy functions: every key, bit for bit, on time-last views of time-first
