@@ -81,19 +81,19 @@ def series_metrics(t, e, y, u_c, u_a, tu, dt, delta, k_ss, seq_window, per, dis,
             sse = -np.inf
             for k in range(k_ss, n_t):
                 sse = max(sse, _abs_or_inf(e[b, i, k]))
-            # IAE and ITAE: trapezoids 0.5·(f[k+1] + f[k])·(t[k+1] - t[k])
+            # IAE and ITAE: trapezoids 0.5·(f[k+1] + f[k])·(t[k+1] - t[k]), f = |e| and t·|e|
+            f0 = _abs_or_inf(e[b, i, 0])
             for k in range(n_t - 1):
-                buf[k] = (
-                    0.5
-                    * (_abs_or_inf(e[b, i, k + 1]) + _abs_or_inf(e[b, i, k]))
-                    * (t[k + 1] - t[k])
-                )
+                f1 = _abs_or_inf(e[b, i, k + 1])
+                buf[k] = 0.5 * (f1 + f0) * (t[k + 1] - t[k])
+                f0 = f1
             iae = _psum(buf, ones, n_t - 1)
+            g0 = t[0] * abs(e[b, i, 0]) if math.isfinite(e[b, i, 0]) else np.inf
             for k in range(n_t - 1):
-                f1, f0 = e[b, i, k + 1], e[b, i, k]
-                g1 = t[k + 1] * abs(f1) if math.isfinite(f1) else np.inf
-                g0 = t[k] * abs(f0) if math.isfinite(f0) else np.inf
+                v = e[b, i, k + 1]
+                g1 = t[k + 1] * abs(v) if math.isfinite(v) else np.inf
                 buf[k] = 0.5 * (g1 + g0) * (t[k + 1] - t[k])
+                g0 = g1
             itae = _psum(buf, ones, n_t - 1)
             if seq_window:
                 acc = 0.0
