@@ -96,7 +96,7 @@ def rhs_numpy(core: BatchedCore, e: int, x: np.ndarray, u: np.ndarray, t: float)
 
 
 class ScipyCore(BatchedCore):
-    """The batched core with every control step integrated by ``solve_ivp`` instead of the kernel."""
+    """The batched core with every control step integrated by ``solve_ivp``, not the kernel."""
 
     def _integrate(self, u, t0, live):
         sc = self.scenario

@@ -9,8 +9,8 @@ kernel's fast range); each part of a step is timed on its own, with the inputs a
   inside) and the layout transposes around it;
 * ``tail``: everything after the integration in one compiled pass
   (:func:`mas_envs.core.step_tail.step_tail`, threaded from E = 512 on): the clock, the
-  leader's signal (a table on the control grid), the reward and divergence check (§10), the network's delivery (§4), the sensor
-  deception Γ, a (eq. 2.2) and the observation assembly;
+  leader's signal (a table on the control grid), the reward and divergence check (§10), the
+  network's delivery (§4), the sensor deception Γ, a (eq. 2.2) and the observation assembly;
 * ``python``: the rest of ``step()`` (argument handling, bookkeeping, the result), measured
   as the whole step minus the parts.
 

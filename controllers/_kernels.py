@@ -139,7 +139,7 @@ AF_RUN = 16
 @nb.njit(inline="always", **_JIT)  # one call site per build: no extra compile level
 def _af_envs(e0, e1, obs, fresh, S, aux, centres, prm, iprm):
     """Envs ``e0 … e1-1`` of :func:`adaptive_fuzzy_step_serial`, with one set of scratch
-    arrays for all of them (four allocations per env cost about a tenth of the law)."""
+    arrays for all of them (the parallel build hands out runs of :data:`AF_RUN` envs)."""
     m = iprm[4]
     x = np.empty(m)
     zz = np.empty(m)

@@ -154,8 +154,9 @@ class Scenario:
             raise ScenarioError(
                 f"sim_dt = {self.sim_dt} does not divide control_dt = {self.control_dt}; allowed: "
                 "control_dt = k·sim_dt for an integer k >= 1 (a control_dt below the default "
-                "sim_dt needs sim_dt set too, e.g. the paper's setting control_dt = sim_dt = 0.001 with "
-                "integrator = 'rk4': the default rk6 needs only one step per control step)"
+                "sim_dt needs sim_dt set too, e.g. the paper's setting control_dt = sim_dt = "
+                "0.001 with integrator = 'rk4': the default rk6 needs only one step per control "
+                "step)"
             )
         steps = self.duration / self.control_dt
         if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):

@@ -123,8 +123,8 @@ def with_sliding_actor(algo: type) -> type:
                 p.requires_grad_(False)
             try:
                 nxt = self.step_model(obs, self._policy_actions(obs))
-                sq = sliding_sq(denormalized(nxt, self._vec_normalize_env), self.sliding_columns, self.sliding_rate,
-                                self.sliding_cap2)  # fmt: skip
+                raw = denormalized(nxt, self._vec_normalize_env)
+                sq = sliding_sq(raw, self.sliding_columns, self.sliding_rate, self.sliding_cap2)
                 return self.sliding_weight * sq.mean()
             finally:
                 for p in self.step_model.parameters():

@@ -16,7 +16,7 @@ import numba as nb
 import numpy as np
 from numba.extending import register_jitable
 
-from mas_envs.core.jit import JIT, PARALLEL_MIN_ENVS
+from mas_envs.core.jit import JIT
 from mas_envs.core.observation import assemble_global
 from mas_envs.core.reward import RewardParams, reward_kernel
 from mas_envs.core.sensor_signals import sensor_kernel
@@ -117,6 +117,3 @@ def step_tail_parallel(x, u, live, advance, steps, ref_grid, reward_table, u_pre
                   u_prev[a:b], diverged[a:b], leader[a:b], ok_run, use_ok, sensor[a:b],
                   has_sensor, offsets, obs_dim, assemble, run_out)  # fmt: skip
     return True
-
-
-assert TAIL_RUN <= PARALLEL_MIN_ENVS  # a parallel batch has at least two runs
