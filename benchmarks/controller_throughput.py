@@ -106,13 +106,19 @@ def _compile_child() -> None:
 
     core = mas_envs.BatchedCore(mas_envs.make_scenario("paper-fault-attack"), 2)
     obs = core.reset(seeds=[0, 1])
-    for name, key in (("adaptive-fuzzy", "adaptive_fuzzy"), ("smc-paper", "smc_paper")):
-        for build, threshold in (("serial", 10**9), ("parallel", 1)):
-            jit.PARALLEL_MIN_ENVS = threshold
-            ctl = controllers.make(name, core)
-            t0 = time.perf_counter()
-            ctl.act_batch(obs)
-            out[f"{key}_{build}_s"] = time.perf_counter() - t0
+    from controllers import _kernels
+
+    builds = (  # (controller, build, PARALLEL_MIN_ENVS, LANE_MIN_ENVS): force each build at E=2
+        ("adaptive_fuzzy", "per_env", 10**9, 10**9), ("adaptive_fuzzy", "lanes_serial", 10**9, 1),
+        ("adaptive_fuzzy", "lanes_parallel", 1, 1), ("smc_paper", "serial", 10**9, 1),
+        ("smc_paper", "parallel", 1, 1),
+    )  # fmt: skip
+    for key, build, parallel_min, lane_min in builds:
+        jit.PARALLEL_MIN_ENVS, _kernels.LANE_MIN_ENVS = parallel_min, lane_min
+        ctl = controllers.make(key.replace("_", "-"), core)
+        t0 = time.perf_counter()
+        ctl.act_batch(obs)
+        out[f"{key}_{build}_s"] = time.perf_counter() - t0
     print(json.dumps(out))
 
 

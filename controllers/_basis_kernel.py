@@ -228,3 +228,175 @@ def fuzzy_basis(x, centres, sigma, lo, hi, diagonal):
         grid_phis(x[r], n, centres, sigma, lo, hi, w, phi, offsets)
         out[r, :] = phi[offsets[n - 1] :]
     return out
+
+
+# ------------------------------------------------------------------ lanes: envs innermost
+# The same basis and sums for a block of ``nl`` envs at once, env axis last ("lanes"), so
+# that the loops over envs vectorise: each lane gets the bits the one-env functions above
+# give it (tests/test_controller_kernel.py). Indices are unsigned (a signed one gets numba's
+# negative-index wrap-around, which keeps a loop from vectorising), masks are selects into
+# fresh rows (a select that may store the old value back becomes a masked store, which is
+# slow on these CPUs) and comparisons are of doubles (AVX2 has no unsigned 64-bit compare).
+_U = nb.uint64
+
+
+@nb.njit(inline="always", **_JIT)
+def memberships_lanes(xk, nl, centres, sigma, lo, hi, uniform, out, sc, sc2):
+    """:func:`memberships` of ``xk[ln]`` into ``out[:, ln]`` for lanes ``ln < nl``. ``uniform``:
+    the centres are equally spaced (:func:`_uniform`, checked once by the caller); ``sc``
+    ``(6, lanes)`` and ``sc2`` ``(5, L, lanes)`` are scratch.
+
+    The recurrence of :func:`memberships` runs as two sweeps over every set for every lane
+    (up from the nearest centre, then down), each step a select, adding the terms to the
+    sum in the same order; the nearest centre is the first of the smallest distances among
+    the neighbours of the rounded index, which is where :func:`memberships`' search finds it.
+    """
+    n = _U(centres.shape[0])
+    if not (n >= 3 and uniform):
+        for ln in range(nl):
+            memberships(xk[ln], centres, sigma, lo, hi, sc[0])
+            for q in range(n):
+                out[q, ln] = sc[0, q]
+        return
+    vc, z0, r, qi, inv = sc[0], sc[1], sc[2], sc[3], sc[4]
+    up, rup, dn, rdn, s_dn = sc2[0], sc2[1], sc2[2], sc2[3], sc2[4]
+    s_up = out  # the running sum of the up sweep, row q (overwritten by the values below)
+    c0 = centres[0]
+    step = centres[1] - centres[0]
+    top = n - _U(1)
+    for ln in range(nl):
+        v = min(max(xk[ln], lo), hi)
+        vc[ln] = v
+        g = min(max((v - c0) / step + 0.5, 1.0), float(top) - 1.0)
+        qa = _U(g) - _U(1)
+        q0 = qa
+        best = abs(v - centres[qa])
+        for t in range(_U(1), _U(3)):
+            dq = abs(v - centres[qa + t])
+            q0 = qa + t if dq < best else q0
+            best = dq if dq < best else best
+        qi[ln] = float(q0)
+        z0[ln] = (v - centres[q0]) / sigma
+    dl = step / sigma
+    shrink = math.exp(-dl * dl)
+    for ln in range(nl):  # libm: a loop of its own
+        r[ln] = math.exp(z0[ln] * dl - 0.5 * dl * dl)  # w_{q0+1} / w_{q0}
+    for ln in range(nl):
+        up[0, ln] = 1.0 if qi[ln] == 0.0 else 0.0
+        rup[0, ln] = r[ln]
+        s_up[0, ln] = 1.0
+    for q in range(_U(1), n):
+        fq = float(q)
+        for ln in range(nl):
+            above = fq > qi[ln]
+            w = up[q - _U(1), ln] * rup[q - _U(1), ln]
+            up[q, ln] = w if above else (1.0 if fq == qi[ln] else 0.0)
+            s_up[q, ln] = s_up[q - _U(1), ln] + (w if above else 0.0)  # s + 0.0 = s (s >= 1)
+            rup[q, ln] = rup[q - _U(1), ln] * shrink if above else r[ln]
+    for ln in range(nl):
+        r[ln] = math.exp(-z0[ln] * dl - 0.5 * dl * dl)  # w_{q0-1} / w_{q0}
+    for ln in range(nl):
+        dn[top, ln] = 1.0 if qi[ln] == float(top) else 0.0
+        rdn[top, ln] = r[ln]
+        s_dn[top, ln] = s_up[top, ln]
+    for qq in range(_U(1), n):
+        q = top - qq
+        fq = float(q)
+        for ln in range(nl):
+            below = fq < qi[ln]
+            w = dn[q + _U(1), ln] * rdn[q + _U(1), ln]
+            dn[q, ln] = w if below else (1.0 if fq == qi[ln] else 0.0)
+            s_dn[q, ln] = s_dn[q + _U(1), ln] + (w if below else 0.0)
+            rdn[q, ln] = rdn[q + _U(1), ln] * shrink if below else r[ln]
+    for ln in range(nl):
+        inv[ln] = 1.0 / s_dn[0, ln]
+    for q in range(n):
+        fq = float(q)
+        for ln in range(nl):
+            out[q, ln] = (dn[q, ln] if fq < qi[ln] else up[q, ln]) * inv[ln]
+
+
+@nb.njit(inline="always", **_JIT)
+def _dot_block_lanes(h, i, e0, nl, lo_, n_, phi, acc, out):
+    """:func:`_dot_block` for every lane: ``out[ln] = sum_j h[i, lo + j, e0 + ln] phi[lo + j, ln]``
+    (``n <= 128``), ``acc`` ``(8, lanes)`` the eight running sums."""
+    lo, n = _U(lo_), _U(n_)
+    if n < 8:
+        for ln in range(nl):
+            out[ln] = 0.0
+        for j in range(n):
+            for ln in range(nl):
+                out[ln] += h[i, lo + j, e0 + ln] * phi[lo + j, ln]
+        return
+    for t in range(_U(8)):
+        for ln in range(nl):
+            acc[t, ln] = h[i, lo + t, e0 + ln] * phi[lo + t, ln]
+    j = _U(8)
+    stop = n - n % _U(8)
+    while j < stop:
+        for t in range(_U(8)):
+            q = lo + j + t
+            for ln in range(nl):
+                acc[t, ln] += h[i, q, e0 + ln] * phi[q, ln]
+        j += _U(8)
+    for ln in range(nl):
+        out[ln] = ((acc[0, ln] + acc[1, ln]) + (acc[2, ln] + acc[3, ln])) + (
+            (acc[4, ln] + acc[5, ln]) + (acc[6, ln] + acc[7, ln])
+        )
+    while j < n:
+        for ln in range(nl):
+            out[ln] += h[i, lo + j, e0 + ln] * phi[lo + j, ln]
+        j += _U(1)
+
+
+@nb.njit(inline="always", **_JIT)
+def dot_lanes(h, i, e0, nl, lo, n, phi, acc, stack, held, out):
+    """:func:`dot` for every lane: ``out[ln] = sum_j h[i, lo + j, e0 + ln] phi[lo + j, ln]`` over
+    ``n`` terms in numpy's pairwise order (``h`` ``(N, W, E)`` the state, ``phi`` ``(R,
+    lanes)``); ``stack`` ``(64, 3)`` int64 and ``held`` ``(64, lanes)`` hold the split tree's
+    pending halves, as :func:`dot`'s explicit stack does."""
+    if n <= 128:
+        _dot_block_lanes(h, i, e0, nl, lo, n, phi, acc, out)
+        return
+    stack[0, 0], stack[0, 1] = lo, n
+    sp = 1
+    while True:
+        t = sp - 1
+        if stack[t, 1] > 128:  # descend into its left half
+            stack[t, 2] = 1
+            stack[sp, 0], stack[sp, 1] = stack[t, 0], _half(stack[t, 1])
+            sp += 1
+            continue
+        _dot_block_lanes(h, i, e0, nl, stack[t, 0], stack[t, 1], phi, acc, out)
+        sp -= 1
+        while sp > 0:  # hand the finished sums to their parent
+            p = sp - 1
+            if stack[p, 2] == 1:  # left half done: keep it, start the right half
+                for ln in range(nl):
+                    held[p, ln] = out[ln]
+                stack[p, 2] = 2
+                n2 = _half(stack[p, 1])
+                stack[sp, 0], stack[sp, 1] = stack[p, 0] + n2, stack[p, 1] - n2
+                sp += 1
+                break
+            for ln in range(nl):
+                out[ln] = held[p, ln] + out[ln]
+            sp -= 1
+        if sp == 0:
+            return
+
+
+@nb.njit(inline="always", **_JIT)
+def grid_phis_lanes(wv, nl, m, L, offsets, phi):
+    """:func:`grid_phis` from the lanes' memberships ``wv`` ``(m, L, lanes)`` into ``phi``
+    ``(R, lanes)``: basis k is basis k-1 times the memberships of input k (C order)."""
+    for q in range(_U(L)):
+        for ln in range(nl):
+            phi[q, ln] = wv[0, q, ln]
+    for k in range(_U(1), _U(m)):
+        o_prev, o = _U(offsets[k - 1]), _U(offsets[k])
+        for j in range(o - o_prev):
+            for q in range(_U(L)):
+                row = o + j * _U(L) + q
+                for ln in range(nl):
+                    phi[row, ln] = phi[o_prev + j, ln] * wv[k, q, ln]

@@ -1,21 +1,27 @@
 """Compiled per-step laws of the analytic controllers (numba), one formula per quantity.
 
-:func:`adaptive_fuzzy_step_serial` / ``_parallel`` advance the finite-time adaptive fuzzy
-backstepping controller (docs/model.md §6.3, :mod:`controllers.adaptive_fuzzy`) and
-:func:`smc_paper_step_serial` / ``_parallel`` the paper's literal sliding-mode law (§6.2,
-:mod:`controllers.smc_paper`) by one control step for every (env, follower), updating the
-adaptive state arrays in place. The serial and the ``parallel=True`` builds are separate
-Python functions (numba's on-disk cache keys on the function, so compiling one function
-with two flag sets would make the two builds overwrite each other's cache entries).
+The finite-time adaptive fuzzy backstepping controller (docs/model.md §6.3,
+:mod:`controllers.adaptive_fuzzy`) has two kernels that advance every (env, follower) by one
+control step, updating the adaptive state in place: :func:`adaptive_fuzzy_step_serial` one
+env at a time, and :func:`adaptive_fuzzy_lanes_serial` / ``_parallel`` with the envs as the
+vector lane (the basis, the sums Ĥᵀφ and the Ĥ laws run over a block of envs in the innermost
+loop, so LLVM vectorises them). Both keep the state in the lane layout ``(follower, column,
+env)`` and share one formula for everything outside the basis (:func:`_af_backstep`).
+:func:`smc_paper_step_serial` / ``_parallel`` advance the paper's literal sliding-mode law
+(§6.2, :mod:`controllers.smc_paper`). The serial and the ``parallel=True`` builds are
+separate Python functions (numba's on-disk cache keys on the function, so compiling one
+function with two flag sets would make the two builds overwrite each other's cache entries).
 
-The normalised fuzzy basis (:mod:`controllers._basis_kernel`) is evaluated exactly as :class:`controllers.fuzzy.FuzzyBasis`
-does (log-memberships, maximum subtracted, clipped input, per-input normalisation, grid
-rules in C order as left-to-right products), and ``Ĥᵀφ`` is summed in numpy's pairwise
-order, so the results agree with the numpy formulation to the last bit except where numpy's
-SIMD ``exp`` / ``pow`` differ from the C library's by one ulp (a few percent of calls; the
-estimates then differ by ~1e-16 relative, and the float32 actions and observations of a
-rollout are in practice unchanged). Every (env, follower) is computed alone, so a batch of
-E envs gives bit for bit the results of E single-env runs, serial or parallel.
+The normalised fuzzy basis (:mod:`controllers._basis_kernel`) is evaluated exactly as
+:class:`controllers.fuzzy.FuzzyBasis` does (log-memberships, maximum subtracted, clipped
+input, per-input normalisation, grid rules in C order as left-to-right products), and
+``Ĥᵀφ`` is summed in numpy's pairwise order, so the results agree with the numpy formulation
+to the last bit except where numpy's SIMD ``exp`` / ``pow`` differ from the C library's by
+one ulp (a few percent of calls; the estimates then differ by ~1e-16 relative, and the
+float32 actions and observations of a rollout are in practice unchanged). Every (env,
+follower) is computed alone, in the same order of operations in both kernels, so a batch of
+E envs gives bit for bit the results of E single-env runs, per-env or lane, serial or
+parallel.
 """
 
 from __future__ import annotations
@@ -25,7 +31,15 @@ import math
 import numba as nb
 import numpy as np
 
-from controllers._basis_kernel import dot, grid_phis, memberships
+from controllers._basis_kernel import (
+    _uniform,
+    dot,
+    dot_lanes,
+    grid_phis,
+    grid_phis_lanes,
+    memberships,
+    memberships_lanes,
+)
 from mas_envs.core.jit import JIT as _JIT  # the project's numba settings (mas_envs.core.jit)
 
 # The parallel builds run for batches of at least mas_envs.core.jit.PARALLEL_MIN_ENVS envs.
@@ -132,140 +146,237 @@ def _finite(obs, start, n):
     return True
 
 
-#: envs per run of the parallel adaptive fuzzy law (one set of scratch arrays per run)
-AF_RUN = 16
-
-
-@nb.njit(inline="always", **_JIT)  # one call site per build: no extra compile level
-def _af_envs(e0, e1, obs, fresh, S, aux, centres, prm, iprm):
-    """Envs ``e0 … e1-1`` of :func:`adaptive_fuzzy_step_serial`, with one set of scratch
-    arrays for all of them (the parallel build hands out runs of :data:`AF_RUN` envs)."""
-    m = iprm[4]
-    x = np.empty(m)
-    zz = np.empty(m)
-    w = np.empty(centres.shape[0])
-    phi = np.empty(iprm[5 + m])
-    for e in range(e0, e1):
-        _af_env(e, obs, fresh, S, aux, centres, prm, iprm, x, zz, w, phi)
-
-
 @nb.njit(inline="always", **_JIT)
-def _af_env(e, obs, fresh, S, aux, centres, prm, iprm, x, zz, w, phi):
+def _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zz, w, phi):
     """One control step of env ``e`` (all its followers); see :func:`adaptive_fuzzy_step_serial`
     (``x``, ``zz``, ``w``, ``phi``: scratch)."""
-    n_agents = S.shape[1]
-    ox, oref, oerr, flags, m = iprm[0], iprm[1], iprm[2], iprm[3], iprm[4]
+    n_agents = P.shape[0]
+    ox, m = iprm[0], iprm[4]
     offsets = iprm[5 : 6 + m]
-    # state row columns, as af_columns(m, offsets[m])
-    c_rho = offsets[m]
-    c_zeta, c_kappa, c_r = c_rho + 1, c_rho + 2, c_rho + 3
-    c_z = c_r + max(m - 1, 1)
-    c_f = c_z + m
-    c_u = c_f + m
-    c, c_f_gain, p, tau, again = prm[AF_C], prm[AF_CF], prm[AF_P], prm[AF_TAU], prm[AF_ALPHA_GAIN]
-    dt, u_max = prm[AF_DT], prm[AF_UMAX]
-    sigma, lo, hi = prm[AF_SIGMA], prm[AF_LO], prm[AF_HI]
-    graph = (flags & AF_GRAPH) != 0
-    compensate = (flags & AF_COMPENSATE) != 0
-    est_rho = (flags & AF_EST_RHO) != 0
+    c_f = _af_cols(iprm)[4]
+    dt, g_h, s_h = prm[AF_DT], prm[AF_GH], prm[AF_SH]
     for i in range(n_agents):
-        row = S[e, i]  # H | ρ̂ ζ̂ κ | r | z | f̂ | u act
+        row = P[i, :, e]  # H | ρ̂ ζ̂ κ | r | z | f̂ | u act (strided unless E = 1)
         for k in range(m):
             x[k] = obs[e, i, ox + k]  # widened to float64 on store
-        grid_phis(x, m, centres, sigma, lo, hi, w, phi, offsets)
+        grid_phis(x, m, centres, prm[AF_SIGMA], prm[AF_LO], prm[AF_HI], w, phi, offsets)
         for k in range(m):
             row[c_f + k] = dot(row, phi, offsets[k], offsets[k + 1] - offsets[k])
-        # step 1: z_1 = e (global) or ε (graph), α_1 (eq. 3.4 in graph mode)
-        z0 = np.float64(obs[e, i, oerr])  # float() would keep float32
-        zz[0] = z0
-        robust = -c * z0 - c_f_gain * _sig(z0, p)
-        if graph:
-            d = aux[e, i, AUX_D]
-            alpha = (robust + aux[e, i, AUX_COUP]) / d - row[c_f]
-        else:
-            d = 1.0
-            alpha = robust + np.float64(obs[e, i, oref + 1]) - row[c_f]
-        # steps 2..m: filter α_{k-1} (r(0) = α(0)), z_k, then α_k (k < m) or v (k = m)
-        for k in range(1, m):
-            r_prev = alpha if fresh[e] else row[c_r + k - 1]
-            r_dot = (alpha - r_prev) / tau
-            row[c_r + k - 1] = r_prev + again * (alpha - r_prev)
-            zk = x[k] - r_prev
-            zz[k] = zk
-            coupling = (d if k == 1 else 1.0) * zz[k - 1]
-            alpha = -c * zk - c_f_gain * _sig(zk, p) - coupling - row[c_f + k] + r_dot
-        zm = zz[m - 1]
-        v = alpha - row[c_zeta] if compensate else alpha
-        rho = row[c_rho] if est_rho else 1.0
-        if (flags & AF_NUSSBAUM) != 0:
-            # N(κ) absorbs the whole unknown coefficient d·ρ, so ρ̂ stays 1 (eq. 3.35)
-            u = aux[e, i, AUX_NUSS] * v / rho
-            drive = zm * v
-            if (flags & AF_KAPPA_NORM) != 0:  # bounded adaptation rate |κ̇| < γ_κ
-                drive = drive / (1.0 + abs(drive))
-            kap = row[c_kappa] + dt * prm[AF_GKAPPA] * drive
-            kb = prm[AF_KBOUND]
-            if kap < -kb:
-                kap = -kb
-            elif kap > kb:
-                kap = kb
-            row[c_kappa] = kap
-        else:
-            u = v / rho
-        if u < -u_max:
-            u = -u_max
-        elif u > u_max:
-            u = u_max
-        # adaptive laws, Euler step of length Δ (σ-modification)
-        g_h, s_h = prm[AF_GH], prm[AF_SH]
+        d = _af_backstep(P, i, e, obs, fresh, aux, x, zz, prm, iprm)
+        # adaptive laws of Ĥ, Euler step of length Δ (σ-modification)
         for k in range(m):
             wk = g_h * ((d * zz[0]) if k == 0 else zz[k])
             # unsigned j: a signed index gets numba's negative-index wrap-around on every
             # access (this loop took a quarter of the law's time that way)
             for j in range(nb.uint64(offsets[k]), nb.uint64(offsets[k + 1])):
                 row[j] = row[j] + dt * (wk * phi[j] - s_h * row[j])
-        if est_rho:
-            rh = row[c_rho]
-            rh = rh + dt * (prm[AF_GRHO] * zm * u - prm[AF_SRHO] * (rh - 1.0))
-            row[c_rho] = min(max(rh, prm[AF_RMIN]), prm[AF_RMAX]) if rh == rh else rh
-        if compensate:
-            zh = row[c_zeta]
-            row[c_zeta] = zh + dt * (prm[AF_GZETA] * zm - prm[AF_SZETA] * zh)
-        for k in range(m):
-            row[c_z + k] = zz[k]
-        row[c_u] = u
-        a = u / u_max
-        row[c_u + 1] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+
+
+@nb.njit(inline="always", **_JIT)
+def _af_cols(iprm):
+    """Columns of the state row (as :func:`af_columns`): ρ̂, ζ̂, κ, first r, first z, first
+    f̂, u (the action follows u)."""
+    m = iprm[4]
+    c_rho = iprm[5 + m]
+    c_r = c_rho + 3
+    c_z = c_r + max(m - 1, 1)
+    return c_rho, c_rho + 1, c_rho + 2, c_r, c_z + m, c_z, c_z + 2 * m
+
+
+@nb.njit(inline="always", **_JIT)
+def _af_backstep(P, i, e, obs, fresh, aux, x, zz, prm, iprm):
+    """Everything of follower ``i``'s step in env ``e`` but the Ĥ laws, once the state ``P``
+    ``(N, W, E)`` holds this step's f̂_k = Ĥ_kᵀφ_k: the errors z_k and virtual controls α_k
+    (eq. 3.4, 3.18), the command u (saturated; Nussbaum gain, eq. 3.35), the laws of ρ̂, ζ̂
+    and κ, and the stored z, u and action. ``x`` (m,) is the measured state and ``zz`` (m,)
+    receives z; returns the d_i the Ĥ_1 law weighs z_1 by (1 outside graph mode)."""
+    oref, oerr, flags, m = iprm[1], iprm[2], iprm[3], iprm[4]
+    c_rho, c_zeta, c_kappa, c_r, c_f, c_z, c_u = _af_cols(iprm)
+    c, c_f_gain, p, tau, again = prm[AF_C], prm[AF_CF], prm[AF_P], prm[AF_TAU], prm[AF_ALPHA_GAIN]
+    dt, u_max = prm[AF_DT], prm[AF_UMAX]
+    compensate = (flags & AF_COMPENSATE) != 0
+    est_rho = (flags & AF_EST_RHO) != 0
+    # step 1: z_1 = e (global) or ε (graph), α_1 (eq. 3.4 in graph mode)
+    z0 = np.float64(obs[e, i, oerr])  # float() would keep float32
+    zz[0] = z0
+    robust = -c * z0 - c_f_gain * _sig(z0, p)
+    if (flags & AF_GRAPH) != 0:
+        d = aux[e, i, AUX_D]
+        alpha = (robust + aux[e, i, AUX_COUP]) / d - P[i, c_f, e]
+    else:
+        d = 1.0
+        alpha = robust + np.float64(obs[e, i, oref + 1]) - P[i, c_f, e]
+    # steps 2..m: filter α_{k-1} (r(0) = α(0)), z_k, then α_k (k < m) or v (k = m)
+    for k in range(1, m):
+        held = P[i, c_r + k - 1, e]  # read either way: a conditional load does not vectorise
+        r_prev = alpha if fresh[e] else held
+        r_dot = (alpha - r_prev) / tau
+        P[i, c_r + k - 1, e] = r_prev + again * (alpha - r_prev)
+        zk = x[k] - r_prev
+        zz[k] = zk
+        coupling = (d if k == 1 else 1.0) * zz[k - 1]
+        alpha = -c * zk - c_f_gain * _sig(zk, p) - coupling - P[i, c_f + k, e] + r_dot
+    zm = zz[m - 1]
+    v = alpha - P[i, c_zeta, e] if compensate else alpha
+    rho = P[i, c_rho, e] if est_rho else 1.0
+    if (flags & AF_NUSSBAUM) != 0:
+        # N(κ) absorbs the whole unknown coefficient d·ρ, so ρ̂ stays 1 (eq. 3.35)
+        u = aux[e, i, AUX_NUSS] * v / rho
+        drive = zm * v
+        if (flags & AF_KAPPA_NORM) != 0:  # bounded adaptation rate |κ̇| < γ_κ
+            drive = drive / (1.0 + abs(drive))
+        kap = P[i, c_kappa, e] + dt * prm[AF_GKAPPA] * drive
+        kb = prm[AF_KBOUND]
+        if kap < -kb:
+            kap = -kb
+        elif kap > kb:
+            kap = kb
+        P[i, c_kappa, e] = kap
+    else:
+        u = v / rho
+    if u < -u_max:
+        u = -u_max
+    elif u > u_max:
+        u = u_max
+    # adaptive laws of ρ̂ and ζ̂, Euler step of length Δ (σ-modification)
+    if est_rho:
+        rh = P[i, c_rho, e]
+        rh = rh + dt * (prm[AF_GRHO] * zm * u - prm[AF_SRHO] * (rh - 1.0))
+        P[i, c_rho, e] = min(max(rh, prm[AF_RMIN]), prm[AF_RMAX]) if rh == rh else rh
+    if compensate:
+        zh = P[i, c_zeta, e]
+        P[i, c_zeta, e] = zh + dt * (prm[AF_GZETA] * zm - prm[AF_SZETA] * zh)
+    for k in range(m):
+        P[i, c_z + k, e] = zz[k]
+    P[i, c_u, e] = u
+    a = u / u_max
+    P[i, c_u + 1, e] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
+    return d
 
 
 @nb.njit(**_JIT)
-def adaptive_fuzzy_step_serial(obs, fresh, S, aux, centres, prm, iprm):
-    """One step of the adaptive fuzzy law for every (env, follower), state updated in place.
+def adaptive_fuzzy_step_serial(obs, fresh, P, aux, centres, prm, iprm):
+    """One step of the adaptive fuzzy law for every (env, follower), state updated in place,
+    one env at a time (the build for batches below :data:`LANE_MIN_ENVS` envs).
 
     ``obs`` ``(E, N, D)`` (float32 or float64); ``fresh`` ``(E,)`` envs on their first step;
-    ``S`` ``(E, N, W)`` the state rows (:func:`af_columns`: Ĥ of every basis, ρ̂, ζ̂, κ,
-    r, z, f̂, the saturated command ``u_last`` and the action ``u_last / u_max``);
-    ``aux`` ``(E, N, 3)``: N(κ) at the current κ (Nussbaum gain only) and the graph-mode
-    terms Σ_j a_ij x̄_j2 + b_i ẏ_r and d_i; ``centres`` the fuzzy sets of every input;
-    ``prm`` / ``iprm`` the gains and layout (``AF_*``). Returns False, changing nothing,
-    when a measured state is NaN or inf.
+    ``P`` ``(N, W, E)`` the state rows in the lane layout (follower, column, env: row ``(e,
+    i)`` is ``P[i, :, e]``; columns :func:`af_columns`: Ĥ of every basis, ρ̂, ζ̂, κ, r, z,
+    f̂, the saturated command ``u_last`` and the action ``u_last / u_max``); ``aux``
+    ``(E, N, 3)``: N(κ) at the current κ (Nussbaum gain only) and the graph-mode terms
+    Σ_j a_ij x̄_j2 + b_i ẏ_r and d_i; ``centres`` the fuzzy sets of every input; ``prm`` /
+    ``iprm`` the gains and layout (``AF_*``). Returns False, changing nothing, when a
+    measured state is NaN or inf.
     """
     if not _finite(obs, iprm[0], iprm[4]):
         return False
-    _af_envs(0, S.shape[0], obs, fresh, S, aux, centres, prm, iprm)
+    m = iprm[4]
+    x = np.empty(m)
+    zz = np.empty(m)
+    w = np.empty(centres.shape[0])
+    phi = np.empty(iprm[5 + m])
+    for e in range(P.shape[2]):
+        _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zz, w, phi)
+    return True
+
+
+# ------------------------------------------------------------- adaptive fuzzy, lane layout
+#: envs per block of the lane kernel (one block: its state, its basis and scratch in L2)
+LANE_BLOCK = 256
+#: batches of at least this many envs run the lane kernel, smaller ones the per-env kernel
+#: (read at every step; both use the same state layout). Below it the loops over a block's
+#: envs are too short to pay for themselves: one serial controller step costs the lane
+#: kernel 2.13x the per-env kernel's time at 1 env, 1.13x at 4, 0.75x at 8, 0.47x at 32
+LANE_MIN_ENVS = 8
+
+
+@nb.njit(**_JIT)
+def _lane_scratch(m, n_sets, n_rules, lanes):
+    """The lane kernel's scratch for blocks of up to ``lanes`` envs: measured states and
+    memberships of every input, the bases, the pairwise sums' running sums and stack, the
+    per-lane f̂, z, d and Ĥ-law weight, the memberships' sweeps, one follower's x and z."""
+    return (np.empty((m, lanes)), np.empty((m, n_sets, lanes)), np.empty((n_rules, lanes)),
+            np.empty((8, lanes)), np.empty((64, 3), np.int64), np.empty((64, lanes)),
+            np.empty((m, lanes)), np.empty((m, lanes)), np.empty(lanes), np.empty(lanes),
+            np.empty((6, max(lanes, n_sets))), np.empty((5, n_sets, lanes)), np.empty(m),
+            np.empty(m))  # fmt: skip
+
+
+@nb.njit(_nrt=False, **_JIT)  # no reference counts: nothing allocated, many views (see below)
+def _af_lanes(i_, e0_, nl_, obs, fresh, P, aux, centres, uniform, prm, iprm, scratch):
+    """Follower ``i``, envs ``e0 … e0+nl-1`` of :func:`adaptive_fuzzy_lanes_serial`: the
+    basis, f̂ and the Ĥ laws with the envs as the vector lane, the rest
+    (:func:`_af_backstep`) env by env."""
+    xv, wv, phi, acc, stack, held, fk, zz, dd, wk, sc, sc2, x1, z1 = scratch
+    i, e0, nl = nb.uint64(i_), nb.uint64(e0_), nb.uint64(nl_)
+    ox, m = iprm[0], iprm[4]
+    offsets = iprm[5 : 6 + m]
+    c_f = nb.uint64(_af_cols(iprm)[4])
+    for k in range(m):
+        for ln in range(nl):
+            xv[k, ln] = obs[e0 + ln, i, ox + k]  # widened to float64 on store
+        memberships_lanes(xv[k], nl, centres, prm[AF_SIGMA], prm[AF_LO], prm[AF_HI], uniform,
+                          wv[k], sc, sc2)  # fmt: skip
+    grid_phis_lanes(wv, nl, m, centres.shape[0], offsets, phi)
+    for k in range(m):
+        dot_lanes(P, i, e0, nl, offsets[k], offsets[k + 1] - offsets[k], phi, acc, stack, held,
+                  fk[k])  # fmt: skip
+        for ln in range(nl):
+            P[i, c_f + k, e0 + ln] = fk[k, ln]
+    for ln in range(nl):
+        e = e0 + ln
+        for k in range(m):
+            x1[k] = xv[k, ln]
+        dd[ln] = _af_backstep(P, i, e, obs, fresh, aux, x1, z1, prm, iprm)
+        for k in range(m):
+            zz[k, ln] = z1[k]
+    dt, g_h, s_h = prm[AF_DT], prm[AF_GH], prm[AF_SH]
+    for k in range(m):  # the Ĥ laws, as in _af_env
+        for ln in range(nl):
+            wk[ln] = g_h * ((dd[ln] * zz[0, ln]) if k == 0 else zz[k, ln])
+        for j in range(nb.uint64(offsets[k]), nb.uint64(offsets[k + 1])):
+            for ln in range(nl):
+                P[i, j, e0 + ln] = P[i, j, e0 + ln] + dt * (
+                    wk[ln] * phi[j, ln] - s_h * P[i, j, e0 + ln]
+                )
+
+
+@nb.njit(**_JIT)
+def adaptive_fuzzy_lanes_serial(obs, fresh, P, aux, centres, prm, iprm):
+    """:func:`adaptive_fuzzy_step_serial` with the envs as the vector lane, in blocks of
+    :data:`LANE_BLOCK`: the basis, the sums Ĥᵀφ and the Ĥ laws run over a block's envs in
+    the innermost loop (a follower's column of every env is contiguous in ``P``), so LLVM
+    vectorises them; the results are the same bit for bit. For batches of at least
+    :data:`LANE_MIN_ENVS` envs."""
+    if not _finite(obs, iprm[0], iprm[4]):
+        return False
+    n_agents, n_env = P.shape[0], P.shape[2]
+    uniform = centres.shape[0] >= 3 and _uniform(centres)
+    lanes = min(LANE_BLOCK, n_env)
+    scratch = _lane_scratch(iprm[4], centres.shape[0], iprm[5 + iprm[4]], lanes)
+    for i in range(n_agents):
+        for e0 in range(0, n_env, lanes):
+            _af_lanes(i, e0, min(lanes, n_env - e0), obs, fresh, P, aux, centres, uniform, prm,
+                      iprm, scratch)  # fmt: skip
     return True
 
 
 @nb.njit(parallel=True, **_JIT)
-def adaptive_fuzzy_step_parallel(obs, fresh, S, aux, centres, prm, iprm):
-    """:func:`adaptive_fuzzy_step_serial` with the envs spread over threads."""
+def adaptive_fuzzy_lanes_parallel(obs, fresh, P, aux, centres, prm, iprm):
+    """:func:`adaptive_fuzzy_lanes_serial` with the (follower, block of envs) pairs spread
+    over threads."""
     if not _finite(obs, iprm[0], iprm[4]):
         return False
-    n_env = S.shape[0]
-    parts = (n_env + AF_RUN - 1) // AF_RUN  # runs of AF_RUN envs (the last one shorter)
-    for c in nb.prange(parts):
-        _af_envs(c * AF_RUN, min((c + 1) * AF_RUN, n_env), obs, fresh, S, aux, centres, prm,
-                 iprm)  # fmt: skip
+    n_agents, n_env = P.shape[0], P.shape[2]
+    uniform = centres.shape[0] >= 3 and _uniform(centres)
+    lanes = min(LANE_BLOCK, n_env)
+    blocks = (n_env + lanes - 1) // lanes
+    for unit in nb.prange(n_agents * blocks):
+        i, b = unit // blocks, unit % blocks
+        scratch = _lane_scratch(iprm[4], centres.shape[0], iprm[5 + iprm[4]], lanes)
+        e0 = b * lanes
+        _af_lanes(i, e0, min(lanes, n_env - e0), obs, fresh, P, aux, centres, uniform, prm,
+                  iprm, scratch)  # fmt: skip
     return True
 
 

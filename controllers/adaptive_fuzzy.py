@@ -93,6 +93,8 @@ class AdaptiveFuzzyController(StateRowPolicy):
     The per-step law runs in one compiled kernel (:mod:`controllers._kernels`) over every
     (env, follower), updating ``H`` (a list of ``(E, N, rules_k)`` views into one buffer),
     ``rho_hat``, ``zeta_hat``, ``kappa``, ``r``, ``z``, ``f_hat`` and ``u_last`` in place.
+    The buffer is stored in the kernels' lane layout ``(N, W, E)`` (``_P``); the state rows
+    ``_S`` ``(E, N, W)`` and every public array are views of it.
     """
 
     name = "adaptive-fuzzy"
@@ -151,9 +153,12 @@ class AdaptiveFuzzyController(StateRowPolicy):
 
     # ------------------------------------------------------------------ state
     # Every per-follower quantity lives in one row of ``_S`` (E, N, W) (columns:
-    # ``_kernels.af_columns``); the public arrays are views of it.
+    # ``_kernels.af_columns``), a view of the lane-layout buffer ``_P`` (N, W, E) the kernels
+    # take; the public arrays are views of it.
     def _alloc(self, n_envs: int) -> None:
         super()._alloc(n_envs)
+        self._P = np.ascontiguousarray(self._S.transpose(1, 2, 0))
+        self._S = self._P.transpose(2, 0, 1)
         self._aux = np.zeros((n_envs, self.n_agents, 3))
         self._H_views = tuple(self._S[..., sl] for sl in self._h_slices)
         self.H = list(self._H_views)
@@ -176,14 +181,15 @@ class AdaptiveFuzzyController(StateRowPolicy):
                 view[...] = H[k]
             self.H = list(views)
 
-    def __getstate__(self) -> dict:  # copies / pickles rebuild the views of their own rows
+    def __getstate__(self) -> dict:  # copies / pickles rebuild the views of their own buffer
         self._sync_H()
         state = dict(self.__dict__)
-        del state["H"], state["_H_views"]
+        del state["H"], state["_H_views"], state["_S"]
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
+        self._S = self._P.transpose(2, 0, 1)
         self._H_views = tuple(self._S[..., sl] for sl in self._h_slices)
         self.H = list(self._H_views)
 
@@ -219,11 +225,15 @@ class AdaptiveFuzzyController(StateRowPolicy):
             self._graph_terms(obs)
         if self._nussbaum is not None:
             self._aux[..., kernels.AUX_NUSS] = self._nussbaum(self.kappa)
-        fn = dispatch(
-            kernels.adaptive_fuzzy_step_serial, kernels.adaptive_fuzzy_step_parallel, obs.shape[0]
-        )
+        n = obs.shape[0]
+        if n < kernels.LANE_MIN_ENVS:
+            fn = kernels.adaptive_fuzzy_step_serial
+        else:
+            fn = dispatch(
+                kernels.adaptive_fuzzy_lanes_serial, kernels.adaptive_fuzzy_lanes_parallel, n
+            )
         kernels.check_finite(
-            fn(obs, self._fresh, self._S, self._aux, self._centres, self._prm, self._iprm),
+            fn(obs, self._fresh, self._P, self._aux, self._centres, self._prm, self._iprm),
             self.name,
         )
 

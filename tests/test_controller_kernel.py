@@ -249,6 +249,80 @@ def test_serial_and_parallel_builds_identical(name, preset, monkeypatch):
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
 
 
+def _order3_scenario():
+    from mas_envs.core.plant import PlantConfig, PlantTerm
+
+    f = ((PlantTerm("x_sin", 1.0, 3.0, 1),), (PlantTerm("x_cos", 0.5, 1.0, 2),),
+         (PlantTerm("sin", 0.3, 2.0, 3),))  # fmt: skip
+    return mas_envs.make_scenario(
+        "paper-fault-attack", plant=PlantConfig(order=3, f=f),
+        **{"initial_state.values": [[0.1 * (i + 1), 0.0, -0.1] for i in range(4)]},
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "name, scenario, gains",
+    [
+        ("adaptive-fuzzy", "paper-fault-attack", {}),
+        ("adaptive-fuzzy", "paper-fault-attack", {"gamma_H": 40.0, "p": 0.3, "tau": 0.05}),
+        ("adaptive-fuzzy-nussbaum", "reversed-direction", {"kappa_normalised": True}),
+        ("conventional", "dos", {}),  # graph mode
+        ("adaptive-fuzzy", "paper-fault-attack", {"centres": (-3.0, -1.0, 0.0, 2.0, 5.0)}),
+        ("adaptive-fuzzy", "paper-fault-attack", {"centres": (-1.0, 1.0)}),  # two sets
+        ("adaptive-fuzzy", "order-3", {}),  # 1331 rules: the pairwise sums' split tree
+    ],
+)  # fmt: skip
+@pytest.mark.parametrize("parallel", [False, True])
+def test_lane_kernel_equals_per_env_kernel(name, scenario, gains, parallel, monkeypatch):
+    """The lane kernel (envs as the vector lane, blocks of LANE_BLOCK) gives the per-env
+    kernel's actions and state rows bit for bit: 300 envs (a full block and a partial one),
+    9 steps of random observations (one with states midway between two centres, where the
+    nearest centre is a tie, one across every set), a reset of some envs half way."""
+    from controllers import _kernels
+
+    sc = _order3_scenario() if scenario == "order-3" else mas_envs.make_scenario(scenario)
+    core = mas_envs.BatchedCore(sc, 300)
+    obs = _random_obs(core, 9, np.random.default_rng(3))
+    obs[4, ::7, :, core.layout["x_measured"]] *= 20.0  # far outside the sets: saturation
+    xs = core.layout["x_measured"]
+    obs[2, ::2, :, xs] = np.array([0.5, -2.5, 4.5])[np.arange(150) % 3, None, None]  # midway
+    obs[3, :, :, xs.start] = np.linspace(-6.0, 6.0, 300)[:, None]  # every set, both clips
+    monkeypatch.setattr(jit, "PARALLEL_MIN_ENVS", 1 if parallel else 10**9)
+    runs = []
+    for lane_min in (10**9, 1):  # per-env kernel, then the lane kernel
+        monkeypatch.setattr(_kernels, "LANE_MIN_ENVS", lane_min)
+        ctl = controllers.make(name, core, **gains)
+        acts = []
+        for k, o in enumerate(obs):
+            if k == 5:
+                ctl.reset(np.arange(300) % 3 == 0)
+            acts.append(ctl.act_batch(o))
+        runs.append((np.array(acts), ctl._S.copy()))
+    assert np.any(np.abs(runs[0][0]) == 1.0)  # the saturation branch ran
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+
+
+def test_state_buffer_survives_copies_and_pickles():
+    """The state rows are views of the lane-layout buffer; a deep copy or a pickle round trip
+    rebuilds them as views of its own buffer, with the same values, and acts the same."""
+    import copy
+    import pickle
+
+    core = mas_envs.BatchedCore(mas_envs.make_scenario("paper-fault-attack"), 20)
+    obs = _random_obs(core, 4, np.random.default_rng(2))
+    ctl = controllers.make("adaptive-fuzzy", core)
+    for o in obs[:3]:
+        ctl.act_batch(o)
+    for twin in (copy.deepcopy(ctl), pickle.loads(pickle.dumps(ctl))):
+        assert np.shares_memory(twin._S, twin._P) and np.shares_memory(twin.H[1], twin._P)
+        assert not np.shares_memory(twin._P, ctl._P)
+        np.testing.assert_array_equal(twin._S, ctl._S)
+        np.testing.assert_array_equal(twin.act_batch(obs[3]), copy.deepcopy(ctl).act_batch(obs[3]))
+        twin.rho_hat = 3.0
+        assert np.all(twin._P[:, twin._cols["rho_hat"]] == 3.0) and not np.any(ctl.rho_hat == 3.0)
+
+
 @pytest.mark.parametrize("name", ["adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper"])
 @pytest.mark.parametrize("parallel", [False, True])
 def test_batched_equals_one_env_at_a_time(name, parallel, monkeypatch):
