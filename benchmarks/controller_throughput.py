@@ -4,7 +4,7 @@ Measured (wall seconds, compiled kernels already cached / warmed up):
 
 1. ``paper``: the paper's own setting, one env at ``control_dt = sim_dt = 0.001`` (20 000
    control steps): ``rollout(name, make_scenario("paper-fault-attack", control_dt=0.001, sim_dt=0.001),
-   [0], record_estimates=False)``. Target < 3 s for adaptive-fuzzy.
+   [0], record_estimates=False)``. Target <= 1 s for adaptive-fuzzy.
 2. ``batch``: 1024 seeds batched at the default 0.01 s (2000 steps):
    ``rollout(name, "paper-fault-attack", 1024, record_estimates=False)``. Target <= 3 s.
 

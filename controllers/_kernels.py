@@ -42,6 +42,8 @@ from controllers._basis_kernel import (
 )
 from mas_envs.core.jit import JIT as _JIT  # the project's numba settings (mas_envs.core.jit)
 
+_U = nb.uint64
+
 # The parallel builds run for batches of at least mas_envs.core.jit.PARALLEL_MIN_ENVS envs.
 # The law costs ~1-1.5 µs per follower, so smaller batches cannot amortise a parallel launch
 # (under load with numba's OpenMP layer one launch can wait ~9 ms).
@@ -147,9 +149,10 @@ def _finite(obs, start, n):
 
 
 @nb.njit(inline="always", **_JIT)
-def _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zz, w, phi):
+def _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zv, dv, vv, w, phi):
     """One control step of env ``e`` (all its followers); see :func:`adaptive_fuzzy_step_serial`
-    (``x``, ``zz``, ``w``, ``phi``: scratch)."""
+    (``x`` (m,), ``zv`` (m, 1), ``dv`` (1,), ``vv`` (3, 1), ``w``, ``phi``: scratch)."""
+    xv = x.reshape((x.shape[0], 1))  # the measured state as one lane of _af_backstep
     n_agents = P.shape[0]
     ox, m = iprm[0], iprm[4]
     offsets = iprm[5 : 6 + m]
@@ -162,10 +165,10 @@ def _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zz, w, phi):
         grid_phis(x, m, centres, prm[AF_SIGMA], prm[AF_LO], prm[AF_HI], w, phi, offsets)
         for k in range(m):
             row[c_f + k] = dot(row, phi, offsets[k], offsets[k + 1] - offsets[k])
-        d = _af_backstep(P, i, e, obs, fresh, aux, x, zz, prm, iprm)
+        _af_backstep(P, _U(i), _U(e), _U(1), obs, fresh, aux, xv, zv, dv, vv, prm, iprm)
         # adaptive laws of Ĥ, Euler step of length Δ (σ-modification)
         for k in range(m):
-            wk = g_h * ((d * zz[0]) if k == 0 else zz[k])
+            wk = g_h * ((dv[0] * zv[0, 0]) if k == 0 else zv[k, 0])
             # unsigned j: a signed index gets numba's negative-index wrap-around on every
             # access (this loop took a quarter of the law's time that way)
             for j in range(nb.uint64(offsets[k]), nb.uint64(offsets[k + 1])):
@@ -184,74 +187,91 @@ def _af_cols(iprm):
 
 
 @nb.njit(inline="always", **_JIT)
-def _af_backstep(P, i, e, obs, fresh, aux, x, zz, prm, iprm):
-    """Everything of follower ``i``'s step in env ``e`` but the Ĥ laws, once the state ``P``
-    ``(N, W, E)`` holds this step's f̂_k = Ĥ_kᵀφ_k: the errors z_k and virtual controls α_k
-    (eq. 3.4, 3.18), the command u (saturated; Nussbaum gain, eq. 3.35), the laws of ρ̂, ζ̂
-    and κ, and the stored z, u and action. ``x`` (m,) is the measured state and ``zz`` (m,)
-    receives z; returns the d_i the Ĥ_1 law weighs z_1 by (1 outside graph mode)."""
-    oref, oerr, flags, m = iprm[1], iprm[2], iprm[3], iprm[4]
+def _af_backstep(P, i, e0, nl, obs, fresh, aux, xv, zz, dd, vv, prm, iprm):
+    """Everything of follower ``i``'s step in envs ``e0 … e0+nl-1`` but the Ĥ laws, once the
+    state ``P`` ``(N, W, E)`` holds this step's f̂_k = Ĥ_kᵀφ_k: the errors z_k and virtual
+    controls α_k (eq. 3.4, 3.18), the command u (saturated; Nussbaum gain, eq. 3.35), the
+    laws of ρ̂, ζ̂ and κ, and the stored z, u and action. ``xv`` ``(m, nl)`` is the measured
+    state, ``zz`` ``(m, nl)`` receives z and ``dd`` ``(nl,)`` the d_i the Ĥ_1 law weighs z_1
+    by (1 outside graph mode); ``vv`` ``(3, nl)`` scratch. Every quantity is one loop over
+    the envs (the lane), so LLVM vectorises what it can (the ``pow`` of sig(z)^p stays a
+    library call per env); each env's arithmetic is the same whatever ``nl`` (the per-env
+    kernel calls this with one env)."""
+    oref, oerr, flags, m = iprm[1], iprm[2], iprm[3], _U(iprm[4])
     c_rho, c_zeta, c_kappa, c_r, c_f, c_z, c_u = _af_cols(iprm)
+    # unsigned indices throughout (a signed one gets numba's negative-index wrap-around, and
+    # uint64 with int64 would type as float64)
+    c_rho, c_zeta, c_kappa, c_r = _U(c_rho), _U(c_zeta), _U(c_kappa), _U(c_r)
+    c_f, c_z, c_u, one = _U(c_f), _U(c_z), _U(c_u), _U(1)
     c, c_f_gain, p, tau, again = prm[AF_C], prm[AF_CF], prm[AF_P], prm[AF_TAU], prm[AF_ALPHA_GAIN]
     dt, u_max = prm[AF_DT], prm[AF_UMAX]
     compensate = (flags & AF_COMPENSATE) != 0
     est_rho = (flags & AF_EST_RHO) != 0
+    alpha, sg, r_dot = vv[0], vv[1], vv[2]
     # step 1: z_1 = e (global) or ε (graph), α_1 (eq. 3.4 in graph mode)
-    z0 = np.float64(obs[e, i, oerr])  # float() would keep float32
-    zz[0] = z0
-    robust = -c * z0 - c_f_gain * _sig(z0, p)
-    if (flags & AF_GRAPH) != 0:
-        d = aux[e, i, AUX_D]
-        alpha = (robust + aux[e, i, AUX_COUP]) / d - P[i, c_f, e]
-    else:
-        d = 1.0
-        alpha = robust + np.float64(obs[e, i, oref + 1]) - P[i, c_f, e]
+    for ln in range(nl):
+        zz[0, ln] = np.float64(obs[e0 + ln, i, oerr])  # float() would keep float32
+        sg[ln] = _sig(zz[0, ln], p)
+    for ln in range(nl):
+        e = e0 + ln
+        robust = -c * zz[0, ln] - c_f_gain * sg[ln]
+        if (flags & AF_GRAPH) != 0:
+            dd[ln] = aux[e, i, AUX_D]
+            alpha[ln] = (robust + aux[e, i, AUX_COUP]) / dd[ln] - P[i, c_f, e]
+        else:
+            dd[ln] = 1.0
+            alpha[ln] = robust + np.float64(obs[e, i, oref + 1]) - P[i, c_f, e]
     # steps 2..m: filter α_{k-1} (r(0) = α(0)), z_k, then α_k (k < m) or v (k = m)
-    for k in range(1, m):
-        held = P[i, c_r + k - 1, e]  # read either way: a conditional load does not vectorise
-        r_prev = alpha if fresh[e] else held
-        r_dot = (alpha - r_prev) / tau
-        P[i, c_r + k - 1, e] = r_prev + again * (alpha - r_prev)
-        zk = x[k] - r_prev
-        zz[k] = zk
-        coupling = (d if k == 1 else 1.0) * zz[k - 1]
-        alpha = -c * zk - c_f_gain * _sig(zk, p) - coupling - P[i, c_f + k, e] + r_dot
-    zm = zz[m - 1]
-    v = alpha - P[i, c_zeta, e] if compensate else alpha
-    rho = P[i, c_rho, e] if est_rho else 1.0
-    if (flags & AF_NUSSBAUM) != 0:
-        # N(κ) absorbs the whole unknown coefficient d·ρ, so ρ̂ stays 1 (eq. 3.35)
-        u = aux[e, i, AUX_NUSS] * v / rho
-        drive = zm * v
-        if (flags & AF_KAPPA_NORM) != 0:  # bounded adaptation rate |κ̇| < γ_κ
-            drive = drive / (1.0 + abs(drive))
-        kap = P[i, c_kappa, e] + dt * prm[AF_GKAPPA] * drive
-        kb = prm[AF_KBOUND]
-        if kap < -kb:
-            kap = -kb
-        elif kap > kb:
-            kap = kb
-        P[i, c_kappa, e] = kap
-    else:
-        u = v / rho
-    if u < -u_max:
-        u = -u_max
-    elif u > u_max:
-        u = u_max
-    # adaptive laws of ρ̂ and ζ̂, Euler step of length Δ (σ-modification)
-    if est_rho:
-        rh = P[i, c_rho, e]
-        rh = rh + dt * (prm[AF_GRHO] * zm * u - prm[AF_SRHO] * (rh - 1.0))
-        P[i, c_rho, e] = min(max(rh, prm[AF_RMIN]), prm[AF_RMAX]) if rh == rh else rh
-    if compensate:
-        zh = P[i, c_zeta, e]
-        P[i, c_zeta, e] = zh + dt * (prm[AF_GZETA] * zm - prm[AF_SZETA] * zh)
-    for k in range(m):
-        P[i, c_z + k, e] = zz[k]
-    P[i, c_u, e] = u
-    a = u / u_max
-    P[i, c_u + 1, e] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
-    return d
+    for k in range(one, m):
+        for ln in range(nl):
+            e = e0 + ln
+            held = P[i, c_r + k - one, e]  # read either way: a conditional load does not vectorise
+            r_prev = alpha[ln] if fresh[e] else held
+            r_dot[ln] = (alpha[ln] - r_prev) / tau
+            P[i, c_r + k - one, e] = r_prev + again * (alpha[ln] - r_prev)
+            zz[k, ln] = xv[k, ln] - r_prev
+            sg[ln] = _sig(zz[k, ln], p)
+        for ln in range(nl):
+            coupling = (dd[ln] if k == one else 1.0) * zz[k - one, ln]
+            alpha[ln] = (-c * zz[k, ln] - c_f_gain * sg[ln] - coupling - P[i, c_f + k, e0 + ln]
+                         + r_dot[ln])  # fmt: skip
+    for ln in range(nl):
+        e = e0 + ln
+        zm = zz[m - one, ln]
+        v = alpha[ln] - P[i, c_zeta, e] if compensate else alpha[ln]
+        rho = P[i, c_rho, e] if est_rho else 1.0
+        if (flags & AF_NUSSBAUM) != 0:
+            # N(κ) absorbs the whole unknown coefficient d·ρ, so ρ̂ stays 1 (eq. 3.35)
+            u = aux[e, i, AUX_NUSS] * v / rho
+            drive = zm * v
+            if (flags & AF_KAPPA_NORM) != 0:  # bounded adaptation rate |κ̇| < γ_κ
+                drive = drive / (1.0 + abs(drive))
+            kap = P[i, c_kappa, e] + dt * prm[AF_GKAPPA] * drive
+            kb = prm[AF_KBOUND]
+            if kap < -kb:
+                kap = -kb
+            elif kap > kb:
+                kap = kb
+            P[i, c_kappa, e] = kap
+        else:
+            u = v / rho
+        if u < -u_max:
+            u = -u_max
+        elif u > u_max:
+            u = u_max
+        # adaptive laws of ρ̂ and ζ̂, Euler step of length Δ (σ-modification)
+        if est_rho:
+            rh = P[i, c_rho, e]
+            rh = rh + dt * (prm[AF_GRHO] * zm * u - prm[AF_SRHO] * (rh - 1.0))
+            P[i, c_rho, e] = min(max(rh, prm[AF_RMIN]), prm[AF_RMAX]) if rh == rh else rh
+        if compensate:
+            zh = P[i, c_zeta, e]
+            P[i, c_zeta, e] = zh + dt * (prm[AF_GZETA] * zm - prm[AF_SZETA] * zh)
+        for k in range(m):
+            P[i, c_z + k, e] = zz[k, ln]
+        P[i, c_u, e] = u
+        a = u / u_max
+        P[i, c_u + one, e] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
 
 
 @nb.njit(**_JIT)
@@ -271,12 +291,11 @@ def adaptive_fuzzy_step_serial(obs, fresh, P, aux, centres, prm, iprm):
     if not _finite(obs, iprm[0], iprm[4]):
         return False
     m = iprm[4]
-    x = np.empty(m)
-    zz = np.empty(m)
+    x, zv, dv, vv = np.empty(m), np.empty((m, 1)), np.empty(1), np.empty((3, 1))
     w = np.empty(centres.shape[0])
     phi = np.empty(iprm[5 + m])
     for e in range(P.shape[2]):
-        _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zz, w, phi)
+        _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zv, dv, vv, w, phi)
     return True
 
 
@@ -294,20 +313,21 @@ LANE_MIN_ENVS = 8
 def _lane_scratch(m, n_sets, n_rules, lanes):
     """The lane kernel's scratch for blocks of up to ``lanes`` envs: measured states and
     memberships of every input, the bases, the pairwise sums' running sums and stack, the
-    per-lane f̂, z, d and Ĥ-law weight, the memberships' sweeps, one follower's x and z."""
+    per-lane f̂, z and d, the backstepping's scratch (then the Ĥ-law weight), the
+    memberships' sweeps."""
     return (np.empty((m, lanes)), np.empty((m, n_sets, lanes)), np.empty((n_rules, lanes)),
             np.empty((8, lanes)), np.empty((64, 3), np.int64), np.empty((64, lanes)),
-            np.empty((m, lanes)), np.empty((m, lanes)), np.empty(lanes), np.empty(lanes),
-            np.empty((6, max(lanes, n_sets))), np.empty((5, n_sets, lanes)), np.empty(m),
-            np.empty(m))  # fmt: skip
+            np.empty((m, lanes)), np.empty((m, lanes)), np.empty(lanes), np.empty((3, lanes)),
+            np.empty((6, max(lanes, n_sets))), np.empty((5, n_sets, lanes)))  # fmt: skip
 
 
 @nb.njit(_nrt=False, **_JIT)  # no reference counts: nothing allocated, many views (see below)
 def _af_lanes(i_, e0_, nl_, obs, fresh, P, aux, centres, uniform, prm, iprm, scratch):
     """Follower ``i``, envs ``e0 … e0+nl-1`` of :func:`adaptive_fuzzy_lanes_serial`: the
-    basis, f̂ and the Ĥ laws with the envs as the vector lane, the rest
-    (:func:`_af_backstep`) env by env."""
-    xv, wv, phi, acc, stack, held, fk, zz, dd, wk, sc, sc2, x1, z1 = scratch
+    basis, f̂, the backstepping (:func:`_af_backstep`) and the Ĥ laws, each with the envs as
+    the vector lane."""
+    xv, wv, phi, acc, stack, held, fk, zz, dd, vv, sc, sc2 = scratch
+    wk = vv[0]  # free once _af_backstep is done
     i, e0, nl = nb.uint64(i_), nb.uint64(e0_), nb.uint64(nl_)
     ox, m = iprm[0], iprm[4]
     offsets = iprm[5 : 6 + m]
@@ -323,13 +343,7 @@ def _af_lanes(i_, e0_, nl_, obs, fresh, P, aux, centres, uniform, prm, iprm, scr
                   fk[k])  # fmt: skip
         for ln in range(nl):
             P[i, c_f + k, e0 + ln] = fk[k, ln]
-    for ln in range(nl):
-        e = e0 + ln
-        for k in range(m):
-            x1[k] = xv[k, ln]
-        dd[ln] = _af_backstep(P, i, e, obs, fresh, aux, x1, z1, prm, iprm)
-        for k in range(m):
-            zz[k, ln] = z1[k]
+    _af_backstep(P, i, e0, nl, obs, fresh, aux, xv, zz, dd, vv, prm, iprm)
     dt, g_h, s_h = prm[AF_DT], prm[AF_GH], prm[AF_SH]
     for k in range(m):  # the Ĥ laws, as in _af_env
         for ln in range(nl):
