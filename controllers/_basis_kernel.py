@@ -316,7 +316,9 @@ def memberships_lanes(xk, nl, centres, sigma, lo, hi, uniform, out, sc, sc2):
             out[q, ln] = (dn[q, ln] if fq < qi[ln] else up[q, ln]) * inv[ln]
 
 
-@nb.njit(inline="always", **_JIT)
+# not inlined: one compiled copy for dot_lanes' two call sites, 1.7 s less to compile (of 12)
+# and the same speed
+@nb.njit(_nrt=False, **_JIT)
 def _dot_block_lanes(h, i, e0, nl, lo_, n_, phi, acc, out):
     """:func:`_dot_block` for every lane: ``out[ln] = sum_j h[i, lo + j, e0 + ln] phi[lo + j, ln]``
     (``n <= 128``), ``acc`` ``(8, lanes)`` the eight running sums."""

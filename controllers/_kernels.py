@@ -303,10 +303,12 @@ def adaptive_fuzzy_step_serial(obs, fresh, P, aux, centres, prm, iprm):
 #: envs per block of the lane kernel (one block: its state, its basis and scratch in L2)
 LANE_BLOCK = 256
 #: batches of at least this many envs run the lane kernel, smaller ones the per-env kernel
-#: (read at every step; both use the same state layout). Below it the loops over a block's
-#: envs are too short to pay for themselves: one serial controller step costs the lane
-#: kernel 2.13x the per-env kernel's time at 1 env, 1.13x at 4, 0.75x at 8, 0.47x at 32
-LANE_MIN_ENVS = 8
+#: (read at every step; both use the same state layout). One serial controller step costs
+#: the lane kernel 2.13x the per-env kernel's time at 1 env, 1.13x at 4, 0.75x at 8, 0.57x
+#: at 16, 0.47x at 32. Below 16 envs the law is a small share of a run (the README's
+#: ``mas-envs compare``, 10 seeds: ~0.1 s of 15 s saved), while compiling the lane kernel
+#: costs ~10 s against ~5 s on a first run, so they keep the per-env kernel
+LANE_MIN_ENVS = 16
 
 
 @nb.njit(**_JIT)
