@@ -5,6 +5,7 @@ evaluation needs (a rollout everything, a sweep chunk what its metrics read) and
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numpy as np
@@ -118,6 +119,27 @@ def _stack(arrays: list[np.ndarray]) -> np.ndarray:
     return np.stack(arrays)
 
 
+#: record arrays of at least this many bytes are filled by two threads when allocated
+PREFAULT_MIN_BYTES = 32 << 20
+
+
+def _prefault(arr: np.ndarray, fill: float) -> None:
+    """Fill ``arr`` with ``fill`` in two halves on two threads (numpy's fill releases the GIL).
+
+    A rollout's record is fresh memory, and the operating system's work when a page is first
+    touched (a fault, zeroing, on Linux often a huge-page compaction) made most of its cost:
+    0.4-1.2 s for the 918 MB of 1024 seeds x 20 s, against 0.05 s to write the same arrays
+    again. Two threads split that work. The values are those a later step writes or the fill
+    the record would show anyway."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    flat = arr.reshape(-1)  # a fresh C-contiguous array: a view
+    half = flat.size // 2
+    with ThreadPoolExecutor(2) as pool:
+        for f in [pool.submit(flat[:half].fill, fill), pool.submit(flat[half:].fill, fill)]:
+            f.result()
+
+
 #: the prefix of an estimate's array in a Recorder (an estimate may share a recorded name)
 _ESTIMATE = "estimate:"
 
@@ -189,6 +211,8 @@ class Recorder:
         """A time-first array of ``offset + n_steps`` samples; filled only where no step is
         written (:meth:`_time_last`), so the record is one pass over its memory."""
         arr = np.empty((offset + self.n_steps,) + shape)
+        if arr.nbytes >= PREFAULT_MIN_BYTES and (os.cpu_count() or 1) > 1:
+            _prefault(arr, fill)
         self._out[name] = (arr, fill, offset)
         return arr
 

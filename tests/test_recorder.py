@@ -46,9 +46,13 @@ def _naive(core, obs, x0, gamma0, results, estimates, n_steps=None):
     return out, est
 
 
+# PREFAULT_MIN_BYTES 0: every array filled by two threads when allocated (as at E = 1024)
+@pytest.mark.parametrize("prefault", [None, 0])
 @pytest.mark.parametrize("keep_max_envs", [0, 64])  # each step written at once / kept
 @pytest.mark.parametrize("block", [7, 128])
-def test_the_record_gives_the_time_last_arrays(monkeypatch, block, keep_max_envs):
+def test_the_record_gives_the_time_last_arrays(monkeypatch, block, keep_max_envs, prefault):
+    if prefault is not None:
+        monkeypatch.setattr(episodes, "PREFAULT_MIN_BYTES", prefault)
     monkeypatch.setattr(episodes, "BLOCK", block)
     monkeypatch.setattr(episodes, "KEEP_MAX_ENVS", keep_max_envs)
     sc = mas_envs.make_scenario("severe-fault", duration=3.0)
@@ -84,9 +88,12 @@ def test_the_record_gives_the_time_last_arrays(monkeypatch, block, keep_max_envs
     )
 
 
+@pytest.mark.parametrize("prefault", [None, 0])
 @pytest.mark.parametrize("keep_max_envs", [0, 64])
-def test_a_batch_that_diverges_keeps_its_fill(monkeypatch, keep_max_envs):
+def test_a_batch_that_diverges_keeps_its_fill(monkeypatch, keep_max_envs, prefault):
     """drive stops once every env diverged; the samples after that keep NaN / 0."""
+    if prefault is not None:
+        monkeypatch.setattr(episodes, "PREFAULT_MIN_BYTES", prefault)
     monkeypatch.setattr(episodes, "BLOCK", 16)
     monkeypatch.setattr(episodes, "KEEP_MAX_ENVS", keep_max_envs)
     sc = mas_envs.make_scenario("paper-nominal", duration=2.0)
