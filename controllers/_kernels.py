@@ -152,12 +152,12 @@ def _finite(obs, start, n):
 def _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zv, dv, vv, w, phi):
     """One control step of env ``e`` (all its followers); see :func:`adaptive_fuzzy_step_serial`
     (``x`` (m,), ``zv`` (m, 1), ``dv`` (1,), ``vv`` (3, 1), ``w``, ``phi``: scratch)."""
-    xv = x.reshape((x.shape[0], 1))  # the measured state as one lane of _af_backstep
+    xv = x.reshape((x.shape[0], 1))  # the measured state and the bases as one lane
+    phi_v = phi.reshape((phi.shape[0], 1))
     n_agents = P.shape[0]
     ox, m = iprm[0], iprm[4]
     offsets = iprm[5 : 6 + m]
     c_f = _af_cols(iprm)[4]
-    dt, g_h, s_h = prm[AF_DT], prm[AF_GH], prm[AF_SH]
     for i in range(n_agents):
         row = P[i, :, e]  # H | ρ̂ ζ̂ κ | r | z | f̂ | u act (strided unless E = 1)
         for k in range(m):
@@ -166,13 +166,7 @@ def _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zv, dv, vv, w, phi):
         for k in range(m):
             row[c_f + k] = dot(row, phi, offsets[k], offsets[k + 1] - offsets[k])
         _af_backstep(P, _U(i), _U(e), _U(1), obs, fresh, aux, xv, zv, dv, vv, prm, iprm)
-        # adaptive laws of Ĥ, Euler step of length Δ (σ-modification)
-        for k in range(m):
-            wk = g_h * ((dv[0] * zv[0, 0]) if k == 0 else zv[k, 0])
-            # unsigned j: a signed index gets numba's negative-index wrap-around on every
-            # access (this loop took a quarter of the law's time that way)
-            for j in range(nb.uint64(offsets[k]), nb.uint64(offsets[k + 1])):
-                row[j] = row[j] + dt * (wk * phi[j] - s_h * row[j])
+        _af_h_laws(P, _U(i), _U(e), _U(1), phi_v, zv, dv, vv[0], offsets, m, prm)
 
 
 @nb.njit(inline="always", **_JIT)
@@ -274,6 +268,25 @@ def _af_backstep(P, i, e0, nl, obs, fresh, aux, xv, zz, dd, vv, prm, iprm):
         P[i, c_u + one, e] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
 
 
+@nb.njit(inline="always", **_JIT)
+def _af_h_laws(P, i, e0, nl, phi, zz, dd, wk, offsets, m, prm):
+    """The adaptive laws of every Ĥ_k of follower ``i`` in envs ``e0 … e0+nl-1``, an Euler
+    step of length Δ with σ-modification (eq. 3.18): Ĥ_k += Δ(γ_H w_k φ_k - σ_H Ĥ_k), with
+    ``w_1 = d_i z_1`` and ``w_k = z_k``. ``phi`` ``(R, nl)`` the bases, ``zz`` ``(m, nl)`` and
+    ``dd`` ``(nl,)`` from :func:`_af_backstep`, ``wk`` ``(nl,)`` scratch. Unsigned indices: a
+    signed one gets numba's negative-index wrap-around on every access (this loop took a
+    quarter of the law's time that way)."""
+    dt, g_h, s_h = prm[AF_DT], prm[AF_GH], prm[AF_SH]
+    for k in range(m):
+        for ln in range(nl):
+            wk[ln] = g_h * ((dd[ln] * zz[0, ln]) if k == 0 else zz[k, ln])
+        for j in range(_U(offsets[k]), _U(offsets[k + 1])):
+            for ln in range(nl):
+                P[i, j, e0 + ln] = P[i, j, e0 + ln] + dt * (
+                    wk[ln] * phi[j, ln] - s_h * P[i, j, e0 + ln]
+                )
+
+
 @nb.njit(**_JIT)
 def adaptive_fuzzy_step_serial(obs, fresh, P, aux, centres, prm, iprm):
     """One step of the adaptive fuzzy law for every (env, follower), state updated in place,
@@ -346,15 +359,7 @@ def _af_lanes(i_, e0_, nl_, obs, fresh, P, aux, centres, uniform, prm, iprm, scr
         for ln in range(nl):
             P[i, c_f + k, e0 + ln] = fk[k, ln]
     _af_backstep(P, i, e0, nl, obs, fresh, aux, xv, zz, dd, vv, prm, iprm)
-    dt, g_h, s_h = prm[AF_DT], prm[AF_GH], prm[AF_SH]
-    for k in range(m):  # the Ĥ laws, as in _af_env
-        for ln in range(nl):
-            wk[ln] = g_h * ((dd[ln] * zz[0, ln]) if k == 0 else zz[k, ln])
-        for j in range(nb.uint64(offsets[k]), nb.uint64(offsets[k + 1])):
-            for ln in range(nl):
-                P[i, j, e0 + ln] = P[i, j, e0 + ln] + dt * (
-                    wk[ln] * phi[j, ln] - s_h * P[i, j, e0 + ln]
-                )
+    _af_h_laws(P, i, e0, nl, phi, zz, dd, wk, offsets, m, prm)
 
 
 @nb.njit(**_JIT)
