@@ -237,6 +237,10 @@ def fuzzy_basis(x, centres, sigma, lo, hi, diagonal):
 # negative-index wrap-around, which keeps a loop from vectorising), masks are selects into
 # fresh rows (a select that may store the old value back becomes a masked store, which is
 # slow on these CPUs) and comparisons are of doubles (AVX2 has no unsigned 64-bit compare).
+# The memberships' sweeps stay scalar: a loop that writes three arrays and reads four is
+# beyond the overlap checks LLVM makes before vectorising. Split into loops of one store
+# each they vectorise (49 -> 42 ns per lane and input, alone), but the whole kernel's time
+# did not change measurably (252 against 255 ns per follower and step), so they stay whole.
 _U = nb.uint64
 
 

@@ -6,6 +6,7 @@ evaluation needs (a rollout everything, a sweep chunk what its metrics read) and
 from __future__ import annotations
 
 import os
+import threading
 from typing import Any
 
 import numpy as np
@@ -131,13 +132,12 @@ def _prefault(arr: np.ndarray, fill: float) -> None:
     0.4-1.2 s for the 918 MB of 1024 seeds x 20 s, against 0.05 s to write the same arrays
     again. Two threads split that work. The values are those a later step writes or the fill
     the record would show anyway."""
-    from concurrent.futures import ThreadPoolExecutor
-
     flat = arr.reshape(-1)  # a fresh C-contiguous array: a view
     half = flat.size // 2
-    with ThreadPoolExecutor(2) as pool:
-        for f in [pool.submit(flat[:half].fill, fill), pool.submit(flat[half:].fill, fill)]:
-            f.result()
+    other = threading.Thread(target=flat[:half].fill, args=(fill,))
+    other.start()
+    flat[half:].fill(fill)
+    other.join()
 
 
 #: the prefix of an estimate's array in a Recorder (an estimate may share a recorded name)
@@ -208,8 +208,9 @@ class Recorder:
         self._alloc("fault_signals", (E, N, len(FAULT_SIGNALS)), 0.0)
 
     def _alloc(self, name: str, shape: tuple[int, ...], fill: float, offset: int = 0):
-        """A time-first array of ``offset + n_steps`` samples; filled only where no step is
-        written (:meth:`_time_last`), so the record is one pass over its memory."""
+        """A time-first array of ``offset + n_steps`` samples; filled where no step is written
+        (:meth:`_time_last`), and from :data:`PREFAULT_MIN_BYTES` on also when allocated, by
+        two threads (:func:`_prefault`)."""
         arr = np.empty((offset + self.n_steps,) + shape)
         if arr.nbytes >= PREFAULT_MIN_BYTES and (os.cpu_count() or 1) > 1:
             _prefault(arr, fill)
