@@ -149,9 +149,10 @@ def _finite(obs, start, n):
 
 
 @nb.njit(inline="always", **_JIT)
-def _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zv, dv, vv, w, phi):
+def _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zv, dv, vv, w, phi, h):
     """One control step of env ``e`` (all its followers); see :func:`adaptive_fuzzy_step_serial`
-    (``x`` (m,), ``zv`` (m, 1), ``dv`` (1,), ``vv`` (3, 1), ``w``, ``phi``: scratch)."""
+    (``x`` (m,), ``zv`` (m, 1), ``dv`` (1,), ``vv`` (3, 1), ``w``, ``phi``, ``h`` (R,):
+    scratch)."""
     xv = x.reshape((x.shape[0], 1))  # the measured state and the bases as one lane
     phi_v = phi.reshape((phi.shape[0], 1))
     n_agents = P.shape[0]
@@ -159,12 +160,15 @@ def _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zv, dv, vv, w, phi):
     offsets = iprm[5 : 6 + m]
     c_f = _af_cols(iprm)[4]
     for i in range(n_agents):
-        row = P[i, :, e]  # H | ρ̂ ζ̂ κ | r | z | f̂ | u act (strided unless E = 1)
+        # Ĥ copied into a contiguous row: dot then has the one build smc-paper's rows use (a
+        # strided row compiled a second one, ~2 s of a cold start)
+        for j in range(_U(offsets[m])):
+            h[j] = P[i, j, e]
         for k in range(m):
             x[k] = obs[e, i, ox + k]  # widened to float64 on store
         grid_phis(x, m, centres, prm[AF_SIGMA], prm[AF_LO], prm[AF_HI], w, phi, offsets)
         for k in range(m):
-            row[c_f + k] = dot(row, phi, offsets[k], offsets[k + 1] - offsets[k])
+            P[i, c_f + k, e] = dot(h, phi, offsets[k], offsets[k + 1] - offsets[k])
         _af_backstep(P, _U(i), _U(e), _U(1), obs, fresh, aux, xv, zv, dv, vv, prm, iprm)
         _af_h_laws(P, _U(i), _U(e), _U(1), phi_v, zv, dv, vv[0], offsets, m, prm)
 
@@ -306,9 +310,9 @@ def adaptive_fuzzy_step_serial(obs, fresh, P, aux, centres, prm, iprm):
     m = iprm[4]
     x, zv, dv, vv = np.empty(m), np.empty((m, 1)), np.empty(1), np.empty((3, 1))
     w = np.empty(centres.shape[0])
-    phi = np.empty(iprm[5 + m])
+    phi, h = np.empty(iprm[5 + m]), np.empty(iprm[5 + m])
     for e in range(P.shape[2]):
-        _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zv, dv, vv, w, phi)
+        _af_env(e, obs, fresh, P, aux, centres, prm, iprm, x, zv, dv, vv, w, phi, h)
     return True
 
 
