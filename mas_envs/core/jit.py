@@ -8,6 +8,13 @@ the project (env kernels, controller laws, observation and reward passes) uses o
 :func:`dispatch` picks the parallel build only
 when the batch is large enough to pay for the threads. :func:`plain` is how a parameter table
 (a ``NamedTuple``) crosses into a compiled call.
+
+A pitfall when editing the kernels: numba's on-disk cache checks only the source file of the
+function it caches, not the modules of the functions it inlines or calls. After changing a
+helper in another module (say ``controllers/_basis_kernel.py``), the cached entries of its
+callers (``controllers/_kernels.py``) still hold the old code. Run with a fresh
+``NUMBA_CACHE_DIR``, or delete the ``*.nbi`` / ``*.nbc`` files in ``__pycache__``, before
+measuring or testing such a change. An installed release is not affected: every file is new.
 """
 
 from __future__ import annotations
