@@ -236,11 +236,8 @@ def fuzzy_basis(x, centres, sigma, lo, hi, diagonal):
 # give it (tests/test_controller_kernel.py). Indices are unsigned (a signed one gets numba's
 # negative-index wrap-around, which keeps a loop from vectorising), masks are selects into
 # fresh rows (a select that may store the old value back becomes a masked store, which is
-# slow on these CPUs) and comparisons are of doubles (AVX2 has no unsigned 64-bit compare).
-# The memberships' sweeps stay scalar: a loop that writes three arrays and reads four is
-# beyond the overlap checks LLVM makes before vectorising. Split into loops of one store
-# each they vectorise (49 -> 42 ns per lane and input, alone), but the whole kernel's time
-# did not change measurably (252 against 255 ns per follower and step), so they stay whole.
+# slow on these CPUs), every load comes before a select (a load in one branch becomes a
+# masked load), and comparisons are of doubles (AVX2 has no unsigned 64-bit compare).
 _U = nb.uint64
 
 
@@ -250,10 +247,12 @@ def memberships_lanes(xk, nl, centres, sigma, lo, hi, uniform, out, sc, sc2):
     the centres are equally spaced (:func:`_uniform`, checked once by the caller); ``sc``
     ``(6, lanes)`` and ``sc2`` ``(5, L, lanes)`` are scratch.
 
-    The recurrence of :func:`memberships` runs as two sweeps over every set for every lane
-    (up from the nearest centre, then down), each step a select, adding the terms to the
-    sum in the same order; the nearest centre is the first of the smallest distances among
-    the neighbours of the rounded index, which is where :func:`memberships`' search finds it.
+    The nearest centre is found as :func:`memberships` finds it (the first of the smallest
+    distances, over every set). Its recurrence then runs as two sweeps over every set for
+    every lane (up from the nearest centre, then down), each step a select, adding the terms
+    to the sum in the same order. Each step of a sweep is four loops of one store each: a
+    loop that wrote three arrays and read four was more than LLVM's overlap checks allow
+    before vectorising, and stayed scalar (0.94x the kernel's time split, interleaved).
     """
     n = _U(centres.shape[0])
     if not (n >= 3 and uniform):
@@ -262,25 +261,26 @@ def memberships_lanes(xk, nl, centres, sigma, lo, hi, uniform, out, sc, sc2):
             for q in range(n):
                 out[q, ln] = sc[0, q]
         return
-    vc, z0, r, qi, inv = sc[0], sc[1], sc[2], sc[3], sc[4]
+    vc, z0, r, qi, inv, wq = sc[0], sc[1], sc[2], sc[3], sc[4], sc[5]
     up, rup, dn, rdn, s_dn = sc2[0], sc2[1], sc2[2], sc2[3], sc2[4]
     s_up = out  # the running sum of the up sweep, row q (overwritten by the values below)
     c0 = centres[0]
     step = centres[1] - centres[0]
     top = n - _U(1)
+    best, cq = r, inv  # free until the exponentials: the smallest distance, its centre
     for ln in range(nl):
         v = min(max(xk[ln], lo), hi)
-        vc[ln] = v
-        g = min(max((v - c0) / step + 0.5, 1.0), float(top) - 1.0)
-        qa = _U(g) - _U(1)
-        q0 = qa
-        best = abs(v - centres[qa])
-        for t in range(_U(1), _U(3)):
-            dq = abs(v - centres[qa + t])
-            q0 = qa + t if dq < best else q0
-            best = dq if dq < best else best
-        qi[ln] = float(q0)
-        z0[ln] = (v - centres[q0]) / sigma
+        vc[ln], best[ln], cq[ln], qi[ln] = v, abs(v - c0), c0, 0.0
+    for q in range(_U(1), n):  # memberships' search: the first of the smallest distances
+        cq_, fq = centres[q], float(q)
+        for ln in range(nl):
+            b, c_, i_ = best[ln], cq[ln], qi[ln]  # loads before the selects
+            dq = abs(vc[ln] - cq_)
+            best[ln] = dq if dq < b else b
+            cq[ln] = cq_ if dq < b else c_
+            qi[ln] = fq if dq < b else i_
+    for ln in range(nl):
+        z0[ln] = (vc[ln] - cq[ln]) / sigma
     dl = step / sigma
     shrink = math.exp(-dl * dl)
     for ln in range(nl):  # libm: a loop of its own
@@ -289,14 +289,20 @@ def memberships_lanes(xk, nl, centres, sigma, lo, hi, uniform, out, sc, sc2):
         up[0, ln] = 1.0 if qi[ln] == 0.0 else 0.0
         rup[0, ln] = r[ln]
         s_up[0, ln] = 1.0
+    # each sweep step: four loops of one store and at most three loads (see the docstring)
     for q in range(_U(1), n):
         fq = float(q)
         for ln in range(nl):
-            above = fq > qi[ln]
-            w = up[q - _U(1), ln] * rup[q - _U(1), ln]
-            up[q, ln] = w if above else (1.0 if fq == qi[ln] else 0.0)
-            s_up[q, ln] = s_up[q - _U(1), ln] + (w if above else 0.0)  # s + 0.0 = s (s >= 1)
-            rup[q, ln] = rup[q - _U(1), ln] * shrink if above else r[ln]
+            wq[ln] = up[q - _U(1), ln] * rup[q - _U(1), ln]
+        for ln in range(nl):
+            w, at = wq[ln], 1.0 if fq == qi[ln] else 0.0
+            up[q, ln] = w if fq > qi[ln] else at
+        for ln in range(nl):  # s + 0.0 = s (s >= 1)
+            w, add = wq[ln], s_up[q - _U(1), ln]
+            s_up[q, ln] = add + (w if fq > qi[ln] else 0.0)
+        for ln in range(nl):
+            held, r0 = rup[q - _U(1), ln] * shrink, r[ln]
+            rup[q, ln] = held if fq > qi[ln] else r0
     for ln in range(nl):
         r[ln] = math.exp(-z0[ln] * dl - 0.5 * dl * dl)  # w_{q0-1} / w_{q0}
     for ln in range(nl):
@@ -307,17 +313,23 @@ def memberships_lanes(xk, nl, centres, sigma, lo, hi, uniform, out, sc, sc2):
         q = top - qq
         fq = float(q)
         for ln in range(nl):
-            below = fq < qi[ln]
-            w = dn[q + _U(1), ln] * rdn[q + _U(1), ln]
-            dn[q, ln] = w if below else (1.0 if fq == qi[ln] else 0.0)
-            s_dn[q, ln] = s_dn[q + _U(1), ln] + (w if below else 0.0)
-            rdn[q, ln] = rdn[q + _U(1), ln] * shrink if below else r[ln]
+            wq[ln] = dn[q + _U(1), ln] * rdn[q + _U(1), ln]
+        for ln in range(nl):
+            w, at = wq[ln], 1.0 if fq == qi[ln] else 0.0
+            dn[q, ln] = w if fq < qi[ln] else at
+        for ln in range(nl):
+            w, add = wq[ln], s_dn[q + _U(1), ln]
+            s_dn[q, ln] = add + (w if fq < qi[ln] else 0.0)
+        for ln in range(nl):
+            held, r0 = rdn[q + _U(1), ln] * shrink, r[ln]
+            rdn[q, ln] = held if fq < qi[ln] else r0
     for ln in range(nl):
         inv[ln] = 1.0 / s_dn[0, ln]
     for q in range(n):
         fq = float(q)
         for ln in range(nl):
-            out[q, ln] = (dn[q, ln] if fq < qi[ln] else up[q, ln]) * inv[ln]
+            d, u = dn[q, ln], up[q, ln]
+            out[q, ln] = (d if fq < qi[ln] else u) * inv[ln]
 
 
 # not inlined: one compiled copy for dot_lanes' two call sites, 1.7 s less to compile (of 12)
