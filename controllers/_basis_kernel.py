@@ -18,6 +18,9 @@ import numpy as np
 
 from mas_envs.core.jit import JIT as _JIT  # the project's numba settings (mas_envs.core.jit)
 
+#: unsigned indices: a signed one gets numba's negative-index wrap-around on every access
+_U = nb.uint64
+
 
 @nb.njit(**_JIT)
 def memberships(v, centres, sigma, lo, hi, out):
@@ -107,7 +110,7 @@ def _dot_block(h, phi, lo_, n_):
     """``sum_j h[lo + j] phi[lo + j]``, ``n <= 128`` terms, in numpy's pairwise order: a
     plain running sum below 8 terms, else 8 interleaved running sums combined as a tree
     (indices unsigned: a signed one gets numba's negative-index wrap-around per access)."""
-    lo, n = nb.uint64(lo_), nb.uint64(n_)
+    lo, n = _U(lo_), _U(n_)
     if n < 8:
         res = 0.0
         for j in range(n):
@@ -121,8 +124,8 @@ def _dot_block(h, phi, lo_, n_):
     r5 = h[lo + 5] * phi[lo + 5]
     r6 = h[lo + 6] * phi[lo + 6]
     r7 = h[lo + 7] * phi[lo + 7]
-    j = nb.uint64(8)
-    stop = n - n % nb.uint64(8)
+    j = _U(8)
+    stop = n - n % _U(8)
     while j < stop:
         q = lo + j
         r0 += h[q] * phi[q]
@@ -133,11 +136,11 @@ def _dot_block(h, phi, lo_, n_):
         r5 += h[q + 5] * phi[q + 5]
         r6 += h[q + 6] * phi[q + 6]
         r7 += h[q + 7] * phi[q + 7]
-        j += nb.uint64(8)
+        j += _U(8)
     res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
     while j < n:
         res += h[lo + j] * phi[lo + j]
-        j += nb.uint64(1)
+        j += _U(1)
     return res
 
 
@@ -238,7 +241,6 @@ def fuzzy_basis(x, centres, sigma, lo, hi, diagonal):
 # fresh rows (a select that may store the old value back becomes a masked store, which is
 # slow on these CPUs), every load comes before a select (a load in one branch becomes a
 # masked load), and comparisons are of doubles (AVX2 has no unsigned 64-bit compare).
-_U = nb.uint64
 
 
 @nb.njit(inline="always", **_JIT)

@@ -32,6 +32,7 @@ import numba as nb
 import numpy as np
 
 from controllers._basis_kernel import (
+    _U,
     _uniform,
     dot,
     dot_lanes,
@@ -41,8 +42,6 @@ from controllers._basis_kernel import (
     memberships_lanes,
 )
 from mas_envs.core.jit import JIT as _JIT  # the project's numba settings (mas_envs.core.jit)
-
-_U = nb.uint64
 
 # The parallel builds run for batches of at least mas_envs.core.jit.PARALLEL_MIN_ENVS envs.
 # The law costs ~1-1.5 µs per follower, so smaller batches cannot amortise a parallel launch
@@ -347,10 +346,10 @@ def _af_lanes(i_, e0_, nl_, obs, fresh, P, aux, centres, uniform, prm, iprm, scr
     the vector lane."""
     xv, wv, phi, acc, stack, held, fk, zz, dd, vv, sc, sc2 = scratch
     wk = vv[0]  # free once _af_backstep is done
-    i, e0, nl = nb.uint64(i_), nb.uint64(e0_), nb.uint64(nl_)
+    i, e0, nl = _U(i_), _U(e0_), _U(nl_)
     ox, m = iprm[0], iprm[4]
     offsets = iprm[5 : 6 + m]
-    c_f = nb.uint64(_af_cols(iprm)[4])
+    c_f = _U(_af_cols(iprm)[4])
     for k in range(m):
         for ln in range(nl):
             xv[k, ln] = obs[e0 + ln, i, ox + k]  # widened to float64 on store

@@ -27,8 +27,9 @@ def in_window(onset, end, t):
     ``t`` is the midpoint of what the value acts on: inside the integrator the midpoint of the
     Runge-Kutta substep (so a step that ends exactly at an onset is integrated with the
     pre-onset value, and one that starts there with the post-onset value); for a sensor
-    reading or a link at a control instant ``t_k``, that instant (a reading has no duration). The paper's deception
-    interval ``10 <= t <= 18`` therefore deceives the readings at ``t = 10.00 … 17.99``.
+    reading or a link at a control instant ``t_k``, that instant (a reading has no duration).
+    The paper's deception interval ``10 <= t <= 18`` therefore deceives the readings at
+    ``t = 10.00 … 17.99``.
     Works on scalars (numba kernels, through :data:`in_window_jit`) and numpy arrays alike.
     """
     return (onset <= t) & (t < end)
