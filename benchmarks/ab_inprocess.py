@@ -2,8 +2,10 @@
 
 These 2-core VMs move ±40 % from one minute to the next, so two runs of a benchmark at
 different moments do not compare code. This script puts both versions in one process: it
-exports ``mas_envs``, ``controllers`` and ``evaluation`` at ``REF`` (``git archive``) into a
-temporary directory under new names (``mas_envs_ref`` …, every import rewritten), compiles
+exports ``mas_envs``, ``controllers`` and ``training`` at ``REF`` (``git archive``; a commit
+whose evaluation layer is the top-level ``evaluation`` package exports that instead of
+``training``) into a temporary directory under new names (``mas_envs_ref`` …, every import
+rewritten), compiles
 both, then runs short trials of each case alternately, old then new, and reports the best of
 each and their ratio. A busy moment slows one trial of each version, not all of one.
 
@@ -13,7 +15,7 @@ infos; ``core1`` / ``core8`` / ``core1024`` ``BatchedCore.step`` at E = 1 / 8 / 
 ``adaptive-fuzzy`` in the paper's setting (one env, Δ = h = 1 ms, 2 s); ``batch`` a rollout
 of ``adaptive-fuzzy`` over 1024 seeds (2 s, no estimates recorded), ``batch20`` the same over
 20 s (``controller_throughput.py``'s case), ``chunk`` a sweep chunk's work (1024 episodes of
-20 s across the gain fault's amplitude: ``evaluation.chunks.run_chunk``).
+20 s across the gain fault's amplitude: ``training.evaluation.chunks.run_chunk``).
 
 Usage: ``python benchmarks/ab_inprocess.py REF [--rounds N] [--cases a,b,…] [--cpu] [--json PATH]``
 (the first run compiles the old version's kernels into its temporary copy: about a minute).
@@ -36,13 +38,25 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("mas_envs", "controllers", "evaluation")
-_IMPORT = re.compile(r"\b(" + "|".join(PACKAGES) + r")\b(?!_)")
+PACKAGES = ("mas_envs", "controllers", "training")
+#: the evaluation layer's package in the working tree
+EVALUATION = "training.evaluation"
+#: the names rewritten in an exported tree (``evaluation``: commits with a top-level package)
+_IMPORT = re.compile(r"(?<![\w.])(mas_envs|controllers|training|evaluation)\b(?!_)")
 
 
-def export(ref: str, dest: Path) -> None:
-    """The packages at ``ref`` into ``dest`` as ``<name>_ref``, every reference renamed."""
-    tar = subprocess.run(["git", "-C", str(ROOT), "archive", ref, *PACKAGES], check=True,
+def _packages_at(ref: str) -> tuple[str, ...]:
+    top = subprocess.run(["git", "-C", str(ROOT), "ls-tree", "--name-only", ref], check=True,
+                         capture_output=True, text=True).stdout.split()  # fmt: skip
+    return ("mas_envs", "controllers", "evaluation") if "evaluation" in top else PACKAGES
+
+
+def export(ref: str, dest: Path) -> str:
+    """The packages at ``ref`` into ``dest`` as ``<name>_ref``, every reference renamed;
+    returns the exported evaluation layer's package name (``evaluation_ref`` or
+    ``training_ref.evaluation``)."""
+    packages = _packages_at(ref)
+    tar = subprocess.run(["git", "-C", str(ROOT), "archive", ref, *packages], check=True,
                          capture_output=True).stdout  # fmt: skip
     with tarfile.open(fileobj=io.BytesIO(tar)) as t:
         for m in t.getmembers():
@@ -55,6 +69,7 @@ def export(ref: str, dest: Path) -> None:
             if path.suffix == ".py":
                 data = _IMPORT.sub(r"\1_ref", data.decode()).encode()
             path.write_bytes(data)
+    return "evaluation_ref" if "evaluation" in packages else "training_ref.evaluation"
 
 
 #: the clock of a trial: wall time, or the process's CPU time with ``--cpu`` (every thread's;
@@ -110,11 +125,10 @@ def rollout_case(rollout, pkg, n_envs, **over):
     return lambda: _timer(run, 1)() / steps  # µs per control step
 
 
-def chunk_case(pkg, n_envs):
-    """One sweep chunk (``evaluation.chunks.run_chunk``): ``n_envs`` episodes of
+def chunk_case(ev, n_envs):
+    """One sweep chunk (``training.evaluation.chunks.run_chunk``): ``n_envs`` episodes of
     ``adaptive-fuzzy`` on ``paper-fault-attack`` (20 s) across its gain fault's amplitude,
     outputs and inputs recorded, then the §7 metrics of each."""
-    ev = pkg.__name__.replace("mas_envs", "evaluation")
     chunks, grid = (importlib.import_module(f"{ev}.{m}") for m in ("chunks", "grid"))
     methods = importlib.import_module(f"{ev}.methods").resolve(["adaptive-fuzzy"], [])
     g = grid.Grid("paper-fault-attack", [grid.Axis.parse("faults.gain[0].amplitude=0:0.5:32")])
@@ -125,7 +139,7 @@ def chunk_case(pkg, n_envs):
     return lambda: _timer(lambda: chunks.run_chunk(g, chunk, methods[0], thr), 1)() / steps
 
 
-def cases(pkg, rollout):
+def cases(pkg, rollout, ev=EVALUATION):
     return {
         "parallel": lambda: parallel_case(pkg, False),
         "lean": lambda: parallel_case(pkg, True),
@@ -139,7 +153,7 @@ def cases(pkg, rollout):
         ),
         "batch": lambda: rollout_case(rollout, pkg, 1024),
         "batch20": lambda: rollout_case(rollout, pkg, 1024, duration=20.0),
-        "chunk": lambda: chunk_case(pkg, 1024),
+        "chunk": lambda: chunk_case(ev, 1024),
     }
 
 
@@ -155,16 +169,16 @@ def main(argv: list[str] | None = None) -> dict:
         CLOCK[0] = time.process_time
     names = args.cases.split(",")
     with tempfile.TemporaryDirectory(prefix="ab-") as tmp:
-        export(args.ref, Path(tmp))
+        old_ev = export(args.ref, Path(tmp))
         sys.path.insert(0, tmp)
         sys.path.insert(0, str(ROOT))
         old_pkg, new_pkg = (
             importlib.import_module("mas_envs_ref"),
             importlib.import_module("mas_envs"),
         )
-        old_ro = importlib.import_module("evaluation_ref.rollout").rollout
-        new_ro = importlib.import_module("evaluation.rollout").rollout
-        old_cases, new_cases = cases(old_pkg, old_ro), cases(new_pkg, new_ro)
+        old_ro = importlib.import_module(f"{old_ev}.rollout").rollout
+        new_ro = importlib.import_module(f"{EVALUATION}.rollout").rollout
+        old_cases, new_cases = cases(old_pkg, old_ro, old_ev), cases(new_pkg, new_ro)
         trials = {n: (old_cases[n](), new_cases[n]()) for n in names}
         for f_old, f_new in trials.values():  # compile and warm both
             f_old(), f_new()

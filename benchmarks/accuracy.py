@@ -42,7 +42,7 @@ TOLERANCE = 1e-6
 RULE = 1e-4
 #: ... relative to max(|m|, METRIC_FLOOR): below the floor the change is held absolute
 METRIC_FLOOR = 1e-3
-#: team metrics compared (evaluation.compare.METRICS, without the 0/1 ``diverged``,
+#: team metrics compared (training.evaluation.compare.METRICS, without the 0/1 ``diverged``,
 #: which is compared exactly)
 STUDY_METRICS = (
     "team_settling_time", "team_steady_state_error", "team_control_effort",
@@ -192,7 +192,7 @@ def metrics_study(steps, presets, policies, seeds: int, log=print) -> list[dict]
     ``same_divergence_all`` over every seed). ``changes`` are over the determined seeds,
     ``changes_all`` over every seed, ``floor`` the h = 0.5 ms changes.
     """
-    from evaluation.rollout import rollout
+    from training.evaluation.rollout import rollout
     from training.policy import load_policy
 
     names = controllers.list_controllers() + list(policies)

@@ -1,7 +1,7 @@
 """Does the working tree give the same bits as an earlier commit? Rollouts and metrics, both
 versions in one process.
 
-Exports ``mas_envs``, ``controllers`` and ``evaluation`` at ``REF`` under new names
+Exports the packages at ``REF`` under new names
 (:func:`ab_inprocess.export`), runs the same rollouts with both and compares every recorded
 array (states, errors, measured states, commands, rewards, signals, estimates, divergence)
 and every §7 metric byte for byte (NaN equal to NaN). The cases cover every preset once, six
@@ -50,11 +50,11 @@ def differences(a, b) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     ref = (argv if argv is not None else sys.argv[1:])[0]
     with tempfile.TemporaryDirectory(prefix="bits-") as tmp:
-        ab_inprocess.export(ref, Path(tmp))
+        old_ev = ab_inprocess.export(ref, Path(tmp))
         sys.path.insert(0, tmp)
         sys.path.insert(0, str(ab_inprocess.ROOT))
-        old = importlib.import_module("evaluation_ref.rollout").rollout
-        new = importlib.import_module("evaluation.rollout").rollout
+        old = importlib.import_module(f"{old_ev}.rollout").rollout
+        new = importlib.import_module(f"{ab_inprocess.EVALUATION}.rollout").rollout
         bad = 0
         for pol, preset, n in CASES:
             a, b = old(pol, preset, n), new(pol, preset, n)

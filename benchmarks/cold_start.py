@@ -56,7 +56,7 @@ def _run(cmd: list[str], env: dict, capture: bool = False) -> str:
 
 def timed_compare(cache_dir: str, out_dir: str, extra: list[str]) -> float:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    cmd = [sys.executable, "-m", "cli.main", "compare", "--out", out_dir, *extra]
+    cmd = [sys.executable, "-m", "training.cli.main", "compare", "--out", out_dir, *extra]
     t0 = time.perf_counter()
     _run(cmd, env)
     return time.perf_counter() - t0
@@ -67,7 +67,7 @@ def compile_split(extra: list[str]) -> list[tuple[str, float]]:
     (call this in a process whose NUMBA_CACHE_DIR is empty)."""
     from numba.core import event
 
-    from evaluation.compare import compare
+    from training.evaluation.compare import compare
 
     class Listener(event.Listener):
         def __init__(self):

@@ -1,4 +1,4 @@
-"""Closed-loop throughput of the analytic controllers (``evaluation.rollout.rollout``).
+"""Closed-loop throughput of the analytic controllers (``training.evaluation.rollout.rollout``).
 
 Measured (wall seconds, compiled kernels already cached / warmed up):
 
@@ -39,7 +39,7 @@ TARGET_BATCH_S = 3.0  # issue 16: 1024 seeds x 20 s of adaptive-fuzzy
 
 
 def _rollout_seconds(policy: str, scenario, seeds) -> float:
-    from evaluation.rollout import rollout
+    from training.evaluation.rollout import rollout
 
     t0 = time.perf_counter()
     rollout(policy, scenario, seeds, record_estimates=False)

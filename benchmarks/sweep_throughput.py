@@ -1,4 +1,4 @@
-"""Wall time of a dense robustness sweep, local and on Ray (``evaluation.sweep``).
+"""Wall time of a dense robustness sweep, local and on Ray (``training.evaluation.sweep``).
 
 The measured sweep (defaults): docs/robustness.md's first map,
 ``examples/scenarios/robust-loss-deception.yaml`` with random initial states, a 24 × 24 grid
@@ -46,7 +46,7 @@ def main() -> int:
     p.add_argument("--json", default=None)
     args = p.parse_args()
 
-    from evaluation.sweep import sweep
+    from training.evaluation.sweep import sweep
 
     n = args.grid
     axes = [f"faults.gain[0].value=0.05:1:{n}", f"attacks.sensor[0].amplitude=0:0.5:{n}"]

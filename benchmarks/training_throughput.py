@@ -5,7 +5,7 @@ Both variants train Stable-Baselines3 PPO with its default hyper-parameters (``n
 ``n_steps`` are set) on the same scenario (``paper-fault-attack``), in the same process, with
 the same number of slots (one slot = one follower acting under the shared policy):
 
-* ``native``: :class:`mas_envs.envs.vec_env.MultiAgentVecEnv` with ``E`` batched envs × N = 4
+* ``native``: :class:`mas_envs.integrations.vec_env.MultiAgentVecEnv` with ``E`` batched envs × N = 4
   followers (default E = 4: 16 slots);
 * ``supersuit``: ``supersuit.pettingzoo_env_to_vec_env_v1(mas_envs.parallel_env(...))``
   concatenated ``E`` times with ``concat_vec_envs_v1(..., num_cpus=0,
@@ -89,7 +89,7 @@ def _timing_wrapper(venv):
 
 
 def make_native(scenario: str, n_envs: int, seed: int):
-    from mas_envs.envs.vec_env import MultiAgentVecEnv
+    from mas_envs.integrations.vec_env import MultiAgentVecEnv
 
     venv = MultiAgentVecEnv(scenario, n_envs=n_envs)
     venv.seed(seed)

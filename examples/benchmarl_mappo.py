@@ -4,7 +4,7 @@
     python examples/benchmarl_mappo.py --iterations 20 --out runs/benchmarl-mappo
     mas-envs compare --random-init --policy runs/benchmarl-mappo
 
-The task is :class:`mas_envs.benchmarl.MasEnvsTask` (a preset, default ``randomized``), the
+The task is :class:`mas_envs.integrations.benchmarl.MasEnvsTask` (a preset, default ``randomized``), the
 algorithm, model and experiment configs are BenchMARL's own YAML defaults with only the budget
 changed here: iterations, learning rate 3e-4 (BenchMARL: 5e-5), 4 passes of minibatches of
 1000 over each batch of 6000 decisions (BenchMARL: 45 passes of 400, about a minute of
@@ -33,7 +33,7 @@ def make_experiment(args):
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig
 
-    from mas_envs.benchmarl import MasEnvsTask
+    from mas_envs.integrations.benchmarl import MasEnvsTask
 
     algo = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}[args.algorithm]
     task = MasEnvsTask[args.scenario.upper().replace("-", "_")].get_task(
@@ -104,7 +104,7 @@ def export_policy(experiment, args, log: list) -> Path:
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     import mas_envs
-    from mas_envs.benchmarl import GROUP
+    from mas_envs.integrations.benchmarl import GROUP
 
     env = experiment.test_env
     n, d = env.n_agents, env.core.obs_dim
@@ -164,7 +164,7 @@ def _mean_return(experiment) -> float | None:
     follower and decision, summed over the episode)."""
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-    from mas_envs.benchmarl import GROUP
+    from mas_envs.integrations.benchmarl import GROUP
 
     env = experiment.test_env
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):

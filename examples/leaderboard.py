@@ -39,8 +39,8 @@ def tuned_on(run: Path) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     import controllers
-    from cli.policies import policy_method
-    from evaluation.benchmark import benchmark
+    from training.cli.policies import policy_method
+    from training.evaluation.benchmark import benchmark
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--suite", default="v1")

@@ -19,7 +19,7 @@ from sb3_contrib import RecurrentPPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-from mas_envs.envs.vec_env import MultiAgentVecEnv
+from mas_envs.integrations.vec_env import MultiAgentVecEnv
 
 torch.set_num_threads(1)
 

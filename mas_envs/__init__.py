@@ -18,7 +18,7 @@ from mas_envs.envs.parallel import LeaderFollowerParallelEnv, parallel_env
 from mas_envs.presets import list_scenarios, make_scenario
 from mas_envs.scenario import Scenario
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 GYM_ID = "mas_envs/LeaderFollower-v0"
 
 
@@ -36,8 +36,8 @@ def register_envs() -> None:
 
 def torchrl_env(scenario="paper-fault-attack", n_envs=1, decision_interval=1, device="cpu", **kw):
     """A TorchRL ``EnvBase`` over the batched core, batch ``(n_envs,)``, group ``"followers"``
-    (:mod:`mas_envs.envs.torchrl_env`; needs the ``clients`` extra, imported on first call)."""
-    from mas_envs.envs.torchrl_env import torchrl_env as make
+    (:mod:`mas_envs.integrations.torchrl_env`; needs the ``clients`` extra, imported on first call)."""
+    from mas_envs.integrations.torchrl_env import torchrl_env as make
 
     return make(scenario, n_envs=n_envs, decision_interval=decision_interval, device=device, **kw)
 

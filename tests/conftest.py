@@ -71,7 +71,7 @@ def run(tmp_path_factory) -> Path:
     per session, on one torch thread)."""
     torch = pytest.importorskip("torch")
     pytest.importorskip("stable_baselines3")
-    from cli.main import main
+    from training.cli.main import main
     from tests.helpers import train_argv, write_config
 
     tmp = tmp_path_factory.mktemp("train")

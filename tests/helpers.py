@@ -112,7 +112,7 @@ def short_config(**changes):
 #: non-interactive shell starts with SIGINT ignored, and the child would inherit that)
 CHILD = (
     "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
-    "from cli.main import main; sys.exit(main(sys.argv[1:]))"
+    "from training.cli.main import main; sys.exit(main(sys.argv[1:]))"
 )
 
 

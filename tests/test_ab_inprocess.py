@@ -25,10 +25,12 @@ def test_the_rename_leaves_other_names_alone():
     ab = _ab()
     src = (
         "from mas_envs.batched import x\nimport controllers\nmas_envs_extra = evaluation.rollout\n"
+        "from training.evaluation import compare  # a training_run, my_training.x\n"
     )
     assert ab._IMPORT.sub(r"\1_ref", src) == (
         "from mas_envs_ref.batched import x\nimport controllers_ref\n"
         "mas_envs_extra = evaluation_ref.rollout\n"
+        "from training_ref.evaluation import compare  # a training_run, my_training.x\n"
     )
 
 
@@ -37,12 +39,15 @@ def test_an_exported_commit_imports_beside_the_working_tree(tmp_path):
                           text=True)  # fmt: skip
     if head.returncode != 0:  # not a git checkout (an sdist): nothing to export
         return
-    _ab().export(head.stdout.strip(), tmp_path)
+    ab = _ab()
+    packages = ab._packages_at(head.stdout.strip())
+    ev = ab.export(head.stdout.strip(), tmp_path)
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert names == ["controllers_ref", "evaluation_ref", "mas_envs_ref"]
+    assert names == sorted(f"{p}_ref" for p in packages)
+    assert (tmp_path / ev.replace(".", "/") / "rollout.py").exists()
     for path in tmp_path.rglob("*.py"):  # no import of the working tree's packages is left
         text = path.read_text()
-        for pkg in ("mas_envs", "controllers", "evaluation"):
+        for pkg in (*packages, "evaluation"):
             assert f"from {pkg}." not in text and f"import {pkg}\n" not in text, (path, pkg)
     code = (
         "import sys; sys.path.insert(0, sys.argv[1]); import mas_envs_ref, mas_envs; "

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import mas_envs
 from mas_envs import BatchedCore, make_scenario, parallel_env
-from mas_envs.envs.vec_env import MultiAgentVecEnv
+from mas_envs.integrations.vec_env import MultiAgentVecEnv
 from tests.conftest import AGENTS, FUZZ
 from tests.helpers import assert_same_snapshot, const_actions
 
@@ -276,7 +276,7 @@ def test_u_max_override_scales_actions():
 def test_action_limit_bounds_the_action_space_and_the_command_on_every_view():
     """``action_limit=s``: Box(-s, s) on every view, u = a·u_max inside, clipped to ±s·u_max
     outside; the default (1) is the full actuator range (docs/model.md §2)."""
-    from mas_envs.envs.vec_env import MultiAgentVecEnv
+    from mas_envs.integrations.vec_env import MultiAgentVecEnv
 
     lim = 0.4
     par = parallel_env("paper-nominal", action_limit=lim)

@@ -182,7 +182,7 @@ def test_torchrl_env_auto_resets_only_the_envs_that_ended():
 # ------------------------------------------------------------------------------ BenchMARL
 def test_benchmarl_task_family_has_every_preset():
     needs("torchrl", "tensordict", "benchmarl")
-    from mas_envs.benchmarl import MasEnvsTask, preset_of
+    from mas_envs.integrations.benchmarl import MasEnvsTask, preset_of
 
     assert [preset_of(t.name) for t in MasEnvsTask] == mas_envs.list_scenarios()
     task = MasEnvsTask.SEVERE_FAULT.get_from_yaml()
@@ -208,8 +208,8 @@ def test_benchmarl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
     needs("torchrl", "tensordict", "benchmarl")
     import json
 
-    from cli.policies import policy_method
-    from evaluation.compare import compare
+    from training.cli.policies import policy_method
+    from training.evaluation.compare import compare
     from examples import benchmarl_mappo
     from training.policy import load_policy
 

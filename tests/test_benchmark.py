@@ -1,4 +1,4 @@
-"""The benchmark (evaluation/suite.py, benchmark.py): the suite is frozen by its hash,
+"""The benchmark (training/evaluation/suite.py, benchmark.py): the suite is frozen by its hash,
 the scorecard's numbers are compare's numbers, and ``mas-envs benchmark`` scores a callable
 policy written outside the project, resumes, and follows the output rule."""
 
@@ -10,11 +10,11 @@ import math
 import numpy as np
 import pytest
 
-from cli.policies import parse_groups, policy_method
-from evaluation.benchmark import benchmark
-from evaluation.compare import compare
-from evaluation.stats import iqm
-from evaluation.suite import SUITES, V1, Suite, Task
+from training.cli.policies import parse_groups, policy_method
+from training.evaluation.benchmark import benchmark
+from training.evaluation.compare import compare
+from training.evaluation.stats import iqm
+from training.evaluation.suite import SUITES, V1, Suite, Task
 from mas_envs import make_scenario
 from tests.helpers import one_line_error, run
 

@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from cli.main import main
+from training.cli.main import main
 from controllers.callable import load_callable
-from evaluation.rollout import rollout
+from training.evaluation.rollout import rollout
 
 
 def test_a_callable_runs_on_the_same_metrics_as_a_controller(tmp_path):

@@ -13,7 +13,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cli.main import main
+from training.cli.main import main
 from tests.helpers import one_line_error, run
 
 
@@ -130,7 +130,7 @@ def test_random_arguments_exit_0_or_2_with_one_line(tmp_path_factory, argv):
 
 
 def test_compare_cli_rejects_a_bad_decision_interval(tmp_path, capsys):
-    from cli.main import main
+    from training.cli.main import main
 
     assert main(["compare", "--decision-interval", "0", "--out", str(tmp_path / "c")]) == 2
     assert "decision_interval = 0 is not allowed" in capsys.readouterr().err

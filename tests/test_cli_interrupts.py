@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from cli.main import main
-from evaluation.compare import compare
+from training.cli.main import main
+from training.evaluation.compare import compare
 from tests.helpers import siblings, spawn, tree, wait_for
 
 

@@ -43,7 +43,7 @@ def test_torchrl_gymenv_builds_from_the_registered_id():
 
 def test_torchrl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
     needs("torchrl", "tensordict")
-    from evaluation.compare import compare
+    from training.evaluation.compare import compare
     from examples import torchrl_mappo
 
     t0 = time.perf_counter()
@@ -79,7 +79,7 @@ def test_torchrl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
 def test_rllib_ppo_shared_policy_trains_and_is_compared(tmp_path):
     needs("ray", "torch")
     pytest.importorskip("ray.rllib", reason="ray[rllib] is not installed")
-    from evaluation.compare import compare
+    from training.evaluation.compare import compare
     from examples import rllib_ppo
 
     t0 = time.perf_counter()

@@ -10,9 +10,9 @@ import pytest
 
 import controllers
 import mas_envs
-from cli.main import build_parser, main
-from evaluation.compare import PAPER_TABLE2
-from evaluation.rollout import Rollout, rollout
+from training.cli.main import build_parser, main
+from training.evaluation.compare import PAPER_TABLE2
+from training.evaluation.rollout import Rollout, rollout
 from mas_envs import make_scenario, parallel_env
 
 

@@ -9,7 +9,7 @@ import pytest
 
 import controllers
 import mas_envs
-from evaluation.rollout import rollout
+from training.evaluation.rollout import rollout
 from mas_envs import parallel_env
 from mas_envs.config.validation import (
     ConfigError,
@@ -18,7 +18,7 @@ from mas_envs.config.validation import (
     ScenarioError,
     TrainConfigError,
 )
-from mas_envs.envs.vec_env import MultiAgentVecEnv
+from mas_envs.integrations.vec_env import MultiAgentVecEnv
 from training.config import TrainConfig
 
 

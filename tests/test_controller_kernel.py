@@ -15,7 +15,7 @@ import mas_envs
 from controllers import _basis_kernel as B
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import DEFAULT_KAPPA_BOUND
-from evaluation.rollout import rollout
+from training.evaluation.rollout import rollout
 from mas_envs.core import jit
 
 PAPER = tuple(float(c) for c in range(-5, 6))

@@ -9,7 +9,7 @@ import pytest
 
 import controllers
 import mas_envs
-from evaluation.rollout import rollout
+from training.evaluation.rollout import rollout
 from mas_envs import make_scenario
 
 SEEDS = list(range(10))

@@ -13,7 +13,8 @@ import pytest
 
 from tests.conftest import ROOT  # noqa: E402
 
-PACKAGES = ("mas_envs", "controllers", "evaluation", "training", "cli")
+#: the installed import names (the wheel holds these and nothing else)
+PACKAGES = ("mas_envs", "controllers", "training")
 
 #: bottom to top; a module belongs to the layer of its longest matching prefix
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -21,23 +22,27 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("model components and kernels", ("mas_envs.core",)),
     ("scenario", ("mas_envs.scenario", "mas_envs.presets")),
     ("batched simulation", ("mas_envs.sharing", "mas_envs.batched")),
-    ("views and public API", ("mas_envs.envs", "mas_envs")),
+    ("views", ("mas_envs.envs",)),
+    ("integrations", ("mas_envs.integrations",)),
+    ("public API", ("mas_envs",)),
     ("controllers", ("controllers",)),
-    ("evaluation", ("evaluation",)),
+    ("evaluation", ("training.evaluation",)),
     ("training", ("training",)),
-    ("command line", ("cli",)),
+    ("command line", ("training.cli",)),
 )
-#: third-party packages and the layers allowed to import them (only training trains)
+#: third-party packages and the layers allowed to import them: the optional-library adapters
+#: (SB3 VecEnv, TorchRL, BenchMARL) and training; nothing else loads torch
 THIRD_PARTY = {
-    "torch": ("training",),
+    "torch": ("integrations", "training"),
+    "stable_baselines3": ("integrations", "training"),
     "sb3_contrib": ("training",),
-    # the views offer SB3's VecEnv interface (mas_envs.envs.vec_env subclasses its base class)
-    "stable_baselines3": ("views and public API", "training"),
+    "torchrl": ("integrations", "training"),
+    "tensordict": ("integrations", "training"),
+    "benchmarl": ("integrations",),
 }
-#: the optional client adapters (the ``clients`` extra): views over the core for TorchRL and
-#: BenchMARL, so they import torch; ``import mas_envs`` never loads them (``mas_envs.torchrl_env``
-#: imports its module when called), and the walk below needs their extra to import them.
-CLIENT_ADAPTERS = ("mas_envs.envs.torchrl_env", "mas_envs.benchmarl")
+#: the modules that need an optional library to import: the integrations (``import
+#: mas_envs`` never loads them; ``mas_envs.torchrl_env`` imports its module when called)
+OPTIONAL = ("mas_envs.integrations",)
 
 
 def layer_of(module: str) -> int:
@@ -156,28 +161,43 @@ def test_no_import_cycle_between_modules():
 def test_the_check_fails_on_a_back_arrow_and_on_a_cycle():
     """The rule itself: a lazy upward import and a two-module cycle are both found."""
     fake = {
-        "mas_envs.core.kernel": ("def f():\n    from evaluation.rollout import rollout\n", False),
-        "evaluation.rollout": ("import mas_envs.core.kernel\n", False),
-        "evaluation.compare": ("from evaluation import sweep\n", False),
-        "evaluation.sweep": ("from . import compare\n", False),
+        "mas_envs.core.kernel": (
+            "def f():\n    from training.evaluation.rollout import rollout\n", False
+        ),
+        "training.evaluation.rollout": ("import mas_envs.core.kernel\n", False),
+        "training.evaluation.compare": ("from training.evaluation import sweep\n", False),
+        "training.evaluation.sweep": ("from . import compare\n", False),
     }
     assert back_arrows(fake) == [
-        "mas_envs.core.kernel:2 (model components and kernels) imports evaluation.rollout "
-        "(evaluation)"
+        "mas_envs.core.kernel:2 (model components and kernels) imports "
+        "training.evaluation.rollout (evaluation)"
     ]
     assert sorted(cycles(fake)) == [
-        ["evaluation.compare", "evaluation.sweep"],
-        ["evaluation.rollout", "mas_envs.core.kernel"],
+        ["mas_envs.core.kernel", "training.evaluation.rollout"],
+        ["training.evaluation.compare", "training.evaluation.sweep"],
     ]
 
 
 def test_third_party_heavyweights_stay_in_their_layers():
-    """torch (and SB3's algorithms) only in training: evaluating never trains."""
+    """torch, SB3 and the client libraries only in the integrations and training: evaluating
+    never trains."""
     for m, (src, is_pkg) in project_sources().items():
         for line, target in imports(m, src, is_pkg):
             allowed = THIRD_PARTY.get(target.split(".")[0])
-            if allowed is not None and not m.startswith(CLIENT_ADAPTERS):
+            if allowed is not None:
                 assert LAYERS[layer_of(m)][0] in allowed, f"{m}:{line} imports {target}"
+
+
+def test_the_walk_finds_modules_by_file():
+    """Every ``.py`` file of the packages is a module of the walk, also in a folder without
+    ``__init__.py`` (which ``pkgutil`` would skip), and every folder with modules is a
+    package."""
+    found = modules()
+    for pkg in PACKAGES:
+        for path in (ROOT / pkg).rglob("*.py"):
+            name = ".".join(path.relative_to(ROOT).with_suffix("").parts)
+            assert name.removesuffix(".__init__") in found
+            assert (path.parent / "__init__.py").exists(), f"{path.parent} is not a package"
 
 
 def test_every_package_module_is_in_a_layer():
@@ -194,30 +214,37 @@ def _loaded_after(code: str, names: tuple[str, ...]) -> list[str]:
 @pytest.mark.parametrize(
     "code, forbidden",
     [
-        ("import mas_envs", ("torch", "stable_baselines3", "controllers", "evaluation", "training")),
-        ("import controllers", ("torch", "stable_baselines3", "evaluation", "training")),
-        ("import evaluation.compare, evaluation.sweep, evaluation.benchmark",
-         ("torch", "stable_baselines3", "training")),
+        ("import mas_envs", ("torch", "stable_baselines3", "controllers", "training")),
+        ("import controllers", ("torch", "stable_baselines3", "training")),
+        ("import training.evaluation.compare, training.evaluation.sweep, "
+         "training.evaluation.benchmark", ("torch", "stable_baselines3", "training.policy")),
         # `mas-envs list` and `--help` build every subparser, train's included
-        ("from cli.main import main\nmain(['list'])", ("torch", "stable_baselines3")),
+        ("from training.cli.main import main\nmain(['list'])", ("torch", "stable_baselines3")),
     ],
 )  # fmt: skip
 def test_import_does_not_pull(code, forbidden):
     assert _loaded_after(code, forbidden) == []
 
 
+def _import_every_module(prefixes: tuple[str, ...]) -> str:
+    names = sorted(m for m in modules() if m.startswith(prefixes) and not m.startswith(OPTIONAL))
+    return f"import importlib\nfor m in {names!r}:\n    importlib.import_module(m)\n"
+
+
 def test_no_module_of_mas_envs_pulls_in_training_code():
-    """Every module of mas_envs (the VecEnv included), imported: still no torch, SB3's
-    algorithms, controllers or training (the SB3 VecEnv base class is the one SB3 import)."""
-    code = (
-        "import importlib, pkgutil, mas_envs\n"
-        "for m in pkgutil.walk_packages(mas_envs.__path__, 'mas_envs.'):\n"
-        f"    if not m.name.startswith({CLIENT_ADAPTERS!r}):\n"
-        "        importlib.import_module(m.name)\n"
-    )
-    forbidden = ("torch", "controllers", "evaluation", "training", "stable_baselines3.ppo",
-                 "stable_baselines3.sac")  # fmt: skip
-    assert _loaded_after(code, forbidden) == []
+    """Every module of the simulation layer but the integrations, found by file and
+    imported: no torch, no SB3, no controllers or training."""
+    forbidden = ("torch", "stable_baselines3", "controllers", "training")
+    assert _loaded_after(_import_every_module(("mas_envs",)), forbidden) == []
+
+
+def test_controllers_and_evaluation_import_without_torch():
+    """Every module of the controllers and the evaluation layer, found by file: no torch,
+    no SB3, no training module outside the evaluation layer."""
+    code = _import_every_module(("controllers", "training.evaluation"))
+    code += "import sys\nbad = [m for m in sys.modules if m.startswith('training.')"
+    code += " and not m.startswith('training.evaluation')]\nassert not bad, bad\n"
+    assert _loaded_after(code, ("torch", "stable_baselines3")) == []
 
 
 def test_the_repository_stands_alone():

@@ -12,7 +12,7 @@ import json
 
 import pytest
 
-from evaluation.rollout import rollout
+from training.evaluation.rollout import rollout
 from mas_envs import make_scenario
 from tests.conftest import ROOT
 from training.config import TrainConfig

@@ -1,4 +1,4 @@
-"""Known-answer and property tests for evaluation.metrics (docs/model.md §7)."""
+"""Known-answer and property tests for training.evaluation.metrics (docs/model.md §7)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from evaluation.metrics import (
+from training.evaluation.metrics import (
     TEAM_REDUCTIONS,
     compute_all,
     control_effort,
@@ -359,7 +359,7 @@ def test_a_time_last_view_of_time_first_memory_gives_the_same_bits():
     """A Recorder's arrays are time-last views of time-first memory; numpy would sum their
     strided time axis step by step instead of pairwise. The metrics copy them time-last first
     (``time_last``, in blocks of samples), so every metric has the bits of a C-contiguous input."""
-    from evaluation.metrics import compute_all, time_last
+    from training.evaluation.metrics import compute_all, time_last
 
     rng = np.random.default_rng(3)
     T = 1001
@@ -383,7 +383,7 @@ def test_a_time_last_view_of_time_first_memory_gives_the_same_bits():
 # --- the compiled pass of compute_all ------------------------------------------------------
 def _numpy_compute_all(t, e, y, u_c, u_a, diverged, tu, dt):
     """compute_all written with the per-metric numpy functions (the reference)."""
-    import evaluation.metrics as m
+    import training.evaluation.metrics as m
 
     per = {
         "settling_time": m.settling_time(t, e, 0.1),
@@ -404,7 +404,7 @@ def _numpy_compute_all(t, e, y, u_c, u_a, diverged, tu, dt):
 @pytest.mark.parametrize("batch", [(37,), (1,), (), (3, 2)])
 @pytest.mark.parametrize("n_followers", [4, 1, 9])  # 9: the team means sum pairwise
 def test_compiled_compute_all_gives_the_bits_of_the_numpy_functions(batch, n_followers):
-    """compute_all's one compiled pass per series (evaluation/metrics_kernel.py) against the
+    """compute_all's one compiled pass per series (training/evaluation/metrics_kernel.py) against the
     per-metric numpy functions: every key, bit for bit, on time-last views of time-first
     memory (as a Recorder gives them), with NaN-padded, inf and settled series and both of
     numpy's summation orders of the RMSE window (one series: pairwise; more: in order)."""

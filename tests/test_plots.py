@@ -1,4 +1,4 @@
-"""evaluation.plots: every paper figure is written as a valid, non-blank PNG; gaps are skipped."""
+"""training.evaluation.plots: every paper figure is written as a valid, non-blank PNG; gaps are skipped."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from matplotlib.image import imread
 
 import mas_envs
-from evaluation.plots import paper_figures
-from evaluation.rollout import rollout
+from training.evaluation.plots import paper_figures
+from training.evaluation.rollout import rollout
 
 CONTROLLERS = ("adaptive-fuzzy", "smc-paper", "zero")
 SCENARIOS = ("paper-nominal", "paper-fault-attack")

@@ -13,8 +13,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from cli.main import main  # noqa: E402
-from evaluation.rollout import rollout  # noqa: E402
+from training.cli.main import main  # noqa: E402
+from training.evaluation.rollout import rollout  # noqa: E402
 from tests.conftest import QUICK, SCENARIO  # noqa: E402
 from tests.helpers import copy_run, train_argv, write_config  # noqa: E402
 from training.config import TrainConfig  # noqa: E402
@@ -70,7 +70,7 @@ def test_compare_puts_the_learned_policy_next_to_the_controllers(run, tmp_path):
     ctls = results["scenarios"][SCENARIO]["controllers"]
     assert list(ctls) == ["zero", "ppo:run"]
     direct = rollout(load_policy(run), SCENARIO, [0, 1]).metrics()
-    from evaluation.compare import METRICS
+    from training.evaluation.compare import METRICS
 
     for key, mkey in METRICS.items():
         got = np.array([float(v) for v in ctls["ppo:run"][key]["per_seed"]])

@@ -1,4 +1,4 @@
-"""evaluation.episodes.Recorder: its time-first record, read time-last, gives exactly the arrays
+"""training.evaluation.episodes.Recorder: its time-first record, read time-last, gives exactly the arrays
 that writing every step time-last in place gives (steps written at once or kept in blocks, across
 block boundaries, a partial last block, an estimate that first appears mid-block, and an episode
 batch that stops early when every env diverged)."""
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import mas_envs
-from evaluation import episodes
-from evaluation.episodes import Recorder, drive, start_episodes
+from training.evaluation import episodes
+from training.evaluation.episodes import Recorder, drive, start_episodes
 from mas_envs.batched import FAULT_SIGNALS, SIGNALS
 
 

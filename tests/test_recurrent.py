@@ -12,8 +12,8 @@ import pytest
 
 pytest.importorskip("sb3_contrib")
 
-from cli.main import main  # noqa: E402
-from evaluation.rollout import rollout  # noqa: E402
+from training.cli.main import main  # noqa: E402
+from training.evaluation.rollout import rollout  # noqa: E402
 from tests.conftest import QUICK, SCENARIO  # noqa: E402
 from tests.helpers import write_config  # noqa: E402
 from training.config import TrainConfig  # noqa: E402

@@ -54,7 +54,7 @@ def test_runs_are_grouped_by_method():
 
 
 def test_switch_metrics_from_a_compare_run(tmp_path):
-    from evaluation.compare import compare
+    from training.evaluation.compare import compare
     from training.report import switch_metrics
 
     compare(["direction-switch"], ["adaptive-fuzzy-nussbaum", "zero"], 2, tmp_path,

@@ -10,10 +10,10 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from cli.main import main  # noqa: E402
-from evaluation.rollout import rollout  # noqa: E402
+from training.cli.main import main  # noqa: E402
+from training.evaluation.rollout import rollout  # noqa: E402
 from mas_envs import make_scenario  # noqa: E402
-from mas_envs.envs.vec_env import MultiAgentVecEnv  # noqa: E402
+from mas_envs.integrations.vec_env import MultiAgentVecEnv  # noqa: E402
 from tests.conftest import SCENARIO, SLOTS, E  # noqa: E402
 from tests.helpers import short_config, write_config  # noqa: E402
 from training.policy import load_policy  # noqa: E402
@@ -23,7 +23,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 # ------------------------------------------------------------------ residual mode of the VecEnv
 def test_residual_mode_with_zero_correction_reproduces_the_analytic_rollout():
-    from evaluation.rollout import rollout
+    from training.evaluation.rollout import rollout
 
     sc = make_scenario("paper-fault-attack", duration=3.0)  # 300 control steps
     venv = _residual_venv(sc)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mas_envs
-from evaluation.rollout import rollout
+from training.evaluation.rollout import rollout
 from mas_envs import make_scenario
 
 

@@ -257,14 +257,14 @@ def test_bad_list_overrides_name_what_is_wrong(path, match):
 def test_cli_set_overrides(tmp_path, capsys):
     import json
 
-    from cli.main import main
+    from training.cli.main import main
 
     out = tmp_path / "c"
     argv = ["compare", "--scenario", "severe-fault", "--controllers", "zero", "--seeds", "1",
             "--set", "faults.gain[0].value=0.2", "--set", "duration=12", "--no-figures",
             "--no-progress", "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
-    from evaluation.rollout import Rollout
+    from training.evaluation.rollout import Rollout
 
     run = Rollout.load(out / "runs" / "severe-fault__zero.npz")
     assert run.scenario["faults"]["gain"][0]["value"] == 0.2 and run.t[-1] == 12.0

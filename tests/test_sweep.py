@@ -13,14 +13,14 @@ import numpy as np
 import pytest
 
 import mas_envs
-from cli.main import main
-from evaluation.chunks import Thresholds
-from evaluation.compare import METRICS, compare
-from evaluation.grid import Axis, Grid, SweepError
-from evaluation.metrics import COLUMNS
-from evaluation.rollout import rollout
-from evaluation.sweep import sweep
-from evaluation.sweep_report import summary
+from training.cli.main import main
+from training.evaluation.chunks import Thresholds
+from training.evaluation.compare import METRICS, compare
+from training.evaluation.grid import Axis, Grid, SweepError
+from training.evaluation.metrics import COLUMNS
+from training.evaluation.rollout import rollout
+from training.evaluation.sweep import sweep
+from training.evaluation.sweep_report import summary
 from mas_envs import BatchedCore
 from tests.conftest import EXAMPLE_RUN, GAIN, SENSOR
 from tests.helpers import spawn, tree, wait_for
@@ -333,8 +333,8 @@ def test_bad_workers_are_refused_before_writing(tmp_path, kw, message):
 
 
 def test_small_sweeps_stay_in_process_and_large_ones_use_a_worker_per_cpu(monkeypatch):
-    from evaluation import workers
-    from evaluation.chunks import Chunk
+    from training.evaluation import workers
+    from training.evaluation.chunks import Chunk
 
     def chunks(n, size):
         return [Chunk(0, 0, i, tuple(range(size)), (0,) * size) for i in range(n)]
@@ -397,7 +397,7 @@ def test_one_axis_draws_lines_and_three_axes_write_data_only(tmp_path):
 @pytest.mark.slow
 def test_a_learned_run_sweeps_like_its_compare_run(tmp_path):
 
-    from cli.policies import policy_method
+    from training.cli.policies import policy_method
     from training import load_policy
 
     run = EXAMPLE_RUN
@@ -417,9 +417,9 @@ def test_a_learned_run_sweeps_like_its_compare_run(tmp_path):
 def test_a_chunk_gives_the_same_metrics_whatever_its_metric_slab(monkeypatch):
     """run_chunk computes its episodes' metrics METRIC_SLAB at a time: slabs that cut the
     chunk anywhere give the rows of one slab, bit for bit."""
-    from evaluation import chunks
-    from evaluation.grid import Axis, Grid
-    from evaluation.methods import resolve
+    from training.evaluation import chunks
+    from training.evaluation.grid import Axis, Grid
+    from training.evaluation.methods import resolve
 
     grid = Grid(mas_envs.make_scenario("paper-fault-attack", duration=10.0),
                 [Axis.parse("faults.gain[0].amplitude=0:0.5:4")])  # fmt: skip

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from evaluation.sweep import sweep
+from training.evaluation.sweep import sweep
 from tests.helpers import tree
 
 ray = pytest.importorskip("ray")

@@ -94,7 +94,7 @@ def test_a_td3_run_written_before_the_penalty_loads_without_it(tmp_path):
 
 
 def test_td3_without_the_penalty_builds_sb3s_own_policy():
-    from mas_envs.envs.vec_env import MultiAgentVecEnv
+    from mas_envs.integrations.vec_env import MultiAgentVecEnv
     from training.model import build_model
 
     venv = MultiAgentVecEnv("paper-nominal", n_envs=1, decision_interval=10)

@@ -17,8 +17,8 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize  # noqa: E402
 
 import mas_envs  # noqa: E402
-from cli.main import main  # noqa: E402
-from evaluation.rollout import rollout  # noqa: E402
+from training.cli.main import main  # noqa: E402
+from training.evaluation.rollout import rollout  # noqa: E402
 from tests.conftest import QUICK, SCENARIO, D, N  # noqa: E402
 from tests.helpers import copy_run, short_config, train_argv, write_config  # noqa: E402
 from training.config import TrainConfig  # noqa: E402
@@ -92,7 +92,7 @@ def test_a_run_without_observation_normalisation_saves_loads_and_resumes(tmp_pat
     # its statistics do not restore into an env that normalises: the files name the mismatch
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from mas_envs.envs.vec_env import MultiAgentVecEnv
+    from mas_envs.integrations.vec_env import MultiAgentVecEnv
     from training.run_dir import RunError, restore_normalization
 
     venv = VecNormalize(MultiAgentVecEnv("paper-fault-attack", n_envs=1), norm_obs=True)
@@ -139,7 +139,7 @@ def cli_error(argv, capsys) -> str:
 def test_training_into_an_existing_run_without_resume_fails(run, capsys):
     model = (run / "model.zip").read_bytes()
     config = (run / "config.yaml").read_text()
-    # NOTE: cli.main.main catches ValueError/KeyError/TypeError/FileNotFoundError only, so
+    # NOTE: training.cli.main.main catches ValueError/KeyError/TypeError/FileNotFoundError only, so
     # this FileExistsError propagates as a traceback instead of "mas-envs train: error: ..."
     try:
         msg = cli_error(train_argv(run, timesteps=6000), capsys)

@@ -1,4 +1,4 @@
-"""The native SB3 VecEnv (:class:`mas_envs.envs.vec_env.MultiAgentVecEnv`) against SB3's VecEnv
+"""The native SB3 VecEnv (:class:`mas_envs.integrations.vec_env.MultiAgentVecEnv`) against SB3's VecEnv
 contract, the batched core and the ParallelEnv; SB3 wrappers, callbacks and algorithms on it;
 copies out, an ending env inside a held step, and the SuperSuit path (with its documented
 defects)."""
@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize  #
 from stable_baselines3.common.vec_env.util import obs_space_info  # noqa: E402
 
 from mas_envs import BatchedCore, make_scenario, parallel_env  # noqa: E402
-from mas_envs.envs.vec_env import MultiAgentVecEnv  # noqa: E402
+from mas_envs.integrations.vec_env import MultiAgentVecEnv  # noqa: E402
 from tests.conftest import SLOTS, D, E, N  # noqa: E402
 from tests.helpers import assert_same_snapshot  # noqa: E402
 
@@ -355,7 +355,7 @@ def test_ppo_learns_on_the_supersuit_path():
 
 # ----------------------------------------------------------------------------------- copies out
 def test_the_sb3_vec_view_hands_out_copies():
-    from mas_envs.envs.vec_env import MultiAgentVecEnv
+    from mas_envs.integrations.vec_env import MultiAgentVecEnv
 
     venv = MultiAgentVecEnv("paper-fault-attack", n_envs=2)
     venv.seed(1)

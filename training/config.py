@@ -283,7 +283,7 @@ class TrainConfig:
                 raise TrainConfigError(str(exc)) from None
             object.__setattr__(self, "residual_gate", gate)
         if self.tuned_on_suite is not None:
-            from evaluation.suite import SUITES
+            from training.evaluation.suite import SUITES
 
             check_choice(
                 "tuned_on_suite", self.tuned_on_suite, tuple(SUITES), error=TrainConfigError

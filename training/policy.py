@@ -9,7 +9,7 @@ versions). Loading one never unpickles anything from it: the model is rebuilt fr
 ``config.yaml`` and only its weights are read (``torch.load(weights_only=True)``).
 
 A learned policy decides every ``decision_interval`` control steps, as in training:
-:func:`evaluation.rollout.rollout` asks it only then and holds its action in between; with
+:func:`training.evaluation.rollout.rollout` asks it only then and holds its action in between; with
 ``frame_stack`` > 1 it keeps the last observations it was given, exactly as SB3's
 ``VecFrameStack`` did in training (zeros before the episode's first one). A recurrent policy
 (``recurrent-ppo``) carries its LSTM state from one decision to the next, per env and

@@ -27,7 +27,7 @@ _RUN = re.compile(r"^(?P<method>.+)-s(?P<seed>\d+)$")
 
 
 # the statistics live with the evaluation (the benchmark's scorecard uses them too)
-from evaluation.stats import iqm, stratified_bootstrap_ci  # noqa: E402, F401
+from training.evaluation.stats import iqm, stratified_bootstrap_ci  # noqa: E402, F401
 from mas_envs.files import atomic_write, write_json  # noqa: E402
 
 
@@ -144,8 +144,8 @@ def switch_metrics(compare_dir: Path, scenario: str = "direction-switch", t_swit
     """Per policy on ``scenario``: peak |e| after the switch (max over followers and seeds of
     max_{t >= t_switch} |e|) and recovery time (median over seeds of the time after the switch
     until every follower's |e| stays within ``delta``; inf if never), from compare's runs."""
-    from evaluation.metrics import settling_time
-    from evaluation.rollout import Rollout
+    from training.evaluation.metrics import settling_time
+    from training.evaluation.rollout import Rollout
 
     out = {}
     for f in sorted((compare_dir / "runs").glob(f"{scenario}__*.npz")):

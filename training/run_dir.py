@@ -392,7 +392,7 @@ def _suite_record(version: str | None) -> dict[str, str] | None:
     """``{"suite", "suite_hash"}`` of the benchmark suite a run was tuned against, or None."""
     if version is None:
         return None
-    from evaluation.suite import get_suite
+    from training.evaluation.suite import get_suite
 
     return {"suite": version, "suite_hash": get_suite(version).hash()}
 

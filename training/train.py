@@ -2,12 +2,12 @@
 
 1. the configuration (:class:`~training.config.TrainConfig`; ``--config`` YAML overrides,
    command-line flags override both), written to ``DIR/config.yaml`` before anything runs;
-2. the vectorised env: the native :class:`~mas_envs.envs.vec_env.MultiAgentVecEnv` (shared
+2. the vectorised env: the native :class:`~mas_envs.integrations.vec_env.MultiAgentVecEnv` (shared
    mode) or a DummyVecEnv of the Gymnasium view (central mode), under VecMonitor and
    VecNormalize;
 3. the SB3 model (PPO / SAC / TD3), TensorBoard logging in ``DIR/tb``;
 4. callbacks: checkpoints, and an evaluation that runs the current policy through the same
-   :func:`~evaluation.rollout.rollout` as the analytic controllers and logs the docs/model.md §7
+   :func:`~training.evaluation.rollout.rollout` as the analytic controllers and logs the docs/model.md §7
    metrics under ``eval/``;
 5. ``DIR/model.zip``, ``DIR/normalize.npz`` (every normalisation statistic, plain arrays) and
    ``DIR/meta.json`` — the run directory of :mod:`training.run_dir`, read back without pickle.
@@ -45,7 +45,7 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
     """The (unnormalised) VecEnv for ``cfg``, seeded."""
     n_envs = n_envs or cfg.n_envs
     if cfg.mode == "shared":
-        from mas_envs.envs.vec_env import MultiAgentVecEnv
+        from mas_envs.integrations.vec_env import MultiAgentVecEnv
         from training.residual import ResidualPolicy
 
         venv = MultiAgentVecEnv(
@@ -155,7 +155,7 @@ def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
     finite values the scenario allows (SSE ``x_limit``, IAE ``x_limit·duration``, control
     effort ``u_max·sqrt(duration)``), so a learning curve stays finite and diverging is worst."""
     import mas_envs
-    from evaluation.rollout import rollout
+    from training.evaluation.rollout import rollout
     from training.policy import LearnedPolicy
 
     train_sc = mas_envs.make_scenario(cfg.scenario)

@@ -73,7 +73,7 @@ def as_method(policy: Any) -> Method:
         name = str(getattr(policy, "name", type(policy).__name__))
         return Method(name, "policy", name, "", functools.partial(_same, policy))
     raise TypeError(
-        f"policy {policy!r} is neither a policy object nor an evaluation.methods.Method; load "
+        f"policy {policy!r} is neither a policy object nor an training.evaluation.methods.Method; load "
         "a trained run with training.load_policy(path) (or controllers.load_callable("
         "'package.module:function')) and pass the policy"
     )
@@ -108,7 +108,7 @@ _LOADED: dict[tuple[str, str], Any] = {}
 
 
 def policy_of(method: Method) -> Any:
-    """What :func:`evaluation.rollout.start_episodes` takes: the controller's name, or the
+    """What :func:`training.evaluation.rollout.start_episodes` takes: the controller's name, or the
     method's policy (built once per process, by ``(source, digest)``)."""
     if method.kind == "controller":
         return method.source

@@ -303,9 +303,9 @@ def compute_all(
 
 def _compute_compiled(t_arr, e_arr, y_arr, tu_arr, u_c, u_a, diverged, delta, t_ss, dt):
     """:func:`compute_all` after its shape checks, in one compiled pass per series
-    (:mod:`evaluation.metrics_kernel`: the same bits as the per-metric functions above, which
+    (:mod:`training.evaluation.metrics_kernel`: the same bits as the per-metric functions above, which
     stay the reference and the public API; the same errors, from the same checks)."""
-    from evaluation.metrics_kernel import PER_FOLLOWER, series_metrics
+    from training.evaluation.metrics_kernel import PER_FOLLOWER, series_metrics
 
     delta = float(delta)
     if not delta >= 0:

@@ -45,7 +45,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from controllers.fuzzy import PAPER_CENTRES, PAPER_SIGMA, gaussian_membership
-from evaluation.rollout import Rollout
+from training.evaluation.rollout import Rollout
 from mas_envs import Scenario
 from mas_envs.core.plant import evaluate_f
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.episodes import Recorder, drive, start_episodes
+from training.evaluation.episodes import Recorder, drive, start_episodes
 from mas_envs import BatchedCore, Scenario, make_scenario
 from mas_envs.batched import FAULT_SIGNALS
 from mas_envs.config.validation import check_decision_interval
@@ -63,8 +63,8 @@ class Rollout:
         return self.state[:, :, 0]
 
     def metrics(self, delta: float = 0.1, t_ss: float = 10.0) -> dict[str, np.ndarray]:
-        """docs/model.md §7 metrics per seed (and per follower), :func:`evaluation.metrics.compute_all`."""
-        from evaluation.metrics import compute_all
+        """docs/model.md §7 metrics per seed (and per follower), :func:`training.evaluation.metrics.compute_all`."""
+        from training.evaluation.metrics import compute_all
 
         return compute_all(
             self.t, self.error, self.output, self.u_commanded, self.u_applied,

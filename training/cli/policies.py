@@ -1,6 +1,6 @@
 """``--policy`` on the command line: a trained run directory (or its ``model.zip``) or
 ``package.module:function``, named here and handed to :mod:`evaluation` as a
-:class:`~evaluation.methods.Method` that loads it (through :mod:`training` for a run, so
+:class:`~training.evaluation.methods.Method` that loads it (through :mod:`training` for a run, so
 evaluating analytic controllers never imports torch)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from controllers.callable import load_callable
-from evaluation.methods import Method
+from training.evaluation.methods import Method
 
 
 def _load_run(path: str):

@@ -2,7 +2,7 @@
 summary (success-region area, worst cell, margins) and the maps.
 
 ``results`` arrays are ``(cells, seeds, columns)`` per method (``(methods, …)`` for all), the
-columns :data:`evaluation.metrics.COLUMNS`, cells in the grid's row-major order.
+columns :data:`training.evaluation.metrics.COLUMNS`, cells in the grid's row-major order.
 
 - *success region*: the cells where at least ``success_fraction`` of the seeds succeed;
 - *area*: the share of the grid's cells in it (every cell counts the same);
@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.grid import Grid
-from evaluation.metrics import COLUMNS
+from training.evaluation.grid import Grid
+from training.evaluation.metrics import COLUMNS
 from mas_envs.files import safe_name
 
 _COL = {c: j for j, c in enumerate(COLUMNS)}

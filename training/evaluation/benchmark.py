@@ -1,8 +1,8 @@
-"""``mas-envs benchmark``: every method on a frozen suite (:mod:`evaluation.suite`),
+"""``mas-envs benchmark``: every method on a frozen suite (:mod:`training.evaluation.suite`),
 one scorecard with a headline score and its confidence interval (docs/benchmark.md).
 
 Each (run, task) is computed with the sweep's own episode code
-(:func:`evaluation.chunks.run_chunk`: the §7 metrics and the §12 success of every
+(:func:`training.evaluation.chunks.run_chunk`: the §7 metrics and the §12 success of every
 episode, the numbers ``mas-envs compare`` gives for that scenario and seed) and written
 atomically to ``OUT/episodes/<run>/<task>.npy`` as soon as it exists; a re-run skips what is on
 disk, so an interrupted benchmark continues where it stopped.
@@ -22,13 +22,13 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.budget import check_episodes
-from evaluation.chunks import Thresholds, plan, run_chunk
-from evaluation.methods import ALL_CONTROLLERS, Method
-from evaluation.metrics import COLUMNS
-from evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
-from evaluation.suite import Suite, get_suite
-from evaluation.sweep import _methods
+from training.evaluation.budget import check_episodes
+from training.evaluation.chunks import Thresholds, plan, run_chunk
+from training.evaluation.methods import ALL_CONTROLLERS, Method
+from training.evaluation.metrics import COLUMNS
+from training.evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
+from training.evaluation.suite import Suite, get_suite
+from training.evaluation.sweep import _methods
 from mas_envs.files import (
     atomic_write,
     check_out_dir,
@@ -54,7 +54,7 @@ def benchmark(
     """Score every controller and policy on ``suite``; write ``scorecard.{json,md}`` (and a
     figure) in ``out_dir``; returns the scorecard.
 
-    ``policies``: policy objects or :class:`~evaluation.methods.Method`, each a method of its
+    ``policies``: policy objects or :class:`~training.evaluation.methods.Method`, each a method of its
     own, or ``(NAME, [policies...])``: the runs (training seeds) of one method NAME."""
     out = check_out_dir(out_dir, "benchmark", replace=False)
     s = get_suite(suite)
@@ -95,7 +95,7 @@ def benchmark(
     write_json(out / "scorecard.json", card)
     atomic_write(out / "scorecard.md", lambda p: p.write_text(markdown(card, s)))
     if figures:
-        from evaluation.plots import plot_scorecard
+        from training.evaluation.plots import plot_scorecard
 
         plot_scorecard(card, out / "scorecard.png")
     log(f"wrote {out / 'scorecard.json'}, scorecard.md{' and scorecard.png' if figures else ''}")

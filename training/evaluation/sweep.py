@@ -10,7 +10,7 @@ metrics are written atomically to ``OUT/chunks/`` as soon as they exist. A sweep
 same arguments skips the chunks on disk, so an interrupted sweep continues where it stopped and
 ends with exactly the files an uninterrupted run writes. Chunks run locally (``backend="local"``:
 in this process, or in ``workers`` processes — ``mas-envs sweep`` uses one per CPU when there
-is enough work, :mod:`evaluation.workers`) or as Ray tasks (``backend="ray"``); the files are
+is enough work, :mod:`training.evaluation.workers`) or as Ray tasks (``backend="ray"``); the files are
 bit-identical either way, since a chunk is computed the same way wherever it runs.
 docs/robustness.md shows the maps and the commands that made them.
 """
@@ -26,14 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.budget import check_episodes
-from evaluation.chunks import Chunk, Thresholds, plan, run_chunk
-from evaluation.episodes import build_policy
-from evaluation.grid import Axis, Grid, SweepError
-from evaluation.methods import Method, policy_of, resolve
-from evaluation.metrics import COLUMNS, check_horizon
-from evaluation.ray_backend import connect, run_on_ray
-from evaluation.workers import default_workers, run_in_workers
+from training.evaluation.budget import check_episodes
+from training.evaluation.chunks import Chunk, Thresholds, plan, run_chunk
+from training.evaluation.episodes import build_policy
+from training.evaluation.grid import Axis, Grid, SweepError
+from training.evaluation.methods import Method, policy_of, resolve
+from training.evaluation.metrics import COLUMNS, check_horizon
+from training.evaluation.ray_backend import connect, run_on_ray
+from training.evaluation.workers import default_workers, run_in_workers
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_integer
 from mas_envs.files import (
@@ -74,7 +74,7 @@ def sweep(
     ``axes``: ``"PATH=LO:HI:N"`` / ``"PATH=v1,v2,..."`` strings or :class:`Axis`; one or two
     make a line plot or a map, more go to the data files only. ``seeds`` K: seeds 0…K-1 in
     every cell. ``workers``: local processes (1, the default: this process; None: one per CPU
-    when at least two chunks and :data:`evaluation.workers.MIN_EPISODES` episodes are to run,
+    when at least two chunks and :data:`training.evaluation.workers.MIN_EPISODES` episodes are to run,
     else 1; more than one from a script only under ``if __name__ == "__main__":``).
     ``diff``: the two methods of the difference map (default: the first learned
     policy against the first controller, else the first two methods).
@@ -157,7 +157,7 @@ def sweep(
         rows = np.load(chunk_dir / chunk.file_name(methods))
         for (cell, seed), row in zip(zip(chunk.cells, chunk.seeds), rows):
             results[chunk.method, cell, seed] = row
-    from evaluation import sweep_report as rep
+    from training.evaluation import sweep_report as rep
 
     data = {
         "format": FORMAT,
@@ -180,7 +180,7 @@ def sweep(
 
 
 def _methods(controllers: Sequence[str], policies: Sequence[Any], grid: Grid) -> list[Method]:
-    """The sweep's methods (:func:`evaluation.methods.resolve`), each tried on one env of every
+    """The sweep's methods (:func:`training.evaluation.methods.resolve`), each tried on one env of every
     core of the grid: a method that cannot run on a cell fails now, before any work."""
     try:
         methods = resolve(controllers, policies, "sweep")

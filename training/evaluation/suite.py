@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.grid import Axis, Grid
+from training.evaluation.grid import Axis, Grid
 from mas_envs import Scenario, make_scenario
 
 
@@ -76,7 +76,7 @@ class Task:
 
 
 class _Single:
-    """A one-cell grid (the interface :func:`evaluation.chunks.plan` reads)."""
+    """A one-cell grid (the interface :func:`training.evaluation.chunks.plan` reads)."""
 
     def __init__(self, scenario: Scenario):
         self._scenario = scenario

@@ -14,17 +14,17 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from cli.policies import parse_groups, policy_method
-from cli.train import add_train_arguments, train_from_args
-from evaluation.chunks import Thresholds
-from evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
+from training.cli.policies import parse_groups, policy_method
+from training.cli.train import add_train_arguments, train_from_args
+from training.evaluation.chunks import Thresholds
+from training.evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
 from mas_envs.config.validation import parse_yaml
 from mas_envs.files import interrupts
 
 
 def _simulate(args: argparse.Namespace) -> int:
     import mas_envs
-    from evaluation.simulate import simulate
+    from training.evaluation.simulate import simulate
 
     scenario = mas_envs.make_scenario(args.scenario, **_overrides(args.set))
     paths = simulate(scenario, args.policy, args.seed, args.out)
@@ -33,7 +33,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from evaluation.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
+    from training.evaluation.compare import DEFAULT_CONTROLLERS, DEFAULT_SCENARIOS, compare
 
     scenarios = args.scenario or list(DEFAULT_SCENARIOS)
     ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
@@ -47,7 +47,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from evaluation.sweep import DEFAULT_CONTROLLERS, sweep
+    from training.evaluation.sweep import DEFAULT_CONTROLLERS, sweep
 
     ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
     diff = tuple(args.diff.split(",")) if args.diff else None
@@ -63,7 +63,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _benchmark(args: argparse.Namespace) -> int:
-    from evaluation.benchmark import DEFAULT_CONTROLLERS, benchmark
+    from training.evaluation.benchmark import DEFAULT_CONTROLLERS, benchmark
 
     ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
     groups = [(name, [policy_method(r) for r in runs]) if name else policy_method(runs[0])
@@ -79,7 +79,7 @@ def _controllers(text: str | None, defaults: Sequence[str]) -> list[str]:
 
 
 def _methods(specs: list[str] | None) -> list:
-    """``--policy`` values as :class:`~evaluation.methods.Method` (loaded where they run)."""
+    """``--policy`` values as :class:`~training.evaluation.methods.Method` (loaded where they run)."""
     return [policy_method(s) for s in specs or ()]
 
 

@@ -1,11 +1,11 @@
 """``--backend ray``: a sweep's chunks as Ray tasks (one CPU each), bit-identical to the local
-run because a chunk is computed by the same :func:`~evaluation.chunks.run_chunk`
-(:func:`~evaluation.workers.chunk_on_one_core`, as in a local worker)."""
+run because a chunk is computed by the same :func:`~training.evaluation.chunks.run_chunk`
+(:func:`~training.evaluation.workers.chunk_on_one_core`, as in a local worker)."""
 
 from __future__ import annotations
 
-from evaluation.grid import SweepError
-from evaluation.workers import chunk_on_one_core
+from training.evaluation.grid import SweepError
+from training.evaluation.workers import chunk_on_one_core
 
 
 def connect(address: str | None):

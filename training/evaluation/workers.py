@@ -3,7 +3,7 @@
 One process steps a chunk's batched core with numba's threads, but the adaptive laws and the
 rollout loop run on one thread, so the second core idles while they run. Chunks are
 independent: ``W`` processes, each on one numba thread, run ``W`` chunks at a time. Each chunk
-is computed by the same :func:`~evaluation.chunks.run_chunk` as in-process and on Ray, so the
+is computed by the same :func:`~training.evaluation.chunks.run_chunk` as in-process and on Ray, so the
 files are bit-identical (tests/test_sweep.py). The parent saves each chunk as it arrives, so
 an interrupted sweep keeps every finished chunk, as in-process.
 
@@ -26,9 +26,9 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from evaluation.chunks import Chunk, Thresholds, run_chunk
-from evaluation.grid import Grid
-from evaluation.methods import Method
+from training.evaluation.chunks import Chunk, Thresholds, run_chunk
+from training.evaluation.grid import Grid
+from training.evaluation.methods import Method
 
 #: below this many episodes to run, a sweep stays in its own process: starting two workers
 #: (imports, loading the compiled kernels) took about 2 s on the project's 2-core machine,

@@ -1,8 +1,8 @@
 """``mas-envs simulate``: one episode under a simple policy, saved as a :class:`Rollout`.
 
 The episode is the one a step-by-step ParallelEnv run reset with ``seed`` produces (the same
-:func:`~evaluation.rollout.rollout` as every evaluation); ``trajectory.npz`` reads back with
-:meth:`Rollout.load <evaluation.rollout.Rollout.load>` and ``trajectory.png`` is the
+:func:`~training.evaluation.rollout.rollout` as every evaluation); ``trajectory.npz`` reads back with
+:meth:`Rollout.load <training.evaluation.rollout.Rollout.load>` and ``trajectory.png`` is the
 ParallelEnv's ``render()`` of it.
 """
 
@@ -14,8 +14,8 @@ import numpy as np
 from gymnasium import spaces
 
 import mas_envs
-from evaluation.methods import check_controllers
-from evaluation.rollout import Rollout, rollout
+from training.evaluation.methods import check_controllers
+from training.evaluation.rollout import Rollout, rollout
 from mas_envs.config.validation import check_integer
 from mas_envs.envs.render import TrajectoryRecorder, render_rgb
 from mas_envs.files import atomic_dir, check_out_dir

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from evaluation.budget import MAX_AXIS_POINTS, check_episodes
+from training.evaluation.budget import MAX_AXIS_POINTS, check_episodes
 from mas_envs import Scenario, make_scenario
 from mas_envs.config.validation import ConfigError
 from mas_envs.scenario import read_override

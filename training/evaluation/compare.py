@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 
 from controllers.base import PolicyOutputError
-from evaluation.budget import check_episodes, check_record
-from evaluation.methods import ALL_CONTROLLERS, Method, resolve
-from evaluation.metrics import METRICS, check_horizon
-from evaluation.rollout import Rollout, rollout
+from training.evaluation.budget import check_episodes, check_record
+from training.evaluation.methods import ALL_CONTROLLERS, Method, resolve
+from training.evaluation.metrics import METRICS, check_horizon
+from training.evaluation.rollout import Rollout, rollout
 from mas_envs import make_scenario
 from mas_envs.config.validation import check_decision_interval, check_integer
 from mas_envs.files import atomic_dir, check_out_dir, safe_name, strict_number, write_json
@@ -161,7 +161,7 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
     _write_csv(out / "results.csv", results)
     (out / "results.md").write_text(markdown_table(results))
     if figures:
-        from evaluation.plots import paper_figures
+        from training.evaluation.plots import paper_figures
 
         results["figures"] = [str(p.relative_to(out)) for p in paper_figures(runs, out / "figures")]
         write_json(out / "results.json", results, indent=2, newline=False)
@@ -172,7 +172,7 @@ def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
     from the cache) every kernel the runs will call, the block kernel in a second process
     (:mod:`mas_envs.core.side_compile`) while this one compiles the laws and the step's tail
     (:meth:`~mas_envs.BatchedCore.compile_step_tail`)."""
-    from evaluation.episodes import start_episodes
+    from training.evaluation.episodes import start_episodes
     from mas_envs import BatchedCore
     from mas_envs.core import side_compile
 

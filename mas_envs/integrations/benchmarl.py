@@ -3,7 +3,7 @@
     from benchmarl.algorithms import MappoConfig
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig
-    from mas_envs.benchmarl import MasEnvsTask
+    from mas_envs.integrations.benchmarl import MasEnvsTask
 
     task = MasEnvsTask.RANDOMIZED.get_task()          # defaults; or get_task(config={...})
     Experiment(task=task, algorithm_config=MappoConfig.get_from_yaml(),
@@ -37,7 +37,7 @@ from benchmarl.environments.common import Task, TaskClass
 from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
-from mas_envs.envs.torchrl_env import GROUP, LeaderFollowerTorchRLEnv
+from mas_envs.integrations.torchrl_env import GROUP, LeaderFollowerTorchRLEnv
 from mas_envs.presets import make_scenario
 
 

@@ -12,10 +12,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from evaluation.episodes import Recorder, drive, start_episodes
-from evaluation.grid import Grid, SweepError
-from evaluation.methods import Method, policy_of
-from evaluation.metrics import COLUMNS, METRICS, compute_all
+from training.evaluation.episodes import Recorder, drive, start_episodes
+from training.evaluation.grid import Grid, SweepError
+from training.evaluation.methods import Method, policy_of
+from training.evaluation.metrics import COLUMNS, METRICS, compute_all
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_range
 from mas_envs.files import safe_name
@@ -84,7 +84,7 @@ METRIC_SLAB = 64
 
 def run_chunk(grid: Grid, chunk: Chunk, method: Method, thr: Thresholds) -> np.ndarray:
     """``(n_episodes, len(COLUMNS))`` float64 metrics of ``chunk``: the numbers
-    :func:`evaluation.rollout.rollout` + ``Rollout.metrics`` give for each episode's
+    :func:`training.evaluation.rollout.rollout` + ``Rollout.metrics`` give for each episode's
     scenario and seed alone."""
     scs = [grid.scenario(c) for c in chunk.cells]
     sc = scs[0]

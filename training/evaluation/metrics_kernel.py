@@ -1,9 +1,9 @@
 """The §7 metrics of docs/model.md in one compiled pass per follower series (numba).
 
-:func:`evaluation.metrics.compute_all` reads every series once here instead of a dozen numpy
+:func:`training.evaluation.metrics.compute_all` reads every series once here instead of a dozen numpy
 passes over ``(batch, N, T)`` arrays (and the copies that make them time-last): a sweep chunk
 of 1024 episodes spent 1.1 s of its 4.0 s in those passes. The results are numpy's to the bit:
-the elementwise expressions are the numpy functions' own (:mod:`evaluation.metrics`), maxima
+the elementwise expressions are the numpy functions' own (:mod:`training.evaluation.metrics`), maxima
 and minima are exact, and every sum runs in the order numpy's runs: pairwise
 (:func:`controllers._basis_kernel.dot`, the order ``np.sum`` uses along a contiguous axis,
 applied to a contiguous scratch copy of the terms) or, for the RMSE's masked window of a

@@ -1,0 +1,1 @@
+"""The Gymnasium, PettingZoo and vector views over the batched core; none imports torch."""
