@@ -9,10 +9,11 @@ algorithm, model and experiment configs are BenchMARL's own YAML defaults with o
 changed here: iterations, learning rate 3e-4 (BenchMARL: 5e-5), 4 passes of minibatches of
 1000 over each batch of 6000 decisions (BenchMARL: 45 passes of 400, about a minute of
 gradient steps per iteration on 2 CPU cores), no evaluation, loggers or checkpoints. The trained
-policy is exported as ``DIR/policy.pt`` — its deterministic actor traced to TorchScript,
-``(B, N, D)`` observations -> ``(B, N, 1)`` actions — and ``DIR/meta.json``; ``mas-envs
-compare --policy DIR`` loads it (``training.torchrl_policy``) without BenchMARL and measures it
-on the same scenarios, seeds and metrics as the analytic controllers.
+policy's deterministic actor is exported as weights, ``DIR/actor.pt`` (tensors only), and an
+architecture spec in ``DIR/meta.json`` (format ``mas-envs/mlp-actor-v1``); ``mas-envs compare
+--policy DIR`` rebuilds it (``training.torchrl_policy``) without BenchMARL or TorchRL, runs no
+code from the directory, and measures it on the same scenarios, seeds and metrics as the
+analytic controllers.
 """
 
 from __future__ import annotations
@@ -62,26 +63,6 @@ def make_experiment(args):
                       model_config=MlpConfig.get_from_yaml(), seed=args.seed, config=cfg)  # fmt: skip
 
 
-class DeterministicActor(nn.Module):
-    """``(B, N, D)`` observations -> the deterministic ``(B, N, 1)`` action of BenchMARL's
-    Tanh-Normal actor: ``low + (high - low)·(tanh(loc) + 1)/2``, ``loc`` from the policy's own
-    network module (the distribution module is left out: TorchScript cannot hold it);
-    :func:`export_policy` checks it equals the policy in ``DETERMINISTIC`` mode."""
-
-    def __init__(self, net: nn.Module, group: str, low: torch.Tensor, high: torch.Tensor):
-        super().__init__()
-        self.net, self.group = net, group
-        self.register_buffer("low", low.detach().clone())
-        self.register_buffer("high", high.detach().clone())
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        from tensordict import TensorDict
-
-        td = TensorDict({self.group: {"observation": obs}}, batch_size=obs.shape[:1])
-        loc = self.net(td).get((self.group, "loc"))
-        return self.low + (self.high - self.low) * (torch.tanh(loc) + 1.0) / 2.0
-
-
 def _loc_module(policy: nn.Module, group: str) -> nn.Module:
     """The module of ``policy`` that writes ``(group, "loc")`` (its network)."""
     from tensordict.nn import ProbabilisticTensorDictModule, TensorDictModuleBase
@@ -97,41 +78,71 @@ def _loc_module(policy: nn.Module, group: str) -> nn.Module:
     raise ValueError("the policy has no module writing (group, 'loc'): not a Tanh-Normal actor")
 
 
+ACTIVATION_NAMES = {nn.Tanh: "tanh", nn.ReLU: "relu", nn.ELU: "elu", nn.GELU: "gelu",
+                    nn.SiLU: "silu", nn.Identity: "identity"}  # fmt: skip
+
+
+def actor_weights(net: nn.Module, low, high) -> tuple[dict, dict]:
+    """The architecture spec and weights (``training.torchrl_policy``) of BenchMARL's actor
+    network ``net`` (the module writing ``loc``: a decentralised ``MultiAgentMLP``, then the
+    normal-parameter split whose first half is ``loc``)."""
+    from torchrl.modules import MultiAgentMLP
+
+    mlps = [m for m in net.modules() if isinstance(m, MultiAgentMLP)]
+    if len(mlps) != 1 or mlps[0].centralized:
+        raise ValueError("the actor is not one decentralised MultiAgentMLP")
+    mlp = mlps[0]
+    layers, acts, weights = [], set(), {}
+    for name, mod in mlp._empty_net.named_children():
+        if isinstance(mod, nn.Linear):
+            k = len(layers) - 1 if layers else 0
+            layers += [mod.in_features] if not layers else []
+            layers.append(mod.out_features)
+            for p in ("weight", "bias"):
+                weights[f"{k}.{p}"] = mlp.params[name, p].detach().clone().contiguous()
+        elif type(mod) in ACTIVATION_NAMES:
+            acts.add(ACTIVATION_NAMES[type(mod)])
+        else:
+            raise ValueError(f"the actor's layer {name} ({type(mod).__name__}) has no spec")
+    if len(acts) > 1:
+        raise ValueError(f"the actor mixes activations {sorted(acts)}")
+    low, high = float(low.min()), float(high.max())
+    arch = {"layers": layers, "activation": acts.pop() if acts else "identity",
+            "per_agent": not mlp.share_params, "loc": [0, layers[-1] // 2],
+            "low": low, "high": high}  # fmt: skip
+    return arch, weights
+
+
 def export_policy(experiment, args, log: list) -> Path:
-    """``DIR/policy.pt`` (TorchScript) and ``DIR/meta.json`` for ``mas-envs compare --policy``."""
+    """``DIR/actor.pt`` (weights) and ``DIR/meta.json`` (architecture and training) for
+    ``mas-envs compare --policy``; checked to act as the policy in ``DETERMINISTIC`` mode."""
     import copy
 
+    from tensordict import TensorDict
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     import mas_envs
     from mas_envs.integrations.benchmarl import GROUP
+    from training.torchrl_policy import FORMAT, WEIGHTS, MLPActor, check_architecture
 
     env = experiment.test_env
     n, d = env.n_agents, env.core.obs_dim
     policy = copy.deepcopy(experiment.policy).requires_grad_(False).eval()
     spec = env.full_action_spec_unbatched[GROUP, "action"]
-    actor = DeterministicActor(_loc_module(policy, GROUP), GROUP, spec.space.low, spec.space.high)
-    with torch.no_grad():
-        # a function, not the module (its vmapped parameters are no TorchScript attributes):
-        # the weights become constants of the traced graph
-        traced = torch.jit.trace(lambda obs: actor(obs), torch.zeros(2, n, d), check_trace=False,
-                                 strict=False)  # fmt: skip
-        from tensordict import TensorDict
-
-        probe = torch.randn(7, n, d) * 3
-        with set_exploration_type(ExplorationType.DETERMINISTIC):
-            ref = policy(TensorDict({GROUP: {"observation": probe}}, batch_size=[7]))
-        want = ref.get((GROUP, "action"))
-        got = traced(probe)
-        if not torch.allclose(got, want, atol=1e-5):
-            raise RuntimeError(
-                f"exported actor differs from the policy by {(got - want).abs().max()}"
-            )
+    arch, weights = actor_weights(_loc_module(policy, GROUP), spec.space.low, spec.space.high)
+    actor = MLPActor(check_architecture(arch, "export"), weights, n, "export")
+    probe = torch.randn(7, n, d) * 3
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        ref = policy(TensorDict({GROUP: {"observation": probe}}, batch_size=[7]))
+    want = ref.get((GROUP, "action")).reshape(7, n).numpy()
+    got = actor(probe.numpy())
+    if not abs(got - want).max() <= 1e-5:
+        raise RuntimeError(f"exported actor differs from the policy by {abs(got - want).max()}")
     out = Path(args.out)
-    traced.save(str(out / "policy.pt"))
+    torch.save(weights, out / WEIGHTS)
     sc = mas_envs.make_scenario(args.scenario)
     meta = {
-        "format": "mas-envs/torchscript-actor-v1",
+        "format": FORMAT, "architecture": arch,
         "name": f"benchmarl-{args.algorithm}:{out.name}",
         "algorithm": args.algorithm, "scenario": args.scenario, "seed": args.seed,
         "decision_interval": args.decision_interval, "control_dt": sc.control_dt,
@@ -155,7 +166,7 @@ def train(args) -> dict:
                 "wall_s": wall, "mean_return": _mean_return(experiment)})  # fmt: skip
     out = export_policy(experiment, args, log)
     print(json.dumps(log[-1]), flush=True)
-    print(f"policy: {out / 'policy.pt'}  (mas-envs compare --policy {out})")
+    print(f"policy: {out / 'actor.pt'}  (mas-envs compare --policy {out})")
     return {"log": log, "out": str(out)}
 
 

@@ -44,4 +44,4 @@ $MAS_ENVS compare --random-init --seeds 10 \
   --scenario reversed-direction --scenario direction-switch \
   --controllers adaptive-fuzzy,adaptive-fuzzy-nussbaum,smc-paper,conventional,pd,zero \
   "${policies[@]}" --out "$OUT" --no-figures --no-progress
-python -m training.report --runs "$RUNS" --compare "$OUT" --out docs/figures/experiment
+mas-envs report --runs "$RUNS" --compare "$OUT" --out docs/figures/experiment

@@ -158,8 +158,10 @@ _READING: list[str] = []
 
 def _from_yaml(path: str) -> Scenario:
     """A full scenario, or ``{base: PRESET, overrides: {PATH: VALUE, ...}}`` — a preset with
-    (dotted, list-indexed) overrides, e.g. ``faults.gain[0].value: 0.4``. A ``base:`` chain
-    that comes back to a file already being read is refused (it names the cycle)."""
+    (dotted, list-indexed) overrides, e.g. ``faults.gain[0].value: 0.4``. A ``base:`` that
+    is a relative ``.yaml`` path is read from the folder of the file that names it (not the
+    working directory). A ``base:`` chain that comes back to a file already being read is
+    refused (it names the cycle)."""
     import os
 
     real = os.path.realpath(path)
@@ -179,9 +181,12 @@ def _from_yaml(path: str) -> Scenario:
             raise ScenarioError(f"{path}: 'overrides' must be a mapping of PATH: VALUE")
         if not isinstance(data["base"], str):
             raise ScenarioError(f"{path}: 'base' must be a preset name or a .yaml file")
+        base_name = data["base"]
+        if base_name.endswith((".yaml", ".yml")) and not os.path.isabs(base_name):
+            base_name = os.path.join(os.path.dirname(path), base_name)
         _READING.append(real)
         try:
-            base = make_scenario(data["base"])
+            base = make_scenario(base_name)
         finally:
             _READING.pop()
         return base.replace(**overrides)  # overrides may rename it

@@ -201,7 +201,7 @@ def test_benchmarl_algorithms_run_unchanged(tmp_path, algorithm):
     out = benchmarl_mappo.main(["--algorithm", algorithm, "--iterations", "2", "--n-envs", "4",
                                 "--frames-per-batch", "400", "--minibatch", "100",
                                 "--minibatch-iters", "2", "--out", str(tmp_path / algorithm)])  # fmt: skip
-    assert out == 0 and (tmp_path / algorithm / "policy.pt").exists()
+    assert out == 0 and (tmp_path / algorithm / "actor.pt").exists()
 
 
 def test_benchmarl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):

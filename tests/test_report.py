@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from training.report import aggregate, iqm, score_matrices, stratified_bootstrap_ci
+from training.evaluation.report import aggregate, iqm, score_matrices, stratified_bootstrap_ci
 
 
 def test_iqm_is_the_25_percent_trimmed_mean():
@@ -55,7 +55,7 @@ def test_runs_are_grouped_by_method():
 
 def test_switch_metrics_from_a_compare_run(tmp_path):
     from training.evaluation.compare import compare
-    from training.report import switch_metrics
+    from training.evaluation.report import switch_metrics
 
     compare(["direction-switch"], ["adaptive-fuzzy-nussbaum", "zero"], 2, tmp_path,
             figures=False, progress=False, overrides={"duration": 14.0}, log=lambda s: None)  # fmt: skip

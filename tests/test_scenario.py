@@ -393,3 +393,17 @@ def test_every_example_scenario_loads_under_its_file_name_and_steps(path):
     obs, _ = env.reset(seed=0)
     obs, *_ = env.step({a: np.zeros(1, np.float32) for a in env.agents})
     assert all(np.all(np.isfinite(o)) for o in obs.values())
+
+
+def test_a_relative_base_file_is_read_from_the_naming_files_folder(tmp_path, monkeypatch):
+    """``base: other.yaml`` means the file beside the one that names it, from any cwd."""
+    d = tmp_path / "configs"
+    (d / "sub").mkdir(parents=True)
+    (d / "parent.yaml").write_text("base: paper-fault-attack\noverrides:\n  duration: 3.0\n")
+    (d / "sub" / "child.yaml").write_text("base: ../parent.yaml\noverrides:\n  u_max: 40.0\n")
+    (tmp_path / "parent.yaml").write_text("base: paper-nominal\n")  # the cwd's decoy
+    monkeypatch.chdir(tmp_path)
+    sc = make_scenario(str(d / "sub" / "child.yaml"))
+    assert sc.duration == 3.0 and sc.u_max == 40.0 and sc.name == "paper-fault-attack"
+    monkeypatch.chdir(d / "sub")
+    assert make_scenario("child.yaml").duration == 3.0

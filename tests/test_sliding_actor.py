@@ -12,6 +12,7 @@ import pytest
 import torch
 
 from training.config import TrainConfig, TrainConfigError
+from tests.conftest import ROOT
 from training.model import build_model
 from training.train import _wrap, make_vec_env
 
@@ -20,7 +21,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 W, LAM = 3.0, 6.0
 
 
-def _model(algo="sac", **kw):
+def _model(algo="sac-sliding", **kw):
     cfg = TrainConfig(algo=algo, n_envs=2, sliding_weight=W, sliding_rate=LAM, seed=0,
                       learning_starts=0, batch_size=32, **kw)  # fmt: skip
     venv = _wrap(cfg, make_vec_env(cfg))
@@ -39,10 +40,10 @@ def _sigma_sq_by_hand(model, venv, nxt):
     return np.minimum((x2 - yd + LAM * e) ** 2, (LAM * cap) ** 2)
 
 
-@pytest.mark.parametrize("algo", ["sac", "td3"])
+@pytest.mark.parametrize("algo", ["sac-sliding", "td3-sliding"])
 def test_the_actor_steps_on_its_own_gradient_plus_the_sliding_term(algo, monkeypatch):
     cfg, venv, model = _model(algo)
-    assert type(model).__name__ == f"Sliding{algo.upper()}"
+    assert type(model).__name__ == f"Sliding{cfg.learner.upper()}"
     model.learn(200)  # fills the buffer (and fits the model a little)
     actor_params = list(model.actor.parameters())
     seen = {}
@@ -84,7 +85,7 @@ def test_the_actor_steps_on_its_own_gradient_plus_the_sliding_term(algo, monkeyp
 
 
 def test_the_step_model_learns_the_next_observation():
-    cfg, venv, model = _model("td3")
+    cfg, venv, model = _model("td3-sliding")
     model.learn(400)
     losses = []
     for _ in range(300):
@@ -102,7 +103,7 @@ def test_the_step_model_learns_the_next_observation():
 
 
 def test_columns_point_at_the_newest_frame_of_a_stack():
-    cfg, venv, model = _model("sac", frame_stack=3)
+    cfg, venv, model = _model("sac-sliding", frame_stack=3)
     width = venv.observation_space.shape[0] // 3
     lay = venv.observation_layout
     want = (lay["x_measured"].start + 1, lay["ref"].start + 1, lay["error_measured"].start)
@@ -112,7 +113,7 @@ def test_columns_point_at_the_newest_frame_of_a_stack():
 def test_a_trained_run_loads_as_a_plain_model(tmp_path):
     from training.run_dir import load_model, spaces_env
 
-    cfg, venv, model = _model("sac")
+    cfg, venv, model = _model("sac-sliding")
     model.learn(100)
     model.save(tmp_path / "model.zip")
     env = spaces_env(cfg, venv.observation_space.shape[0], 1)
@@ -131,20 +132,36 @@ def test_a_trained_run_loads_as_a_plain_model(tmp_path):
 
 
 def test_the_defaults_and_the_checks_before_training():
-    for algo in ("sac", "td3"):  # on for the two learners it was measured with
+    for algo in ("sac-sliding", "td3-sliding"):  # the two learners it was measured with
         cfg = TrainConfig(algo=algo)
         assert (cfg.sliding_weight, cfg.sliding_rate) == (3.0, 12.0)
-        assert cfg.updated(algo="ppo").sliding_weight == 0.0  # a default follows the algo
-    for algo in ("ppo", "recurrent-ppo", "tqc", "crossq"):
+        plain = cfg.updated(algo=cfg.learner)  # SB3's own learner: no term, the other defaults
+        assert plain.sliding_weight == 0.0 and plain.action_limit == cfg.action_limit
+        assert plain.decision_interval == cfg.decision_interval
+    for algo in ("ppo", "recurrent-ppo", "sac", "td3", "tqc", "crossq"):
         assert TrainConfig(algo=algo).sliding_weight == 0.0
-    assert TrainConfig(algo="tqc", sliding_weight=2.0).sliding_weight == 2.0
+    assert TrainConfig(algo="sac-sliding", sliding_weight=2.0).sliding_weight == 2.0
     with pytest.raises(
         TrainConfigError, match=r"sliding_weight = -1.0 is out of range; allowed: \[0.0, inf\]"
     ):
-        TrainConfig(algo="sac", sliding_weight=-1.0)
+        TrainConfig(algo="sac-sliding", sliding_weight=-1.0)
     with pytest.raises(TrainConfigError, match=r"sliding_rate = 0.0 is out of range"):
-        TrainConfig(algo="sac", sliding_weight=1.0, sliding_rate=0.0)
-    with pytest.raises(TrainConfigError, match="needs an off-policy algo.*algo is 'ppo'"):
-        TrainConfig(algo="ppo", sliding_weight=1.0)
+        TrainConfig(algo="sac-sliding", sliding_weight=1.0, sliding_rate=0.0)
+    for algo in ("ppo", "sac", "tqc"):  # the plain learners keep their names' objective
+        with pytest.raises(TrainConfigError, match=f"needs algo 'sac-sliding' or 'td3-sliding' "
+                                                   f"\\(algo is '{algo}'\\)"):  # fmt: skip
+            TrainConfig(algo=algo, sliding_weight=1.0)
+    with pytest.raises(TrainConfigError, match="needs sliding_weight > 0.*plain SB3: algo 'sac'"):
+        TrainConfig(algo="sac-sliding", sliding_weight=0.0)
     with pytest.raises(TrainConfigError, match="mode 'shared'.*mode 'central'"):
-        TrainConfig(algo="sac", mode="central", sliding_weight=1.0)
+        TrainConfig(algo="sac-sliding", mode="central")
+
+
+def test_a_recorded_sac_run_with_the_term_reads_as_sac_sliding():
+    from training.config import legacy_run_config
+
+    rec = {"algo": "sac", "sliding_weight": 3.0, "shaping_weight": 0.0, "shaping_rate": 5.0}
+    assert legacy_run_config(rec, "c.yaml") == {"algo": "sac-sliding", "sliding_weight": 3.0}
+    assert legacy_run_config({"algo": "td3", "sliding_weight": 0.0}, "c.yaml")["algo"] == "td3"
+    pol = TrainConfig.from_run(ROOT / "examples" / "runs" / "sac-s0" / "config.yaml")
+    assert pol.algo == "sac-sliding" and pol.learner == "sac"

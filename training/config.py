@@ -20,10 +20,14 @@ from mas_envs.config.validation import (
     to_data,
 )
 
-#: the learners of ``mas-envs train``: SB3's, and sb3-contrib's TQC, CrossQ and RecurrentPPO
-ALGO_NAMES = ("ppo", "sac", "td3", "tqc", "crossq", "recurrent-ppo")
-#: the replay-buffer learners, whose actors :mod:`training.sliding_actor` can extend
-OFF_POLICY = ("sac", "td3", "tqc", "crossq")
+#: the learners of ``mas-envs train``: SB3's, sb3-contrib's TQC, CrossQ and RecurrentPPO, and
+#: SAC and TD3 with the sliding term in the actor's loss (:mod:`training.sliding_actor`)
+ALGO_NAMES = ("ppo", "sac", "td3", "tqc", "crossq", "recurrent-ppo", "sac-sliding", "td3-sliding")
+#: the replay-buffer learners
+OFF_POLICY = ("sac", "td3", "tqc", "crossq", "sac-sliding", "td3-sliding")
+#: the learners whose actor's objective has the sliding term: the name of the SB3 algorithm
+#: they extend
+SLIDING = {"sac-sliding": "sac", "td3-sliding": "td3"}
 #: the learners with a recurrent (LSTM) policy: a policy carries its state between decisions
 RECURRENT = ("recurrent-ppo",)
 
@@ -61,10 +65,10 @@ ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
             "decision_interval": 10},
     "sac": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
-            "decision_interval": 2, "sliding_weight": 3.0},
+            "decision_interval": 2},
     "td3": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 1.0,
-            "decision_interval": 10, "action_penalty": 1.0, "sliding_weight": 3.0},
+            "decision_interval": 10, "action_penalty": 1.0},
     "tqc": {"timesteps": 100_000, "n_envs": 8, "batch_size": 256, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 25_000, "action_limit": 0.4,
             "decision_interval": 10},
@@ -76,6 +80,8 @@ for _defaults in ALGO_DEFAULTS.values():  # the actor's action penalty is TD3's 
     _defaults.setdefault("action_penalty", 0.0)
     _defaults.setdefault("sliding_weight", 0.0)
 ALGO_DEFAULTS["recurrent-ppo"] = dict(ALGO_DEFAULTS["ppo"])  # PPO with an LSTM: PPO's defaults
+for _name, _base in SLIDING.items():  # the base learner's defaults and the measured weight
+    ALGO_DEFAULTS[_name] = {**ALGO_DEFAULTS[_base], "sliding_weight": 3.0}
 
 
 @dataclass(frozen=True)
@@ -84,7 +90,9 @@ class TrainConfig:
     docs/experiments.md).
 
     General:
-        algo: ``ppo``, ``sac``, ``td3`` (Stable-Baselines3) or ``tqc``, ``crossq``
+        algo: ``ppo``, ``sac``, ``td3`` (Stable-Baselines3's, with the tuned defaults of
+            :data:`ALGO_DEFAULTS`), ``sac-sliding``, ``td3-sliding`` (SAC / TD3 with the
+            sliding term below in the actor's loss), ``tqc``, ``crossq``
             (sb3-contrib; configured like SAC), ``recurrent-ppo`` (sb3-contrib; PPO with an
             LSTM of ``lstm_hidden_size`` units before the ``net_arch`` layers; the loaded
             policy carries its LSTM state from decision to decision, reset with the episode).
@@ -129,21 +137,15 @@ class TrainConfig:
         :class:`training.td3_policy.PenalisedTD3Policy`, docs/experiments.md), init_ent_coef (SAC's
         automatically tuned entropy coefficient starts here; SB3's 1.0 — starting at 0.01 was
         measured worse, docs/experiments.md).
-    Shaping (shared mode; off by default): shaping_weight w > 0 adds the potential-based term
-        ``γ·Φ(o') − Φ(o)``, ``Φ = −w·min((ė + λ·e)², e_cap²)`` on the measured error, to every
-        decision's training reward, with λ = shaping_rate (1/s) (:mod:`training.shaping`).
-        It leaves the optimal policy unchanged and gives one action an immediate effect. TD3
-        with ``shaping_weight: 1`` and 160 k decisions (``examples/td3_shaped.yaml``): median
-        SSE 0.50 over five seeds in a fifth of the defaults' time, but a worst seed of 1.45
-        (the defaults: 0.71 and 0.99; docs/experiments.md).
-    Sliding term (off-policy learners, shared mode): sliding_weight w > 0 adds
+    Sliding term (``sac-sliding``, ``td3-sliding``; shared mode): sliding_weight w > 0 adds
         ``w·mean(min(σ̂'², (λ·e_cap)²))`` to the actor's loss, σ̂' = ė + λ·e (λ = sliding_rate,
         1/s) of the next observation that a one-step model, learned from the replay batches,
         predicts for the actor's action (:mod:`training.sliding_actor`): a well-resolved
         gradient towards the sliding surface where the critic's slope in the action is noise.
-        It changes the actor's objective; the critic is the algorithm's own. Default w = 3
-        for SAC and TD3 (0 for the others), λ = 12: over five seeds SSE IQM 0.076 (SAC) and
-        0.092 (TD3) on ``paper-fault-attack``, against 0.51 and 0.70 without it; the term alone,
+        It changes the actor's objective, so the learner has its own name; the critic is the
+        algorithm's own. Default w = 3 (only the ``-sliding`` learners accept w > 0), λ = 12:
+        over five seeds SSE IQM 0.076 (``sac-sliding``) and 0.092 (``td3-sliding``) on
+        ``paper-fault-attack``, against 0.51 and 0.70 for ``sac`` and ``td3``; the term alone,
         without the critic in the actor's loss, tracks as well (docs/experiments.md).
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
         initial states when ``eval_random_init``) for ``eval_seeds`` seeds (1000, 1001, …);
@@ -195,8 +197,6 @@ class TrainConfig:
     tau: float = 0.005
     action_noise: float = 0.1
     action_penalty: float | None = None
-    shaping_weight: float = 0.0
-    shaping_rate: float = 5.0
     sliding_weight: float | None = None
     sliding_rate: float = 12.0
     init_ent_coef: float = 1.0
@@ -233,27 +233,26 @@ class TrainConfig:
         check_range("tau", self.tau, 0.0, 1.0, low_open=True, error=TrainConfigError)
         check_range("action_noise", self.action_noise, 0.0, error=TrainConfigError)
         check_range("action_penalty", self.action_penalty, 0.0, error=TrainConfigError)
-        if self.action_penalty > 0 and self.algo != "td3":
+        if self.action_penalty > 0 and self.learner != "td3":
             raise TrainConfigError(
                 f"action_penalty = {self.action_penalty!r} applies to td3 only (algo "
                 f"{self.algo!r}); allowed for {self.algo}: 0"
             )
         check_range("sliding_weight", self.sliding_weight, 0.0, error=TrainConfigError)
         check_range("sliding_rate", self.sliding_rate, 0.0, low_open=True, error=TrainConfigError)
-        if self.sliding_weight > 0 and (self.algo not in OFF_POLICY or self.mode != "shared"):
+        if self.sliding_weight > 0 and self.algo not in SLIDING:
             raise TrainConfigError(
-                f"sliding_weight = {self.sliding_weight!r} needs an off-policy algo "
-                f"({', '.join(OFF_POLICY)}) in mode 'shared' (the term reads each follower's own "
-                f"observation); algo is {self.algo!r}, mode {self.mode!r}"
+                f"sliding_weight = {self.sliding_weight!r} needs algo "
+                f"{' or '.join(repr(a) for a in SLIDING)} (algo is {self.algo!r}); allowed for "
+                f"{self.algo}: 0"
+            )
+        if self.algo in SLIDING and not (self.sliding_weight > 0 and self.mode == "shared"):
+            raise TrainConfigError(
+                f"algo {self.algo!r} needs sliding_weight > 0 and mode 'shared' (the term reads "
+                f"each follower's own observation); sliding_weight is {self.sliding_weight!r}, "
+                f"mode {self.mode!r} (plain SB3: algo {SLIDING[self.algo]!r})"
             )
         check_range("init_ent_coef", self.init_ent_coef, 0.0, low_open=True, error=TrainConfigError)
-        check_range("shaping_weight", self.shaping_weight, 0.0, error=TrainConfigError)
-        check_range("shaping_rate", self.shaping_rate, 0.0, low_open=True, error=TrainConfigError)
-        if self.shaping_weight > 0 and self.mode != "shared":
-            raise TrainConfigError(
-                f"shaping_weight = {self.shaping_weight!r} needs mode 'shared' (the shaping reads "
-                f"each follower's own observation); mode is {self.mode!r}"
-            )
         check_range(
             "residual_scale", self.residual_scale, 0.0, 2.0, low_open=True, error=TrainConfigError
         )
@@ -293,6 +292,11 @@ class TrainConfig:
         mas_envs.make_scenario(self.scenario)  # a bad scenario fails here, before training
         mas_envs.make_scenario(self.eval_scenario)
 
+    @property
+    def learner(self) -> str:
+        """The SB3 / sb3-contrib learner ``algo`` trains with (``sac`` for ``sac-sliding``)."""
+        return SLIDING.get(self.algo, self.algo)
+
     def obs_size(self, obs_dim: int, n_agents: int) -> int:
         """Size of the policy's observation for this mode (and frame stack)."""
         return (obs_dim if self.mode == "shared" else obs_dim * n_agents) * self.frame_stack
@@ -320,7 +324,7 @@ class TrainConfig:
         data.setdefault("action_limit", 1.0)
         data.setdefault("decision_interval", 10)
         data.setdefault("action_penalty", 0.0)
-        return cls.from_dict(data)
+        return cls.from_dict(legacy_run_config(data, path))
 
     @staticmethod
     def yaml_data(path: str | Path) -> dict[str, Any]:
@@ -346,3 +350,22 @@ class TrainConfig:
                 if data.get(name) == value:
                     data.pop(name)
         return replace(self.from_dict({**data, **changes}))
+
+
+def legacy_run_config(data: dict[str, Any], path: str | Path) -> dict[str, Any]:
+    """A run's recorded config in today's names: a SAC or TD3 run trained with the sliding
+    term (``sliding_weight > 0``) is ``sac-sliding`` / ``td3-sliding``; the reward-shaping
+    fields (``shaping_weight``, ``shaping_rate``) are dropped when the shaping was off, and a
+    run trained with it is refused (the shaping is a research wrapper, ``research/shaping.py``,
+    not part of ``mas-envs train``)."""
+    data = dict(data)
+    weight = data.pop("shaping_weight", 0.0)
+    data.pop("shaping_rate", None)
+    if weight:
+        raise TrainConfigError(
+            f"{path}: shaping_weight = {weight!r}: the run was trained with the reward shaping "
+            "of research/shaping.py, which mas-envs train does not offer"
+        )
+    if data.get("algo") in ("sac", "td3") and (data.get("sliding_weight") or 0) > 0:
+        data["algo"] = f"{data['algo']}-sliding"
+    return data

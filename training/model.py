@@ -13,7 +13,7 @@ from training.config import ALGOS, RECURRENT, TrainConfig
 
 def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
     """A fresh ``cfg.algo`` model on ``venv`` (TensorBoard logs in ``tb_dir`` if given)."""
-    algo = ALGOS[cfg.algo]
+    algo = ALGOS[cfg.learner]
     policy = "MlpLstmPolicy" if cfg.algo in RECURRENT else "MlpPolicy"
     common = dict(policy=policy, env=venv, learning_rate=cfg.learning_rate, gamma=cfg.gamma, seed=cfg.seed,
                   device=cfg.device, verbose=0, tensorboard_log=str(tb_dir) if tb_dir else None)  # fmt: skip
@@ -33,13 +33,12 @@ def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
                                   policy_kwargs={"net_arch": list(cfg.net_arch)})  # fmt: skip
     if cfg.algo == "crossq":  # no target networks (its batch norm replaces them): no tau
         kwargs.pop("tau")
-    if cfg.algo in ("sac", "tqc", "crossq"):
+    if cfg.learner in ("sac", "tqc", "crossq"):
         kwargs["policy_kwargs"]["log_std_init"] = cfg.log_std_init
         kwargs["ent_coef"] = f"auto_{cfg.init_ent_coef}"
     layout = getattr(venv, "observation_layout", None)  # None: a spaces-only env (loading)
     if cfg.sliding_weight > 0 and layout is not None:  # training/sliding_actor.py
-        from training.shaping import sliding_columns
-        from training.sliding_actor import with_sliding_actor
+        from training.sliding_actor import sliding_columns, with_sliding_actor
 
         width = venv.observation_space.shape[0] // cfg.frame_stack
         offset = (cfg.frame_stack - 1) * width  # VecFrameStack puts the newest frame last
@@ -47,7 +46,7 @@ def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
         kwargs.update(sliding_weight=cfg.sliding_weight, sliding_rate=cfg.sliding_rate,
                       sliding_columns=[c + offset for c in sliding_columns(layout)],
                       sliding_cap=venv.core.scenario.reward.error_cap)  # fmt: skip
-    if cfg.algo == "td3":
+    if cfg.learner == "td3":
         from stable_baselines3.common.noise import NormalActionNoise
 
         dim = venv.action_space.shape[0]

@@ -159,10 +159,10 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
     """
     path = Path(path)
     if path.is_dir() and not (path / "model.zip").exists():  # a TorchRL / BenchMARL actor?
-        from training.torchrl_policy import is_torchscript_run, load_torchscript_policy
+        from training.torchrl_policy import is_actor_run, load_actor_policy
 
-        if is_torchscript_run(path):
-            return load_torchscript_policy(path)
+        if is_actor_run(path):
+            return load_actor_policy(path)
     run = load_run(path, device=device)
     pol = LearnedPolicy(run.model, run.config, run.norm, run.layout, run.scenario,
                         name=f"{run.config.algo}:{run.path.name}")  # fmt: skip

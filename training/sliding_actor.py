@@ -1,5 +1,6 @@
-"""A sliding-surface term in an off-policy actor's objective, through a learned one-step model
-(docs/experiments.md, "SAC and TD3 that track"; TrainConfig ``sliding_weight``).
+"""A sliding-surface term in an off-policy actor's objective, through a learned one-step model:
+the learners ``sac-sliding`` and ``td3-sliding`` (TrainConfig ``sliding_weight``;
+docs/experiments.md).
 
 SAC's and TD3's actors follow their critic's slope in the action. At the states where they
 track, one decision's action is worth 10⁻⁵–10⁻⁴ of return, and the critics do not resolve it
@@ -10,7 +11,7 @@ second, well-resolved term. Its loss becomes
     L_actor + w · mean(min(σ̂'², (λ·e_cap)²)),
     σ̂' = (x̄̂₂' − ŷ̇_r') + λ·ê'  of  ô' = o + Δ_θ(o, π(o)),
 
-where σ is the measured sliding variable (:func:`training.shaping.sigma_of`: the follower's
+where σ is the measured sliding variable (:func:`sigma_of`: the follower's
 measured error ē and its derivative x̄₂ − ẏ_r, so σ → 0 means ė = −λ·e) and Δ_θ is a small
 network that learns the next observation from the replay batches (normalised observations,
 transitions that did not end). The cap is where σ's error part alone reaches the reward's
@@ -21,9 +22,10 @@ Why it works: one action moves x̄₂ by order T·u, and the plant is determinis
 hidden faults, so the model's slope in the action is well resolved, and the gradient of σ̂'²
 tells the actor which way reduces the next decision's sliding variable. This changes the
 actor's objective (a sliding-mode regulariser, as TD3's action penalty is an effort
-regulariser); the critic and its training are the algorithm's own. With w = 3 and λ = 12 (the
-defaults of SAC and TD3) five seeds reach SSE 0.076 (SAC) and 0.092 (TD3) on
-``paper-fault-attack``, against 0.51 and 0.70 without it. The term alone, with no critic in the
+regulariser), so the learner has its own name; the critic and its training are the
+algorithm's own. With w = 3 and λ = 12 (the defaults of ``sac-sliding`` and ``td3-sliding``)
+five seeds reach SSE 0.076 and 0.092 on ``paper-fault-attack``, against 0.51 and 0.70 for
+``sac`` and ``td3``. The term alone, with no critic in the
 actor's loss, tracks as well (0.075): what learns is the one-step model and the policy fitted
 through it.
 
@@ -44,7 +46,22 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from training.shaping import sigma_of
+
+
+def sliding_columns(layout: dict) -> tuple[int, int, int]:
+    """The observation columns of x̄₂, ẏ_r and ē (the measured error) in ``layout``."""
+    xs = layout["x_measured"]
+    if xs.stop - xs.start < 2:
+        raise ValueError("the sliding term needs the measured ẋ₁ = x₂ (a plant of order m ≥ 2)")
+    return xs.start + 1, layout["ref"].start + 1, layout["error_measured"].start
+
+
+def sigma_of(o, cols: tuple[int, int, int], rate: float):
+    """``σ = (x̄₂ − ẏ_r) + λ·ē`` of every row of ``o`` ``(rows, D)``, a numpy array or a torch
+    tensor (the one formula of the measured sliding variable; ``cols`` from
+    :func:`sliding_columns`)."""
+    x2, ref1, err = cols
+    return o[:, x2] - o[:, ref1] + rate * o[:, err]
 
 #: hidden units of the one-step model (two layers) and its learning rate
 MODEL_HIDDEN = 128
@@ -68,7 +85,7 @@ class StepModel(nn.Module):
 
 def sliding_sq(raw: torch.Tensor, cols: tuple[int, int, int], rate: float, cap2: float):
     """``min(σ², cap2)`` of every row of the (unnormalised) observations ``raw``, σ from
-    :func:`training.shaping.sigma_of` with ``cols`` (x̄₂, ẏ_r, ē)."""
+    :func:`sigma_of` with ``cols`` (x̄₂, ẏ_r, ē)."""
     return (sigma_of(raw, cols, rate) ** 2).clamp(max=cap2)
 
 

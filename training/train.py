@@ -61,13 +61,6 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
 
         venv = DummyVecEnv([lambda: make_central_env(cfg) for _ in range(n_envs)])
     venv.seed(cfg.seed if seed is None else seed)
-    if cfg.shaping_weight > 0:  # shared mode only (TrainConfig checks it)
-        from training.shaping import SlidingShaping
-
-        venv = SlidingShaping(
-            venv, cfg.shaping_weight, cfg.shaping_rate, cfg.gamma,
-            venv.core.scenario.reward.error_cap,
-        )  # fmt: skip
     if cfg.frame_stack > 1:
         from stable_baselines3.common.vec_env import VecFrameStack
 

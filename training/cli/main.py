@@ -5,6 +5,7 @@ mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--polic
 mas-envs sweep --scenario S --axis PATH=LO:HI:N [--axis PATH=v1,v2,...] [--controllers a,b] [--policy RUN ...] [--seeds K] --out DIR
 mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1] --out DIR
 mas-envs train [--algo ALGO] [--scenario S] [--timesteps N] ... [--out DIR]   (ALGO: training.config.ALGO_NAMES)
+mas-envs report --runs DIR --compare DIR --out DIR
 mas-envs list
 """
 
@@ -14,12 +15,14 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+import mas_envs
+from mas_envs.config.validation import parse_yaml
+from mas_envs.files import interrupts
 from training.cli.policies import parse_groups, policy_method
 from training.cli.train import add_train_arguments, train_from_args
 from training.evaluation.chunks import Thresholds
+from training.evaluation.report import add_report_arguments, report_from_args
 from training.evaluation.sweep import DEFAULT_CONTROLLERS as _SWEEP_DEFAULTS
-from mas_envs.config.validation import parse_yaml
-from mas_envs.files import interrupts
 
 
 def _simulate(args: argparse.Namespace) -> int:
@@ -118,6 +121,7 @@ _THRESHOLDS = Thresholds()  # the defaults of --st-max, --sse-max, --success-fra
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mas-envs", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {mas_envs.__version__}")
     sub = p.add_subparsers(dest="command")
 
     s = sub.add_parser("simulate", help="run one episode and save the trajectory and a plot")
@@ -224,6 +228,12 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train an RL agent with Stable-Baselines3")
     add_train_arguments(t)
     t.set_defaults(func=train_from_args)
+
+    r = sub.add_parser(
+        "report", help="learned vs analytic over training seeds: IQM, bootstrap CIs, curves"
+    )
+    add_report_arguments(r)
+    r.set_defaults(func=report_from_args)
 
     ls = sub.add_parser("list", help="list scenarios and controllers")
     ls.set_defaults(func=_list)

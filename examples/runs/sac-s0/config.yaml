@@ -1,4 +1,4 @@
-algo: sac
+algo: sac-sliding
 scenario: randomized
 timesteps: 100000
 n_envs: 8
@@ -33,8 +33,6 @@ gradient_steps: 4
 tau: 0.005
 action_noise: 0.1
 action_penalty: 0.0
-shaping_weight: 0.0
-shaping_rate: 5.0
 sliding_weight: 3.0
 sliding_rate: 12.0
 init_ent_coef: 1.0

@@ -1,14 +1,20 @@
-"""training.shaping: the shaped training reward is the env's reward plus γ·Φ(o') − Φ(o), with Φ
+"""research/shaping.py: the shaped training reward is the env's reward plus γ·Φ(o') − Φ(o), with Φ
 computed here independently from the observations (the measured ė + λ·e, capped), Φ(o') = 0
-after a divergence and Φ(last observation) on the time limit; the option is checked before any
-training and is off by default."""
+after a divergence and Φ(last observation) on the time limit; a run trained with it is refused
+by ``mas-envs train``'s loader. Run with ``python -m pytest research/test_shaping.py``."""
+
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tests.helpers import write_config
-from training.config import TrainConfig, TrainConfigError
-from training.train import make_vec_env
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from shaping import shaped_vec_env  # noqa: E402
+
+from tests.helpers import write_config  # noqa: E402
+from training.config import TrainConfig, TrainConfigError, legacy_run_config  # noqa: E402
+from training.train import make_vec_env  # noqa: E402
 
 W, LAM, GAMMA = 0.7, 4.0, 0.95
 
@@ -29,8 +35,7 @@ def _twins(tmp_path, **overrides):
         overrides={"duration": 0.05, "random_init": True, **overrides},
     )  # fmt: skip
     plain = TrainConfig(algo="td3", scenario=str(scen), n_envs=2, gamma=GAMMA, decision_interval=1)
-    shaped = plain.updated(shaping_weight=W, shaping_rate=LAM)
-    return make_vec_env(plain), make_vec_env(shaped)
+    return make_vec_env(plain), shaped_vec_env(make_vec_env, W, LAM)(plain)
 
 
 def test_shaped_reward_is_the_potential_difference_through_an_episode_end(tmp_path):
@@ -76,11 +81,10 @@ def test_after_a_divergence_the_potential_is_zero(tmp_path):
         assert rs[i] == pytest.approx(rb[i] - _phi(o, layout, cap)[i], rel=1e-6)
 
 
-def test_shaping_is_off_by_default_and_checked_before_training():
-    assert TrainConfig().shaping_weight == 0 and TrainConfig(algo="td3").shaping_weight == 0
-    with pytest.raises(TrainConfigError, match="shaping_weight = -1.0"):
-        TrainConfig(shaping_weight=-1.0)
-    with pytest.raises(TrainConfigError, match="shaping_rate = 0.0"):
-        TrainConfig(shaping_weight=1.0, shaping_rate=0.0)
-    with pytest.raises(TrainConfigError, match="needs mode 'shared'"):
-        TrainConfig(shaping_weight=1.0, mode="central")
+def test_a_shaped_run_is_refused_and_an_unshaped_one_loads():
+    with pytest.raises(TrainConfigError, match="shaping_weight = 1.0"):
+        legacy_run_config({"algo": "td3", "shaping_weight": 1.0}, "run/config.yaml")
+    assert legacy_run_config({"algo": "td3", "shaping_weight": 0.0, "shaping_rate": 5.0},
+                             "run/config.yaml") == {"algo": "td3"}  # fmt: skip
+    with pytest.raises(ValueError, match="mode 'shared'"):
+        shaped_vec_env(make_vec_env, W, LAM)(TrainConfig(algo="td3", mode="central"))

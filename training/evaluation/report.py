@@ -2,7 +2,7 @@
 and stratified-bootstrap confidence intervals (Agarwal et al. 2021, the method of ``rliable``),
 learning curves and training cost, from training runs and one ``mas-envs compare`` output.
 
-    python -m training.report --runs runs/experiment --compare results/experiment \\
+    mas-envs report --runs runs/experiment --compare results/experiment \\
         --out docs/figures/experiment
 
 Runs are directories ``<method>-s<seed>`` (``ppo-s0``, ``residual-ppo-s3``, …); the compare
@@ -26,9 +26,8 @@ import numpy as np
 _RUN = re.compile(r"^(?P<method>.+)-s(?P<seed>\d+)$")
 
 
-# the statistics live with the evaluation (the benchmark's scorecard uses them too)
-from training.evaluation.stats import iqm, stratified_bootstrap_ci  # noqa: E402, F401
 from mas_envs.files import atomic_write, write_json  # noqa: E402
+from training.evaluation.stats import iqm, stratified_bootstrap_ci  # noqa: E402, F401
 
 
 # ---------------------------------------------------------------------------------- inputs
@@ -198,34 +197,44 @@ def plot_curves(curves: dict, out: Path) -> list[Path]:
     return paths
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--runs", required=True, type=Path, help="folder of <method>-s<seed> runs")
-    p.add_argument("--compare", required=True, type=Path, help="mas-envs compare output folder")
-    p.add_argument("--out", required=True, type=Path)
-    args = p.parse_args(argv)
-    results = json.loads((args.compare / "results.json").read_text())
-    args.out.mkdir(parents=True, exist_ok=True)
+def add_report_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--runs", required=True, type=Path,
+                   help="folder of <method>-s<seed> training runs")  # fmt: skip
+    p.add_argument("--compare", required=True, type=Path,
+                   help="a mas-envs compare output folder holding those runs as policies")  # fmt: skip
+    p.add_argument("--out", required=True, type=Path,
+                   help="folder for aggregate.md, aggregate.json and the learning curves")  # fmt: skip
+
+
+def report(runs: Path, compare: Path, out: Path) -> dict:
+    """Write ``out/aggregate.{md,json}`` and the learning curves; returns the aggregate."""
+    results_file = compare / "results.json"
+    if not results_file.exists():
+        raise FileNotFoundError(f"{results_file}: no such file (is {compare} a compare output?)")
+    if not runs.is_dir():
+        raise FileNotFoundError(f"{runs}: no such folder of training runs")
+    results = json.loads(results_file.read_text())
+    out.mkdir(parents=True, exist_ok=True)
     table = aggregate(results)
-    cost = training_cost(args.runs)
+    cost = training_cost(runs)
     payload = {"table": table, "cost": cost}
-    write_json(args.out / "aggregate.json", payload, indent=2, newline=False)
-    atomic_write(args.out / "aggregate.md", lambda p: p.write_text(markdown(table, cost)))
-    sw = switch_metrics(args.compare)
+    atomic_write(out / "aggregate.md", lambda p: p.write_text(markdown(table, cost)))
+    sw = switch_metrics(compare)
     payload["direction_switch"] = sw
-    write_json(args.out / "aggregate.json", payload, indent=2, newline=False)
+    write_json(out / "aggregate.json", payload, indent=2, newline=False)
     lines = ["", "### direction-switch: after the switch at t = 10 s", "",
              "| policy | peak |e| after the switch | recovery time (median, s) | recovered |",
              "|---|---|---|---|"]  # fmt: skip
     for name, m in sorted(sw.items(), key=lambda kv: kv[1]["peak_error"]):
         lines.append(f"| {name} | {m['peak_error']:.3g} | {m['recovery_s']:.2f} | "
                      f"{m['recovered']}/{m['seeds']} |")  # fmt: skip
-    with (args.out / "aggregate.md").open("a") as f:
+    with (out / "aggregate.md").open("a") as f:
         f.write("\n".join(lines) + "\n")
-    plot_curves(load_curves(args.runs), args.out)
+    plot_curves(load_curves(runs), out)
+    return payload
+
+
+def report_from_args(args: argparse.Namespace) -> int:
+    report(args.runs, args.compare, args.out)
     print(f"wrote {args.out / 'aggregate.md'}, aggregate.json and learning curves")
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,5 +1,7 @@
-"""Potential-based shaping of the training reward on the sliding variable (docs/experiments.md,
-"SAC and TD3: diagnosis", thirteenth session; an option of ``mas-envs train``, off by default).
+"""Research, not part of the package: potential-based shaping of the training reward on the
+sliding variable (docs/negative-results/learning.md).
+
+    python research/shaping.py research/td3_shaped.yaml --weight 1 --rate 5 --out runs/shaped
 
 Within one decision of length T the command moves the squared error e² only at order T², and
 the error's derivative ė at order T. So a critic sees little of what one action does. The
@@ -18,24 +20,12 @@ reward.
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-
-def sliding_columns(layout: dict) -> tuple[int, int, int]:
-    """The observation columns of x̄₂, ẏ_r and ē (the measured error) in ``layout``."""
-    xs = layout["x_measured"]
-    if xs.stop - xs.start < 2:
-        raise ValueError("shaping needs the measured ẋ₁ = x₂ (a plant of order m ≥ 2)")
-    return xs.start + 1, layout["ref"].start + 1, layout["error_measured"].start
-
-
-def sigma_of(o, cols: tuple[int, int, int], rate: float):
-    """``σ = (x̄₂ − ẏ_r) + λ·ē`` of every row of ``o`` ``(rows, D)``, a numpy array or a torch
-    tensor (the one formula of the measured sliding variable; ``cols`` from
-    :func:`sliding_columns`)."""
-    x2, ref1, err = cols
-    return o[:, x2] - o[:, ref1] + rate * o[:, err]
+from training.sliding_actor import sigma_of, sliding_columns
 
 
 def sliding_variable(obs: np.ndarray, cols: tuple[int, int, int], rate: float) -> np.ndarray:
@@ -76,3 +66,40 @@ class SlidingShaping(VecEnvWrapper):
         shaped = rewards + self.gamma * end - self._phi
         self._phi = nxt
         return obs, shaped.astype(np.float32), dones, infos
+
+
+def shaped_vec_env(make_vec_env, weight: float, rate: float):
+    """``make_vec_env`` (:func:`training.train.make_vec_env`) with its VecEnv wrapped in
+    :class:`SlidingShaping` (shared mode; the frame stack, if any, goes on top)."""
+
+    def make(cfg, n_envs=None, seed=None):
+        if cfg.mode != "shared":
+            raise ValueError("the shaping reads each follower's own observation: mode 'shared'")
+        venv = make_vec_env(cfg.updated(frame_stack=1), n_envs, seed)
+        venv = SlidingShaping(venv, weight, rate, cfg.gamma, venv.core.scenario.reward.error_cap)
+        if cfg.frame_stack > 1:
+            from stable_baselines3.common.vec_env import VecFrameStack
+
+            venv = VecFrameStack(venv, cfg.frame_stack)
+        return venv
+
+    return make
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="mas-envs train with the shaped training reward")
+    ap.add_argument("config", help="a TrainConfig YAML (mode 'shared')")
+    ap.add_argument("--weight", type=float, default=1.0, help="w of the potential (> 0)")
+    ap.add_argument("--rate", type=float, default=5.0, help="λ of σ = ė + λ·e (1/s)")
+    ap.add_argument("--out", required=True, help="run directory")
+    args = ap.parse_args(argv)
+    import training.train as T
+    from training.config import TrainConfig
+
+    T.make_vec_env = shaped_vec_env(T.make_vec_env, args.weight, args.rate)
+    T.train(TrainConfig.from_yaml(args.config), out=args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
