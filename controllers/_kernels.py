@@ -7,8 +7,8 @@ env at a time, and :func:`adaptive_fuzzy_lanes_serial` / ``_parallel`` with the 
 vector lane (the basis, the sums Ĥᵀφ and the Ĥ laws run over a block of envs in the innermost
 loop, so LLVM vectorises them). Both keep the state in the lane layout ``(follower, column,
 env)`` and share one formula for everything outside the basis (:func:`_af_backstep`).
-:func:`smc_paper_step_serial` / ``_parallel`` advance the paper's literal sliding-mode law
-(§6.2, :mod:`controllers.smc_paper`). The serial and the ``parallel=True`` builds are
+The paper's literal sliding-mode law (§6.2) has its kernel in :mod:`controllers._smc_kernel`,
+which uses this module's shared pieces. The serial and the ``parallel=True`` builds are
 separate Python functions (numba's on-disk cache keys on the function, so compiling one
 function with two flag sets would make the two builds overwrite each other's cache entries).
 
@@ -38,7 +38,6 @@ from controllers._basis_kernel import (
     dot_lanes,
     grid_phis,
     grid_phis_lanes,
-    memberships,
     memberships_lanes,
 )
 from mas_envs.core.jit import JIT as _JIT  # the project's numba settings (mas_envs.core.jit)
@@ -57,11 +56,6 @@ AF_N_PRM = 20
 AF_GRAPH, AF_COMPENSATE, AF_EST_RHO, AF_NUSSBAUM, AF_KAPPA_NORM = 1, 2, 4, 8, 16
 # ``aux`` (E, N, 3) inputs computed in numpy: N(κ), Σ_j a_ij x̄_j2 + b_i ẏ_r, d_i
 AUX_NUSS, AUX_COUP, AUX_D = 0, 1, 2
-
-# smc-paper: float parameters (SMC_*), ``iprm`` = (offset of x_measured, of ref), state row
-SMC_LAM, SMC_K, SMC_GRHO, SMC_GZETA, SMC_GH, SMC_RMIN, SMC_RMAX, SMC_DT, SMC_UMAX = range(9)
-SMC_SIGMA, SMC_LO, SMC_HI = range(9, 12)
-SMC_N_PRM = 12
 
 
 def params(n_prm: int, values: dict[int, float]) -> np.ndarray:
@@ -89,13 +83,6 @@ def af_columns(m: int, n_rules: int) -> dict[str, int | slice]:
     int for a per-follower scalar, a slice for a vector."""
     names = [("H", n_rules), ("rho_hat", None), ("zeta_hat", None), ("kappa", None),
              ("r", max(m - 1, 1)), ("z", m), ("f_hat", m), ("u_last", None), ("act", None)]  # fmt: skip
-    return _columns(names)
-
-
-def smc_columns(n_rules: int) -> dict[str, int | slice]:
-    """Columns of the smc-paper state row (int: scalar, slice: vector)."""
-    names = [("H1", n_rules), ("H2", n_rules), ("rho_hat", None), ("zeta_hat", None),
-             ("s", None), ("f_hat", 2), ("u_last", None), ("act", None)]  # fmt: skip
     return _columns(names)
 
 
@@ -401,70 +388,4 @@ def adaptive_fuzzy_lanes_parallel(obs, fresh, P, aux, centres, prm, iprm):
         e0 = b * lanes
         _af_lanes(i, e0, min(lanes, n_env - e0), obs, fresh, P, aux, centres, uniform, prm,
                   iprm, scratch)  # fmt: skip
-    return True
-
-
-# ----------------------------------------------------------------------------- smc-paper
-@nb.njit(inline="always", **_JIT)
-def _smc_env(e, obs, S, centres, prm, iprm):
-    """One control step of env ``e``; see :func:`smc_paper_step_serial`."""
-    n_agents, L = S.shape[1], centres.shape[0]
-    ox, oref = iprm[0], iprm[1]
-    c_rho = 2 * L  # state row columns, as smc_columns(L)
-    c_zeta, c_s, c_f, c_u = c_rho + 1, c_rho + 2, c_rho + 3, c_rho + 5
-    lam, k_s, dt, u_max = prm[SMC_LAM], prm[SMC_K], prm[SMC_DT], prm[SMC_UMAX]
-    phi = np.empty(2 * L)  # the same φ for both estimates, at the offsets of Ĥ_1 and Ĥ_2
-    for i in range(n_agents):
-        row = S[e, i]  # Ĥ_1 | Ĥ_2 | ρ̂ ζ̂ s | f̂_1 f̂_2 | u act
-        x1, x2 = np.float64(obs[e, i, ox]), np.float64(obs[e, i, ox + 1])  # float() keeps f32
-        y, y_d = np.float64(obs[e, i, oref]), np.float64(obs[e, i, oref + 1])
-        y_dd = np.float64(obs[e, i, oref + 2])
-        s = x2 - y_d + lam * (x1 - y)  # (5.5)
-        # the paper's diagonal rule list = the 1-D basis at mean(x̄) (controllers.fuzzy)
-        memberships(x1 / 2 + x2 / 2, centres, prm[SMC_SIGMA], prm[SMC_LO], prm[SMC_HI], phi)
-        for j in range(L):
-            phi[L + j] = phi[j]
-        f1 = dot(row, phi, np.int64(0), L)  # int64, not Literal[int]: the one dot build
-        f2 = dot(row, phi, L, L)
-        u = -f2 - lam * (f1 + x2 - y_d) + y_dd - row[c_zeta] - k_s * s / (1.0 + abs(s))
-        u = u / row[c_rho]  # (5.6)
-        if u < -u_max:
-            u = -u_max
-        elif u > u_max:
-            u = u_max
-        rh = row[c_rho] + dt * prm[SMC_GRHO] * s * u  # (5.7), projected
-        row[c_rho] = min(max(rh, prm[SMC_RMIN]), prm[SMC_RMAX]) if rh == rh else rh
-        row[c_zeta] = row[c_zeta] + dt * prm[SMC_GZETA] * s
-        g1 = dt * prm[SMC_GH] * lam * s
-        g2 = dt * prm[SMC_GH] * s
-        for j in range(L):
-            row[j] = row[j] + g1 * phi[j]
-            row[L + j] = row[L + j] + g2 * phi[j]
-        row[c_s] = s
-        row[c_f] = f1
-        row[c_f + 1] = f2
-        row[c_u] = u
-        a = u / u_max
-        row[c_u + 1] = -1.0 if a < -1.0 else (1.0 if a > 1.0 else a)
-
-
-@nb.njit(**_JIT)
-def smc_paper_step_serial(obs, S, centres, prm, iprm):
-    """One step of eq. (5.5)–(5.7) for every (env, follower), state rows ``S`` ``(E, N, W)``
-    (:func:`smc_columns`) updated in place; ``prm`` / ``iprm``: gains and layout (``SMC_*``).
-    Returns False, changing nothing, when a measured state is NaN or inf."""
-    if not _finite(obs, iprm[0], np.int64(2)):  # int64, not Literal[int]: one _finite build
-        return False
-    for e in range(S.shape[0]):
-        _smc_env(e, obs, S, centres, prm, iprm)
-    return True
-
-
-@nb.njit(parallel=True, **_JIT)
-def smc_paper_step_parallel(obs, S, centres, prm, iprm):
-    """:func:`smc_paper_step_serial` with the envs spread over threads."""
-    if not _finite(obs, iprm[0], np.int64(2)):
-        return False
-    for e in nb.prange(S.shape[0]):
-        _smc_env(e, obs, S, centres, prm, iprm)
     return True

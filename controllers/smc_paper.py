@@ -19,6 +19,7 @@ from typing import ClassVar
 import numpy as np
 
 from controllers import _kernels as kernels
+from controllers import _smc_kernel as smc_kernel
 from controllers.base import StateRowPolicy
 from controllers.fuzzy import FuzzyBasis
 from mas_envs.config.validation import GainsError, check_range, from_data
@@ -66,18 +67,18 @@ class SMCPaperController(StateRowPolicy):
         b = self.basis  # the diagonal basis is the 1-D basis at mean(x̄), width σ/√2
         self._centres = np.array(b.centres, dtype=np.float64)
         lo, hi = b._clip
-        self._prm = kernels.params(kernels.SMC_N_PRM, {
-            kernels.SMC_LAM: g.lam, kernels.SMC_K: g.k, kernels.SMC_GRHO: g.gamma_rho,
-            kernels.SMC_GZETA: g.gamma_zeta, kernels.SMC_GH: g.gamma_H, kernels.SMC_RMIN: g.rho_min,
-            kernels.SMC_RMAX: g.rho_max, kernels.SMC_DT: scenario.control_dt, kernels.SMC_UMAX: scenario.u_max,
-            kernels.SMC_SIGMA: b._basis_sigma, kernels.SMC_LO: lo, kernels.SMC_HI: hi,
+        self._prm = kernels.params(smc_kernel.SMC_N_PRM, {
+            smc_kernel.SMC_LAM: g.lam, smc_kernel.SMC_K: g.k, smc_kernel.SMC_GRHO: g.gamma_rho,
+            smc_kernel.SMC_GZETA: g.gamma_zeta, smc_kernel.SMC_GH: g.gamma_H, smc_kernel.SMC_RMIN: g.rho_min,
+            smc_kernel.SMC_RMAX: g.rho_max, smc_kernel.SMC_DT: scenario.control_dt, smc_kernel.SMC_UMAX: scenario.u_max,
+            smc_kernel.SMC_SIGMA: b._basis_sigma, smc_kernel.SMC_LO: lo, smc_kernel.SMC_HI: hi,
         })  # fmt: skip
-        self._cols = kernels.smc_columns(b.n_rules)
+        self._cols = smc_kernel.smc_columns(b.n_rules)
         self._iprm = np.array([layout["x_measured"].start, layout["ref"].start], dtype=np.int64)
         super().__init__(layout, scenario, n_envs)
 
     # Every per-follower quantity lives in one row of ``_S`` (E, N, W) (columns:
-    # ``_kernels.smc_columns``); the public arrays are views of it.
+    # ``_smc_kernel.smc_columns``); the public arrays are views of it.
     H1 = kernels.state_property("H1")
     H2 = kernels.state_property("H2")
     rho_hat = kernels.state_property("rho_hat")
@@ -92,5 +93,7 @@ class SMCPaperController(StateRowPolicy):
         """Advance the law one step (compiled, :mod:`controllers._kernels`, state updated in
         place)."""
         obs = kernels.kernel_obs(obs)
-        fn = dispatch(kernels.smc_paper_step_serial, kernels.smc_paper_step_parallel, obs.shape[0])
+        fn = dispatch(
+            smc_kernel.smc_paper_step_serial, smc_kernel.smc_paper_step_parallel, obs.shape[0]
+        )
         kernels.check_finite(fn(obs, self._S, self._centres, self._prm, self._iprm), self.name)

@@ -11,18 +11,10 @@ VecEnv) only reshape and name what this class computes.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
 from mas_envs.core import jit, kernel, kernel_params, kernel_small
-from mas_envs.core.attacks import (
-    CHANNEL_GAIN_NEUTRAL,
-    INJECTION_NEUTRAL,
-    SENSOR_NEUTRAL,
-    BoundedInjection,
-)
-from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
 from mas_envs.core.held import held_buffers, held_steps
 from mas_envs.core.network import Network
 from mas_envs.core.observation import (
@@ -36,66 +28,17 @@ from mas_envs.core.reward import reward_params
 from mas_envs.core.sensor_signals import sensor_signals
 from mas_envs.core.step_tail import step_tail, step_tail_parallel, tail_buffers
 from mas_envs.core.tableau import method_code
-from mas_envs.core.terms import SIG_D, SIG_OMEGA, SIG_RHO, SIG_U_APPLIED, SIG_ZETA
+from mas_envs.core.terms import SIG_U_APPLIED
 from mas_envs.core.windowed import compile_terms
 from mas_envs.scenario import Scenario
-from mas_envs.sharing import check_env_scenarios
-
-#: StepResult fields that a held step takes from each env's last step
-_HELD_FIELDS = ("obs", "terminated", "truncated", "diverged", "time", "state", "tracking_error",
-                "u_commanded", "u_applied", "signals", "gamma", "injection")  # fmt: skip
-
-
-def _components(sc: Scenario) -> tuple:
-    """``(name, items, neutral)`` of each per-env row kind of ``sc`` (kernel order)."""
-    channel_gains = tuple(c for c in sc.attacks.channel if not isinstance(c, BoundedInjection))
-    injections = tuple(c for c in sc.attacks.channel if isinstance(c, BoundedInjection))
-    return (
-        ("gain", sc.faults.gain, GAIN_NEUTRAL),
-        ("bias", sc.faults.bias, BIAS_NEUTRAL),
-        ("sensor", sc.attacks.sensor, SENSOR_NEUTRAL),
-        ("chgain", channel_gains, CHANNEL_GAIN_NEUTRAL),
-        ("inj", injections, INJECTION_NEUTRAL),
-    )
-
-
-#: the columns of :attr:`StepResult.signals` (docs/model.md §3–4), each over the step, at its
-#: start: ρ_i the gain fault, ζ_i the bias fault, d_i the channel gain, Ω_i the channel
-#: injection, and the input the actuator applied
-SIGNALS = {"gain_fault": SIG_RHO, "bias_fault": SIG_ZETA, "channel_gain": SIG_D,
-           "channel_injection": SIG_OMEGA, "u_applied": SIG_U_APPLIED}  # fmt: skip
-#: the fault and attack signals among :data:`SIGNALS` (what a rollout records as ``signals``)
-FAULT_SIGNALS = ("gain_fault", "bias_fault", "channel_gain", "channel_injection")
-#: their columns, in that order (consecutive in the kernel's layout: a slice is a view)
-FAULT_SIGNAL_COLUMNS = slice(SIG_RHO, SIG_OMEGA + 1)
-
-
-@dataclass
-class StepResult:
-    """Arrays of one batched step (fresh arrays every step).
-
-    ``obs`` ``(E, N, D)`` float32, ``reward`` ``(E, N)``, ``terminated`` / ``truncated`` /
-    ``diverged`` ``(E,)``, ``time`` ``(E,)`` after the step, true ``state`` ``(E, N, m)`` and
-    ``tracking_error`` ``(E, N)`` after the step, ``u_commanded`` / ``u_applied`` ``(E, N)``
-    and ``signals`` ``(E, N, 5)``, columns named by :data:`SIGNALS` (ρ, ζ, d, Ω, u_applied),
-    ``gamma`` / ``injection`` ``(E, N, m)`` the sensor deception at the new time.
-    """
-
-    obs: np.ndarray
-    reward: np.ndarray
-    terminated: np.ndarray
-    truncated: np.ndarray
-    diverged: np.ndarray
-    time: np.ndarray
-    state: np.ndarray
-    tracking_error: np.ndarray
-    u_commanded: np.ndarray
-    u_applied: np.ndarray
-    signals: np.ndarray
-    gamma: np.ndarray
-    injection: np.ndarray
-    #: control steps each env advanced in this call (1, or up to k for :meth:`step_held`)
-    steps_taken: np.ndarray | None = None
+from mas_envs.sharing import check_env_scenarios, row_components
+from mas_envs.step_result import (  # noqa: F401  (SIGNALS, FAULT_SIGNALS: re-exported)
+    FAULT_SIGNAL_COLUMNS,
+    FAULT_SIGNALS,
+    SIGNALS,
+    StepResult,
+    hold,
+)
 
 
 class BatchedCore:
@@ -136,7 +79,7 @@ class BatchedCore:
                 index.setdefault(id(s), len(index))
             distinct = list({id(s): s for s in scs}.values())
             self._which = np.array([index[id(s)] for s in scs], np.intp)
-        self._components = [_components(s) for s in distinct]
+        self._components = [row_components(s) for s in distinct]
         self._randomised = [any(c.is_random() for _, items, _ in comp for c in items)
                             for comp in self._components]  # fmt: skip
         self._slots: dict[str, int] = {}  # term slots per follower: the most any env needs
@@ -325,30 +268,7 @@ class BatchedCore:
         """
         if k > 1 and self._holds_in_one_pass(k):
             return self._step_held_compiled(u, k, advance)
-        res = self.step(u, advance)
-        if k == 1:
-            return res
-        reward = res.reward.copy()
-        running = ~(res.terminated | res.truncated)
-        if advance is not None:
-            running &= advance
-        taken = res.steps_taken
-        for _ in range(k - 1):
-            if not running.any():
-                break
-            nxt = self.step(u, advance=running)
-            if running.all():  # every env took this step: its rows are all the newest
-                res = nxt
-                reward += nxt.reward
-                taken += 1
-            else:
-                for name in _HELD_FIELDS:
-                    getattr(res, name)[running] = getattr(nxt, name)[running]
-                reward[running] += nxt.reward[running]
-                taken[running] += 1
-            running &= ~(nxt.terminated | nxt.truncated)
-        res.reward, res.steps_taken = reward, taken
-        return res
+        return hold(self.step, u, k, advance)
 
     def _holds_in_one_pass(self, k: int) -> bool:
         """Whether :meth:`step_held` can run its ``k`` steps as one compiled pass

@@ -8,6 +8,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+from mas_envs.core.attacks import (
+    CHANNEL_GAIN_NEUTRAL,
+    INJECTION_NEUTRAL,
+    SENSOR_NEUTRAL,
+    BoundedInjection,
+)
+from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
 from mas_envs.scenario import Scenario
 
 #: the parts of a scenario that envs of one core may differ in (dotted paths of its data)
@@ -60,3 +67,16 @@ def _first_difference(a: Any, b: Any, path: str = "") -> str:
             if a.get(k) != b.get(k):
                 return _first_difference(a.get(k), b.get(k), f"{path}.{k}" if path else k)
     return path or "its data"
+
+
+def row_components(sc: Scenario) -> tuple:
+    """``(name, items, neutral)`` of each per-env row kind of ``sc`` (kernel order)."""
+    channel_gains = tuple(c for c in sc.attacks.channel if not isinstance(c, BoundedInjection))
+    injections = tuple(c for c in sc.attacks.channel if isinstance(c, BoundedInjection))
+    return (
+        ("gain", sc.faults.gain, GAIN_NEUTRAL),
+        ("bias", sc.faults.bias, BIAS_NEUTRAL),
+        ("sensor", sc.attacks.sensor, SENSOR_NEUTRAL),
+        ("chgain", channel_gains, CHANNEL_GAIN_NEUTRAL),
+        ("inj", injections, INJECTION_NEUTRAL),
+    )

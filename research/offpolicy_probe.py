@@ -256,7 +256,6 @@ if shaping is not None:  # the library's potential-based shaping (training/shapi
     venv = SlidingShaping(venv, *shaping, cfg.gamma, TRAIN_SC.reward.error_cap)
 if sigma_cost is not None:  # a cost on the sliding variable, in training only
     from stable_baselines3.common.vec_env import VecEnvWrapper
-
     from training.shaping import sliding_columns, sliding_variable
 
     cols = sliding_columns(venv.observation_layout)
@@ -475,6 +474,7 @@ if model_actor is not None:  # SAC whose actor's gradient goes through a learned
 
     mopt = {"hidden": 128, "lr": 1e-3, "mix": 0.0, "svg": 1.0, "sigma": None, **model_actor}
     from training.shaping import sliding_columns
+
     from training.sliding_actor import denormalized, sliding_sq
 
     m_cols = sliding_columns(venv.venv.observation_layout)  # under VecNormalize

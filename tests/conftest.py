@@ -71,8 +71,8 @@ def run(tmp_path_factory) -> Path:
     per session, on one torch thread)."""
     torch = pytest.importorskip("torch")
     pytest.importorskip("stable_baselines3")
-    from training.cli.main import main
     from tests.helpers import train_argv, write_config
+    from training.cli.main import main
 
     tmp = tmp_path_factory.mktemp("train")
     cfg = write_config(tmp / "quick.yaml", **QUICK)

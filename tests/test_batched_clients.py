@@ -208,9 +208,9 @@ def test_benchmarl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
     needs("torchrl", "tensordict", "benchmarl")
     import json
 
+    from examples import benchmarl_mappo
     from training.cli.policies import policy_method
     from training.evaluation.compare import compare
-    from examples import benchmarl_mappo
     from training.policy import load_policy
 
     run = tmp_path / "benchmarl-mappo"

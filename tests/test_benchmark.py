@@ -10,13 +10,13 @@ import math
 import numpy as np
 import pytest
 
+from mas_envs import make_scenario
+from tests.helpers import one_line_error, run
 from training.cli.policies import parse_groups, policy_method
 from training.evaluation.benchmark import benchmark
 from training.evaluation.compare import compare
 from training.evaluation.stats import iqm
 from training.evaluation.suite import SUITES, V1, Suite, Task
-from mas_envs import make_scenario
-from tests.helpers import one_line_error, run
 
 #: the frozen hash of every suite version; a change to a preset, a default or a suite's
 #: definition must come as a new version (add it here), never as an edit of an old one

@@ -6,8 +6,8 @@ import json
 
 import pytest
 
-from training.cli.main import main
 from controllers.callable import load_callable
+from training.cli.main import main
 from training.evaluation.rollout import rollout
 
 

@@ -13,8 +13,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from training.cli.main import main
 from tests.helpers import one_line_error, run
+from training.cli.main import main
 
 
 @pytest.fixture

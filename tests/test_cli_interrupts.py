@@ -11,9 +11,9 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers import siblings, spawn, tree, wait_for
 from training.cli.main import main
 from training.evaluation.compare import compare
-from tests.helpers import siblings, spawn, tree, wait_for
 
 
 @pytest.fixture(scope="module")

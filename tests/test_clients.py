@@ -43,8 +43,8 @@ def test_torchrl_gymenv_builds_from_the_registered_id():
 
 def test_torchrl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
     needs("torchrl", "tensordict")
-    from training.evaluation.compare import compare
     from examples import torchrl_mappo
+    from training.evaluation.compare import compare
 
     t0 = time.perf_counter()
     torchrl_mappo.main(["--iterations", "2", "--frames-per-batch", "400", "--minibatch", "200",
@@ -79,8 +79,8 @@ def test_torchrl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
 def test_rllib_ppo_shared_policy_trains_and_is_compared(tmp_path):
     needs("ray", "torch")
     pytest.importorskip("ray.rllib", reason="ray[rllib] is not installed")
-    from training.evaluation.compare import compare
     from examples import rllib_ppo
+    from training.evaluation.compare import compare
 
     t0 = time.perf_counter()
     rllib_ppo.main(["--iterations", "2", "--batch", "800", "--minibatch", "200", "--epochs", "1",

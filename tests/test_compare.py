@@ -10,10 +10,10 @@ import pytest
 
 import controllers
 import mas_envs
+from mas_envs import make_scenario, parallel_env
 from training.cli.main import build_parser, main
 from training.evaluation.compare import PAPER_TABLE2
 from training.evaluation.rollout import Rollout, rollout
-from mas_envs import make_scenario, parallel_env
 
 
 def test_rollout_matches_parallel_env_step_by_step():

@@ -9,7 +9,6 @@ import pytest
 
 import controllers
 import mas_envs
-from training.evaluation.rollout import rollout
 from mas_envs import parallel_env
 from mas_envs.config.validation import (
     ConfigError,
@@ -20,6 +19,7 @@ from mas_envs.config.validation import (
 )
 from mas_envs.integrations.vec_env import MultiAgentVecEnv
 from training.config import TrainConfig
+from training.evaluation.rollout import rollout
 
 
 @pytest.mark.parametrize(

@@ -15,8 +15,8 @@ import mas_envs
 from controllers import _basis_kernel as B
 from controllers.fuzzy import FuzzyBasis
 from controllers.nussbaum import DEFAULT_KAPPA_BOUND
-from training.evaluation.rollout import rollout
 from mas_envs.core import jit
+from training.evaluation.rollout import rollout
 
 PAPER = tuple(float(c) for c in range(-5, 6))
 

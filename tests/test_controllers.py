@@ -9,8 +9,8 @@ import pytest
 
 import controllers
 import mas_envs
-from training.evaluation.rollout import rollout
 from mas_envs import make_scenario
+from training.evaluation.rollout import rollout
 
 SEEDS = list(range(10))
 

@@ -21,7 +21,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("files and validation", ("mas_envs.files", "mas_envs.config")),
     ("model components and kernels", ("mas_envs.core",)),
     ("scenario", ("mas_envs.scenario", "mas_envs.presets")),
-    ("batched simulation", ("mas_envs.sharing", "mas_envs.batched")),
+    ("batched simulation", ("mas_envs.sharing", "mas_envs.step_result", "mas_envs.batched")),
     ("views", ("mas_envs.envs",)),
     ("integrations", ("mas_envs.integrations",)),
     ("public API", ("mas_envs",)),
@@ -162,7 +162,8 @@ def test_the_check_fails_on_a_back_arrow_and_on_a_cycle():
     """The rule itself: a lazy upward import and a two-module cycle are both found."""
     fake = {
         "mas_envs.core.kernel": (
-            "def f():\n    from training.evaluation.rollout import rollout\n", False
+            "def f():\n    from training.evaluation.rollout import rollout\n",
+            False,
         ),
         "training.evaluation.rollout": ("import mas_envs.core.kernel\n", False),
         "training.evaluation.compare": ("from training.evaluation import sweep\n", False),

@@ -12,10 +12,10 @@ import json
 
 import pytest
 
-from training.evaluation.rollout import rollout
 from mas_envs import make_scenario
 from tests.conftest import ROOT
 from training.config import TrainConfig
+from training.evaluation.rollout import rollout
 from training.policy import load_policy
 
 RUNS = ROOT / "examples" / "runs"

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import mas_envs
+from mas_envs.batched import FAULT_SIGNALS, SIGNALS
 from training.evaluation import episodes
 from training.evaluation.episodes import Recorder, drive, start_episodes
-from mas_envs.batched import FAULT_SIGNALS, SIGNALS
 
 
 def _naive(core, obs, x0, gamma0, results, estimates, n_steps=None):

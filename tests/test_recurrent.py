@@ -12,11 +12,11 @@ import pytest
 
 pytest.importorskip("sb3_contrib")
 
-from training.cli.main import main  # noqa: E402
-from training.evaluation.rollout import rollout  # noqa: E402
 from tests.conftest import QUICK, SCENARIO  # noqa: E402
 from tests.helpers import write_config  # noqa: E402
+from training.cli.main import main  # noqa: E402
 from training.config import TrainConfig  # noqa: E402
+from training.evaluation.rollout import rollout  # noqa: E402
 from training.policy import load_policy  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

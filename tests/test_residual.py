@@ -10,12 +10,12 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from training.cli.main import main  # noqa: E402
-from training.evaluation.rollout import rollout  # noqa: E402
 from mas_envs import make_scenario  # noqa: E402
 from mas_envs.integrations.vec_env import MultiAgentVecEnv  # noqa: E402
 from tests.conftest import SCENARIO, SLOTS, E  # noqa: E402
 from tests.helpers import short_config, write_config  # noqa: E402
+from training.cli.main import main  # noqa: E402
+from training.evaluation.rollout import rollout  # noqa: E402
 from training.policy import load_policy  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import mas_envs
-from training.evaluation.rollout import rollout
 from mas_envs import make_scenario
+from training.evaluation.rollout import rollout
 
 
 def _episode_return(policy, scenario, seeds):

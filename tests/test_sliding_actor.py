@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import torch
 
-from training.config import TrainConfig, TrainConfigError
 from tests.conftest import ROOT
+from training.config import TrainConfig, TrainConfigError
 from training.model import build_model
 from training.train import _wrap, make_vec_env
 

@@ -13,6 +13,9 @@ import numpy as np
 import pytest
 
 import mas_envs
+from mas_envs import BatchedCore
+from tests.conftest import EXAMPLE_RUN, GAIN, SENSOR
+from tests.helpers import spawn, tree, wait_for
 from training.cli.main import main
 from training.evaluation.chunks import Thresholds
 from training.evaluation.compare import METRICS, compare
@@ -21,9 +24,6 @@ from training.evaluation.metrics import COLUMNS
 from training.evaluation.rollout import rollout
 from training.evaluation.sweep import sweep
 from training.evaluation.sweep_report import summary
-from mas_envs import BatchedCore
-from tests.conftest import EXAMPLE_RUN, GAIN, SENSOR
-from tests.helpers import spawn, tree, wait_for
 
 #: a small grid whose cells span success and failure for the analytic laws
 SMALL = dict(scenario="paper-fault-attack", axes=[f"{GAIN}=0:0.6:3", f"{SENSOR}=0,0.4"],
@@ -397,8 +397,8 @@ def test_one_axis_draws_lines_and_three_axes_write_data_only(tmp_path):
 @pytest.mark.slow
 def test_a_learned_run_sweeps_like_its_compare_run(tmp_path):
 
-    from training.cli.policies import policy_method
     from training import load_policy
+    from training.cli.policies import policy_method
 
     run = EXAMPLE_RUN
     sweep("paper-fault-attack", [f"{SENSOR}=0,0.3"], [], policies=[policy_method(run)], seeds=2,

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import pytest
 
-from training.evaluation.sweep import sweep
 from tests.helpers import tree
+from training.evaluation.sweep import sweep
 
 ray = pytest.importorskip("ray")
 

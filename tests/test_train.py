@@ -17,11 +17,11 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize  # noqa: E402
 
 import mas_envs  # noqa: E402
-from training.cli.main import main  # noqa: E402
-from training.evaluation.rollout import rollout  # noqa: E402
 from tests.conftest import QUICK, SCENARIO, D, N  # noqa: E402
 from tests.helpers import copy_run, short_config, train_argv, write_config  # noqa: E402
+from training.cli.main import main  # noqa: E402
 from training.config import TrainConfig  # noqa: E402
+from training.evaluation.rollout import rollout  # noqa: E402
 from training.policy import load_policy  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")

@@ -47,7 +47,6 @@ from torch import nn
 from torch.nn import functional as F
 
 
-
 def sliding_columns(layout: dict) -> tuple[int, int, int]:
     """The observation columns of x̄₂, ẏ_r and ē (the measured error) in ``layout``."""
     xs = layout["x_measured"]
@@ -62,6 +61,7 @@ def sigma_of(o, cols: tuple[int, int, int], rate: float):
     :func:`sliding_columns`)."""
     x2, ref1, err = cols
     return o[:, x2] - o[:, ref1] + rate * o[:, err]
+
 
 #: hidden units of the one-step model (two layers) and its learning rate
 MODEL_HIDDEN = 128

@@ -30,8 +30,13 @@ RESULTS_DIR = Path("benchmarks") / "results"
 _STR = r"""(?:"(?P<{0}>[^"]*)"|'(?P<{0}_s>[^']*)')"""
 #: ``{{ results("FILE", "key.path"[, "spec"]) }}``
 PLACEHOLDER = re.compile(
-    r"\{\{\s*results\(\s*" + _STR.format("file") + r"\s*,\s*" + _STR.format("key")
-    + r"\s*(?:,\s*" + _STR.format("spec") + r"\s*)?\)\s*\}\}"
+    r"\{\{\s*results\(\s*"
+    + _STR.format("file")
+    + r"\s*,\s*"
+    + _STR.format("key")
+    + r"\s*(?:,\s*"
+    + _STR.format("spec")
+    + r"\s*)?\)\s*\}\}"
 )
 
 
@@ -77,9 +82,13 @@ def lookup(data: Any, key: str) -> Any:
             try:
                 index = int(parts[i])
             except ValueError:
-                raise KeyError(f"{'.'.join(done)} is a list; {parts[i]!r} is not an index") from None
+                raise KeyError(
+                    f"{'.'.join(done)} is a list; {parts[i]!r} is not an index"
+                ) from None
             if not -len(node) <= index < len(node):
-                raise KeyError(f"index {index} out of range: {'.'.join(done)} has {len(node)} items")
+                raise KeyError(
+                    f"index {index} out of range: {'.'.join(done)} has {len(node)} items"
+                )
             node = node[index]
             done.append(parts[i])
             i += 1

@@ -12,14 +12,24 @@ from training.config import ALGO_NAMES, TrainConfig
 
 
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--algo", choices=list(ALGO_NAMES))
-    p.add_argument("--scenario")
-    p.add_argument("--timesteps", type=int)
-    p.add_argument("--n-envs", type=int, dest="n_envs")
-    p.add_argument("--seed", type=int)
-    p.add_argument("--mode", choices=["shared", "central"])
+    p.add_argument(
+        "--algo", choices=list(ALGO_NAMES),
+        help="the learner (default ppo); sac / td3 are SB3's, sac-sliding / td3-sliding add "
+        "the sliding term to the actor's loss",
+    )  # fmt: skip
+    p.add_argument("--scenario", help="training scenario: a preset or a YAML file (default "
+                   "randomized)")  # fmt: skip
+    p.add_argument("--timesteps", type=int,
+                   help="agent-steps to train for (default per algo: ppo 2,000,000, others 100,000)")  # fmt: skip
+    p.add_argument("--n-envs", type=int, dest="n_envs",
+                   help="batched envs (default per algo: ppo 32, others 8)")  # fmt: skip
+    p.add_argument("--seed", type=int, help="seeds the policy, the envs and evaluation (default 0)")
+    p.add_argument("--mode", choices=["shared", "central"],
+                   help="shared: one policy for every follower (default); central: one policy "
+                   "acting for all followers on the Gymnasium view")  # fmt: skip
     p.add_argument("--residual", help="analytic controller to correct, e.g. adaptive-fuzzy")
-    p.add_argument("--residual-scale", type=float, dest="residual_scale")
+    p.add_argument("--residual-scale", type=float, dest="residual_scale",
+                   help="scale of the learned correction in normalised action units (default 0.2)")  # fmt: skip
     p.add_argument(
         "--decision-interval",
         type=int,
@@ -39,7 +49,7 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", help="YAML file of TrainConfig fields (unknown keys rejected)")
     p.add_argument("--out", help="run directory (default runs/<scenario>__<algo>__<seed>__<time>)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def train_from_args(args: argparse.Namespace) -> int:

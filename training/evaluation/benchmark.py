@@ -22,13 +22,6 @@ from typing import Any
 
 import numpy as np
 
-from training.evaluation.budget import check_episodes
-from training.evaluation.chunks import Thresholds, plan, run_chunk
-from training.evaluation.methods import ALL_CONTROLLERS, Method
-from training.evaluation.metrics import COLUMNS
-from training.evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
-from training.evaluation.suite import Suite, get_suite
-from training.evaluation.sweep import _methods
 from mas_envs.files import (
     atomic_write,
     check_out_dir,
@@ -37,6 +30,13 @@ from mas_envs.files import (
     write_json,
     write_manifest,
 )
+from training.evaluation.budget import check_episodes
+from training.evaluation.chunks import Thresholds, plan, run_chunk
+from training.evaluation.methods import ALL_CONTROLLERS, Method
+from training.evaluation.metrics import COLUMNS
+from training.evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
+from training.evaluation.suite import Suite, get_suite
+from training.evaluation.sweep import _methods
 
 DEFAULT_CONTROLLERS = ALL_CONTROLLERS
 _COL = {c: j for j, c in enumerate(COLUMNS)}

@@ -12,14 +12,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from training.evaluation.episodes import Recorder, drive, start_episodes
-from training.evaluation.grid import Grid, SweepError
-from training.evaluation.methods import Method, policy_of
-from training.evaluation.metrics import COLUMNS, METRICS, compute_all
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_range
 from mas_envs.files import safe_name
 from mas_envs.sharing import shared_part
+from training.evaluation.episodes import Recorder, drive, start_episodes
+from training.evaluation.grid import Grid, SweepError
+from training.evaluation.methods import Method, policy_of
+from training.evaluation.metrics import COLUMNS, METRICS, compute_all
 
 
 @dataclass(frozen=True)

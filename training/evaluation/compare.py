@@ -16,13 +16,13 @@ from typing import Any
 import numpy as np
 
 from controllers.base import PolicyOutputError
+from mas_envs import make_scenario
+from mas_envs.config.validation import check_decision_interval, check_integer
+from mas_envs.files import atomic_dir, check_out_dir, safe_name, strict_number, write_json
 from training.evaluation.budget import check_episodes, check_record
 from training.evaluation.methods import ALL_CONTROLLERS, Method, resolve
 from training.evaluation.metrics import METRICS, check_horizon
 from training.evaluation.rollout import Rollout, rollout
-from mas_envs import make_scenario
-from mas_envs.config.validation import check_decision_interval, check_integer
-from mas_envs.files import atomic_dir, check_out_dir, safe_name, strict_number, write_json
 
 DEFAULT_SCENARIOS = ("paper-nominal", "paper-fault-attack")
 DEFAULT_CONTROLLERS = ALL_CONTROLLERS
@@ -172,9 +172,9 @@ def _warm_up(jobs, built, learned, seeds: int, rates) -> None:
     from the cache) every kernel the runs will call, the block kernel in a second process
     (:mod:`mas_envs.core.side_compile`) while this one compiles the laws and the step's tail
     (:meth:`~mas_envs.BatchedCore.compile_step_tail`)."""
-    from training.evaluation.episodes import start_episodes
     from mas_envs import BatchedCore
     from mas_envs.core import side_compile
+    from training.evaluation.episodes import start_episodes
 
     side, steps, ok = side_compile.start(), [], False  # the steps wait for the side process
     try:

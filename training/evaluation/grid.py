@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from training.evaluation.budget import MAX_AXIS_POINTS, check_episodes
 from mas_envs import Scenario, make_scenario
 from mas_envs.config.validation import ConfigError
 from mas_envs.scenario import read_override
+from training.evaluation.budget import MAX_AXIS_POINTS, check_episodes
 
 #: fields whose no-effect value is 1 (a multiplicative gain); every other field's is 0
 NEUTRAL_ONE = ("faults.gain[", "attacks.channel[")

@@ -45,9 +45,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from controllers.fuzzy import PAPER_CENTRES, PAPER_SIGMA, gaussian_membership
-from training.evaluation.rollout import Rollout
 from mas_envs import Scenario
 from mas_envs.core.plant import evaluate_f
+from training.evaluation.rollout import Rollout
 
 NOMINAL, FAULT_ATTACK = "paper-nominal", "paper-fault-attack"
 DEFAULT_CONTROLLER = "adaptive-fuzzy"

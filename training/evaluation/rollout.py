@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from training.evaluation.episodes import Recorder, drive, start_episodes
 from mas_envs import BatchedCore, Scenario, make_scenario
 from mas_envs.batched import FAULT_SIGNALS
 from mas_envs.config.validation import check_decision_interval
 from mas_envs.files import atomic_write
+from training.evaluation.episodes import Recorder, drive, start_episodes
 
 
 @dataclass

@@ -14,11 +14,11 @@ import numpy as np
 from gymnasium import spaces
 
 import mas_envs
-from training.evaluation.methods import check_controllers
-from training.evaluation.rollout import Rollout, rollout
 from mas_envs.config.validation import check_integer
 from mas_envs.envs.render import TrajectoryRecorder, render_rgb
 from mas_envs.files import atomic_dir, check_out_dir
+from training.evaluation.methods import check_controllers
+from training.evaluation.rollout import Rollout, rollout
 
 
 class RandomPolicy:

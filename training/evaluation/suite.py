@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from training.evaluation.grid import Axis, Grid
 from mas_envs import Scenario, make_scenario
+from training.evaluation.grid import Axis, Grid
 
 
 @dataclass(frozen=True)

@@ -26,14 +26,6 @@ from typing import Any
 
 import numpy as np
 
-from training.evaluation.budget import check_episodes
-from training.evaluation.chunks import Chunk, Thresholds, plan, run_chunk
-from training.evaluation.episodes import build_policy
-from training.evaluation.grid import Axis, Grid, SweepError
-from training.evaluation.methods import Method, policy_of, resolve
-from training.evaluation.metrics import COLUMNS, check_horizon
-from training.evaluation.ray_backend import connect, run_on_ray
-from training.evaluation.workers import default_workers, run_in_workers
 from mas_envs.batched import BatchedCore
 from mas_envs.config.validation import check_integer
 from mas_envs.files import (
@@ -44,6 +36,14 @@ from mas_envs.files import (
     write_manifest,
 )
 from mas_envs.sharing import shared_part
+from training.evaluation.budget import check_episodes
+from training.evaluation.chunks import Chunk, Thresholds, plan, run_chunk
+from training.evaluation.episodes import build_policy
+from training.evaluation.grid import Axis, Grid, SweepError
+from training.evaluation.methods import Method, policy_of, resolve
+from training.evaluation.metrics import COLUMNS, check_horizon
+from training.evaluation.ray_backend import connect, run_on_ray
+from training.evaluation.workers import default_workers, run_in_workers
 
 FORMAT = "mas-envs-sweep/1"
 DEFAULT_CONTROLLERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "conventional", "pd")

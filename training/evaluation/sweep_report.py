@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
+from mas_envs.files import safe_name
 from training.evaluation.grid import Grid
 from training.evaluation.metrics import COLUMNS
-from mas_envs.files import safe_name
 
 _COL = {c: j for j, c in enumerate(COLUMNS)}
 _INT_COLUMNS = ("diverged", "success")
