@@ -50,7 +50,15 @@ validation:
     absolute_links: info
     unrecognized_links: info
 
+# `mkdocs serve` rebuilds when the docstrings or the results the pages quote change
+watch:
+  - mas_envs
+  - controllers
+  - training
+  - benchmarks/results
+
 hooks:
+  - docs/hooks/nav.py
   - docs/hooks/results.py
   - docs/hooks/cli_reference.py
   - docs/hooks/changelog.py
@@ -76,6 +84,8 @@ extra_javascript:
 
 plugins:
   - search
+  - autorefs:
+      link_titles: external
   - mkdocstrings:
       default_handler: python
       handlers:
@@ -119,6 +129,10 @@ nav:
       - Robustness maps: robustness.md
       - Reproducing the paper: reproduction.md
       - Integration accuracy: accuracy.md
+      - SAC and TD3: offpolicy.md
+      - Performance: performance.md
+      # filled with every docs/negative-results/*.md by docs/hooks/nav.py
+      - Negative results: []
   - Design choices: design-choices.md
   - API reference:
       - api/index.md

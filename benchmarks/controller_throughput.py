@@ -35,7 +35,7 @@ import tempfile
 import time
 
 TARGET_PAPER_S = 1.0
-TARGET_BATCH_S = 3.0  # issue 16: 1024 seeds x 20 s of adaptive-fuzzy
+TARGET_BATCH_S = 3.0  # the project's target: 1024 seeds x 20 s of adaptive-fuzzy
 
 
 def _rollout_seconds(policy: str, scenario, seeds) -> float:

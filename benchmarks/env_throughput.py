@@ -10,7 +10,7 @@ Measured:
 * ``batched``: :class:`mas_envs.BatchedCore` at E in {1, 64, 1024, 4096} envs at the default
   settings (one step of the sixth-order ``rk6`` per 10 ms control step: 7 right-hand-side
   evaluations, docs/accuracy.md), pre-generated ``u`` arrays, done envs reset with a masked
-  reset (included in the time); E = 4096 also at the previous default (RK4, h = 2.5 ms: 16
+  reset (included in the time); E = 4096 also with RK4 at h = 2.5 ms (16
   evaluations), side by side;
 * ``mpe2``: ``mpe2.simple_spread_v4.parallel_env(N=3, continuous_actions=True)`` with
   pre-generated sampled actions, the same loop as ``parallel_env`` (skipped when mpe2 does
@@ -192,7 +192,7 @@ def main(argv: list[str] | None = None) -> dict:
     for e in BATCH_SIZES:
         n, resets = detail[e]
         rows.append((f"BatchedCore E={e} ({n} steps, {resets} env resets)", batched[str(e)], ""))
-    rows.append(("BatchedCore E=4096, RK4 at h = 2.5 ms (the previous default)", old_h, ""))
+    rows.append(("BatchedCore E=4096, RK4 at h = 2.5 ms (16 RHS evaluations per step)", old_h, ""))
     rows.append(("BatchedCore E=4096, 1 numba thread", one_thread, ""))
     for t, rate in vmas_rates.items():
         if rate is not None:

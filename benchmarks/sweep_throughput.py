@@ -13,7 +13,7 @@ figures are off (the compute is what is measured). Kernels are compiled and Ray 
 before the clock runs (Ray's start-up is printed separately).
 
 The local backend runs as ``mas-envs sweep`` does, one worker process per CPU
-(``--workers 1``: in the benchmark's own process, as before the tenth session).
+(``--workers 1``: in the benchmark's own process).
 
 Usage: ``python benchmarks/sweep_throughput.py [--grid 24] [--seeds 10]
 [--controllers a,b,...] [--backends local,ray] [--chunk-size 1024] [--workers W] [--json PATH]``.
@@ -29,7 +29,7 @@ import shutil
 import tempfile
 import time
 
-TARGET_LOCAL_S = 90.0  # issue 16
+TARGET_LOCAL_S = 90.0  # the project's target for this map on 2 cores
 TARGET_RAY_SLOWDOWN = 1.15
 CONTROLLERS = "adaptive-fuzzy,adaptive-fuzzy-nussbaum,smc-paper,conventional,pd"
 

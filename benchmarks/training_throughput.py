@@ -47,7 +47,7 @@ from typing import Any
 
 import numpy as np
 
-TARGET_ENV_SHARE = 0.15  # issue 16
+TARGET_ENV_SHARE = 0.15  # the env's share of PPO's wall time that the project aims below
 
 
 def _timing_wrapper(venv):

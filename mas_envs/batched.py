@@ -15,7 +15,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from mas_envs.core import jit, kernel, kernel_params, kernel_small
-from mas_envs.core.held import held_buffers, held_steps
 from mas_envs.core.network import Network
 from mas_envs.core.observation import (
     OBS_CLIP,
@@ -30,6 +29,7 @@ from mas_envs.core.step_tail import step_tail, step_tail_parallel, tail_buffers
 from mas_envs.core.tableau import method_code
 from mas_envs.core.terms import SIG_U_APPLIED
 from mas_envs.core.windowed import compile_terms
+from mas_envs.external import ExternalChannels
 from mas_envs.scenario import Scenario
 from mas_envs.sharing import check_env_scenarios, row_components
 from mas_envs.step_result import (  # noqa: F401  (SIGNALS, FAULT_SIGNALS: re-exported)
@@ -38,6 +38,8 @@ from mas_envs.step_result import (  # noqa: F401  (SIGNALS, FAULT_SIGNALS: re-ex
     SIGNALS,
     StepResult,
     hold,
+    holds_in_one_pass,
+    step_held_compiled,
 )
 
 
@@ -49,11 +51,16 @@ class BatchedCore:
     everything else with ``scenario`` (plant, graph, reference, timing, reward): env ``e`` then
     runs ``env_scenarios[e]`` exactly as a core built for that scenario alone would
     (:meth:`from_scenarios`; the robustness sweep runs whole grids this way).
+
+    ``external`` names channels of :data:`~mas_envs.core.families.EXTERNAL` (``"sensor"``,
+    ``"injection"``, ``"jam"``) that the caller drives per control step with
+    :meth:`set_external`, on top of the scenario's own faults and attacks.
     """
 
     def __init__(
-        self, scenario: Scenario, n_envs: int = 1, env_scenarios: Sequence[Scenario] | None = None
-    ):
+        self, scenario: Scenario, n_envs: int = 1, env_scenarios: Sequence[Scenario] | None = None,
+        external: Sequence[str] = (),
+    ):  # fmt: skip
         if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs = {n_envs!r} is not allowed; allowed: an integer >= 1")
         self.scenario = sc = scenario
@@ -98,6 +105,8 @@ class BatchedCore:
         self.chgain: np.ndarray = rows["chgain"]  # channel-gain attacks (reversal, direction)
         self.inj: np.ndarray = rows["inj"]  # bounded injections into the channel
         self._has_sensor = any(bool(s.attacks.sensor) for s in distinct)
+        self._ext = ExternalChannels(self, external)
+        self.external = self._ext.names
         self._x0 = [None if s.random_init else np.asarray(s.initial_state.values, float)
                     for s in distinct]  # fmt: skip
         self._bounds = [s.initial_state.bounds(m) for s in distinct]
@@ -140,6 +149,12 @@ class BatchedCore:
             rows = np.concatenate([rows, pad], axis=2)
         return rows
 
+    # ------------------------------------------------------------------ external channels
+    def set_external(self, **values) -> None:
+        """Drive the external channels for the next control step
+        (:meth:`ExternalChannels.set <mas_envs.external.ExternalChannels.set>`)."""
+        self._ext.set(**values)
+
     # ------------------------------------------------------------------ time
     @property
     def time(self) -> np.ndarray:
@@ -176,7 +191,8 @@ class BatchedCore:
             if self._randomised[w]:
                 for comp in self._components[w]:
                     if any(c.is_random() for c in comp[1]):
-                        getattr(self, comp[0])[e] = self._pad(comp, self._rows(comp, rng))[0]
+                        k = self._slots[comp[0]]  # the external slots after them stay
+                        getattr(self, comp[0])[e, :, :k] = self._pad(comp, self._rows(comp, rng))[0]
                 self._kparams = None
             self.network.draw(int(e), sc.duration, rng, self._dos[w])
         self._needs_reset = False
@@ -187,6 +203,7 @@ class BatchedCore:
         self.diverged[sel] = False
         self._active[sel] = True
         self.network.clear(sel)
+        self._ext.clear(sel)  # a reset env starts with its external channels at 0
         t = self.time
         obs, *_ = self._observe(t, self.reference(t, self.steps), force=sel)  # the grid: same bits
         return obs
@@ -226,7 +243,7 @@ class BatchedCore:
         ``out`` tuple; ``steps``, ``diverged`` and the received leader signal advance in place."""
         sc, net = self.scenario, self.network
         glob = sc.graph.mode == "global"
-        use_ok = glob and net.dos is not None
+        use_ok = glob and net.attacked_at_all
         if use_ok:  # the DoS schedule at the new time decides which leader links deliver
             ok = net.delivered((self.steps + live) * sc.control_dt)
             leader_ok = np.ascontiguousarray(ok[:, :, 0])
@@ -266,48 +283,9 @@ class BatchedCore:
         ``advance`` is :meth:`step`'s (the envs that hold still, e.g. one just reset by a
         next-step autoreset). ``k = 1`` is exactly :meth:`step`.
         """
-        if k > 1 and self._holds_in_one_pass(k):
-            return self._step_held_compiled(u, k, advance)
+        if k > 1 and holds_in_one_pass(self, k, BatchedCore):
+            return step_held_compiled(self, u, k, advance)
         return hold(self.step, u, k, advance)
-
-    def _holds_in_one_pass(self, k: int) -> bool:
-        """Whether :meth:`step_held` can run its ``k`` steps as one compiled pass
-        (:mod:`mas_envs.core.held`): ``global`` mode without DoS, a batch below the threaded
-        kernel's size, the reference grid long enough, and this class's own step and
-        integration (a subclass that overrides them, e.g. a reference integrator, keeps them)."""
-        return (
-            self.scenario.graph.mode == "global"
-            and self.network.dos is None
-            and self.n_envs < jit.PARALLEL_MIN_ENVS
-            and int(self.steps.max(initial=0)) + k < len(self._ref_grid)
-            and type(self).step is BatchedCore.step
-            and type(self)._integrate is BatchedCore._integrate
-            and not self._needs_reset
-        )
-
-    def _step_held_compiled(self, u: np.ndarray, k: int, advance: np.ndarray | None) -> StepResult:
-        """:meth:`step_held` in one compiled pass (the same bits, ``tests/test_held.py``)."""
-        sc = self.scenario
-        u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
-        u = np.ascontiguousarray(u)
-        p = self._params()
-        out = held_buffers(self.n_envs, self.n_agents, self.m, self.obs_dim)
-        held_steps(
-            self.x, u, k, self._all_envs if advance is None else np.asarray(advance, bool),
-            self.steps, self._ref_grid, self._reward_t, self.u_prev, self.diverged, self._active,
-            self.network.leader, self._all_links, self.sensor, self._has_sensor, self._offsets,
-            self.obs_dim, sc.sim_dt, sc.substeps, method_code(sc.integrator), jit.plain(p.follower),
-            jit.plain(p.slots), p.time_exact, self.gain, self.bias, self.chgain, self.inj,
-            self.n_envs < kernel_small.BLOCK_MIN_ENVS, out,
-        )  # fmt: skip
-        x, obs, e_true, r, t, truncated, active, u_prev, sig, gamma, inj, taken = out
-        self.x, self._active, self.u_prev = x, active, u_prev
-        return StepResult(
-            obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
-            diverged=self.diverged.copy(), time=t, state=x, tracking_error=e_true, u_commanded=u,
-            u_applied=sig[..., SIG_U_APPLIED].copy(), signals=sig, gamma=gamma, injection=inj,
-            steps_taken=taken,
-        )  # fmt: skip
 
     def initial_result(self) -> StepResult:
         """A :class:`StepResult` describing the current state without stepping (after a

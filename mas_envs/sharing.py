@@ -8,13 +8,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from mas_envs.core.attacks import (
-    CHANNEL_GAIN_NEUTRAL,
-    INJECTION_NEUTRAL,
-    SENSOR_NEUTRAL,
-    BoundedInjection,
-)
-from mas_envs.core.faults import BIAS_NEUTRAL, GAIN_NEUTRAL
+from mas_envs.core.attacks import BoundedInjection
+from mas_envs.core.families import FAMILIES
 from mas_envs.scenario import Scenario
 
 #: the parts of a scenario that envs of one core may differ in (dotted paths of its data)
@@ -69,14 +64,19 @@ def _first_difference(a: Any, b: Any, path: str = "") -> str:
     return path or "its data"
 
 
+def family_items(sc: Scenario) -> dict[str, tuple]:
+    """The components of ``sc`` in each family of :data:`~mas_envs.core.families.FAMILIES`."""
+    channel = sc.attacks.channel
+    return {
+        "gain": sc.faults.gain,
+        "bias": sc.faults.bias,
+        "sensor": sc.attacks.sensor,
+        "chgain": tuple(c for c in channel if not isinstance(c, BoundedInjection)),
+        "inj": tuple(c for c in channel if isinstance(c, BoundedInjection)),
+    }
+
+
 def row_components(sc: Scenario) -> tuple:
-    """``(name, items, neutral)`` of each per-env row kind of ``sc`` (kernel order)."""
-    channel_gains = tuple(c for c in sc.attacks.channel if not isinstance(c, BoundedInjection))
-    injections = tuple(c for c in sc.attacks.channel if isinstance(c, BoundedInjection))
-    return (
-        ("gain", sc.faults.gain, GAIN_NEUTRAL),
-        ("bias", sc.faults.bias, BIAS_NEUTRAL),
-        ("sensor", sc.attacks.sensor, SENSOR_NEUTRAL),
-        ("chgain", channel_gains, CHANNEL_GAIN_NEUTRAL),
-        ("inj", injections, INJECTION_NEUTRAL),
-    )
+    """``(name, items, neutral)`` of each family of ``sc``, in the families' order."""
+    items = family_items(sc)
+    return tuple((name, items[name], f.neutral_row()) for name, f in FAMILIES.items())

@@ -1,5 +1,6 @@
 """What one batched step returns (:class:`StepResult`), the names of its signal columns, and
-how the steps of a held decision combine into one result (:func:`hold`)."""
+a decision held for k control steps: its steps combined into one result (:func:`hold`), or
+all k in one compiled pass (:func:`step_held_compiled`, where :func:`holds_in_one_pass`)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mas_envs.core import jit, kernel_small
+from mas_envs.core.held import held_buffers, held_steps
+from mas_envs.core.tableau import method_code
 from mas_envs.core.terms import SIG_D, SIG_OMEGA, SIG_RHO, SIG_U_APPLIED, SIG_ZETA
 
 #: the columns of :attr:`StepResult.signals` (docs/model.md §3–4), each over the step, at its
@@ -84,3 +88,45 @@ def hold(
         running &= ~(nxt.terminated | nxt.truncated)
     res.reward, res.steps_taken = reward, taken
     return res
+
+
+def holds_in_one_pass(self, k: int, base: type) -> bool:
+    """Whether the core ``self`` (of class ``base``, :class:`~mas_envs.batched.BatchedCore`,
+    or a subclass) can run ``step_held``'s ``k`` steps as one compiled pass
+    (:mod:`mas_envs.core.held`): ``global`` mode with no link attacked (no DoS, no jam), a
+    batch below the threaded kernel's size, the reference grid long enough, and this class's own step and
+    integration (a subclass that overrides them, e.g. a reference integrator, keeps them)."""
+    return (
+        self.scenario.graph.mode == "global"
+        and not self.network.attacked_at_all
+        and self.n_envs < jit.PARALLEL_MIN_ENVS
+        and int(self.steps.max(initial=0)) + k < len(self._ref_grid)
+        and type(self).step is base.step
+        and type(self)._integrate is base._integrate
+        and not self._needs_reset
+    )
+
+
+def step_held_compiled(self, u: np.ndarray, k: int, advance: np.ndarray | None) -> StepResult:
+    """``core.step_held`` in one compiled pass (the same bits, ``tests/test_held.py``)."""
+    sc = self.scenario
+    u = np.asarray(u, dtype=float).reshape(self.n_envs, self.n_agents).clip(-sc.u_max, sc.u_max)
+    u = np.ascontiguousarray(u)
+    p = self._params()
+    out = held_buffers(self.n_envs, self.n_agents, self.m, self.obs_dim)
+    held_steps(
+        self.x, u, k, self._all_envs if advance is None else np.asarray(advance, bool),
+        self.steps, self._ref_grid, self._reward_t, self.u_prev, self.diverged, self._active,
+        self.network.leader, self._all_links, self.sensor, self._has_sensor, self._offsets,
+        self.obs_dim, sc.sim_dt, sc.substeps, method_code(sc.integrator), jit.plain(p.follower),
+        jit.plain(p.slots), p.time_exact, self.gain, self.bias, self.chgain, self.inj,
+        self.n_envs < kernel_small.BLOCK_MIN_ENVS, out,
+    )  # fmt: skip
+    x, obs, e_true, r, t, truncated, active, u_prev, sig, gamma, inj, taken = out
+    self.x, self._active, self.u_prev = x, active, u_prev
+    return StepResult(
+        obs=obs, reward=r, terminated=self.diverged.copy(), truncated=truncated,
+        diverged=self.diverged.copy(), time=t, state=x, tracking_error=e_true, u_commanded=u,
+        u_applied=sig[..., SIG_U_APPLIED].copy(), signals=sig, gamma=gamma, injection=inj,
+        steps_taken=taken,
+    )  # fmt: skip

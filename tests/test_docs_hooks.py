@@ -58,7 +58,9 @@ def root(tmp_path):
 def test_results_value_and_format_spec(root):
     text = 'ratio {{ results("bench.json", "speed.ratio") }}x, {{ results("bench.json", "speed.ratio", ".2f") }}'
     assert results.render(text, root) == "ratio 11.5712x, 11.57"
-    assert results.render('{{results("bench.json","speed.batched.64",",.0f")}}', root) == "2,500,206"
+    assert (
+        results.render('{{results("bench.json","speed.batched.64",",.0f")}}', root) == "2,500,206"
+    )
     assert results.render("{{ results('bench.json', 'name') }}", root) == "step_profile"
     assert results.render('{{ results("bench.json", "count", "03d") }}', root) == "007"
 
@@ -110,7 +112,7 @@ def test_every_placeholder_in_the_docs_resolves():
         text = page.read_text(encoding="utf-8")
         found += len(results.placeholders(text))
         out = results.render(text, ROOT, page=str(page.relative_to(ROOT)), cache=cache)
-        assert "{{ results(" not in out and '{{results(' not in out, page
+        assert "{{ results(" not in out and "{{results(" not in out, page
     assert found > 0  # the environment pages quote measured throughput
 
 
@@ -120,7 +122,9 @@ def test_results_hook_entry_point_fails_the_build():
 
     page = SimpleNamespace(file=SimpleNamespace(src_uri="environments/vector.md"))
     config = {"docs_dir": str(ROOT / "docs")}
-    ok = results.on_page_markdown('{{ results("env_throughput.json", "sim_dt") }}', page, config, None)
+    ok = results.on_page_markdown(
+        '{{ results("env_throughput.json", "sim_dt") }}', page, config, None
+    )
     assert ok == "0.01"
     with pytest.raises(PluginError, match=r"environments/vector\.md.*no_such_key"):
         results.on_page_markdown('{{ results("env_throughput.json", "no_such_key") }}', page,
@@ -161,6 +165,9 @@ def test_every_argument_of_every_subcommand_has_help():
 def test_cli_reference_mentions_every_option_string():
     parser, subs = _commands()
     page = cli_reference.render_reference(parser)
+    for action in cli_reference.arguments(parser):  # the options before the command
+        for opt in action.option_strings:
+            assert f"`{opt}`" in page, f"mas-envs {opt} is missing from the CLI reference"
     for name, _, sub in subs:
         assert f"## `mas-envs {name}`" in page
         assert cli_reference.usage(sub).splitlines()[0] in page
@@ -191,6 +198,43 @@ def test_cli_page_has_the_marker():
 # ---------------------------------------------------------------------- changelog
 def test_changelog_with_and_without_file(tmp_path):
     assert "CHANGELOG.md" in changelog.changelog_markdown(tmp_path)
-    (tmp_path / "CHANGELOG.md").write_text("# Changelog\n\n## 0.2.0\n\nSee [model](docs/model.md).\n")
+    (tmp_path / "CHANGELOG.md").write_text(
+        "# Changelog\n\n## 0.2.0\n\nSee [model](docs/model.md).\n"
+    )
     got = changelog.changelog_markdown(tmp_path)
     assert got.startswith("## 0.2.0") and "](model.md)" in got and "# Changelog" not in got
+
+
+# ---------------------------------------------------------------------- navigation
+def test_negative_results_section_lists_the_folder(tmp_path):
+    nav_hook = _load("nav")
+    nav = [{"Home": "index.md"}, {"Results": ["a.md", {"Negative results": []}]}]
+    assert nav_hook.fill(nav, []) == [{"Home": "index.md"}, {"Results": ["a.md"]}]
+    (tmp_path / "negative-results").mkdir()
+    for name in ("b.md", "index.md", "a.md", "notes.txt"):
+        (tmp_path / "negative-results" / name).write_text("# x\n")
+    pages = nav_hook.section_pages(tmp_path)
+    assert pages == ["negative-results/index.md", "negative-results/a.md", "negative-results/b.md"]
+    assert nav_hook.fill(nav, pages)[1] == {"Results": ["a.md", {"Negative results": pages}]}
+
+
+# ---------------------------------------------------------------------- docstring roles
+def test_sphinx_roles_become_optional_cross_references():
+    pytest.importorskip("griffe")
+    roles = _load("griffe_roles")
+
+    class Obj:  # resolves names the way griffe's Object.resolve does, or raises
+        def resolve(self, name):
+            if name == "parallel_env":
+                return "mas_envs.envs.parallel.parallel_env"
+            raise KeyError(name)
+
+    text = ("See :func:`parallel_env`, :class:`~mas_envs.batched.StepResult`, :mod:`unknown` "
+            "and :meth:`the reset <mas_envs.BatchedCore.reset>`.")  # fmt: skip
+    got = roles.rewrite(text, Obj(), {"mas_envs"})
+    assert ":func:" not in got and ":class:" not in got and ":mod:" not in got
+    assert ('<autoref identifier="mas_envs.envs.parallel.parallel_env" optional>'
+            "<code>parallel_env</code></autoref>") in got  # fmt: skip
+    assert 'identifier="mas_envs.batched.StepResult" optional><code>StepResult</code>' in got
+    assert 'identifier="unknown" optional><code>unknown</code>' in got
+    assert 'identifier="mas_envs.BatchedCore.reset" optional><code>the reset</code>' in got

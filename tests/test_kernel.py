@@ -29,7 +29,7 @@ def _both(core: BatchedCore, x, u, t0, active):
     return (out_ref, sig_ref), (xs, sig)
 
 
-#: the default (one RK6 step per control step) and the previous default (four RK4 substeps)
+#: the default (one RK6 step per control step) and RK4 at h = 2.5 ms (four substeps)
 SETTINGS = [{}, {"integrator": "rk4", "sim_dt": 0.0025}]
 
 

@@ -12,8 +12,8 @@ four of five seeds. With a penalty and no random warm-up (``learning_starts`` 0)
 the bound and TD3 is better than zero control on every seed. The default λ = 1 gives SSE
 0.58–0.99 on five seeds. λ = 0.3 tracks better on three of them (0.45–0.52), but the other two
 start at a far equilibrium and are still leaving it at 800 k decisions (1.63 and 2.42). (Those
-are 800 k-decision runs without the sliding term; since the fourteenth session TD3's defaults
-add it, :mod:`training.sliding_actor`, and stop at 100 k.)
+are 800 k-decision runs of plain ``td3``; ``td3-sliding`` adds the sliding term,
+:mod:`training.sliding_actor`, and stops at 100 k.)
 """
 
 from __future__ import annotations

@@ -185,7 +185,7 @@ def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
 # ---------------------------------------------------------------------------------- train
 @dataclass(frozen=True)
 class TrainResult:
-    """What :func:`train` did: the run directory, the step count reached, this session's
+    """What :func:`train` did: the run directory, the step count reached, this call's
     wall time and, when SIGINT / SIGTERM ended it early (after saving), the signal's name."""
 
     out: Path
@@ -296,7 +296,7 @@ def _drop_evaluations_after(out: Path, step: int) -> None:
 
 
 def _wall_so_far(out: Path) -> float:
-    """Training wall time of the earlier sessions of a resumed run (``train_log.jsonl``)."""
+    """Training wall time of the earlier parts of a resumed run (``train_log.jsonl``)."""
     log = out / "train_log.jsonl"
     if not log.exists():
         return 0.0

@@ -91,9 +91,11 @@ def _metavar(action: argparse.Action) -> str:
 
 def _default(action: argparse.Action) -> str:
     d = action.default
+    if d == argparse.SUPPRESS:
+        return "—"
     if action.nargs == 0:  # a switch
         return "off" if d in (False, None) else _code(d)
-    if d is None or d == argparse.SUPPRESS:
+    if d is None:
         return "—"
     if isinstance(d, (list, tuple)) and not d:
         return "—"
@@ -109,12 +111,12 @@ def argument_table(parser: argparse.ArgumentParser) -> str:
     rows = ["| argument | value | default | choices | description |", "|---|---|---|---|---|"]
     for a in arguments(parser):
         choices = ", ".join(_code(c) for c in a.choices) if a.choices is not None else ""
+        desc = help_text(parser, a)
         extra = []
-        if isinstance(a, argparse._AppendAction):
+        if isinstance(a, argparse._AppendAction) and "repeatable" not in desc:
             extra.append("repeatable")
         if a.required:
             extra.append("required")
-        desc = help_text(parser, a)
         if extra:
             desc = f"{desc} ({', '.join(extra)})" if desc else ", ".join(extra)
         metavar = _metavar(a)
@@ -132,12 +134,15 @@ def render_reference(parser: argparse.ArgumentParser | None = None) -> str:
     out = [f"```text\n{usage(parser)}\n```", ""]
     if parser.description:
         out += [_cell(parser.description), ""]
+    if arguments(parser):
+        out += ["Options of `" + parser.prog + "` itself (before the command):", "",
+                argument_table(parser), ""]  # fmt: skip
     out += ["| command | what it does |", "|---|---|"]
     subs = subcommands(parser)
     for name, help_, _ in subs:
         out.append(f"| [`{name}`](#{parser.prog.replace(' ', '-')}-{name}) | {_cell(help_)} |")
     out.append("")
-    for name, help_, sub in subs:
+    for _name, help_, sub in subs:
         sub.formatter_class = functools.partial(argparse.HelpFormatter, width=WIDTH)
         out += [f"## `{sub.prog}` {{ #{sub.prog.replace(' ', '-')} }}", ""]
         if help_:

@@ -25,14 +25,16 @@ import numpy as np
 
 from mas_envs.config.validation import ScenarioError, check_finite, check_range, register
 from mas_envs.core.dos import DoSAttack
+from mas_envs.core.families import FAMILIES
 from mas_envs.core.windowed import WindowedComponent
 
-SENSOR_GENERIC = ("additive", "amp", "w1", "phase", "w2", "offset", "state_mask", "onset", "end")
-CHANNEL_GAIN_GENERIC = ("outside", "inside", "onset", "end")
-INJECTION_GENERIC = ("amp", "freq", "state_coef", "phase", "onset", "end")
-SENSOR_NEUTRAL = np.array([0.0, 0, 0, 0, 0, 0, 0, 0, np.inf])
-CHANNEL_GAIN_NEUTRAL = np.array([1.0, 1.0, 0.0, np.inf])
-INJECTION_NEUTRAL = np.array([0.0, 0, 0, 0, 0, np.inf])
+# the families' row layouts and neutral rows (declared once: mas_envs.core.families)
+SENSOR_GENERIC = FAMILIES["sensor"].fields
+CHANNEL_GAIN_GENERIC = FAMILIES["chgain"].fields
+INJECTION_GENERIC = FAMILIES["inj"].fields
+SENSOR_NEUTRAL = FAMILIES["sensor"].neutral_row()
+CHANNEL_GAIN_NEUTRAL = FAMILIES["chgain"].neutral_row()
+INJECTION_NEUTRAL = FAMILIES["inj"].neutral_row()
 
 
 def _mask(states: tuple[int, ...]) -> float:

@@ -17,13 +17,15 @@ from typing import ClassVar
 import numpy as np
 
 from mas_envs.config.validation import ScenarioError, check_finite, check_range, register
+from mas_envs.core.families import FAMILIES
 from mas_envs.core.windowed import WindowedComponent
 
-GAIN_GENERIC = ("base", "amp", "state_coef", "freq", "phase", "rate", "floor", "onset", "end")
-BIAS_GENERIC = ("offset", "amp", "freq", "phase", "onset", "end")
+# the families' row layouts (declared once: mas_envs.core.families)
+GAIN_GENERIC = FAMILIES["gain"].fields
+BIAS_GENERIC = FAMILIES["bias"].fields
 #: row of a gain slot with no fault / a bias slot with no fault
-GAIN_NEUTRAL = np.array([1.0, 0, 0, 0, 0, 0, 0, 0, np.inf])
-BIAS_NEUTRAL = np.array([0.0, 0, 0, 0, 0, np.inf])
+GAIN_NEUTRAL = FAMILIES["gain"].neutral_row()
+BIAS_NEUTRAL = FAMILIES["bias"].neutral_row()
 
 
 class GainFault(WindowedComponent):

@@ -44,6 +44,14 @@ class Network:
         self.fresh = np.broadcast_to(exists, (n_env, n, n + 1))
         self.intervals = np.full((n_env, self.n_groups, 1, 2), np.inf)
         self._ordered: bool | None = None  # intervals sorted and disjoint (fast DoS lookup)
+        #: ``(E, N)`` True where follower i's incoming links are jammed this step (the
+        #: external ``jam`` channel, :data:`mas_envs.core.families.EXTERNAL`); None: no jam
+        self.jam: np.ndarray | None = None
+
+    @property
+    def attacked_at_all(self) -> bool:
+        """Whether any link can be blocked (a DoS schedule or the external jam)."""
+        return self.dos is not None or self.jam is not None
 
     def draw(
         self, e: int, horizon: float, rng: np.random.Generator, dos: DoSAttack | None = None
@@ -70,22 +78,23 @@ class Network:
         """``(E, N, N+1)`` True where link (i, j) is under DoS at ``t``."""
         n_env = len(t)
         out = np.zeros((n_env,) + self.attacked.shape, bool)
-        if self.dos is None:
-            return out
-        if self._ordered is None:
-            self._ordered = intervals_ordered(self.intervals)
-        groups = dos_blocked(self.intervals, t, self._ordered)  # (E, G)
-        if self.n_groups == 1:
-            out[:] = self.attacked & groups[:, :1, None]
-        else:
-            out[:, self.attacked] = groups
+        if self.dos is not None:
+            if self._ordered is None:
+                self._ordered = intervals_ordered(self.intervals)
+            groups = dos_blocked(self.intervals, t, self._ordered)  # (E, G)
+            if self.n_groups == 1:
+                out[:] = self.attacked & groups[:, :1, None]
+            else:
+                out[:, self.attacked] = groups
+        if self.jam is not None:
+            out |= self.jam[:, :, None] & self.exists
         return out
 
     def delivered(self, t: np.ndarray, force: np.ndarray | None = None) -> np.ndarray:
         """``(E, N, N+1)`` True on the links that deliver at ``t`` (also kept as ``fresh``): every
         existing link without a DoS attack or where ``force`` (a reset), otherwise the existing
         links the attack does not block."""
-        if self.dos is None:
+        if not self.attacked_at_all:
             ok = np.broadcast_to(self.exists, (len(t),) + self.exists.shape)
         else:
             ok = self.exists & ~self.blocked(t)
@@ -99,7 +108,7 @@ class Network:
     ) -> None:
         """Deliver this step's values on the links that deliver (:meth:`delivered`); the others
         keep the last value received (zero on a link that does not exist)."""
-        if self.dos is None and self.mode == "global":
+        if not self.attacked_at_all and self.mode == "global":
             self.leader[:] = ref[:, None, :]
             return
         ok = self.delivered(t, force)
@@ -112,14 +121,14 @@ class Network:
     def stale_links(self) -> np.ndarray:
         """``(E, N)`` fresh array: per follower, the existing links that did not deliver in the
         last step (held stale by the DoS attack)."""
-        if self.dos is None:  # every existing link delivers
+        if not self.attacked_at_all:  # every existing link delivers
             return np.zeros(self.fresh.shape[:2], np.int64)
         return (self.exists[None] & ~self.fresh).sum(axis=2)
 
     def stale_links_of(self, e: int) -> list[int]:
         """Row ``e`` of :meth:`stale_links` as Python ints (the ParallelEnv's per-agent info,
         every step: without a DoS attack no array is built)."""
-        if self.dos is None:
+        if not self.attacked_at_all:
             return [0] * self.fresh.shape[1]
         return self.stale_links()[e].tolist()
 

@@ -77,8 +77,8 @@ def plan(grid: Grid, n_methods: int, seeds: Sequence[int], chunk_size: int) -> l
 
 # ------------------------------------------------------------------------------ one chunk
 #: episodes whose metrics are computed at once: their time-last copies (the record is stored
-#: time-first) are 4 MB each instead of 65 MB for a chunk of 1024 (wall time side by side:
-#: 1.04x the eighth session's chunk all at once, 0.97x and 1.07x in slabs: not resolved)
+#: time-first) are 4 MB each instead of 65 MB for a chunk of 1024 (wall time against a chunk
+#: computed all at once, side by side: 0.97x-1.07x, not resolved by these VMs)
 METRIC_SLAB = 64
 
 
