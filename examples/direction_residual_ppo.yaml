@@ -1,5 +1,6 @@
-# Direction-aware residual PPO (docs/experiments.md): a learned correction (at most ±0.2·u_max)
-# added to adaptive-fuzzy-nussbaum (the Nussbaum-gain law for an unknown control direction),
+# Direction-aware residual PPO (docs/negative-results/learning.md, "An unknown or switching
+# control direction"): a learned correction (at most ±0.2·u_max) added to
+# adaptive-fuzzy-nussbaum (the Nussbaum-gain law for an unknown control direction),
 # trained on `randomized-direction` (d = ±1 per episode and follower, flipping once with
 # probability 0.5). One decision per control step, rewards normalised, as for residual PPO.
 algo: ppo

@@ -6,11 +6,14 @@
   them over one batched core (:mod:`mas_envs.envs.vector`);
 * :func:`torchrl_env` — a TorchRL ``EnvBase`` over the batched core (``clients`` extra);
 * :class:`BatchedCore` — the batched simulation both are built on;
+* :func:`adversary_env`, :func:`game_env` — attackers as agents against a defender, or
+  followers and attackers in one game (:mod:`mas_envs.adversary`);
 * :func:`make_scenario`, :func:`list_scenarios`, :class:`Scenario` — configuration.
 """
 
 from __future__ import annotations
 
+from mas_envs.adversary import AttackBudget, adversary_env, game_env
 from mas_envs.batched import BatchedCore, StepResult
 from mas_envs.config.validation import ConfigError, ScenarioError, ScenarioTypeError
 from mas_envs.envs.gym_view import LeaderFollowerEnv
@@ -45,6 +48,7 @@ def torchrl_env(scenario="paper-fault-attack", n_envs=1, decision_interval=1, de
 register_envs()
 
 __all__ = [
+    "AttackBudget",
     "BatchedCore",
     "GYM_ID",
     "LeaderFollowerEnv",
@@ -54,6 +58,8 @@ __all__ = [
     "ScenarioError",
     "ScenarioTypeError",
     "StepResult",
+    "adversary_env",
+    "game_env",
     "list_scenarios",
     "make_scenario",
     "parallel_env",

@@ -1,5 +1,6 @@
-"""Does an off-policy run's critic know what one decision's action is worth? (docs/experiments.md,
-"SAC and TD3: diagnosis", twelfth session.)
+"""Does an off-policy run's critic know what one decision's action is worth? (docs/offpolicy.md,
+"Why plain SAC and TD3 do not track"; the full table: docs/negative-results/learning.md, "What
+the critics know".)
 
 For decisions k of one episode of the run's policy π (``paper-fault-attack``, random initial
 state, evaluation seed 1000; every ~0.2 s from 2 s on), the *true* one-decision advantage of
@@ -12,7 +13,7 @@ that an actor's gradient follows. With ``--noise-seeds N`` π continues with its
 actions (SAC's critic values that policy), the same noise with and without the swap, and the
 true advantage is the mean over N noise seeds.
 
-    python examples/offpolicy_critic_check.py RUN_DIR [RUN_DIR ...] [--ppo PPO_RUN] [--out F.json]
+    python research/offpolicy_critic_check.py RUN_DIR [RUN_DIR ...] [--ppo PPO_RUN] [--out F.json]
 
 (``--ppo`` defaults to the committed ``examples/runs/ppo-randomized-s0``.)
 

@@ -1,20 +1,20 @@
-"""The SAC/TD3 probes of docs/experiments.md ("SAC and TD3: diagnosis"): train with TrainConfig
+"""The SAC/TD3 probes of docs/negative-results/learning.md ("The probes"): train with TrainConfig
 overrides for a wall-time budget; every 20 k decisions log the critic (mean and min of
 min(Q1, Q2) at the actor's action over 2048 replay samples), the actor's mean |a| and saturated
 share, the buffer's mean reward, SAC's entropy coefficient and its policy's entropy (−mean log π
 on those samples), the observation std and the
 evaluation SSE; at the end evaluate on 10 seeds and append a line to OUT.jsonl.
 
-    python examples/offpolicy_probe.py '{"name": "sac-b04", "algo": "sac", "budget": 150}' [OUT.jsonl]
+    python research/offpolicy_probe.py '{"name": "sac-b04", "algo": "sac", "budget": 150}' [OUT.jsonl]
 
 Extra keys besides TrainConfig fields: name, budget (s of training), action_bound (override the
 action space; the same as action_limit), mask (observation fields to zero, e.g. ["u_prev"], in
 training and in the evaluations; mask_time: true is ["time"]), model_kw (model
 attributes to set), ctor_kw (extra constructor arguments, e.g. {"n_steps": 5}), policy_kw (merged
-into the policy's keyword arguments, e.g. {"n_critics": 2} for TQC); and the tenth session's
+into the policy's keyword arguments, e.g. {"n_critics": 2} for TQC);
 advantage_scale (a critic Q = V(s) + c·A(s, a) with c the given scale), increment (the action
 moves the command: u = u_prev + increment·a·u_max, through a residual on a "hold" law) and
-critic_layernorm (LayerNorm after every hidden layer of the critics); and the eleventh session's
+critic_layernorm (LayerNorm after every hidden layer of the critics);
 error_integral (τ in s: every observation gains a leaky integral of its measured error,
 I ← e^(−T/τ)·I + T·e at every decision, T the decision's duration, zero at a reset — in
 training and in the evaluations); action_power p (the applied action is s·sign(a/s)·|a/s|^p
@@ -29,28 +29,30 @@ whatever the normalisation's scale, in training and in the evaluations); awr β 
 update replaced by an advantage-weighted log-likelihood of the replay buffer's actions, weights
 softmax(A/(β·std A)) over the batch with A = min Q(s, a) − mean of min Q(s, a′) over 4 a′ ~ π;
 the entropy term and the critic stay SAC's: the policy's mean learns from which actions did
-better, as PPO's does, not from the critic's slope in the action). The eleventh session's TD3
-action penalty is a TrainConfig field now (``action_penalty``, training/td3_policy.py), so a
-spec sets it like any other field; the twelfth session's sac_penalty λ gives SAC's actor that
+better, as PPO's does, not from the critic's slope in the action). TD3's action penalty is
+the TrainConfig field ``action_penalty`` (training/td3_policy.py), set in a spec like any
+other field; sac_penalty λ gives SAC's actor that
 penalty in Q's own units, ``Q − λ·mean|Q|·|a|²`` (its critics' training unchanged); peng
 [λ, H] makes SAC's critic target Peng's Q(λ) return over H stored decisions (PengBuffer);
 penalty_schedule [λ_end, t0, t1] moves TD3's action penalty linearly from its value to λ_end
-between decisions t0 and t1; and the thirteenth session's shaping [w, λ]: potential-based reward
+between decisions t0 and t1; shaping [w, λ]: potential-based reward
 shaping in training (Ng et al. 1999: r + γ·Φ(s') − Φ(s), which leaves the optimal policy
 unchanged) with Φ = −w·min(σ², e_cap²) on the measured sliding variable σ = ė + λ·e, so that one
 decision's action has an immediate effect on the reward (through ė) instead of one of order
 T² through e; sigma_cost [w, λ]: the training reward pays T·w·min(s², e_cap²) more per decision,
 s = e + ė/λ at the decision's end (a cost on the sliding variable, in the error's units: it
-changes the objective, towards tracking with ė → −λ·e); and the fourteenth session's model_actor
+changes the objective, towards tracking with ė → −λ·e); and model_actor
 {"svg": s, "mix": m, "sigma": [w, λ], "hidden": 128, "lr": 1e-3}: SAC with a one-step model
 (o, a) → (o′, r) learned from the replay batches, whose actor loss is s × the SVG(1) objective
 (−r̂ − γ·V(ô′) through the model, Heess et al. 2015) + m × SAC's own + w·mean(min(σ̂′²,
 (λ·e_cap)²)) at the predicted next observation (the library's ``sliding_weight``,
 training/sliding_actor.py, written out here as one joint loss).
 
-Since the fourteenth session SAC's and TD3's defaults include the sliding term (``sliding_weight``
-3, ``sliding_rate`` 12) and TD3's budget is 100 k decisions: to repeat an earlier probe add
-``"sliding_weight": 0`` (and for TD3 ``"timesteps": 800000, "eval_freq": 50000``) to its spec.
+``"algo": "sac"`` and ``"algo": "td3"`` are the plain learners (``sliding_weight`` 0);
+``sac-sliding`` and ``td3-sliding`` add the sliding term (``sliding_weight`` 3, ``sliding_rate``
+12; model_actor writes that term itself and refuses ``sliding_weight`` > 0). TD3's default
+budget is 100 k decisions: the 800 k TD3 probes add ``"timesteps": 800000,
+"eval_freq": 50000`` to their spec.
 """
 
 import json
@@ -350,7 +352,8 @@ def policy_with_critic(critic_cls, **critic_kw):
     return type(name, (base,), {"__init__": __init__, "make_critic": make_critic})
 
 
-if adv is not None:  # Q(s, a) = V(s) + adv·A(s, a) (docs/experiments.md, tenth session)
+# Q(s, a) = V(s) + adv·A(s, a): advantage updating (docs/negative-results/learning.md, "The probes")
+if adv is not None:
     from stable_baselines3.common.policies import ContinuousCritic
     from stable_baselines3.common.torch_layers import create_mlp
     from torch import nn

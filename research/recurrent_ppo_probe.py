@@ -1,12 +1,14 @@
-"""Probe (docs/experiments.md, "direction-aware policy"): sb3-contrib RecurrentPPO (LSTM) trained
-on `randomized-direction` for a wall-time budget, one policy shared by the followers on the
-native VecEnv, decisions every 0.1 s; evaluated deterministically with the LSTM state carried
-on `reversed-direction`, `direction-switch` and `paper-fault-attack` with random initial
-states, seeds 0-9. SSE = max_i max_{t in [10, 20]} |e_i| sampled at every decision (0.1 s), not
-on compare's 10 ms grid. The probe predates `mas-envs train --algo recurrent-ppo`, whose runs
-`mas-envs compare --policy` evaluates with the LSTM state carried (examples/direction_recurrent_ppo.yaml).
+"""Probe (docs/negative-results/learning.md, "An unknown or switching control direction"):
+sb3-contrib RecurrentPPO (LSTM) trained on `randomized-direction` for a wall-time budget, one
+policy shared by the followers on the native VecEnv, decisions every 0.1 s; evaluated
+deterministically with the LSTM state carried on `reversed-direction`, `direction-switch` and
+`paper-fault-attack` with random initial states, seeds 0-9. SSE = max_i max_{t in [10, 20]}
+|e_i| sampled at every decision (0.1 s), not on compare's 10 ms grid. The probe trains and
+evaluates by itself; `mas-envs train --algo recurrent-ppo` trains such a policy as a run, which
+`mas-envs compare --policy` evaluates with the LSTM state carried
+(examples/direction_recurrent_ppo.yaml).
 
-    python examples/recurrent_ppo_probe.py [BUDGET_S] [OUT.json]
+    python research/recurrent_ppo_probe.py [BUDGET_S] [OUT.json]
 """
 
 import json

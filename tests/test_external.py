@@ -84,7 +84,9 @@ def test_the_channels_are_per_env_reset_to_zero_and_checked():
     sc = mas_envs.make_scenario("paper-nominal")
     core = mas_envs.BatchedCore(sc, 2, external=("sensor", "injection", "jam"))
     core.reset(seeds=0)
-    core.set_external(sensor=[[0.1, 0, 0, 0], [0, 0, 0, 0.2]], injection=1.5, jam=[[1, 0, 0, 0]] * 2)
+    core.set_external(
+        sensor=[[0.1, 0, 0, 0], [0, 0, 0, 0.2]], injection=1.5, jam=[[1, 0, 0, 0]] * 2
+    )
     res = core.step(np.zeros((2, 4)))
     assert res.gamma[0, 0, 0] == pytest.approx(0.1) and res.gamma[1, 3, 1] == pytest.approx(0.2)
     assert (res.signals[..., 3] == 1.5).all()

@@ -10,6 +10,7 @@ import pytest
 
 import mas_envs
 from mas_envs.batched import BatchedCore
+from mas_envs.step_result import holds_in_one_pass
 
 FIELDS = ("obs", "reward", "terminated", "truncated", "diverged", "time", "state",
           "tracking_error", "u_commanded", "u_applied", "signals", "gamma", "injection",
@@ -36,10 +37,12 @@ def _assert_same(a, b, where):
 def _run(name, n_envs, overrides, steps=40, k=7):
     sc = mas_envs.make_scenario(name, **overrides)
     fast, slow = BatchedCore(sc, n_envs), StepByStepCore(sc, n_envs)
-    assert fast._holds_in_one_pass(k) is False  # before reset: the step-by-step path's error
+    assert (
+        holds_in_one_pass(fast, k, BatchedCore) is False
+    )  # before reset: the step-by-step path's error
     for core in (fast, slow):
         core.reset(seeds=list(range(n_envs)))
-    assert fast._holds_in_one_pass(k) and not slow._holds_in_one_pass(k)
+    assert holds_in_one_pass(fast, k, BatchedCore) and not holds_in_one_pass(slow, k, BatchedCore)
     rng = np.random.default_rng(5)
     ended_inside = {"terminated": 0, "truncated": 0}  # envs that stopped inside a hold
     for j in range(steps):
@@ -92,13 +95,16 @@ def test_the_one_pass_is_not_taken_where_it_does_not_apply():
     for what, sc in cases.items():
         core = BatchedCore(sc, 2)
         core.reset(seeds=[0, 1])
-        assert not core._holds_in_one_pass(k), what
+        assert not holds_in_one_pass(core, k, BatchedCore), what
+    jammed = BatchedCore(mas_envs.make_scenario("paper-fault-attack"), 2, external=("jam",))
+    jammed.reset(seeds=[0, 1])
+    assert not holds_in_one_pass(jammed, k, BatchedCore)  # a jam acts between the steps
     core = BatchedCore(mas_envs.make_scenario("paper-fault-attack"), 2)
     core.reset(seeds=[0, 1])
     core.steps[:] = core.scenario.max_steps - 3  # the grid would need extending
-    assert not core._holds_in_one_pass(k)
+    assert not holds_in_one_pass(core, k, BatchedCore)
     core.steps[:] = 0
-    assert core._holds_in_one_pass(k)
+    assert holds_in_one_pass(core, k, BatchedCore)
 
 
 def test_a_rejected_command_changes_nothing():

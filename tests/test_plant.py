@@ -12,4 +12,5 @@ def test_the_term_table_is_what_the_docs_list():
 
     doc = (ROOT / "docs" / "model.md").read_text()
     for kind, (code, formula, _) in TERM_KINDS.items():
-        assert f"| `{kind}` | {code} | `{formula}` |" in doc, kind
+        row = next((r for r in doc.splitlines() if r.startswith(f"| `{kind}` | {code} |")), "")
+        assert row.endswith(f"| `{formula}` |"), kind

@@ -12,7 +12,7 @@ from training.config import TrainConfig
 def test_off_policy_defaults_bound_the_action_space():
     """SAC, TQC and CrossQ act in Box(-0.4, 0.4) (|u| <= 20) by default, PPO and TD3 (which
     the bound did not help) in the full range; switching algo resets the default, an explicit
-    value stays (docs/experiments.md)."""
+    value stays (docs/offpolicy.md)."""
     for algo in ("sac", "tqc", "crossq"):
         assert TrainConfig(algo=algo).action_limit == 0.4, algo
     assert TrainConfig().action_limit == TrainConfig(algo="td3").action_limit == 1.0
@@ -23,7 +23,7 @@ def test_off_policy_defaults_bound_the_action_space():
 
 
 def test_sac_decides_every_two_control_steps_by_default():
-    """SAC's default decision interval is 2 (0.02 s: its lowest plateau, docs/experiments.md),
+    """SAC's default decision interval is 2 (0.02 s: its lowest plateau, docs/offpolicy.md),
     every other learner's 10; switching algo resets the default, an explicit value stays, and
     a run's saved interval is what it loads with."""
     assert TrainConfig(algo="sac").decision_interval == 2

@@ -58,7 +58,8 @@ class _LazyAlgos(dict):
 
 ALGOS = _LazyAlgos()
 
-#: per-algorithm defaults of the fields left as ``None`` (measured: docs/experiments.md)
+#: per-algorithm defaults of the fields left as ``None`` (measured: docs/experiments.md for PPO,
+#: docs/offpolicy.md for SAC and TD3)
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {"timesteps": 2_000_000, "n_envs": 32, "batch_size": 2048, "normalize_reward": False,
             "learning_starts": 0, "eval_freq": 200_000, "action_limit": 1.0,
@@ -87,7 +88,7 @@ for _name, _base in SLIDING.items():  # the base learner's defaults and the meas
 @dataclass(frozen=True)
 class TrainConfig:
     """Hyper-parameters of ``mas-envs train`` (defaults work on this problem; see
-    docs/experiments.md).
+    docs/experiments.md and, for SAC and TD3, docs/offpolicy.md).
 
     General:
         algo: ``ppo``, ``sac``, ``td3`` (Stable-Baselines3's, with the tuned defaults of
@@ -113,14 +114,14 @@ class TrainConfig:
         decision_interval: control steps per decision k (the action is held for k·control_dt,
             rewards summed). Default per algorithm: 10 — one decision per 0.1 s (with k = 1 a
             single action barely changes the return and plain PPO does not learn) — and 2 for
-            SAC, whose plateau is lowest at one decision per 0.02 s (docs/experiments.md).
+            SAC, whose plateau is lowest at one decision per 0.02 s (docs/offpolicy.md).
         frame_stack: number of recent decisions' observations the policy sees (each holds the
             previous action), 1 = the current one only; > 1 gives the policy a memory, e.g.
             to identify an unknown or switching control direction.
         action_limit: the action space is ``Box(-s, s)`` with ``s = action_limit`` (commands
             ``|u| <= s·u_max``; docs/model.md §2). SAC, TQC and CrossQ squash into it, so it
             sets the range their exploration and critic cover; default 0.4 for them, 1 for
-            PPO and TD3 (:data:`ALGO_DEFAULTS`, measured in docs/experiments.md).
+            PPO and TD3 (:data:`ALGO_DEFAULTS`, measured in docs/offpolicy.md).
         net_arch: hidden layer sizes of policy and value networks.
         log_std_init: initial log std of the Gaussian policy (PPO, SAC, TQC, CrossQ); -2 gives σ ≈ 0.14 in
             normalised units, i.e. about 7 in u (u_max = 50): exploration that does not
@@ -134,9 +135,9 @@ class TrainConfig:
         (TD3 only, default 1: its actor maximises ``Q/mean|Q| − action_penalty·|a|²`` instead
         of Q, which keeps it off the action bound it otherwise goes to within 20 k decisions;
         1 rather than 0.3 for the worse seeds, 0.99 against 2.42 over five;
-        :class:`training.td3_policy.PenalisedTD3Policy`, docs/experiments.md), init_ent_coef (SAC's
+        :class:`training.td3_policy.PenalisedTD3Policy`, docs/offpolicy.md), init_ent_coef (SAC's
         automatically tuned entropy coefficient starts here; SB3's 1.0 — starting at 0.01 was
-        measured worse, docs/experiments.md).
+        measured worse, docs/negative-results/learning.md).
     Sliding term (``sac-sliding``, ``td3-sliding``; shared mode): sliding_weight w > 0 adds
         ``w·mean(min(σ̂'², (λ·e_cap)²))`` to the actor's loss, σ̂' = ė + λ·e (λ = sliding_rate,
         1/s) of the next observation that a one-step model, learned from the replay batches,
@@ -146,7 +147,7 @@ class TrainConfig:
         algorithm's own. Default w = 3 (only the ``-sliding`` learners accept w > 0), λ = 12:
         over five seeds SSE IQM 0.076 (``sac-sliding``) and 0.092 (``td3-sliding``) on
         ``paper-fault-attack``, against 0.51 and 0.70 for ``sac`` and ``td3``; the term alone,
-        without the critic in the actor's loss, tracks as well (docs/experiments.md).
+        without the critic in the actor's loss, tracks as well (docs/offpolicy.md).
     Evaluation: every ``eval_freq`` steps the policy runs on ``eval_scenario`` (with random
         initial states when ``eval_random_init``) for ``eval_seeds`` seeds (1000, 1001, …);
         the docs/model.md §7 metrics go to TensorBoard under ``eval/`` and, with the wall time,

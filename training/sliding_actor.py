@@ -1,6 +1,6 @@
 """A sliding-surface term in an off-policy actor's objective, through a learned one-step model:
 the learners ``sac-sliding`` and ``td3-sliding`` (TrainConfig ``sliding_weight``;
-docs/experiments.md).
+docs/offpolicy.md, "The sliding term").
 
 SAC's and TD3's actors follow their critic's slope in the action. At the states where they
 track, one decision's action is worth 10⁻⁵–10⁻⁴ of return, and the critics do not resolve it

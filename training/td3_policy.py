@@ -1,4 +1,4 @@
-"""TD3 with an action penalty in its actor's objective (docs/experiments.md, "SAC and TD3").
+"""TD3 with an action penalty in its actor's objective (docs/offpolicy.md, "Plain SAC and TD3").
 
 SB3's TD3 trains its actor on ``-critic.q1_forward(s, π(s)).mean()``. Here the critic's
 ``q1_forward`` returns ``Q₁/mean|Q₁| − λ·|a|²`` instead of ``Q₁``. The first term is Q scaled by

@@ -1,10 +1,11 @@
-# Training scenario for the robust policies (docs/robustness.md): the `randomized` preset's
-# domain randomisation widened to cover the three robustness maps and beyond, drawn per
-# episode and follower: a constant loss of effectiveness rho in [0.05, 1] times the paper's
+# A training scenario tried for the robust policies (docs/robustness.md): the `randomized`
+# preset's domain randomisation widened to cover the three robustness maps and beyond, drawn
+# per episode and follower: a constant loss of effectiveness rho in [0.05, 1] times the paper's
 # sinusoidal gain distortion (amplitude in [0, 0.4]), a constant bias in [-10, 10] plus a
 # sinusoidal one (amplitude in [0, 0.4]), a bounded control-channel injection of amplitude in
 # [0, 10], the paper's sensor deception on 10-18 s with amplitude in [0, 0.5], and a DoS attack
-# on the leader link (duty cycle 0.4, mean attack 0.25 s) in every episode. Kept as the measured negative result of docs/robustness.md §4: a
+# on the leader link (duty cycle 0.4, mean attack 0.25 s) in every episode. Kept as the
+# measured negative result of docs/negative-results/learning.md, "Training for robustness": a
 # memoryless residual trained on it learned an average correction and lost to its base law.
 base: randomized
 overrides:

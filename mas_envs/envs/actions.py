@@ -53,6 +53,22 @@ def validate_action_dict(actions: object, agents: Sequence[str], limit: float = 
     return np.clip(out, -limit, limit)
 
 
+def validate_vector_actions(actions: object, agents: Sequence[str], dim: int) -> np.ndarray:
+    """``{agent: action (dim,)}`` for exactly the live ``agents`` -> ``(len(agents), dim)``
+    clipped to [-1, 1]; a missing or unknown agent, a wrong shape or NaN/inf raise."""
+    if not isinstance(actions, Mapping):
+        raise TypeError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+    unknown = [a for a in actions if a not in agents]
+    if unknown:
+        raise KeyError(
+            f"actions given for unknown or finished agent(s) {unknown}; live agents: {list(agents)}"
+        )
+    missing = [a for a in agents if a not in actions]
+    if missing:
+        raise KeyError(f"actions missing for agent(s) {missing}; every live agent must act")
+    return np.stack([validate_action_array(actions[a], (dim,), f"action of {a}") for a in agents])
+
+
 def validate_action_array(
     action: object, shape: tuple[int, ...], what: str = "action", limit: float = 1.0
 ) -> np.ndarray:

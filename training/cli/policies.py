@@ -62,3 +62,26 @@ def parse_groups(policies: Sequence[str]) -> list[tuple[str | None, list[str]]]:
         else:
             items.append((None, [str(item)]))
     return items
+
+
+def defender_policy(spec: str, core):
+    """The defender of an adversary game (entry point ``mas_envs.defenders``): a controller
+    name, a trained run or ``package.module:function``, built for and bound to ``core``;
+    ``ValueError`` (one line) when it cannot run on the core's scenario."""
+    import controllers
+    from training.evaluation.episodes import build_policy
+
+    if spec in controllers.list_controllers():
+        return build_policy(spec, core, None)
+    if not is_callable_spec(spec) and not Path(spec).exists():
+        raise ValueError(
+            f"defender {spec!r} is neither a controller ({', '.join(controllers.list_controllers())}), "
+            "a run directory nor package.module:function"
+        )
+    pol = policy_method(spec).load()
+    try:
+        return build_policy(pol, core, None)
+    except (ValueError, KeyError) as exc:
+        msg = " ".join(str(exc.args[0] if exc.args else exc).split())
+        raise ValueError(f"defender {spec!r} cannot run on scenario {core.scenario.name!r}: "
+                         f"{msg}") from None  # fmt: skip
