@@ -150,14 +150,6 @@ def test_every_subcommand_has_a_help_line():
     assert [name for name, help_, _ in subs if not help_.strip()] == []
 
 
-_MISSING_HELP = _undocumented()
-
-
-@pytest.mark.xfail(
-    bool(_MISSING_HELP), strict=False,
-    reason="flags without help= in training/cli (listed in the assertion message): "
-    + ", ".join(_MISSING_HELP),
-)  # fmt: skip
 def test_every_argument_of_every_subcommand_has_help():
     assert _undocumented() == []
 

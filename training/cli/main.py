@@ -125,16 +125,23 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command")
 
     s = sub.add_parser("simulate", help="run one episode and save the trajectory and a plot")
-    s.add_argument("--scenario", default="paper-fault-attack")
+    s.add_argument(
+        "--scenario",
+        default="paper-fault-attack",
+        help="preset name or YAML file (default %(default)s)",
+    )
     s.add_argument("--policy", default="zero", help="zero, random or a controller name")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--seed", type=int, default=0, help="the episode's reset seed (default 0)")
     s.add_argument(
         "--set",
         action="append",
         metavar="PATH=VALUE",
         help="override a scenario field, e.g. attacks.sensor[0].amplitude=0.3",
     )
-    s.add_argument("--out", default="results/simulate")
+    s.add_argument(
+        "--out", default="results/simulate",
+        help="folder for trajectory.npz and trajectory.png (default %(default)s)",
+    )  # fmt: skip
     s.set_defaults(func=_simulate)
 
     c = sub.add_parser(
@@ -154,7 +161,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         help="a trained run directory, its model.zip, or package.module:function (repeatable)",
     )
-    c.add_argument("--out", default="results/compare")
+    c.add_argument(
+        "--out", default="results/compare",
+        help="folder for results.json/.csv/.md, runs/ and figures/, replaced whole (default "
+        "%(default)s)",
+    )  # fmt: skip
     c.add_argument("--random-init", action="store_true", help="random initial states per seed")
     c.add_argument(
         "--set",
@@ -166,8 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--decision-interval", type=int, default=None, metavar="K",
         help="analytic controllers decide every K control steps (learned runs: their own rate)",
     )  # fmt: skip
-    c.add_argument("--no-figures", action="store_true")
-    c.add_argument("--no-progress", action="store_true")
+    c.add_argument("--no-figures", action="store_true", help="write the data files only")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.set_defaults(func=_compare)
 
     w = sub.add_parser(
@@ -195,7 +206,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="a cell is in the success region when this share of seeds succeeds (0.9)",
     )  # fmt: skip
     w.add_argument("--diff", metavar="A,B", help="the difference map's two methods")
-    w.add_argument("--backend", choices=("local", "ray"), default="local")
+    w.add_argument(
+        "--backend", choices=("local", "ray"), default="local",
+        help="local: this machine's processes (see --workers); ray: Ray tasks (default local)",
+    )  # fmt: skip
     w.add_argument("--address", help="Ray cluster address (backend ray; default: a local Ray)")
     w.add_argument(
         "--chunk-size", type=int, default=1024, help="episodes per batched core (default 1024)"
@@ -204,9 +218,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=int, default=None,
         help="local processes (1: this one; default one per CPU when there is enough work)",
     )  # fmt: skip
-    w.add_argument("--out", default="results/sweep")
-    w.add_argument("--no-figures", action="store_true")
-    w.add_argument("--no-progress", action="store_true")
+    w.add_argument(
+        "--out", default="results/sweep",
+        help="folder for sweep.json/.csv, summary.md and the plots; an earlier sweep in it "
+        "is continued (default %(default)s)",
+    )  # fmt: skip
+    w.add_argument("--no-figures", action="store_true", help="write the data files only")
+    w.add_argument("--no-progress", action="store_true", help="no progress bar")
     w.set_defaults(func=_sweep)
 
     b = sub.add_parser(
@@ -219,10 +237,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--policy", action="append",
         help="a trained run, package.module:function, or NAME=RUN1,RUN2,... (runs of one method)",
     )  # fmt: skip
-    b.add_argument("--suite", default="v1")
-    b.add_argument("--out", default="results/benchmark")
-    b.add_argument("--no-figures", action="store_true")
-    b.add_argument("--no-progress", action="store_true")
+    b.add_argument("--suite", default="v1", help="the frozen suite's version (default v1)")
+    b.add_argument(
+        "--out", default="results/benchmark",
+        help="folder for scorecard.json, scorecard.md and scorecard.png (default %(default)s)",
+    )  # fmt: skip
+    b.add_argument("--no-figures", action="store_true", help="no scorecard.png")
+    b.add_argument("--no-progress", action="store_true", help="no progress bar")
     b.set_defaults(func=_benchmark)
 
     t = sub.add_parser("train", help="train an RL agent with Stable-Baselines3")

@@ -34,7 +34,8 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
         "--decision-interval",
         type=int,
         dest="decision_interval",
-        help="control steps per decision (default 10: one decision per 0.1 s)",
+        help="control steps per decision (default per algorithm: 10, one decision per 0.1 s; "
+        "2 for sac and sac-sliding)",
     )
     p.add_argument(
         "--frame-stack",
