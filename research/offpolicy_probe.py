@@ -252,13 +252,15 @@ if power is not None:  # a = s·sign(a/s)·|a/s|^p, in training and in the evalu
     venv = ActionPower(venv)
     base_act = LearnedPolicy.act_batch
     LearnedPolicy.act_batch = lambda self, obs: curve(base_act(self, obs))
-if shaping is not None:  # the library's potential-based shaping (training/shaping.py)
-    from training.shaping import SlidingShaping
+if shaping is not None:  # the potential-based shaping of research/shaping.py
+    from shaping import SlidingShaping
 
     venv = SlidingShaping(venv, *shaping, cfg.gamma, TRAIN_SC.reward.error_cap)
 if sigma_cost is not None:  # a cost on the sliding variable, in training only
+    from shaping import sliding_variable
     from stable_baselines3.common.vec_env import VecEnvWrapper
-    from training.shaping import sliding_columns, sliding_variable
+
+    from training.sliding_actor import sliding_columns
 
     cols = sliding_columns(venv.observation_layout)
     w_s, lam_c = sigma_cost
@@ -476,9 +478,7 @@ if model_actor is not None:  # SAC whose actor's gradient goes through a learned
     from torch.nn import functional as F
 
     mopt = {"hidden": 128, "lr": 1e-3, "mix": 0.0, "svg": 1.0, "sigma": None, **model_actor}
-    from training.shaping import sliding_columns
-
-    from training.sliding_actor import denormalized, sliding_sq
+    from training.sliding_actor import denormalized, sliding_columns, sliding_sq
 
     m_cols = sliding_columns(venv.venv.observation_layout)  # under VecNormalize
 

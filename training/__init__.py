@@ -1,6 +1,6 @@
-"""RL training (SB3): configs, the training loop, residual policies, trained runs as policies,
-experiment reports. Evaluation (rollout, metrics, compare, sweep, plots) is
-:mod:`evaluation`."""
+"""RL training (SB3): configs, the training loop, residual policies, trained runs as policies.
+Evaluation (rollout, metrics, compare, sweep, benchmark, reports, plots) is
+:mod:`training.evaluation`, the ``mas-envs`` command line :mod:`training.cli`."""
 
 from __future__ import annotations
 

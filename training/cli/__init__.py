@@ -1,2 +1,3 @@
 """The ``mas-envs`` command line, the top layer: it names scenarios, controllers and trained
-runs, loads runs through :mod:`training` and hands the policies to :mod:`evaluation`."""
+runs, loads runs through :mod:`training` and hands the policies to
+:mod:`training.evaluation`."""

@@ -1,7 +1,7 @@
 """``--policy`` on the command line: a trained run directory (or its ``model.zip``) or
-``package.module:function``, named here and handed to :mod:`evaluation` as a
-:class:`~training.evaluation.methods.Method` that loads it (through :mod:`training` for a run, so
-evaluating analytic controllers never imports torch)."""
+``package.module:function``, named here and handed to :mod:`training.evaluation` as a
+:class:`~training.evaluation.methods.Method` that loads it (through :mod:`training.policy` for
+a run, so evaluating analytic controllers never imports torch)."""
 
 from __future__ import annotations
 
