@@ -162,12 +162,20 @@ class BatchedCore:
 
     # ------------------------------------------------------------------ reset
     def reset(self, seeds=None, mask: np.ndarray | None = None) -> np.ndarray:
-        """Reset the envs in ``mask`` (default all); ``seeds`` is ``None``, an int (env ``e``
-        of the reset ones gets ``seed + e``... see below) or a sequence with one seed (or
-        ``None``) per reset env. Returns the observations ``(E, N, D)`` of all envs.
+        """Reset the envs in ``mask`` (``(E,)`` bool, default all); returns the observations
+        ``(E, N, D)`` of all envs.
 
-        An int seed ``s`` seeds env ``e`` with ``s + e`` (SB3's VecEnv convention), so a
-        single env reset with ``s`` matches env 0.
+        ``seeds`` is one of:
+
+        * ``None``: each reset env continues its own random generator (on the first reset,
+          a generator seeded from fresh entropy);
+        * an int ``s``: env ``e`` is seeded with ``s + e``, ``e`` its index among all ``E``
+          envs (SB3's VecEnv convention), so a single env reset with ``s`` matches env 0;
+        * a sequence with one seed (or ``None``, as above) per reset env, in index order.
+
+        A reset env draws its initial state (unless the scenario fixes it), its random fault
+        and attack parameters and its DoS schedule from that generator, and starts at step 0
+        with the previous command at 0, not diverged, and its external channels at 0.
         """
         idx = np.arange(self.n_envs) if mask is None else np.flatnonzero(mask)
         if seeds is None or isinstance(seeds, (int, np.integer)):

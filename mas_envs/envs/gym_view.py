@@ -81,11 +81,12 @@ class LeaderFollowerEnv(gym.Env):
     Observations stay finite. ``step()`` before ``reset()`` or after the end raises.
 
     ## Info
-    The keys of :data:`mas_envs.envs.info.INFO_KEYS`, the parallel env's, as arrays over
-    followers: ``time``, ``state`` (N, m), ``tracking_error``, ``u_commanded``,
-    ``u_applied``, ``diverged``, ``gain_fault`` ρ_i, ``bias_fault`` ζ_i, ``channel_gain``
-    d_i, ``channel_injection`` Ω_i, ``sensor_gain`` Γ_i (N, m), ``sensor_injection`` a_i
-    (N, m), ``links_blocked`` (DoS count per follower). ``reset()`` returns the same keys.
+    The keys of :data:`mas_envs.envs.info.INFO_KEYS`, the parallel env's: ``time`` (float)
+    and ``diverged`` (bool) for the env, and arrays over followers: ``state`` (N, m),
+    ``tracking_error`` (N,), ``u_commanded``, ``u_applied``, ``gain_fault`` ρ_i,
+    ``bias_fault`` ζ_i, ``channel_gain`` d_i, ``channel_injection`` Ω_i (each (N,)),
+    ``sensor_gain`` Γ_i (N, m), ``sensor_injection`` a_i (N, m), ``links_blocked`` (N,: the
+    links the DoS attack holds stale). ``reset()`` returns the same keys.
 
     ## Arguments
     ``scenario``: a preset name (``mas_envs.list_scenarios()``), a YAML path or a

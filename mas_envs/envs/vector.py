@@ -19,9 +19,11 @@ It returns what ``vectorization_mode="sync"`` returns for the same seeds and act
   reset within that step, ``infos["final_obs"]`` (an object array) / ``infos["final_info"]``
   (a dict of arrays) hold its last observation and info, as in Gymnasium's sync mode.
 * ``infos`` are arrays over envs, each key with its ``_key`` mask (Gymnasium's layout): the
-  single env's keys (``time``, ``state`` ``(E, N, m)``, ``tracking_error``, ``u_commanded``,
-  ``u_applied``, ``diverged``, ``gain_fault``, ``bias_fault``, ``channel_gain``,
-  ``channel_injection``, ``sensor_gain``) taken from the core's arrays, no per-env dicts.
+  single env's keys (:data:`mas_envs.envs.info.INFO_KEYS`: ``time`` and ``diverged``
+  ``(E,)``; ``tracking_error``, ``u_commanded``, ``u_applied``, ``gain_fault``,
+  ``bias_fault``, ``channel_gain``, ``channel_injection`` and ``links_blocked`` ``(E, N)``;
+  ``state``, ``sensor_gain`` and ``sensor_injection`` ``(E, N, m)``) taken from the core's
+  arrays, no per-env dicts.
 
 ``decision_interval``, ``action_limit`` and scenario overrides are the single env's arguments.
 """
