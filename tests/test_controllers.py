@@ -1,6 +1,6 @@
 """Controllers as policies: interface, observation-only inputs, and the closed-loop behaviour
-the issue asks for (docs/model.md §6; margins stated in each test); a held controller adapts
-with its own step."""
+they must show (docs/model.md §6; the required margins stated in each test); a held
+controller adapts with its own step."""
 
 from __future__ import annotations
 
@@ -105,7 +105,7 @@ def test_reset_clears_state():
 @pytest.mark.parametrize("scenario", ["paper-nominal", "paper-fault-attack"])
 @pytest.mark.parametrize("random_init", [False, True])
 def test_adaptive_fuzzy_settles(scenario, random_init):
-    """Issue margin: settles into δ = 0.1 within 6 s, SSE <= 0.15, every seed. Measured:
+    """Required margin: settles into δ = 0.1 within 6 s, SSE <= 0.15, every seed. Measured:
     ST 2.25 s / SSE 0.074 (nominal), ST 2.30 s / SSE 0.089 (fault-attack)."""
     sc = mas_envs.make_scenario(scenario, random_init=random_init)
     st, sse, m = team(rollout("adaptive-fuzzy", sc, SEEDS, record_estimates=False))
@@ -115,7 +115,7 @@ def test_adaptive_fuzzy_settles(scenario, random_init):
 
 
 def test_nussbaum_handles_reversed_direction_others_fail():
-    """Issue margin on reversed-direction (d = -1): adaptive-fuzzy-nussbaum settles within
+    """Required margin on reversed-direction (d = -1): adaptive-fuzzy-nussbaum settles within
     6 s with SSE <= 0.15 for every seed (measured ST 1.3 s, SSE 0.082); adaptive-fuzzy and
     conventional do not settle or diverge."""
     sc = mas_envs.make_scenario("reversed-direction", random_init=True)

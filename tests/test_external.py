@@ -42,7 +42,7 @@ def test_the_papers_deception_replayed_through_the_sensor_channel_is_the_same_ru
         gamma, _ = sensor_signals(a.sensor, (a.steps + 1) * a.scenario.control_dt, a.m)
         b.set_external(sensor=gamma[..., 0])
 
-    assert _closed_loop(a, b, feed, sc.max_steps) == 0.0  # the bound is 1e-6
+    assert _closed_loop(a, b, feed, sc.max_steps) == 0.0  # bit for bit (a bound of 1e-6 would do)
 
 
 def test_a_dos_schedule_replayed_as_the_jam_is_the_same_run():

@@ -80,9 +80,9 @@ def test_td3_defaults_to_the_penalty_and_no_random_warm_up_and_only_td3_takes_it
         TrainConfig(algo="td3", action_penalty=-0.1)
 
 
-def test_a_td3_run_written_before_the_penalty_loads_without_it(tmp_path):
-    """A run's config.yaml without ``action_penalty`` was trained on the plain Q: it loads (and
-    would resume) with 0, whatever today's default; a --config file takes the default."""
+def test_a_td3_run_config_without_the_penalty_loads_with_0(tmp_path):
+    """A run's config.yaml without ``action_penalty`` records an actor trained on the plain Q:
+    it loads (and would resume) with 0, not TD3's default; a --config file takes the default."""
     from tests.helpers import write_config
 
     cfg = TrainConfig(algo="td3").to_dict()

@@ -37,9 +37,9 @@ def test_sac_decides_every_two_control_steps_by_default():
         TrainConfig(algo="sac", decision_interval=0)
 
 
-def test_a_run_written_before_the_per_algorithm_interval_loads_with_its_own(tmp_path):
-    """A run's config.yaml records its interval; one without it (none was written so, but a
-    hand-made one may be) was trained at the old default, 10."""
+def test_a_run_config_without_its_interval_loads_with_10(tmp_path):
+    """A run's config.yaml records its interval; one without it (a hand-made one) loads with
+    10, not the algorithm's default; a --config file takes the default."""
     sac = TrainConfig(algo="sac").to_dict()
     assert TrainConfig.from_run(write_config(tmp_path / "a.yaml", **sac)).decision_interval == 2
     sac.pop("decision_interval")
@@ -49,9 +49,9 @@ def test_a_run_written_before_the_per_algorithm_interval_loads_with_its_own(tmp_
 
 
 @pytest.mark.slow
-def test_a_run_written_before_action_limit_loads_with_the_full_range(tmp_path):
-    """A run's config.yaml without ``action_limit`` (written before it existed) acted in
-    Box(-1, 1): it loads so, whatever today's per-algorithm default is."""
+def test_a_run_config_without_action_limit_loads_with_the_full_range(tmp_path):
+    """A run's config.yaml without ``action_limit`` records a policy that acted in Box(-1, 1):
+    it loads so, not with the algorithm's default; a --config file takes the default."""
     cfg = TrainConfig(algo="sac").to_dict()
     cfg.pop("action_limit")
     path = write_config(tmp_path / "config.yaml", **cfg)

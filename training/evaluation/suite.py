@@ -114,8 +114,8 @@ class Suite:
 #: evaluation seeds of v1, disjoint from the training envs' seeds (``seed + e``, small)
 _SEEDS = tuple(range(10_000, 10_020))
 _MAP_SEEDS = tuple(range(10_000, 10_005))
-#: v1 was frozen under RK4 at h = 2.5 ms, the default of its day (docs/accuracy.md): its
-#: episodes keep it
+#: v1's integration, RK4 at h = 2.5 ms (docs/accuracy.md): its episodes keep it whatever the
+#: package's default integration
 _V1_INTEGRATION = {"integrator": "rk4", "sim_dt": 0.0025}
 
 
