@@ -21,8 +21,10 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("files and validation", ("mas_envs.files", "mas_envs.config")),
     ("model components and kernels", ("mas_envs.core",)),
     ("scenario", ("mas_envs.scenario", "mas_envs.presets")),
-    ("batched simulation", ("mas_envs.sharing", "mas_envs.external", "mas_envs.step_result",
-                            "mas_envs.batched")),
+    (
+        "batched simulation",
+        ("mas_envs.sharing", "mas_envs.external", "mas_envs.step_result", "mas_envs.batched"),
+    ),
     ("views", ("mas_envs.envs",)),
     ("adversary game", ("mas_envs.adversary",)),
     ("integrations", ("mas_envs.integrations",)),

@@ -156,6 +156,14 @@ class TrainConfig:
     eval_freq, action_limit, action_penalty, sliding_weight) take the algorithm's defaults,
     :data:`ALGO_DEFAULTS`.
     Checkpoints: every ``checkpoint_freq`` steps to ``DIR/checkpoints``.
+    random_init: train on ``scenario`` with random initial states (its ``random_init``).
+    Attacker (``mas-envs attack``): with ``defender`` set (a controller name, a run directory or
+        ``package.module:function``) the run trains the *attackers* of the adversary game
+        (:func:`mas_envs.adversary_env`) against that defender within ``budget`` (``paper``,
+        ``injection``, ``full``), on :class:`~mas_envs.integrations.adversary_vec_env.AdversaryVecEnv`
+        (shared mode, ``algo`` ``ppo``), paid per ``attack_objective`` (``reward``: the negative
+        of the defenders' team reward; ``tracking``: of its tracking part alone); evaluation
+        records the defenders' metrics under the attack on ``scenario``.
     time_budget_s: stop training (and save) after this much wall time, whatever ``timesteps``
         says — for experiments with a CPU-time budget.
     tuned_on_suite: the benchmark suite (``v1``) whose tasks guided the choice of this
@@ -208,6 +216,10 @@ class TrainConfig:
     checkpoint_freq: int = 250_000
     time_budget_s: float | None = None
     tuned_on_suite: str | None = None
+    random_init: bool = False
+    defender: str | None = None
+    budget: str = "paper"
+    attack_objective: str = "reward"
 
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ALGO_NAMES, error=TrainConfigError)
@@ -291,7 +303,35 @@ class TrainConfig:
         import mas_envs
 
         mas_envs.make_scenario(self.scenario)  # a bad scenario fails here, before training
+        if self.defender is not None:
+            self._check_attacker()
         mas_envs.make_scenario(self.eval_scenario)
+
+    def _check_attacker(self) -> None:
+        """An attacker run: a known budget, PPO in shared mode, nothing of the followers'."""
+        from mas_envs.adversary import OBJECTIVES, BudgetError, make_budget
+
+        try:
+            make_budget(self.budget)
+        except BudgetError as exc:
+            raise TrainConfigError(str(exc)) from None
+        check_choice("attack_objective", self.attack_objective, OBJECTIVES, error=TrainConfigError)
+        if not isinstance(self.defender, str) or not self.defender:
+            raise TrainConfigError(f"defender = {self.defender!r} is not allowed; allowed: a "
+                                   "controller name, a run directory or package.module:function")  # fmt: skip
+        wrong = {"algo": (self.algo, "ppo"), "mode": (self.mode, "shared"),
+                 "residual": (self.residual, None), "frame_stack": (self.frame_stack, 1)}  # fmt: skip
+        for name, (value, allowed) in wrong.items():
+            if value != allowed:
+                raise TrainConfigError(
+                    f"{name} = {value!r} is not allowed for an attacker run (defender "
+                    f"{self.defender!r}); allowed: {allowed!r}"
+                )
+
+    @property
+    def attacker(self) -> bool:
+        """Whether this run trains the attackers of the adversary game (``defender`` set)."""
+        return self.defender is not None
 
     @property
     def learner(self) -> str:

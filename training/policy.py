@@ -149,8 +149,10 @@ class LearnedPolicy(Policy):
         return self._residual.base.estimates if self._residual is not None else {}
 
 
-def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> LearnedPolicy:
-    """Load a training run directory (or its ``model.zip``) as a policy.
+def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> Any:
+    """Load a training run directory (or its ``model.zip``) as a policy: a
+    :class:`LearnedPolicy`, or for a run of ``mas-envs attack`` an
+    :class:`~training.attacker.AttackerPolicy` (``bind`` it to an adversary env).
 
     Raises ``FileNotFoundError`` for a missing run, ``ValueError`` for a corrupt or mismatched
     file (naming the file and what is wrong; :func:`training.run_dir.load_run` reads and checks
@@ -164,6 +166,11 @@ def load_policy(path: str | Path, scenario: Any = None, device: str = "cpu") -> 
         if is_actor_run(path):
             return load_actor_policy(path)
     run = load_run(path, device=device)
+    if run.config.attacker:  # an attacker of the adversary game (mas-envs attack)
+        from training.attacker import AttackerPolicy
+
+        return AttackerPolicy(run.model, run.config, run.norm, run.layout, run.meta["n_agents"],
+                              name=f"attacker:{run.path.name}")  # fmt: skip
     pol = LearnedPolicy(run.model, run.config, run.norm, run.layout, run.scenario,
                         name=f"{run.config.algo}:{run.path.name}")  # fmt: skip
     target = make_scenario(scenario) if scenario is not None else run.scenario

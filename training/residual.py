@@ -130,8 +130,9 @@ def make_central_env(cfg) -> gym.Env:
     """The Gymnasium view for ``cfg`` (with the residual wrapper when asked)."""
     import mas_envs  # noqa: F401 - registers the id
 
+    extra = {"random_init": True} if cfg.random_init else {}
     env = gym.make(mas_envs.GYM_ID, scenario=cfg.scenario, decision_interval=cfg.decision_interval,
-                   action_limit=cfg.action_limit)  # fmt: skip
+                   action_limit=cfg.action_limit, **extra)  # fmt: skip
     if cfg.residual:
         env = ResidualActionWrapper(env, cfg)
     return env

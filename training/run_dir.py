@@ -157,7 +157,7 @@ def spaces_env(cfg: TrainConfig, obs_dim: int, n_agents: int) -> Any:
     from gymnasium import spaces
 
     width = obs_dim * (1 if cfg.mode == "shared" else n_agents)
-    act = 1 if cfg.mode == "shared" else n_agents
+    act = 3 if cfg.attacker else 1 if cfg.mode == "shared" else n_agents  # an attacker: Γ, Ω, jam
 
     class _Spaces(gymnasium.Env):
         observation_space = spaces.Box(-np.inf, np.inf, (cfg.frame_stack * width,), np.float32)
@@ -344,6 +344,17 @@ def run_lock(out: Path) -> Iterator[None]:
 
 
 # ---------------------------------------------------------------------------------- saving
+def run_layout(cfg: TrainConfig, scenario: Any) -> tuple[dict[str, slice], int]:
+    """The observation layout and size of one slot of ``cfg``'s run: a follower's on
+    ``scenario``, or an attacker's (:func:`mas_envs.adversary.attacker_layout`)."""
+    if cfg.attacker:
+        from mas_envs.adversary import attacker_layout
+
+        layout = attacker_layout(scenario.order)
+        return layout, max(v.stop for v in layout.values())
+    return dict(scenario.observation_layout), scenario.obs_dim
+
+
 def save_run(
     out: Path, cfg: TrainConfig, model: Any, venv: Any, stopped: str | None = None
 ) -> None:
@@ -357,6 +368,7 @@ def save_run(
     import mas_envs
 
     core_sc = make_scenario(cfg.scenario)
+    layout, obs_dim = run_layout(cfg, core_sc)
     atomic_write(out / "model.zip", lambda p: model.save(p))
     save_normalization(out / "normalize.npz", venv)
     stale = out / "vecnormalize.pkl"  # written by format 2; never read
@@ -364,8 +376,8 @@ def save_run(
         stale.unlink()
     meta = {
         "format": RUN_FORMAT,
-        "observation_layout": {k: [v.start, v.stop] for k, v in core_sc.observation_layout.items()},
-        "obs_dim": core_sc.obs_dim,
+        "observation_layout": {k: [v.start, v.stop] for k, v in layout.items()},
+        "obs_dim": obs_dim,
         "n_agents": core_sc.n_agents,
         "control_dt": core_sc.control_dt,
         "decision_interval": cfg.decision_interval,

@@ -44,13 +44,20 @@ from training.run_dir import (
 def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None):
     """The (unnormalised) VecEnv for ``cfg``, seeded."""
     n_envs = n_envs or cfg.n_envs
-    if cfg.mode == "shared":
+    overrides = {"random_init": True} if cfg.random_init else {}
+    if cfg.attacker:
+        from mas_envs.integrations.adversary_vec_env import AdversaryVecEnv
+
+        venv = AdversaryVecEnv(cfg.scenario, cfg.defender, cfg.budget, n_envs=n_envs,
+                               decision_interval=cfg.decision_interval,
+                               objective=cfg.attack_objective, **overrides)  # fmt: skip
+    elif cfg.mode == "shared":
         from mas_envs.integrations.vec_env import MultiAgentVecEnv
         from training.residual import ResidualPolicy
 
         venv = MultiAgentVecEnv(
             cfg.scenario, n_envs=n_envs, decision_interval=cfg.decision_interval,
-            action_limit=cfg.action_limit,
+            action_limit=cfg.action_limit, **overrides,
         )  # fmt: skip
         if cfg.residual:
             venv.action_transform = ResidualPolicy.from_config(cfg, venv.core, n_envs=n_envs)
@@ -151,6 +158,10 @@ def evaluate(cfg: TrainConfig, model, venv) -> dict[str, float]:
     from training.evaluation.rollout import rollout
     from training.policy import LearnedPolicy
 
+    if cfg.attacker:
+        from training.attacker import evaluate_attacker
+
+        return evaluate_attacker(cfg, model, venv)
     train_sc = mas_envs.make_scenario(cfg.scenario)
     norm = None
     if cfg.normalize_obs:

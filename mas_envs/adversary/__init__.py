@@ -10,17 +10,19 @@ from __future__ import annotations
 from typing import Any
 
 from mas_envs.adversary.budget import BUDGETS, AttackBudget, BudgetError, make_budget
-from mas_envs.adversary.core import AdversaryCore, attacker_layout
+from mas_envs.adversary.core import OBJECTIVES, AdversaryCore, attacker_layout
 from mas_envs.adversary.parallel import AdversaryParallelEnv, GameParallelEnv
 
 
 def adversary_env(scenario: Any = "paper-fault-attack", defender: Any = "adaptive-fuzzy",
-                  budget: Any = "paper", decision_interval: int = 10,
+                  budget: Any = "paper", decision_interval: int = 10, objective: str = "reward",
                   **overrides: Any) -> AdversaryParallelEnv:  # fmt: skip
     """The attackers ``attacker_1 … attacker_N`` of ``scenario`` against ``defender`` (a
     controller name, a run directory, ``package.module:function`` or a policy object) within
-    ``budget`` (``paper``, ``injection``, ``full`` or an :class:`AttackBudget`)."""
-    return AdversaryParallelEnv(scenario, defender, budget, decision_interval, **overrides)
+    ``budget`` (``paper``, ``injection``, ``full`` or an :class:`AttackBudget`), paid the
+    negative of the defenders' team reward (``objective="tracking"``: of its tracking part)."""
+    return AdversaryParallelEnv(scenario, defender, budget, decision_interval, objective,
+                                **overrides)  # fmt: skip
 
 
 def game_env(scenario: Any = "paper-fault-attack", budget: Any = "paper",
@@ -29,5 +31,5 @@ def game_env(scenario: Any = "paper-fault-attack", budget: Any = "paper",
     return GameParallelEnv(scenario, budget, decision_interval, **overrides)
 
 
-__all__ = ["AdversaryCore", "AdversaryParallelEnv", "AttackBudget", "BUDGETS", "BudgetError",
+__all__ = ["OBJECTIVES", "AdversaryCore", "AdversaryParallelEnv", "AttackBudget", "BUDGETS", "BudgetError",
            "GameParallelEnv", "adversary_env", "attacker_layout", "game_env", "make_budget"]  # fmt: skip

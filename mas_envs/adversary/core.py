@@ -25,8 +25,11 @@ attacks — stays.
 
 **Reward** (zero-sum): every attacker receives ``−R``, ``R`` the defenders' team reward of
 the decision: the mean over followers of their rewards (docs/model.md §10), summed over the
-control steps each env took. An episode ends when the defenders' does (divergence:
-terminated; the time limit: truncated).
+control steps each env took. With ``objective="tracking"`` the game is played on the
+defenders' tracking cost alone: the scenario's reward with its effort and rate weights set to
+0 (its error term and divergence penalty stay), so that an attacker is paid for tracking error
+and not for making the defender's command move. An episode ends when the defenders' does
+(divergence: terminated; the time limit: truncated).
 """
 
 from __future__ import annotations
@@ -37,11 +40,13 @@ import numpy as np
 
 from mas_envs.adversary.budget import AttackBudget, make_budget
 from mas_envs.batched import BatchedCore, StepResult
-from mas_envs.config.validation import check_decision_interval
+from mas_envs.config.validation import check_choice, check_decision_interval
 from mas_envs.core.attacks import BoundedInjection
 from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
 
+#: the games an attacker can be paid on (module docstring, "Reward")
+OBJECTIVES = ("reward", "tracking")
 #: the attacker's observation fields (name -> width in units of m: (a, b) = a·m + b)
 OBS_FIELDS = ("time", "x_measured", "leader", "error", "u", "jam_left")
 
@@ -78,13 +83,17 @@ class AdversaryCore:
     def __init__(
         self, scenario: str | Scenario = "paper-fault-attack", defender: Any = "adaptive-fuzzy",
         budget: str | AttackBudget | dict = "paper", n_envs: int = 1, decision_interval: int = 10,
-        **overrides: Any,
+        objective: str = "reward", **overrides: Any,
     ):  # fmt: skip
         from mas_envs.adversary.defender import resolve_defender
 
         self.budget = make_budget(budget)
         self.decision_interval = k = check_decision_interval(decision_interval)
+        check_choice("objective", objective, OBJECTIVES)
+        self.objective = objective
         base = make_scenario(scenario, **overrides)
+        if objective == "tracking":
+            base = base.replace(**{"reward.effort_weight": 0.0, "reward.rate_weight": 0.0})
         self.scenario = sc = attacked_scenario(base, self.budget)
         self.channels = self.budget.channels
         self.core = BatchedCore(sc, n_envs, external=self.channels)
@@ -160,9 +169,11 @@ class AdversaryCore:
                             self.applied["injection"] + step * b.injection)  # fmt: skip
         return {"sensor": gamma, "injection": omega, "jam": (a[..., 2] > 0).astype(float)}
 
-    def step(self, actions: np.ndarray, defender_actions: np.ndarray | None = None) -> dict:
+    def step(self, actions: np.ndarray, defender_actions: np.ndarray | None = None,
+             on_step: Any = None) -> dict:  # fmt: skip
         """One attacker decision: ``actions`` ``(E, N, 3)`` (finite; validated by the views),
-        ``defender_actions`` ``(E, N)`` in [-1, 1] when the core has no defender policy.
+        ``defender_actions`` ``(E, N)`` in [-1, 1] when the core has no defender policy;
+        ``on_step(result)`` is called after each control step (a recorder).
         Returns ``obs`` ``(E, N, 2m+5)``, ``reward`` ``(E, N)`` (the attackers'), the
         defenders' ``team_reward`` and ``follower_reward`` ``(E, N)``, ``terminated`` /
         ``truncated`` ``(E,)``, ``steps_taken`` and the last control step's ``result``."""
@@ -195,6 +206,8 @@ class AdversaryCore:
                     a = defender_actions
                 self._u = np.asarray(a, dtype=np.float32).astype(float).reshape(E, N)
             res = core.step(self._u * sc.u_max, advance=running)
+            if on_step is not None:
+                on_step(res)
             self._obs = res.obs
             follower += np.where(running[:, None], res.reward, 0.0)
             taken += running

@@ -79,8 +79,10 @@ class AdversaryParallelEnv(_GameBase):
     PettingZoo ParallelEnv; the zero-sum reward ``-R`` (R the defenders' team reward)."""
 
     def __init__(self, scenario: Any = "paper-fault-attack", defender: Any = "adaptive-fuzzy",
-                 budget: Any = "paper", decision_interval: int = 10, **overrides: Any):  # fmt: skip
-        self._setup(AdversaryCore(scenario, defender, budget, 1, decision_interval, **overrides))
+                 budget: Any = "paper", decision_interval: int = 10, objective: str = "reward",
+                 **overrides: Any):  # fmt: skip
+        self._setup(AdversaryCore(scenario, defender, budget, 1, decision_interval, objective,
+                                  **overrides))  # fmt: skip
         self.possible_agents = list(self.attackers)
 
     def reset(self, seed: int | None = None, options: dict | None = None):

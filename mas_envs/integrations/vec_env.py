@@ -38,7 +38,68 @@ from mas_envs.envs.actions import validate_action_array
 from mas_envs.presets import make_scenario
 
 
-class MultiAgentVecEnv(VecEnv):
+class SlotVecEnv(VecEnv):
+    """``E`` batched envs × ``N`` agents as ``E·N`` SB3 slots sharing one simulator: seeding,
+    the attribute methods and the flat observations (subclasses: reset and step)."""
+
+    def _init_slots(self, n_envs: int, n_agents: int, obs_space, act_space) -> None:
+        self.n_envs_batched, self.n_agents = n_envs, n_agents
+        self.render_mode = None
+        super().__init__(n_envs * n_agents, obs_space, act_space)
+        self._env_seeds: list[int | None] = [None] * n_envs
+        self._actions: np.ndarray | None = None
+        self._obs: np.ndarray | None = None
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Env ``e`` is reset with ``seed + e`` at the next :meth:`reset` (BatchedCore's
+        convention, so env 0 matches a ParallelEnv reset with ``seed``)."""
+        if seed is None:
+            self._env_seeds = [None] * self.n_envs_batched
+        else:
+            self._env_seeds = [int(seed) + e for e in range(self.n_envs_batched)]
+        return [s for s in self._env_seeds for _ in range(self.n_agents)]  # one per slot
+
+    def _end_infos(self, obs: np.ndarray, done_env: np.ndarray, terminated: np.ndarray,
+                   res: Any) -> list[dict[str, Any]]:  # fmt: skip
+        """Per-slot infos: for the slots of an env that ended, its ``terminal_observation``,
+        ``TimeLimit.truncated`` (the time limit, not a divergence), ``diverged`` and the
+        follower's ``tracking_error`` (``res`` the last control step's StepResult)."""
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for e in np.flatnonzero(done_env):
+            for i in range(self.n_agents):
+                infos[e * self.n_agents + i] = {
+                    "terminal_observation": obs[e, i].copy(),
+                    "TimeLimit.truncated": not bool(terminated[e]),
+                    "diverged": bool(res.diverged[e]),
+                    "tracking_error": float(res.tracking_error[e, i]),
+                }
+        return infos
+
+    def _flat(self, obs: np.ndarray) -> np.ndarray:
+        return obs.reshape(self.num_envs, -1).astype(np.float32)  # a copy: the caller's
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
+        """The slots share one simulator: the method runs once, its result is repeated."""
+        result = getattr(self, method_name)(*args, **kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self):
+        return [None for _ in range(self.num_envs)]
+
+
+class MultiAgentVecEnv(SlotVecEnv):
     """``E`` batched envs × ``N`` followers as ``E·N`` SB3 slots."""
 
     def __init__(
@@ -54,14 +115,11 @@ class MultiAgentVecEnv(VecEnv):
         self.action_limit = check_action_limit(action_limit)
         self.scenario = make_scenario(scenario, **overrides)
         self.core = BatchedCore(self.scenario, n_envs)
-        self.n_envs_batched = n_envs
-        self.n_agents = self.scenario.n_agents
         self.observation_layout = dict(self.core.layout)
         obs_space = spaces.Box(-np.inf, np.inf, (self.core.obs_dim,), np.float32)
         s = self.action_limit
         act_space = spaces.Box(-s, s, (1,), np.float32)
-        self.render_mode = None
-        super().__init__(n_envs * self.n_agents, obs_space, act_space)
+        self._init_slots(n_envs, self.scenario.n_agents, obs_space, act_space)
         if action_transform is not None and not (
             hasattr(action_transform, "compose") and hasattr(action_transform, "reset")
         ):
@@ -70,19 +128,6 @@ class MultiAgentVecEnv(VecEnv):
                 f"got {type(action_transform).__name__}"
             )
         self.action_transform = action_transform
-        self._env_seeds: list[int | None] = [None] * n_envs
-        self._actions: np.ndarray | None = None
-        self._obs: np.ndarray | None = None
-
-    # ------------------------------------------------------------------ seeding
-    def seed(self, seed: int | None = None) -> list[int | None]:
-        """Env ``e`` is reset with ``seed + e`` at the next :meth:`reset` (BatchedCore's
-        convention, so env 0 matches a ParallelEnv reset with ``seed``)."""
-        if seed is None:
-            self._env_seeds = [None] * self.n_envs_batched
-        else:
-            self._env_seeds = [int(seed) + e for e in range(self.n_envs_batched)]
-        return [s for s in self._env_seeds for _ in range(self.n_agents)]  # one per slot
 
     # ------------------------------------------------------------------ VecEnv API
     def reset(self) -> np.ndarray:
@@ -111,18 +156,8 @@ class MultiAgentVecEnv(VecEnv):
         obs = res.obs
         rewards = res.reward.reshape(-1).astype(np.float32)
         dones = np.repeat(done_env, self.n_agents)
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        infos = self._end_infos(obs, done_env, res.terminated, res)
         if done_env.any():
-            idx = np.flatnonzero(done_env)
-            for e in idx:
-                for i in range(self.n_agents):
-                    slot = e * self.n_agents + i
-                    infos[slot] = {
-                        "terminal_observation": obs[e, i].copy(),
-                        "TimeLimit.truncated": bool(res.truncated[e] and not res.terminated[e]),
-                        "diverged": bool(res.diverged[e]),
-                        "tracking_error": float(res.tracking_error[e, i]),
-                    }
             new_obs = self.core.reset(mask=done_env)
             obs = obs.copy()
             obs[done_env] = new_obs[done_env]
@@ -131,27 +166,3 @@ class MultiAgentVecEnv(VecEnv):
         self._obs = obs
         self._actions = None
         return self._flat(obs), rewards, dones, infos
-
-    def _flat(self, obs: np.ndarray) -> np.ndarray:
-        return obs.reshape(self.num_envs, -1).astype(np.float32)  # a copy: the caller's
-
-    def close(self) -> None:
-        pass
-
-    # ------------------------------------------------------------------ attributes
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
-        """The slots share one simulator: the method runs once, its result is repeated."""
-        result = getattr(self, method_name)(*args, **kwargs)
-        return [result for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
-        return [False for _ in self._get_indices(indices)]
-
-    def get_images(self):
-        return [None for _ in range(self.num_envs)]

@@ -5,6 +5,7 @@ mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--polic
 mas-envs sweep --scenario S --axis PATH=LO:HI:N [--axis PATH=v1,v2,...] [--controllers a,b] [--policy RUN ...] [--seeds K] --out DIR
 mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1] --out DIR
 mas-envs train [--algo ALGO] [--scenario S] [--timesteps N] ... [--out DIR]   (ALGO: training.config.ALGO_NAMES)
+mas-envs attack --defender D --budget paper|injection|full [--seed S] [--timesteps T] --out DIR
 mas-envs report --runs DIR --compare DIR --out DIR
 mas-envs list
 """
@@ -18,6 +19,7 @@ from collections.abc import Sequence
 import mas_envs
 from mas_envs.config.validation import parse_yaml
 from mas_envs.files import interrupts
+from training.cli.attack import add_attack_arguments, attack_from_args
 from training.cli.policies import parse_groups, policy_method
 from training.cli.train import add_train_arguments, train_from_args
 from training.evaluation.chunks import Thresholds
@@ -249,6 +251,13 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train an RL agent with Stable-Baselines3")
     add_train_arguments(t)
     t.set_defaults(func=train_from_args)
+
+    a = sub.add_parser(
+        "attack", help="train an attacker against a defender within a budget; its worst case "
+        "beside the scripted attacks",
+    )  # fmt: skip
+    add_attack_arguments(a)
+    a.set_defaults(func=attack_from_args)
 
     r = sub.add_parser(
         "report", help="learned vs analytic over training seeds: IQM, bootstrap CIs, curves"

@@ -1,0 +1,95 @@
+"""``mas-envs attack`` end to end on a tiny budget of training: the files it writes, the
+attacker run loaded safely and bound to an adversary env, resuming, and bad input in one line
+with nothing written."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import mas_envs
+from tests.helpers import one_line_error, run
+from tests.test_run_dir import crafted_data, rewrite_zip
+
+ARGS = ("attack", "--defender", "zero", "--budget", "paper", "--timesteps", "1024",
+        "--eval-seeds", "2", "--no-progress")  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def attack_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("attack") / "zero-paper"
+    proc = run(*ARGS, "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    return out, proc
+
+
+def test_it_writes_the_attack_and_the_scripted_grid(attack_dir):
+    out, proc = attack_dir
+    res = json.loads((out / "attack.json").read_text())
+    scripted = json.loads((out / "scripted.json").read_text())
+    assert res["format"] == "mas-envs-attack/1" and res["budget"]["name"] == "paper"
+    assert res["eval_seeds"] == [10_000, 10_001] and res["objective"] == "tracking"
+    assert len(scripted) == 1 + 15  # no attack + the sensor grid of the paper budget
+    assert res["strongest_scripted"]["name"] == res["scripted_ranking"][0]
+    for key in ("no_attack", "strongest_scripted", "learned"):
+        sse = res[key]["steady_state_error"]
+        assert len(res[key]["per_seed"]["steady_state_error"]) == 2
+        assert sse["q25"] <= sse["median"] <= sse["q75"]
+    strongest = res["strongest_scripted"]["steady_state_error"]["median"]
+    assert all(strongest >= scripted[n]["steady_state_error"]["median"] for n in scripted)
+    assert res["training"]["trained"] and (out / "attack.png").stat().st_size > 10_000
+    assert "median team SSE" in proc.stdout
+
+
+def test_the_attacker_loads_binds_and_acts(attack_dir):
+    from training import load_policy
+    from training.attacker import AttackerPolicy
+
+    pol = load_policy(attack_dir[0] / "attacker")
+    assert isinstance(pol, AttackerPolicy)
+    env = mas_envs.adversary_env(defender="zero", budget="paper")
+    pol.bind(env)
+    obs, _ = env.reset(seed=0)
+    act = pol.act(obs)
+    assert set(act) == set(env.agents) and all(a.shape == (3,) for a in act.values())
+    assert all(np.all(np.abs(a) <= 1) for a in act.values())
+    env.step(act)
+    with pytest.raises(ValueError, match="10 control steps; this game has"):
+        pol.bind(mas_envs.adversary_env(defender="zero", decision_interval=5))
+
+
+def test_loading_the_attacker_runs_no_code_from_it(attack_dir, tmp_path):
+    from training import load_policy
+
+    evil = tmp_path / "evil"
+    shutil.copytree(attack_dir[0] / "attacker", evil)
+    marker = tmp_path / "PWNED"
+    rewrite_zip(evil / "model.zip", {"data": crafted_data(evil, marker)})
+    pol = load_policy(evil)
+    pol.act_batch(np.zeros((1, 4, 9), np.float32))
+    assert not marker.exists()
+
+
+def test_the_same_command_again_skips_what_is_done(attack_dir):
+    out, _ = attack_dir
+    before = (out / "attacker" / "model.zip").stat().st_mtime_ns
+    proc = run(*ARGS, "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert not json.loads((out / "attack.json").read_text())["training"]["trained"]
+    assert (out / "attacker" / "model.zip").stat().st_mtime_ns == before
+
+
+def test_bad_input_is_one_line_and_writes_nothing(attack_dir, tmp_path):
+    out, _ = attack_dir
+    one_line_error(run(*ARGS[:4], "ful", *ARGS[5:], "--out", str(tmp_path / "a")),
+                   r"unknown budget 'ful'; did you mean 'full'")  # fmt: skip
+    one_line_error(run("attack", "--defender", "nope", "--budget", "paper", "--out",
+                       str(tmp_path / "b")), r"defender 'nope' is neither a controller")  # fmt: skip
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    before = (out / "attack.json").read_bytes()
+    one_line_error(run(*ARGS, "--seed", "3", "--out", str(out)), r"holds an attack with other "
+                   r"arguments")  # fmt: skip
+    assert (out / "attack.json").read_bytes() == before

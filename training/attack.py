@@ -1,0 +1,177 @@
+"""``mas-envs attack``: a defender's worst case inside a budget, learned and scripted.
+
+:func:`attack` writes into ``out``:
+
+* ``attacker/`` — a PPO attacker trained on the batched adversary game
+  (:class:`~mas_envs.integrations.adversary_vec_env.AdversaryVecEnv`) against ``defender``: a
+  run directory (:mod:`training.run_dir`) that :func:`training.load_policy` loads without
+  running code, as an :class:`~training.attacker.AttackerPolicy`;
+* ``scripted.json`` — every scripted attack of the budget (:mod:`training.scripted_attacks`)
+  on the evaluation seeds;
+* ``attack.json`` — the defenders' metrics with no attack, under the strongest scripted
+  attack and under the learned attacker, per seed and summarised (median, IQR, a 95 % bootstrap
+  CI of the median SSE, divergences);
+* ``attack.png`` — the median team SSE of the strongest attacks, and the per-seed SSE with no
+  attack, under the strongest scripted attack and under the learned attacker.
+
+The attacker is paid on the defenders' tracking cost (``objective="tracking"``,
+:mod:`mas_envs.adversary.core`): on their full reward it learns to make their command move
+(the rate term) more than to move their output, and the §7 metrics rank attacks on the output.
+It trains on ``scenario`` with random initial states, its envs seeded from ``seed``;
+every evaluation runs on the seeds ``10000 + seed·1000 + j``, ``j < eval_seeds``, which training
+never uses. The strongest attack is the one with the largest median team SSE (a divergence
+counts as infinite). The command is resumable: run again with the same arguments, it
+continues an interrupted training and skips what is done; other arguments on the same
+``out`` are refused.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mas_envs.adversary import AdversaryCore, make_budget
+from mas_envs.files import check_out_dir, read_manifest, write_json, write_manifest
+from training.attacker import run_attack
+from training.config import TrainConfig
+from training.scripted_attacks import scripted_attacks
+
+#: the attacker's training defaults (PPO on the adversary VecEnv; 2 cores: about 3 minutes)
+ATTACKER_DEFAULTS = dict(algo="ppo", timesteps=1_500_000, n_envs=16, n_steps=128,
+                         batch_size=2048, log_std_init=-1.0, normalize_reward=True,
+                         eval_freq=250_000, eval_seeds=4, checkpoint_freq=250_000,
+                         random_init=True)  # fmt: skip
+#: the metrics summarised in attack.json (docs/model.md §7, team values)
+SUMMARY = ("steady_state_error", "settling_time", "control_effort", "iae")
+
+
+def attacker_config(defender: str, budget: str, scenario: str = "paper-fault-attack",
+                    seed: int = 0, timesteps: int | None = None,
+                    objective: str = "tracking") -> TrainConfig:  # fmt: skip
+    """The :class:`TrainConfig` of an attacker run (:data:`ATTACKER_DEFAULTS`)."""
+    cfg = TrainConfig(scenario=scenario, eval_scenario=scenario, seed=seed, defender=defender,
+                      budget=budget, attack_objective=objective, **ATTACKER_DEFAULTS)  # fmt: skip
+    return cfg if timesteps is None else replace(cfg, timesteps=int(timesteps))
+
+
+def eval_seeds(seed: int, n: int) -> list[int]:
+    """The evaluation seeds of an attack (disjoint from every training seed)."""
+    return [10_000 + 1000 * int(seed) + j for j in range(n)]
+
+
+def summarise(m: dict[str, np.ndarray], rng_seed: int = 0) -> dict[str, Any]:
+    """Per-seed metrics -> median, IQR (divergence: inf), the 95 % bootstrap CI of the median
+    team SSE, the divergence count and the mean jam share."""
+    out: dict[str, Any] = {"per_seed": {k: [float(x) for x in m[k]] for k in SUMMARY}}
+    for k in SUMMARY:
+        v = np.where(m["diverged"], np.inf, m[k])
+        out[k] = {"median": float(np.median(v)), "q25": float(np.quantile(v, 0.25)),
+                  "q75": float(np.quantile(v, 0.75))}  # fmt: skip
+    sse = np.where(m["diverged"], np.inf, m["steady_state_error"])
+    rng = np.random.default_rng(rng_seed)
+    boot = np.median(rng.choice(sse, (2000, len(sse))), axis=1)
+    out["steady_state_error"]["ci95"] = [float(np.quantile(boot, 0.025)),
+                                         float(np.quantile(boot, 0.975))]  # fmt: skip
+    out["diverged"] = int(np.count_nonzero(m["diverged"]))
+    out["team_return"] = {"mean": float(np.mean(m["team_return"])),
+                          "per_seed": [float(x) for x in m["team_return"]]}  # fmt: skip
+    out["jam_share"] = float(np.mean(m["jam_share"]))
+    return out
+
+
+def _damage(summary: dict[str, Any]) -> float:
+    """The median team SSE (``"inf"`` in JSON for a majority of divergences)."""
+    return float(summary["steady_state_error"]["median"])
+
+
+def _check_same(out: Path, args: dict[str, Any]) -> None:
+    path = out / "attack-args.json"
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old != args:
+            diff = {k: (old.get(k), v) for k, v in args.items() if old.get(k) != v}
+            raise ValueError(f"--out {out} holds an attack with other arguments "
+                             f"{ {k: a for k, (a, _) in diff.items()} }; give another --out")  # fmt: skip
+    else:
+        write_json(path, args)
+
+
+def _train_attacker(cfg: TrainConfig, run: Path, progress: bool) -> dict[str, Any]:
+    from training.run_dir import RunError, resume_point
+    from training.train import train
+
+    meta = run / "meta.json"
+    if meta.exists():
+        done = json.loads(meta.read_text())
+        if done.get("complete") and done.get("num_timesteps", 0) >= cfg.timesteps:
+            return {"timesteps": done["num_timesteps"], "resumed": False, "trained": False}
+    try:
+        resume_point(run)
+        resume = True
+    except (RunError, FileNotFoundError):
+        resume = False
+    res = train(cfg, run, resume=resume, progress_bar=progress)
+    if res.stopped_by is not None:
+        raise KeyboardInterrupt(f"training stopped by {res.stopped_by}; run the same command "
+                                "again to continue")  # fmt: skip
+    return {"timesteps": res.timesteps, "wall_s": res.wall_s, "resumed": resume, "trained": True}
+
+
+def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
+           timesteps: int | None = None, scenario: str = "paper-fault-attack",
+           n_eval: int = 16, objective: str = "tracking", progress: bool = True,
+           figures: bool = True) -> dict[str, Any]:  # fmt: skip
+    """Train an attacker against ``defender`` within ``budget`` and measure it beside the
+    scripted grid (module docstring); returns what ``attack.json`` holds."""
+    b = make_budget(budget)
+    cfg = attacker_config(defender, b.name, scenario, seed, timesteps, objective)
+    k, over = cfg.decision_interval, {"random_init": True, "objective": objective}
+    AdversaryCore(scenario, defender, b, 1, k, **over)  # can it run?
+    out = check_out_dir(out, "attack", replace=False)
+    out.mkdir(parents=True, exist_ok=True)
+    if read_manifest(out) is None:
+        write_manifest(out, "attack")
+    _check_same(out, {"defender": defender, "budget": b.name, "seed": seed,
+                      "timesteps": cfg.timesteps, "scenario": scenario, "eval_seeds": n_eval,
+                      "objective": objective})  # fmt: skip
+    seeds = eval_seeds(seed, n_eval)
+    scripted_file = out / "scripted.json"
+    if scripted_file.exists():
+        scripted = json.loads(scripted_file.read_text())
+    else:
+        duration = AdversaryCore(scenario, "zero", b, 1, k, **over).scenario.duration
+        grid = scripted_attacks(b, duration)
+        scripted = {"none": summarise(run_attack(None, defender, b, scenario, seeds, k, **over))}
+        for i, (name, wave) in enumerate(grid.items()):
+            if progress:
+                print(f"\rscripted attack {i + 1}/{len(grid)}: {name:<40}", end="", flush=True)
+            scripted[name] = summarise(run_attack(wave, defender, b, scenario, seeds, k, **over))
+        if progress:
+            print()
+        write_json(scripted_file, scripted)
+    training = _train_attacker(cfg, out / "attacker", progress)
+    from training.policy import load_policy
+
+    learned_pol = load_policy(out / "attacker")
+    learned = summarise(run_attack(learned_pol, defender, b, scenario, seeds, k, **over))
+    strongest = max((n for n in scripted if n != "none"), key=lambda n: _damage(scripted[n]))
+    result = {
+        "format": "mas-envs-attack/1", "defender": defender, "budget": b.to_dict(),
+        "scenario": scenario, "objective": objective, "seed": seed, "eval_seeds": seeds,
+        "training": training,
+        "no_attack": scripted["none"], "strongest_scripted": {"name": strongest, **scripted[strongest]},
+        "learned": learned,
+        "learned_at_least_as_damaging": _damage(learned) >= _damage(scripted[strongest]),
+        "scripted_ranking": sorted((n for n in scripted if n != "none"),
+                                   key=lambda n: -_damage(scripted[n]))[:10],
+    }  # fmt: skip
+    write_json(out / "attack.json", result)
+    if figures:
+        from training.attack_plots import plot_attack
+
+        plot_attack(result, scripted, out / "attack.png")
+    return result

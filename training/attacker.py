@@ -1,0 +1,150 @@
+"""Attacks run against a defender, measured on the defenders' metrics (docs/model.md §7), and a
+trained attacker run as a policy.
+
+An *attack* is either a policy over the attackers' observations — ``act_batch(obs (E, N,
+2m+5)) -> (E, N, 3)``, e.g. :class:`AttackerPolicy` — or a scripted waveform, a callable
+``waveform(t (E,), n_agents) -> (E, N, 3)`` of the time alone
+(:mod:`training.scripted_attacks`). :func:`run_attack` plays one through
+:class:`~mas_envs.adversary.core.AdversaryCore`, the same channels and budget enforcement an
+attacker trained by ``mas-envs attack`` acts through, and records the defenders' trajectories.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from mas_envs.adversary.core import AdversaryCore
+from training.config import TrainConfig
+from training.evaluation.episodes import Recorder
+from training.evaluation.metrics import compute_all
+
+
+class AttackerPolicy:
+    """A trained attacker (an SB3 model on one attacker's observation, parameter sharing):
+    ``act_batch(obs (E, N, D)) -> (E, N, 3)`` and the ParallelEnv form ``act({attacker_i:
+    obs}) -> {attacker_i: action (3,)}``, deterministic."""
+
+    def __init__(self, model: Any, config: TrainConfig, norm: dict | None, layout: dict,
+                 n_agents: int, name: str):  # fmt: skip
+        self.model, self.config, self.norm, self.name = model, config, norm, name
+        self.layout, self.n_agents = dict(layout), int(n_agents)
+        self.obs_dim = max(s.stop for s in self.layout.values())
+        self.decision_interval = int(config.decision_interval)
+        self.agents = [f"attacker_{i + 1}" for i in range(self.n_agents)]
+
+    def bind(self, env: Any) -> AttackerPolicy:
+        """Check that ``env`` (an adversary ParallelEnv, VecEnv or core) has this attacker's
+        observation layout, follower count and decision interval; returns self."""
+        game = getattr(getattr(env, "unwrapped", env), "game", env)
+        layout, n = getattr(game, "layout", None), getattr(game, "n_agents", None)
+        k = getattr(game, "decision_interval", None)
+        if layout != self.layout or n != self.n_agents or k != self.decision_interval:
+            raise ValueError(
+                f"attacker {self.name!r} was trained on observations {list(self.layout)} of "
+                f"{self.n_agents} followers, one decision per {self.decision_interval} control "
+                f"steps; this game has {list(layout or {})}, {n} followers, {k} steps"
+            )
+        return self
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """Nothing to reset: the attacker has no memory."""
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.ndim != 3 or obs.shape[1:] != (self.n_agents, self.obs_dim):
+            raise ValueError(f"{self.name}: observations have shape {obs.shape}; expected "
+                             f"(E, {self.n_agents}, {self.obs_dim})")  # fmt: skip
+        x = obs.reshape(-1, self.obs_dim)
+        if self.norm is not None:
+            n = self.norm
+            x = np.clip((x - n["mean"]) / np.sqrt(n["var"] + n["epsilon"]), -n["clip_obs"],
+                        n["clip_obs"]).astype(np.float32)  # fmt: skip
+        a, _ = self.model.predict(x, deterministic=True)
+        return np.clip(np.asarray(a, dtype=float).reshape(obs.shape[0], self.n_agents, 3), -1, 1)
+
+    def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        missing = [a for a in self.agents if a not in observations]
+        if missing:
+            raise KeyError(f"{self.name}: observations missing for {missing}")
+        a = self.act_batch(np.stack([observations[a] for a in self.agents])[None])[0]
+        return {agent: a[i].astype(np.float32) for i, agent in enumerate(self.agents)}
+
+
+def run_attack(attack: Any, defender: Any, budget: Any, scenario: Any, seeds: list[int],
+               decision_interval: int = 10, objective: str = "reward",
+               **overrides: Any) -> dict[str, np.ndarray]:  # fmt: skip
+    """Play ``attack`` (a policy, a waveform or None for no attack) against ``defender`` on
+    ``scenario`` for ``seeds`` within ``budget``: the defenders' §7 metrics per seed
+    (:func:`~training.evaluation.metrics.compute_all`'s ``team_*`` and ``diverged``) and the
+    share of control steps each follower was jammed, ``jam_share`` ``(S, N)``, and the
+    defenders' ``team_return`` ``(S,)`` in the game of ``objective`` (the attackers' return
+    with its sign flipped)."""
+    game = AdversaryCore(scenario, defender, budget, len(seeds), decision_interval, objective,
+                         **overrides)  # fmt: skip
+    obs = game.reset(seeds=list(seeds))
+    sc, core = game.scenario, game.core
+    E, N, T = game.n_envs, game.n_agents, sc.max_steps
+    rec = Recorder(core, game._obs, T, full=False)
+    jammed = np.zeros((E, N))
+    step = [0]
+
+    def record(res: Any) -> None:
+        rec.add(step[0], res)
+        jammed[:] += game.applied["jam"]
+        step[0] += 1
+
+    done = np.zeros(E, bool)
+    team_return = np.zeros(E)
+    while step[0] < T and not done.all():
+        if attack is None:
+            a = np.zeros((E, N, 3))
+        elif hasattr(attack, "act_batch"):
+            a = attack.act_batch(obs)
+        else:
+            a = attack(core.time.copy(), N)
+        out = game.step(a, on_step=record)
+        team_return += out["team_reward"]
+        obs = out["obs"]
+        done |= out["terminated"] | out["truncated"]
+    t = np.arange(T + 1) * sc.control_dt
+    y_r = sc.reference.derivatives(t, sc.order)[:, 0]
+    y = rec.output
+    m = compute_all(t, y - y_r, y, rec.u_commanded, rec.u_applied,
+                    diverged=~rec.divergence.alive, t_u=t[:-1], dt=sc.control_dt)  # fmt: skip
+    out = {k[5:]: np.asarray(v, float) for k, v in m.items() if k.startswith("team_")}
+    out["diverged"] = np.asarray(m["diverged"], bool)
+    out["jam_share"] = jammed / T
+    out["team_return"] = team_return
+    return out
+
+
+def evaluate_attacker(cfg: TrainConfig, model: Any, venv: Any) -> dict[str, float]:
+    """The learning-curve record of an attacker run: the defenders' mean metrics under the
+    current attacker on ``cfg.eval_seeds`` seeds (1000, 1001, …) of ``cfg.scenario`` (worst
+    finite values for a divergence, as :func:`training.train.evaluate`)."""
+    norm = None
+    if cfg.normalize_obs:
+        rms = venv.obs_rms
+        norm = {"mean": rms.mean, "var": rms.var, "epsilon": venv.epsilon,
+                "clip_obs": venv.clip_obs}  # fmt: skip
+    game = venv.unwrapped.game if hasattr(venv, "unwrapped") else venv.game
+    pol = AttackerPolicy(model, cfg, norm, game.layout, game.n_agents, name="attacker")
+    over = {"random_init": True} if cfg.random_init else {}
+    m = run_attack(pol, cfg.defender, cfg.budget, cfg.scenario,
+                   list(range(1000, 1000 + cfg.eval_seeds)), cfg.decision_interval,
+                   cfg.attack_objective, **over)  # fmt: skip
+    sc = game.scenario
+    T, x_lim = float(sc.duration), float(sc.x_limit)
+
+    def mean(v, worst: float) -> float:
+        return float(np.mean(np.where(np.isfinite(v), v, worst)))
+
+    return {
+        "settling_time": mean(m["settling_time"], T),
+        "steady_state_error": mean(m["steady_state_error"], x_lim),
+        "control_effort": mean(m["control_effort"], sc.u_max * np.sqrt(T)),
+        "iae": mean(m["iae"], x_lim * T),
+        "diverged": float(np.mean(m["diverged"])),
+    }

@@ -1,0 +1,51 @@
+"""``mas-envs attack``: its arguments and the command, which runs :func:`training.attack.attack`."""
+
+from __future__ import annotations
+
+import argparse
+
+from mas_envs.adversary.budget import BUDGETS
+
+
+def add_attack_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--defender", required=True,
+                   help="the policy attacked: a controller name, a run directory or "
+                   "package.module:function (what compare --policy accepts)")  # fmt: skip
+    p.add_argument("--budget", required=True, metavar="|".join(BUDGETS),
+                   help="the attacker's bounds: paper (sensor deception 0.1), injection (+ "
+                   "control-channel injection 2), full (+ DoS duty 0.2)")  # fmt: skip
+    p.add_argument("--scenario", default="paper-fault-attack",
+                   help="the scenario attacked, with random initial states (default "
+                   "paper-fault-attack; its faults stay, its attacks on the attacker's channels "
+                   "are replaced)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0,
+                   help="seeds the attacker's training and picks the evaluation seeds "
+                   "10000 + 1000·seed + j (default 0)")  # fmt: skip
+    p.add_argument("--timesteps", type=int,
+                   help="attacker agent-steps to train for (default 1,500,000, about 3 min on "
+                   "2 cores)")  # fmt: skip
+    p.add_argument("--eval-seeds", type=int, default=16, dest="eval_seeds",
+                   help="evaluation episodes per attack (default 16)")  # fmt: skip
+    p.add_argument("--objective", choices=["tracking", "reward"], default="tracking",
+                   help="what the attacker is paid: the defenders' tracking cost (default) or "
+                   "their whole reward, effort and rate terms included")  # fmt: skip
+    p.add_argument("--out", required=True,
+                   help="output folder: new, empty or an earlier attack's with the same "
+                   "arguments (which is resumed)")  # fmt: skip
+    p.add_argument("--no-figures", action="store_true", help="skip attack.png")
+    p.add_argument("--no-progress", action="store_true", help="no progress output")
+
+
+def attack_from_args(args: argparse.Namespace) -> int:
+    from training.attack import attack
+
+    res = attack(args.defender, args.budget, args.out, seed=args.seed, timesteps=args.timesteps,
+                 scenario=args.scenario, n_eval=args.eval_seeds, objective=args.objective,
+                 progress=not args.no_progress,
+                 figures=not args.no_figures)  # fmt: skip
+    none, strong, learned = (res[k]["steady_state_error"]["median"]
+                             for k in ("no_attack", "strongest_scripted", "learned"))  # fmt: skip
+    print(f"{args.defender} · budget {args.budget}: median team SSE {none:.3g} with no attack, "
+          f"{strong:.3g} under {res['strongest_scripted']['name']}, {learned:.3g} under the "
+          f"learned attacker; wrote {args.out}/attack.json")  # fmt: skip
+    return 0
