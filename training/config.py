@@ -164,6 +164,13 @@ class TrainConfig:
         (shared mode, ``algo`` ``ppo``), paid per ``attack_objective`` (``reward``: the negative
         of the defenders' team reward; ``tracking``: of its tracking part alone); evaluation
         records the defenders' metrics under the attack on ``scenario``.
+    Adversarial training (``mas-envs train --adversary BUDGET``): with ``adversary`` a budget
+        name the followers train against attackers that keep learning, in
+        ``adversary_rounds`` rounds (RARL's alternation, :mod:`training.adversarial`): an
+        attacker trains for ``adversary_timesteps`` more agent-steps against the current
+        defender, then the defender for ``timesteps / adversary_rounds`` more against that
+        attacker, which attacks the first ``attacked_share`` of the envs (the others meet
+        the scenario without the attacker's channels).
     time_budget_s: stop training (and save) after this much wall time, whatever ``timesteps``
         says — for experiments with a CPU-time budget.
     tuned_on_suite: the benchmark suite (``v1``) whose tasks guided the choice of this
@@ -220,6 +227,10 @@ class TrainConfig:
     defender: str | None = None
     budget: str = "paper"
     attack_objective: str = "reward"
+    adversary: str | None = None
+    adversary_rounds: int = 4
+    adversary_timesteps: int = 400_000
+    attacked_share: float = 0.5
 
     def __post_init__(self) -> None:
         check_choice("algo", self.algo, ALGO_NAMES, error=TrainConfigError)
@@ -305,6 +316,8 @@ class TrainConfig:
         mas_envs.make_scenario(self.scenario)  # a bad scenario fails here, before training
         if self.defender is not None:
             self._check_attacker()
+        if self.adversary is not None:
+            self._check_adversary()
         mas_envs.make_scenario(self.eval_scenario)
 
     def _check_attacker(self) -> None:
@@ -327,6 +340,25 @@ class TrainConfig:
                     f"{name} = {value!r} is not allowed for an attacker run (defender "
                     f"{self.defender!r}); allowed: {allowed!r}"
                 )
+
+    def _check_adversary(self) -> None:
+        """Adversarial training: a known budget, shared mode, whole rounds."""
+        from mas_envs.adversary import BudgetError, make_budget
+
+        try:
+            make_budget(self.adversary)
+        except BudgetError as exc:
+            raise TrainConfigError(str(exc).replace("budget", "adversary budget", 1)) from None
+        if self.defender is not None or self.mode != "shared":
+            raise TrainConfigError(
+                f"adversary = {self.adversary!r} trains the followers in shared mode; mode is "
+                f"{self.mode!r}, defender {self.defender!r} (allowed: mode 'shared', no defender)"
+            )
+        for name in ("adversary_rounds", "adversary_timesteps"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise TrainConfigError(f"{name} = {v!r} is not allowed; allowed: an integer >= 1")
+        check_range("attacked_share", self.attacked_share, 0.0, 1.0, error=TrainConfigError)
 
     @property
     def attacker(self) -> bool:

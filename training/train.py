@@ -41,11 +41,25 @@ from training.run_dir import (
 
 
 # ---------------------------------------------------------------------------------- envs
-def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None):
-    """The (unnormalised) VecEnv for ``cfg``, seeded."""
+def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None,
+                 opponent: Any = None):  # fmt: skip
+    """The (unnormalised) VecEnv for ``cfg``, seeded; ``opponent`` the attacker of an
+    adversarial training (``cfg.adversary``)."""
     n_envs = n_envs or cfg.n_envs
     overrides = {"random_init": True} if cfg.random_init else {}
-    if cfg.attacker:
+    if cfg.adversary is not None:
+        from mas_envs.integrations.adversary_vec_env import DefenderVecEnv
+        from training.residual import ResidualPolicy
+
+        venv = DefenderVecEnv(
+            cfg.scenario, opponent, cfg.adversary, n_envs=n_envs,
+            decision_interval=cfg.decision_interval,
+            attacker_interval=getattr(opponent, "decision_interval", 10),
+            attacked_share=cfg.attacked_share, **overrides,
+        )  # fmt: skip
+        if cfg.residual:
+            venv.action_transform = ResidualPolicy.from_config(cfg, venv.core, n_envs=n_envs)
+    elif cfg.attacker:
         from mas_envs.integrations.adversary_vec_env import AdversaryVecEnv
 
         venv = AdversaryVecEnv(cfg.scenario, cfg.defender, cfg.budget, n_envs=n_envs,
@@ -206,7 +220,11 @@ class TrainResult:
 
 
 def train(
-    cfg: TrainConfig, out: str | Path, resume: bool = False, progress_bar: bool = True
+    cfg: TrainConfig,
+    out: str | Path,
+    resume: bool = False,
+    progress_bar: bool = True,
+    opponent: Any = None,
 ) -> TrainResult:
     """Train per ``cfg`` into ``out`` (or continue the run there when ``resume``).
 
@@ -214,7 +232,8 @@ def train(
     normalisation statistics, config and ``meta.json`` (``interrupted``: the signal and step);
     ``--resume`` continues from there, or from the newest complete checkpoint after a hard
     kill. A second signal acts at once. Returns a :class:`TrainResult` (``stopped_by``: the
-    signal's name when one ended the run).
+    signal's name when one ended the run). ``opponent``: the attacker the followers train
+    against (one phase of :func:`training.adversarial.train_adversarial`).
     """
     if resume:
         out = check_path(out, "--resume")
@@ -228,16 +247,16 @@ def train(
             )
     out.mkdir(parents=True, exist_ok=True)
     with run_lock(out):
-        return _train_locked(cfg, out, resume, start, progress_bar)
+        return _train_locked(cfg, out, resume, start, progress_bar, opponent)
 
 
 def _train_locked(
-    cfg: TrainConfig, out: Path, resume: bool, start, progress_bar: bool
+    cfg: TrainConfig, out: Path, resume: bool, start, progress_bar: bool, opponent: Any = None
 ) -> TrainResult:
     if not resume:
         write_manifest(out, "train")
     atomic_write(out / "config.yaml", cfg.to_yaml)
-    venv = _wrap(cfg, make_vec_env(cfg), start[2] if start else None)
+    venv = _wrap(cfg, make_vec_env(cfg, opponent=opponent), start[2] if start else None)
     if start:
         model = load_model(start[1], cfg, venv, cfg.device, out / "tb")
         _drop_evaluations_after(out, int(model.num_timesteps))

@@ -85,10 +85,8 @@ class AdversaryCore:
         budget: str | AttackBudget | dict = "paper", n_envs: int = 1, decision_interval: int = 10,
         objective: str = "reward", **overrides: Any,
     ):  # fmt: skip
-        from mas_envs.adversary.defender import resolve_defender
-
         self.budget = make_budget(budget)
-        self.decision_interval = k = check_decision_interval(decision_interval)
+        self.decision_interval = check_decision_interval(decision_interval)
         check_choice("objective", objective, OBJECTIVES)
         self.objective = objective
         base = make_scenario(scenario, **overrides)
@@ -100,14 +98,9 @@ class AdversaryCore:
         self.n_envs, self.n_agents, self.m = n_envs, sc.n_agents, sc.order
         self.layout = attacker_layout(self.m)
         self.obs_dim = self.layout["jam_left"].stop
-        self.defender = None if defender is None else resolve_defender(defender, self.core)
-        self.defender_interval = int(getattr(self.defender, "decision_interval", 1))
-        if k % self.defender_interval:
-            raise ValueError(
-                f"decision_interval = {k} is not a multiple of the defender's "
-                f"{self.defender_interval} control steps: the defender would decide inside an "
-                "attacker's decision at different points from one decision to the next"
-            )
+        self.defender, self.defender_interval = None, 1
+        if defender is not None:
+            self.set_defender(defender)
         self.jam_cap = int(np.floor(self.budget.duty * sc.max_steps + 1e-9))
         E, N = n_envs, sc.n_agents
         self.jam_left = np.full((E, N), self.jam_cap, np.int64)
@@ -115,6 +108,21 @@ class AdversaryCore:
         self._obs: np.ndarray | None = None  # the defender's latest observation
         self._u = np.zeros((E, N))
         self.last_result: StepResult | None = None
+
+    def set_defender(self, defender: Any) -> None:
+        """Play against ``defender`` (as the constructor takes it) from the next step on; its
+        decision interval must divide the attacker's."""
+        from mas_envs.adversary.defender import resolve_defender
+
+        pol = resolve_defender(defender, self.core)
+        k = int(getattr(pol, "decision_interval", 1))
+        if self.decision_interval % k:
+            raise ValueError(
+                f"decision_interval = {self.decision_interval} is not a multiple of the "
+                f"defender's {k} control steps: the defender would decide inside an "
+                "attacker's decision at different points from one decision to the next"
+            )
+        self.defender, self.defender_interval = pol, k
 
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:

@@ -47,6 +47,9 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
         "--tuned-on-suite", dest="tuned_on_suite", metavar="VERSION",
         help="the benchmark suite whose tasks guided this configuration (recorded in meta.json)",
     )  # fmt: skip
+    p.add_argument("--adversary", metavar="BUDGET",
+                   help="train against attackers that keep learning within this budget (paper, "
+                   "injection, full): rounds of attacker and defender training, as RARL")  # fmt: skip
     p.add_argument("--config", help="YAML file of TrainConfig fields (unknown keys rejected)")
     p.add_argument("--out", help="run directory (default runs/<scenario>__<algo>__<seed>__<time>)")
     p.add_argument("--resume", metavar="DIR", help="continue the run in DIR")
@@ -54,11 +57,12 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def train_from_args(args: argparse.Namespace) -> int:
+    from training.adversarial import CONFIG, train_adversarial
     from training.train import train
 
     flags = {k: getattr(args, k) for k in ("algo", "scenario", "timesteps", "n_envs", "seed", "mode",
                                            "residual", "residual_scale", "decision_interval",
-                                           "frame_stack", "tuned_on_suite")}  # fmt: skip
+                                           "frame_stack", "tuned_on_suite", "adversary")}  # fmt: skip
     if args.resume:
         if args.config or args.out:
             raise ValueError("--resume DIR continues the run in DIR with its own config.yaml; "
@@ -69,6 +73,10 @@ def train_from_args(args: argparse.Namespace) -> int:
                 f"cannot resume: {run / 'config.yaml'} does not exist ({run} is not a run "
                 "directory written by `mas-envs train`)"
             )
+        if (run / CONFIG).exists():  # an adversarial training: its whole configuration
+            cfg = TrainConfig.from_yaml(run / CONFIG).updated(**flags)
+            result = train_adversarial(cfg, run, resume=True, progress_bar=not args.no_progress)
+            return _exit_status(result.stopped_by)
         cfg = TrainConfig.from_run(run / "config.yaml").updated(**flags)
         result = train(cfg, run, resume=True, progress_bar=not args.no_progress)
         return _exit_status(result.stopped_by)
@@ -78,7 +86,8 @@ def train_from_args(args: argparse.Namespace) -> int:
         args.out
         or f"runs/{Path(str(cfg.scenario)).stem}__{cfg.algo}__{cfg.seed}__{int(time.time())}"
     )
-    result = train(cfg, out, progress_bar=not args.no_progress)
+    run = train_adversarial if cfg.adversary is not None else train
+    result = run(cfg, out, progress_bar=not args.no_progress)
     return _exit_status(result.stopped_by)
 
 
