@@ -102,6 +102,38 @@ def plot_sweep(sweep: dict, path: Path) -> None:
     _save(fig, path)
 
 
+def markdown_table(table: dict) -> str:
+    """The docs/adversary.md tables, one per budget: per defender the median team SSE [95 %
+    bootstrap CI] with no attack, under the strongest scripted attack (named) and under the
+    learned attacker, each number quoted from worst_case.json by the docs' ``results``
+    placeholder; divergences out of the evaluation seeds where there are any."""
+
+    def q(path: str, spec: str = ".3f") -> str:
+        return f'{{{{ results("worst_case.json", "{path}", "{spec}") }}}}'
+
+    def cell(path: str, c: dict) -> str:
+        if not isinstance(c["sse_median"], (int, float)):  # "inf": most seeds diverged
+            return f"diverged ({c['diverged']})"
+        text = f"{q(path + '.sse_median')} [{q(path + '.sse_ci95.0')}, {q(path + '.sse_ci95.1')}]"
+        return text + (f", {c['diverged']} div." if c["diverged"] else "")
+
+    out = []
+    for b in BUDGET_NAMES:
+        rows = [(label, cells[b]) for label, cells in table["cells"].items() if b in cells]
+        if not rows:
+            continue
+        out += [f"**Budget `{b}`**", "",
+                "| defender | no attack | strongest scripted | | learned attacker |",
+                "|---|---|---|---|---|"]  # fmt: skip
+        for label, c in rows:
+            base = f"cells.{label}.{b}"
+            out.append(f"| `{label}` | {cell(base + '.no_attack', c['no_attack'])} | "
+                       f"{cell(base + '.scripted', c['scripted'])} | `{c['scripted']['name']}` | "
+                       f"{cell(base + '.learned', c['learned'])} |")  # fmt: skip
+        out.append("")
+    return "\n".join(out)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=str(ROOT / "examples" / "attacks"))
@@ -109,7 +141,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--budgets", default=",".join(BUDGET_NAMES))
     p.add_argument("--eval-seeds", type=int, default=16)
     p.add_argument("--sweep", action="store_true")
+    p.add_argument("--table", action="store_true", help="print the docs table and stop")
     args = p.parse_args(argv)
+    if args.table:
+        import json
+
+        print(markdown_table(json.loads(TABLE.read_text())))
+        return 0
     names = {k: v for k, v in defenders().items() if not args.only or k in args.only}
     import json
 

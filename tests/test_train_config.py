@@ -57,3 +57,25 @@ def test_a_run_config_without_action_limit_loads_with_the_full_range(tmp_path):
     path = write_config(tmp_path / "config.yaml", **cfg)
     assert TrainConfig.from_run(path).action_limit == 1.0
     assert TrainConfig.from_yaml(path).action_limit == 0.4  # a --config file: the default
+
+
+def test_attacker_and_adversary_fields_are_checked():
+    """An attacker run is PPO in shared mode against a named defender within a known budget;
+    gSDE is PPO's only; adversarial training needs a known budget and whole rounds."""
+    from training.config import TrainConfigError
+
+    cases = [
+        ({"defender": "adaptive-fuzzy", "budget": "ful"}, "did you mean 'full'"),
+        ({"defender": "adaptive-fuzzy", "algo": "sac"}, "algo = 'sac' is not allowed for an attacker"),
+        ({"defender": "adaptive-fuzzy", "attack_objective": "damage"}, "attack_objective"),
+        ({"use_sde": True, "algo": "sac"}, "use_sde applies to ppo only"),
+        ({"sde_sample_freq": 0}, "sde_sample_freq = 0"),
+        ({"adversary": "nope"}, "unknown adversary budget 'nope'"),
+        ({"adversary": "full", "adversary_rounds": 0}, "adversary_rounds = 0"),
+        ({"adversary": "full", "attacked_share": 1.5}, "attacked_share"),
+    ]
+    for fields, message in cases:
+        with pytest.raises(TrainConfigError, match=message):
+            TrainConfig(**fields)
+    cfg = TrainConfig(defender="pd", budget="full", use_sde=True, sde_sample_freq=16)
+    assert cfg.attacker and TrainConfig.from_dict(cfg.to_dict()) == cfg

@@ -40,9 +40,13 @@ from training.attacker import run_attack
 from training.config import TrainConfig
 from training.scripted_attacks import scripted_attacks
 
-#: the attacker's training defaults (PPO on the adversary VecEnv; 2 cores: about 3 minutes)
-ATTACKER_DEFAULTS = dict(algo="ppo", timesteps=1_500_000, n_envs=16, n_steps=128,
-                         batch_size=2048, log_std_init=-1.0, normalize_reward=True,
+#: the attacker's training defaults (PPO on the adversary VecEnv, about 1.5 min on one core
+#: against an analytic law). Exploration is correlated in time (gSDE, its noise resampled every
+#: 16 decisions, 1.6 s): i.i.d. noise per decision did not find the sustained attacks the scripted
+#: grid finds (benchmarks/results/attacker_exploration.json)
+ATTACKER_DEFAULTS = dict(algo="ppo", timesteps=2_000_000, n_envs=16, n_steps=128,
+                         batch_size=2048, log_std_init=-1.0, use_sde=True, sde_sample_freq=16,
+                         normalize_reward=True,
                          eval_freq=250_000, eval_seeds=4, checkpoint_freq=250_000,
                          random_init=True)  # fmt: skip
 #: the metrics summarised in attack.json (docs/model.md §7, team values)
@@ -69,13 +73,13 @@ def summarise(m: dict[str, np.ndarray], rng_seed: int = 0) -> dict[str, Any]:
     out: dict[str, Any] = {"per_seed": {k: [float(x) for x in m[k]] for k in SUMMARY}}
     for k in SUMMARY:
         v = np.where(m["diverged"], np.inf, m[k])
-        out[k] = {"median": float(np.median(v)), "q25": float(np.quantile(v, 0.25)),
-                  "q75": float(np.quantile(v, 0.75))}  # fmt: skip
+        q25, q75 = np.quantile(v, [0.25, 0.75], method="inverted_cdf")  # no inf − inf
+        out[k] = {"median": float(np.median(v)), "q25": float(q25), "q75": float(q75)}
     sse = np.where(m["diverged"], np.inf, m["steady_state_error"])
     rng = np.random.default_rng(rng_seed)
     boot = np.median(rng.choice(sse, (2000, len(sse))), axis=1)
-    out["steady_state_error"]["ci95"] = [float(np.quantile(boot, 0.025)),
-                                         float(np.quantile(boot, 0.975))]  # fmt: skip
+    lo, hi = np.quantile(boot, [0.025, 0.975], method="inverted_cdf")
+    out["steady_state_error"]["ci95"] = [float(lo), float(hi)]
     out["diverged"] = int(np.count_nonzero(m["diverged"]))
     out["team_return"] = {"mean": float(np.mean(m["team_return"])),
                           "per_seed": [float(x) for x in m["team_return"]]}  # fmt: skip

@@ -123,6 +123,9 @@ class TrainConfig:
             sets the range their exploration and critic cover; default 0.4 for them, 1 for
             PPO and TD3 (:data:`ALGO_DEFAULTS`, measured in docs/offpolicy.md).
         net_arch: hidden layer sizes of policy and value networks.
+        use_sde, sde_sample_freq: PPO's generalized state-dependent exploration (SB3): the
+            exploration noise is a function of the state, resampled every
+            ``sde_sample_freq`` steps (-1: once per rollout), so it is correlated in time.
         log_std_init: initial log std of the Gaussian policy (PPO, SAC, TQC, CrossQ); -2 gives σ ≈ 0.14 in
             normalised units, i.e. about 7 in u (u_max = 50): exploration that does not
             throw the plant out of its ±20 box at once.
@@ -206,6 +209,8 @@ class TrainConfig:
     ent_coef: float = 0.0
     clip_range: float = 0.2
     lstm_hidden_size: int = 64
+    use_sde: bool = False
+    sde_sample_freq: int = -1
     buffer_size: int = 300_000
     learning_starts: int | None = None
     train_freq: int = 1
@@ -248,6 +253,12 @@ class TrainConfig:
                 raise TrainConfigError(
                     f"{name} = {value!r} is not allowed; allowed: an integer >= 1"
                 )
+        f = self.sde_sample_freq
+        if isinstance(f, bool) or not isinstance(f, int) or not (f == -1 or f >= 1):
+            raise TrainConfigError(f"sde_sample_freq = {f!r} is not allowed; allowed: -1 or an "
+                                   "integer >= 1")  # fmt: skip
+        if self.use_sde and self.algo != "ppo":
+            raise TrainConfigError(f"use_sde applies to ppo only (algo {self.algo!r})")
         check_range("learning_starts", self.learning_starts, 0, error=TrainConfigError)
         check_range("learning_rate", self.learning_rate, 0.0, low_open=True, error=TrainConfigError)
         check_range("gamma", self.gamma, 0.0, 1.0, low_open=True, error=TrainConfigError)

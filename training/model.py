@@ -24,9 +24,10 @@ def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
         }
         if cfg.algo in RECURRENT:
             policy_kwargs["lstm_hidden_size"] = cfg.lstm_hidden_size
+        sde = {"use_sde": True, "sde_sample_freq": cfg.sde_sample_freq} if cfg.use_sde else {}
         return algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
                     gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
-                    policy_kwargs=policy_kwargs)  # fmt: skip
+                    policy_kwargs=policy_kwargs, **sde)  # fmt: skip
     kwargs: dict[str, Any] = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
                                   batch_size=cfg.batch_size, train_freq=cfg.train_freq,
                                   gradient_steps=cfg.gradient_steps, tau=cfg.tau,

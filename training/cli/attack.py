@@ -22,8 +22,8 @@ def add_attack_arguments(p: argparse.ArgumentParser) -> None:
                    help="seeds the attacker's training and picks the evaluation seeds "
                    "10000 + 1000·seed + j (default 0)")  # fmt: skip
     p.add_argument("--timesteps", type=int,
-                   help="attacker agent-steps to train for (default 1,500,000, about 3 min on "
-                   "2 cores)")  # fmt: skip
+                   help="attacker agent-steps to train for (default 2,000,000, about 1.5 min "
+                   "on one core against an analytic law)")  # fmt: skip
     p.add_argument("--eval-seeds", type=int, default=16, dest="eval_seeds",
                    help="evaluation episodes per attack (default 16)")  # fmt: skip
     p.add_argument("--objective", choices=["tracking", "reward"], default="tracking",

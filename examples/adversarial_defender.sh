@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Five training seeds of examples/adversarial_defender.yaml, then a fresh attacker (budget full,
+# a seed no training used) against each and against adaptive-fuzzy; resumable (re-run it).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export OMP_NUM_THREADS=1
+for s in 0 1 2 3 4; do
+  run=runs/adversarial-defender-s$s
+  if [ -f "$run/adversary.json" ]; then
+    mas-envs train --resume "$run" --no-progress
+  else
+    mas-envs train --config examples/adversarial_defender.yaml --seed "$s" --out "$run" --no-progress
+  fi
+  mas-envs attack --defender "$run" --budget full --seed 101 --out "results/fresh-attack/s$s" --no-progress
+done
+mas-envs attack --defender adaptive-fuzzy --budget full --seed 101 --out results/fresh-attack/adaptive-fuzzy --no-progress
