@@ -264,7 +264,7 @@ class Scenario:
 
     def replace(self, **overrides: Any) -> Scenario:
         """A copy with top-level or dotted (``"faults.gain"``) overrides, validated."""
-        data = self.to_dict()
+        data = to_data(self, full=True)  # every field, also those to_dict leaves out
         for key, value in overrides.items():
             try:
                 merge_override(data, key.replace("__", "."), value)

@@ -357,22 +357,27 @@ def from_data(cls: type[T], data: Mapping[str, Any] | None, path: str = "") -> T
         raise
 
 
-def to_data(obj: Any) -> Any:
-    """Plain-Python (YAML-safe) form of a scenario component; inverse of ``from_data``."""
+def to_data(obj: Any, full: bool = False) -> Any:
+    """Plain-Python (YAML-safe) form of a scenario component; inverse of ``from_data``.
+
+    A component with a ``data_omits()`` method leaves out the fields it names (optional fields
+    at their defaults, so the data of a component that does not use them stays as it is);
+    ``full`` keeps every field (the data an override is merged into)."""
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         out: dict[str, Any] = {}
         if hasattr(type(obj), "kind") and any(
             type(obj) in r.values() for r in _REGISTRIES.values()
         ):
             out["kind"] = type(obj).kind
+        omit = () if full or not hasattr(obj, "data_omits") else obj.data_omits()
         for f in dataclasses.fields(obj):
-            if f.init:
-                out[f.name] = to_data(getattr(obj, f.name))
+            if f.init and f.name not in omit:
+                out[f.name] = to_data(getattr(obj, f.name), full)
         return out
     if isinstance(obj, tuple):
-        return [to_data(v) for v in obj]
+        return [to_data(v, full) for v in obj]
     if isinstance(obj, dict):
-        return {k: to_data(v) for k, v in obj.items()}
+        return {k: to_data(v, full) for k, v in obj.items()}
     if isinstance(obj, float) and math.isinf(obj):
         return obj
     return obj
