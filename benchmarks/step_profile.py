@@ -4,9 +4,8 @@ The core is reset on ``paper-fault-attack`` (default settings) and stepped under
 commands (uniform in ±0.3·u_max, the accuracy study's open loop; the states stay in the
 kernel's fast range); each part of a step is timed on its own, with the inputs a step gives it:
 
-* ``kernel``: the integration kernel (:func:`mas_envs.core.kernel.control_step`, or the small-batch
-  kernel for a single env, with the per-substep fault and channel signals ρ, ζ, d, Ω it evaluates
-  inside) and the layout transposes around it;
+* ``kernel``: the integration kernel (:func:`mas_envs.core.kernel.control_step`, with the
+  per-substep fault and channel signals ρ, ζ, d, Ω it evaluates inside);
 * ``tail``: everything after the integration in one compiled pass
   (:func:`mas_envs.core.step_tail.step_tail`, threaded from E = 512 on): the clock, the
   leader's signal (a table on the control grid), the reward and divergence check (§10), the

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mas_envs.core import jit, kernel, kernel_params, kernel_small
+from mas_envs.core import jit, kernel, kernel_params
 from mas_envs.core.network import Network
 from mas_envs.core.observation import (
     OBS_CLIP,
@@ -318,12 +318,6 @@ class BatchedCore:
         reference integrator can override this to check the kernel, benchmarks/accuracy.py)."""
         sc = self.scenario
         method = method_code(sc.integrator)
-        if self.n_envs < kernel_small.BLOCK_MIN_ENVS:
-            rows = (self.gain, self.bias, self.chgain, self.inj)
-            return kernel_small.control_step_small(
-                self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, method, self._params(),
-                rows, live,
-            )  # fmt: skip
         return kernel.control_step(
             self.x, np.ascontiguousarray(u), t0, sc.sim_dt, sc.substeps, method, self._params(),
             live,

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mas_envs.core import jit, kernel_small
+from mas_envs.core import jit
 from mas_envs.core.held import held_buffers, held_steps
 from mas_envs.core.tableau import method_code
 from mas_envs.core.terms import SIG_D, SIG_OMEGA, SIG_RHO, SIG_U_APPLIED, SIG_ZETA
@@ -118,9 +118,8 @@ def step_held_compiled(self, u: np.ndarray, k: int, advance: np.ndarray | None) 
         self.x, u, k, self._all_envs if advance is None else np.asarray(advance, bool),
         self.steps, self._ref_grid, self._reward_t, self.u_prev, self.diverged, self._active,
         self.network.leader, self._all_links, self.sensor, self._has_sensor, self._offsets,
-        self.obs_dim, sc.sim_dt, sc.substeps, method_code(sc.integrator), jit.plain(p.follower),
-        jit.plain(p.slots), p.time_exact, self.gain, self.bias, self.chgain, self.inj,
-        self.n_envs < kernel_small.BLOCK_MIN_ENVS, out,
+        self.obs_dim, sc.sim_dt, sc.substeps, method_code(sc.integrator), jit.plain(p.slots),
+        p.time_exact, out,
     )  # fmt: skip
     x, obs, e_true, r, t, truncated, active, u_prev, sig, gamma, inj, taken = out
     self.x, self._active, self.u_prev = x, active, u_prev

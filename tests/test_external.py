@@ -65,8 +65,8 @@ def test_a_dos_schedule_replayed_as_the_jam_is_the_same_run():
 
 @pytest.mark.parametrize("n_envs", [1, 4, 300])
 def test_a_constant_injection_through_the_channel_equals_the_scripted_one(n_envs):
-    """Ω = 0.7 as a scripted injection and as the channel: the same bits in the small-batch
-    and block kernels and in the held pass."""
+    """Ω = 0.7 as a scripted injection and as the channel: the same bits for a single env
+    and batches of 4 and 300, step by step and in the held pass."""
     sc = mas_envs.make_scenario("paper-fault-attack")
     inj = BoundedInjection(amplitude=0.7, freq=0.0, state_coef=0.0, phase=math.pi / 2)
     a = mas_envs.BatchedCore(sc.replace(**{"attacks.channel": [inj]}), n_envs)

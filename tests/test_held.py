@@ -1,7 +1,7 @@
 """A held decision in one compiled pass (mas_envs/core/held.py) against the same hold taken
 step by step (``k`` calls of ``BatchedCore.step`` with ``step_held``'s bookkeeping): the same
-bits for every field, with envs that diverge, truncate or hold still inside the hold, both
-integration kernels (a single env, and the block kernel), every global-mode preset and Euler."""
+bits for every field, with envs that diverge, truncate or hold still inside the hold, a single
+env and batches, every global-mode preset and Euler."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The vectorised kernel (structure of arrays, fast sin/cos) against the previous scalar kernel
+"""The vectorised kernel (structure of arrays, fast sin/cos) against a scalar kernel
 (tests/reference_kernel.py, libm sin/cos) on every preset, over a block boundary, with the
 Euler integrator and with a state far outside the fast sin/cos range."""
 
@@ -9,7 +9,7 @@ import pytest
 
 import mas_envs
 from mas_envs.batched import BatchedCore
-from mas_envs.core import kernel, kernel_params, kernel_small
+from mas_envs.core import kernel, kernel_params
 from mas_envs.core.tableau import method_code
 from tests import reference_kernel as ref
 from tests.conftest import ROOT
@@ -27,6 +27,22 @@ def _both(core: BatchedCore, x, u, t0, active):
                            core.inj, sc.duration)  # fmt: skip
     xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, method, p, active)
     return (out_ref, sig_ref), (xs, sig)
+
+
+def _each_env_alone(core: BatchedCore, x, u, t0, active):
+    """The block kernel run on each env of ``core`` as a batch of one (its own rows and slot
+    layout): ``(x_new, signals)`` stacked over the envs."""
+    sc = core.scenario
+    meth = method_code(sc.integrator)
+    out = []
+    for e in range(x.shape[0]):
+        one = slice(e, e + 1)
+        p = kernel_params.make_params(core.codes, core.params, core.dist, core.gain[one],
+                                      core.bias[one], core.chgain[one], core.inj[one],
+                                      t_max=sc.duration + sc.control_dt)  # fmt: skip
+        out.append(kernel.control_step(x[one], u[one], t0[one], sc.sim_dt, sc.substeps, meth, p,
+                                       active[one]))  # fmt: skip
+    return np.concatenate([a for a, _ in out]), np.concatenate([s for _, s in out])
 
 
 #: the default (one RK6 step per control step) and RK4 at h = 2.5 ms (four substeps)
@@ -99,9 +115,9 @@ def test_one_step_matches_solve_ivp_on_every_preset(preset):
 
 
 @pytest.mark.parametrize("preset", mas_envs.list_scenarios())
-def test_small_batch_kernel_gives_the_block_kernels_bits(preset):
-    """Below BLOCK_MIN_ENVS the core integrates env by env on its own layout; it must give the
-    block kernel's results bit for bit (so a ParallelEnv equals its env in any batch)."""
+def test_an_env_alone_gets_the_bits_it_gets_in_a_batch(preset):
+    """Each env of a batch of 3 (one of them frozen), integrated as a batch of one, gives the
+    batch's results bit for bit (so a ParallelEnv equals its env in any batch)."""
     sc = mas_envs.make_scenario(preset, random_init=True)
     core = BatchedCore(sc, 3)
     core.reset(seeds=[1, 2, 3])
@@ -114,8 +130,7 @@ def test_small_batch_kernel_gives_the_block_kernels_bits(preset):
     p = core._kparams
     meth = method_code(sc.integrator)
     xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, meth, p, active)
-    x2, sig2 = kernel_small.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, meth, p,
-                                         (core.gain, core.bias, core.chgain, core.inj), active)  # fmt: skip
+    x2, sig2 = _each_env_alone(core, x, u, t0, active)
     np.testing.assert_array_equal(x2, xs)
     np.testing.assert_array_equal(sig2, sig)
 
@@ -144,17 +159,17 @@ def test_followers_are_grouped_by_structure():
     inputs, disturbances and fault slots in use): the groups and their slots."""
     core = BatchedCore(_mixed_scenario(), 5)
     core.reset(seeds=0)
-    fp, p = core._params().follower, core._params().slots
+    p = core._params().slots
     # follower 1: the default plant and a fault (severe-fault's loss of effectiveness is on
     # followers 1 and 3); 2: its own plant; 3: the fault and the disturbance; 4: the disturbance
-    on = (fp.gain_on, fp.bias_on, fp.chgain_on, fp.inj_on)
+    on = kernel_params.slots_in_use(core.gain, core.bias, core.chgain, core.inj)
     assert kernel_params.groups(core.codes, core.params, core.dist, on) == [[0], [1], [2], [3]]
     assert p.blocks.tolist() == [[0, 0, 5], [1, 5, 5], [2, 10, 5], [3, 15, 5]]
     paper = BatchedCore(mas_envs.make_scenario("severe-fault"), 70)
     paper.reset(seeds=0)
-    fq, q = paper._params().follower, paper._params().slots
-    assert kernel_params.groups(paper.codes, paper.params, paper.dist,
-                                (fq.gain_on, fq.bias_on, fq.chgain_on, fq.inj_on)) == [[0, 2], [1, 3]]  # fmt: skip
+    q = paper._params().slots
+    on = kernel_params.slots_in_use(paper.gain, paper.bias, paper.chgain, paper.inj)
+    assert kernel_params.groups(paper.codes, paper.params, paper.dist, on) == [[0, 2], [1, 3]]
     assert q.blocks.tolist() == [[0, 0, 140], [1, 140, 140]]
     np.testing.assert_array_equal(q.slot_agent[:140], np.repeat([0, 2], 70))
     np.testing.assert_array_equal(q.slot_env[:140], np.tile(np.arange(70), 2))
@@ -162,10 +177,10 @@ def test_followers_are_grouped_by_structure():
 
 @pytest.mark.parametrize("n_env", [3, kernel.BLOCK // 2 + 3])  # one block; blocks across followers
 @pytest.mark.parametrize("preset", ["mixed", "severe-fault", "randomized"])
-def test_the_slot_layout_gives_the_bits_of_the_env_by_env_kernel(preset, n_env):
+def test_the_slot_layout_gives_the_bits_of_each_env_alone(preset, n_env):
     """Heterogeneous followers in groups, blocks that span followers and end inside one: the
-    block kernel against the small-batch kernel (one follower of one env at a time), bit for
-    bit, and against the reference kernel."""
+    batch against each of its envs integrated as a batch of one, bit for bit, and against the
+    reference kernel."""
     sc = (
         _mixed_scenario() if preset == "mixed" else mas_envs.make_scenario(preset, random_init=True)
     )
@@ -179,8 +194,7 @@ def test_the_slot_layout_gives_the_bits_of_the_env_by_env_kernel(preset, n_env):
     active = rng.random(n_env) < 0.8
     meth = method_code(sc.integrator)
     xs, sig = kernel.control_step(x, u, t0, sc.sim_dt, sc.substeps, meth, p, active)
-    x2, sig2 = kernel_small.control_step_small(x, u, t0, sc.sim_dt, sc.substeps, meth, p,
-                                         (core.gain, core.bias, core.chgain, core.inj), active)  # fmt: skip
+    x2, sig2 = _each_env_alone(core, x, u, t0, active)
     np.testing.assert_array_equal(xs, x2)
     np.testing.assert_array_equal(sig, sig2)
     (x_ref, s_ref), _ = _both(core, x, u, t0, active)

@@ -42,7 +42,7 @@ def test_a_cold_start_compiles_the_block_kernel_aside(tmp_path):
 def test_nothing_is_started_when_turned_off_or_cached(monkeypatch):
     from mas_envs.core import kernel
 
-    kernel.warm_up(small=False)  # cached on disk from here on
+    kernel.warm_up()  # cached on disk from here on
     assert side_compile._cached(kernel._blocks)
     assert side_compile.start() is None
     monkeypatch.setattr(side_compile, "_cached", lambda d: False)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from mas_envs.core import kernel, kernel_small
+from mas_envs.core import kernel
 from mas_envs.core.jit import JIT
 from mas_envs.core.kernel_params import SlotParams
 from mas_envs.core.observation import assemble_global
@@ -45,18 +45,17 @@ def held_buffers(n_env: int, n_agents: int, m: int, obs_dim: int) -> tuple[np.nd
 
 @nb.njit(**JIT)
 def held_steps(x, u, k, advance, steps, ref_grid, reward_table, u_prev, diverged, active, leader,
-               all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, method, follower, slots,
-               time_exact, gain, bias, chgain, inj, small, out):  # fmt: skip
+               all_links, sensor, has_sensor, offsets, obs_dim, h, n_sub, method, slots, time_exact,
+               out):  # fmt: skip
     """Hold the clipped command ``u`` ``(E, N)`` for up to ``k`` control steps from state ``x``.
 
     ``advance`` ``(E,)`` the envs that take the first step (all, for a plain hold), ``active``
     the envs not frozen by a divergence; ``steps``, ``diverged`` and ``leader`` are updated in
     place as by ``k`` steps (``all_links`` the core's every-link-delivers placeholder); ``h``,
-    ``n_sub``, ``method`` the integration; ``follower``, ``slots``, ``time_exact`` the kernel
-    parameters (:class:`~mas_envs.core.kernel_params.KernelParams`' fields, the tables and
-    ``reward_table`` as plain tuples: :func:`mas_envs.core.jit.plain`) and ``gain`` … ``inj`` the
-    per-env rows env first (for the small-batch kernel, ``small``). The caller guarantees that
-    the reference grid ``ref_grid`` covers ``steps + k``.
+    ``n_sub``, ``method`` the integration; ``slots``, ``time_exact`` the block kernel's
+    parameters (:class:`~mas_envs.core.kernel_params.KernelParams`' fields, the slot table and
+    ``reward_table`` as plain tuples: :func:`mas_envs.core.jit.plain`). The caller guarantees
+    that the reference grid ``ref_grid`` covers ``steps + k``.
 
     Fills ``out`` = :func:`held_buffers` ``(x, obs, e_true, reward, t, truncated, active,
     u_prev, signals, gamma, inj, taken)``: the last step's results, with ``reward`` summed and
@@ -87,12 +86,8 @@ def held_steps(x, u, k, advance, steps, ref_grid, reward_table, u_prev, diverged
         for e in range(n_env):
             t0[e] = steps[e] * dt
         x_new = np.empty_like(x)
-        if small:
-            kernel_small._small(x_cur, u, t0, h, n_sub, method, follower, gain, bias, chgain, inj,
-                                live, x_new, sig_j, time_exact)  # fmt: skip
-        else:
-            kernel._blocks(x_cur, u, t0, h, n_sub, method, slots, live, x_new, sig_j, 0, n_blocks,
-                           time_exact)  # fmt: skip
+        kernel._blocks(x_cur, u, t0, h, n_sub, method, slots, live, x_new, sig_j, 0, n_blocks,
+                       time_exact)  # fmt: skip
         x_cur = x_new
         tail = tail_buffers(n_env, n_agents, m, obs_dim, False)
         step_tail(x_new, u, live, running, steps, ref_grid, reward_table, u_prev, diverged,

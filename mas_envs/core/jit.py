@@ -43,8 +43,7 @@ def plain(table: tuple) -> tuple:
     take (they rebuild the named form as their first line, e.g. ``p = SlotParams(*slots)``,
     which costs nothing compiled). numba types a named tuple argument field by field in Python
     at every call, a plain one in C: 2.9 against 0.8 µs per call for the 10 scalars of
-    :class:`~mas_envs.core.reward.RewardParams`, 3.6 against 1.5 µs for the 8 arrays of the
-    small kernel's tables (measured on one E = 1 step's arguments)."""
+    :class:`~mas_envs.core.reward.RewardParams` (measured on one E = 1 step's arguments)."""
     return tuple(table)
 
 

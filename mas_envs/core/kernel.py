@@ -30,7 +30,6 @@ import math
 import numba as nb
 import numpy as np
 
-from mas_envs.core import kernel_small
 from mas_envs.core.fastmath import FAST_RANGE, cos_checked, fcos, fsin, sin_checked
 from mas_envs.core.jit import JIT, dispatch, plain
 from mas_envs.core.kernel_params import BLOCK, KernelParams, SlotParams, make_params
@@ -361,18 +360,11 @@ def control_step(x, u, t0, h, n_sub, method, params: KernelParams, active):
     return out_x, out_sig
 
 
-def warm_up(small: bool = True) -> None:
-    """Compile the kernel (cached on disk after the first run): the block kernel of batches
-    below :data:`~mas_envs.core.jit.PARALLEL_MIN_ENVS` envs and, with ``small``, the
-    single-env kernel."""
+def warm_up() -> None:
+    """Compile the kernel (cached on disk after the first run): the serial build, the one of
+    batches below :data:`~mas_envs.core.jit.PARALLEL_MIN_ENVS` envs."""
     e, n, m = 1, 1, 2
     z = np.zeros
     p = make_params(z((n, m, 1), np.int64), z((n, m, 1, 3)), z((n, m, 1, 3)), z((e, n, 1, 9)),
                     z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)))  # fmt: skip
     control_step(z((e, n, m)), z((e, n)), z(e), 0.001, 1, 1, p, np.ones(e, bool))
-    if not small:
-        return
-    rows = (z((e, n, 1, 9)), z((e, n, 1, 6)), z((e, n, 1, 4)), z((e, n, 1, 6)))
-    kernel_small.control_step_small(
-        z((e, n, m)), z((e, n)), z(e), 0.001, 1, 1, p, rows, np.ones(e, bool)
-    )

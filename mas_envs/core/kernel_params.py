@@ -1,10 +1,6 @@
-"""What the two integration kernels share: their parameters (:class:`KernelParams`, built
-by :func:`make_params` from the core's arrays; the integrators' tableaux are
-:mod:`mas_envs.core.tableau`).
-
-The block kernel (:mod:`mas_envs.core.kernel`, slots innermost, vectorised) and the small-batch
-kernel (:mod:`mas_envs.core.kernel_small`, one env at a time) read the same parameters and
-give the same bits (``tests/test_kernel.py``).
+"""The integration kernel's parameters (:class:`KernelParams`, built by :func:`make_params`
+from the core's arrays; the integrators' tableaux are :mod:`mas_envs.core.tableau`), read by the
+block kernel (:mod:`mas_envs.core.kernel`, slots innermost, vectorised) at every batch size.
 
 **Slots.** The block kernel's vector axis is the *slot*, one (follower, env) pair. Followers
 with the same structure — the same plant term kinds and inputs, the same disturbances and the
@@ -49,36 +45,15 @@ from mas_envs.core.terms import (
 BLOCK = 256
 
 
-class FollowerParams(NamedTuple):
-    """What the small-batch kernel reads: the per-follower tables.
-
-    ``codes`` ``(N, m, Q)`` int term kinds and ``terms`` ``(N, m, Q, 3)`` = (coef, freq, input)
-    (per follower, shared by the envs: :mod:`mas_envs.core.plant`); ``dist`` ``(N, m, Qd, 3)``
-    disturbances (amplitude, freq, phase); ``x_scale`` the largest coefficient multiplying a
-    state inside a sin/cos (for the fast-range test); ``gain_on`` … ``inj_on`` ``(N, K)`` False
-    where a slot holds the neutral row in every env (ρ·1, ζ + 0, d·1, Ω + 0: skipping it
-    changes no bit, and saves its sin/cos).
-    """
-
-    codes: np.ndarray
-    terms: np.ndarray
-    dist: np.ndarray
-    x_scale: float
-    gain_on: np.ndarray
-    bias_on: np.ndarray
-    chgain_on: np.ndarray
-    inj_on: np.ndarray
-
-
 class SlotParams(NamedTuple):
     """What the block kernel reads: the slot layout (module docstring; ``S = N·E`` slots,
     ``G`` groups).
 
-    ``x_scale`` as in :class:`FollowerParams`; ``slot_env``, ``slot_agent`` ``(S,)`` the env
-    and follower of each slot; ``blocks`` ``(B, 3)`` = (group, first slot, slots) of each
-    block; per group ``g_codes``, ``g_input`` ``(G, m, Q)`` the term kinds and input states,
-    ``g_dist_on`` ``(G, m, Qd)`` and ``g_gain_on`` … ``g_inj_on`` ``(G, K)`` the terms and
-    slots in use; per slot ``s_plant`` ``(m, Q, 2, S)`` = (coef, freq), ``s_dist`` ``(m, Qd,
+    ``x_scale`` the largest coefficient multiplying a state inside a sin/cos (for the
+    fast-range test); ``slot_env``, ``slot_agent`` ``(S,)`` the env and follower of each slot;
+    ``blocks`` ``(B, 3)`` = (group, first slot, slots) of each block; per group ``g_codes``,
+    ``g_input`` ``(G, m, Q)`` the term kinds and input states, ``g_dist_on`` ``(G, m, Qd)`` and
+    ``g_gain_on`` … ``g_inj_on`` ``(G, K)`` the terms and slots in use (:func:`slots_in_use`); per slot ``s_plant`` ``(m, Q, 2, S)`` = (coef, freq), ``s_dist`` ``(m, Qd,
     3, S)`` and the fault and attack rows ``gain`` ``(Kg, 9, S)``, ``bias`` ``(Kb, 6, S)``,
     ``chgain`` ``(Kc, 4, S)``, ``inj`` ``(Ki, 6, S)`` (:mod:`mas_envs.core.faults`,
     :mod:`mas_envs.core.attacks`).
@@ -104,16 +79,13 @@ class SlotParams(NamedTuple):
 
 
 class KernelParams(NamedTuple):
-    """Everything the kernels read besides the state and the inputs, built once per core and
+    """Everything the kernel reads besides the state and the inputs, built once per core and
     rebuilt (``BatchedCore._params``, on the next step) after a reset redraws per-env rows:
-    the small-batch kernel's ``follower`` tables, the block kernel's ``slots`` (each kernel is
-    handed only its own, as a plain tuple: :func:`mas_envs.core.jit.plain`; every field of a
-    tuple argument is checked at every call, which cost the small kernel 4 µs per step at E = 1
-    when it was handed both), and ``time_exact`` True
-    when a time argument (``freq·t + phase`` up to the episode's end) can leave the fast
-    sin/cos range, which forces libm everywhere."""
+    the slot layout ``slots`` (handed to the kernel as a plain tuple,
+    :func:`mas_envs.core.jit.plain`), and ``time_exact`` True when a time argument
+    (``freq·t + phase`` up to the episode's end) can leave the fast sin/cos range, which
+    forces libm everywhere."""
 
-    follower: FollowerParams
     slots: SlotParams
     time_exact: bool
 
@@ -123,10 +95,18 @@ def _slots_on(rows: np.ndarray, neutral: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.any(rows != neutral, axis=(0, 3)))
 
 
+def slots_in_use(gain, bias, chgain, inj) -> tuple[np.ndarray, ...]:
+    """``(gain_on, bias_on, chgain_on, inj_on)``, each ``(N, K)``: False where a slot holds the
+    neutral row in every env (ρ·1, ζ + 0, d·1, Ω + 0: skipping it changes no bit, and saves
+    its sin/cos); per-env rows given env first, ``(E, N, K, W)``."""
+    return (_slots_on(gain, GAIN_NEUTRAL), _slots_on(bias, BIAS_NEUTRAL),
+            _slots_on(chgain, CHANNEL_GAIN_NEUTRAL), _slots_on(inj, INJECTION_NEUTRAL))  # fmt: skip
+
+
 def groups(codes, terms, dist, on: tuple[np.ndarray, ...]) -> list[list[int]]:
     """The followers grouped by structure (module docstring), in order of their first member:
     the same term kinds and inputs, the same disturbances in use and the same fault and attack
-    slots in use (``on``: the ``(N, K)`` flags)."""
+    slots in use (``on``: the ``(N, K)`` flags of :func:`slots_in_use`)."""
     keys: dict[bytes, list[int]] = {}
     for i in range(codes.shape[0]):
         key = b"".join(np.ascontiguousarray(a).tobytes() for a in
@@ -184,8 +164,7 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0,
     x_scale = float(np.max(np.abs(terms[..., P_FREQ]) * trig, initial=1.0))
     x_scale = max(x_scale, float(np.max(np.abs(gain[..., G_STATE_COEF]), initial=0.0)))
     x_scale = max(x_scale, float(np.max(np.abs(inj[..., J_STATE_COEF]), initial=0.0)), 1.0)
-    on = (_slots_on(gain, GAIN_NEUTRAL), _slots_on(bias, BIAS_NEUTRAL),
-          _slots_on(chgain, CHANNEL_GAIN_NEUTRAL), _slots_on(inj, INJECTION_NEUTRAL))  # fmt: skip
+    on = slots_in_use(gain, bias, chgain, inj)
     key = (gain.shape[0], *(flags.tobytes() for flags in on))  # the groups follow from these
     members, layout = (None, None) if layouts is None else layouts.get(key, (None, None))
     if layout is None:
@@ -193,12 +172,8 @@ def make_params(codes, terms, dist, gain, bias, chgain, inj, t_max=0.0,
         layout = slot_layout(codes, terms, dist, on, members, gain.shape[0], BLOCK)
         if layouts is not None:
             layouts[key] = members, layout
-    follower = FollowerParams(
-        np.ascontiguousarray(codes, np.int64), np.ascontiguousarray(terms, np.float64),
-        np.ascontiguousarray(dist, np.float64), x_scale, *on,
-    )  # fmt: skip
     slots = SlotParams(
         x_scale, **layout, **{name: _slot_rows(rows, members) for name, rows in
                               (("gain", gain), ("bias", bias), ("chgain", chgain), ("inj", inj))},
     )  # fmt: skip
-    return KernelParams(follower, slots, not reach <= FAST_RANGE)
+    return KernelParams(slots, not reach <= FAST_RANGE)

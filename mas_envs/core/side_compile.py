@@ -54,4 +54,4 @@ def finish(proc: subprocess.Popen | None, cancel: bool = False) -> None:
 if __name__ == "__main__":
     from mas_envs.core import kernel
 
-    kernel.warm_up(small=False)
+    kernel.warm_up()

@@ -3,9 +3,8 @@
 Each fault / attack family compiles to a fixed-width row of generic coefficients whose names
 are declared beside it (:data:`~mas_envs.core.faults.GAIN_GENERIC`, …); the index constants
 below are derived from those names, so a kernel reads ``g[i, q, G_ONSET, e]``, never
-``g[i, q, 7, e]``. The ``inline="always"`` functions hold each term's formula once: the block
-kernel (env loop innermost) and the small-batch kernel (one env at a time) both call them, in
-the same order, so both give the same bits (tests/test_kernel.py). The sin/cos a term needs is
+``g[i, q, 7, e]``. The ``inline="always"`` functions hold each term's formula once, for the
+block kernel (:mod:`mas_envs.core.kernel`, slot loop innermost). The sin/cos a term needs is
 evaluated by the caller (fast or libm-checked) and passed in.
 """
 
