@@ -3,17 +3,19 @@
 The rule (docs/performance.md): a second kernel stays only where it makes the measured case at
 least :data:`THRESHOLD` times faster than the general path. Two are measured, each case's two
 paths in the same process, in ``--rounds`` rounds (default 5) that alternate the order of the
-two; the medians of each and their ratio (general over second: the second path's speed-up):
+two; the medians of each and their ratio (general over second: the second path's speed-up).
+Both on ``paper-fault-attack``, with one numba thread (``NUMBA_NUM_THREADS=1``):
 
-* ``env_by_env`` (E = 1, ``paper-fault-attack``, one numba thread): the env-by-env kernel
-  (``mas_envs/core/kernel_small.py``, the path of a batch below its ``BLOCK_MIN_ENVS``) against
-  the block kernel (that threshold set to 1 in this process), for the kernel call alone
-  (``kernel``: ``BatchedCore._integrate``), ``BatchedCore.step`` (``step``), a decision held
-  for 10 steps in one compiled pass (``held_one_pass``, whose kernel is the same one) and the
-  PettingZoo ParallelEnv's ``step`` (``parallel_env``). It needs a tree with the env-by-env kernel: the
-  working tree's, or with ``--small-ref REF`` the packages at commit ``REF``, exported under new names
-  (:func:`ab_inprocess.export`); without either it is skipped.
-* ``held`` (E = 1, 16, 256, ``paper-fault-attack``): ``step_held(u, k=10)`` in one compiled
+* ``env_by_env`` (E = 1): an env-by-env kernel (``mas_envs/core/kernel_small.py``, the path of
+  a batch below its ``BLOCK_MIN_ENVS``) against the block kernel (that threshold set to 1 in
+  this process), for the kernel call alone (``kernel``: ``BatchedCore._integrate``),
+  ``BatchedCore.step`` (``step``), a decision held for 10 steps in one compiled pass
+  (``held_one_pass``, whose kernel is the same one) and the PettingZoo ParallelEnv's ``step``
+  (``parallel_env``). The core runs the block kernel at every batch size, so this part measures
+  the packages at a commit ``REF`` that has the env-by-env kernel (``--small-ref REF``:
+  exported under new names, :func:`ab_inprocess.export`), or a working tree that has it;
+  without either it is skipped.
+* ``held`` (E = 1, 16, 256): ``step_held(u, k=10)`` in one compiled
   pass (:mod:`mas_envs.core.held`) against the same hold step by step
   (``mas_envs.batched.holds_in_one_pass`` made to return False in this process), always on the
   working tree.
@@ -186,8 +188,10 @@ def main(argv: list[str] | None = None) -> int:
     from mas_envs.files import write_json
 
     load = [os.getloadavg()[0]]
+    modified = subprocess.run(["git", "-C", str(ROOT), "diff", "--quiet", "HEAD", "--", "mas_envs"],
+                              capture_output=True).returncode != 0  # fmt: skip
     result = {"benchmark": "second_kernels", "scenario": SCENARIO, "threshold": THRESHOLD,
-              "rounds": args.rounds, "head": _commit("HEAD"),
+              "rounds": args.rounds, "commit": _commit("HEAD"), "mas_envs_modified": modified,
               "numba_threads": os.environ.get("NUMBA_NUM_THREADS")}  # fmt: skip
     with tempfile.TemporaryDirectory(prefix="second-") as tmp:
         if args.small_ref:
