@@ -1,5 +1,6 @@
 """How the attacker explores decides what it finds: PPO attackers against
-``adaptive-fuzzy-nussbaum`` (budget ``paper``, objective ``tracking``, 2 M agent-steps, one
+``adaptive-fuzzy-nussbaum`` (budget ``paper``, paid the tracking cost of the whole episode,
+``objective="tracking"``, 2 M agent-steps, one
 training seed each) with i.i.d. Gaussian noise per decision at σ = 0.37 and σ = 1, and with
 gSDE (noise correlated in time, resampled every 16 decisions or once per rollout), beside the
 scripted grid's strongest attacks.
@@ -51,7 +52,7 @@ def main() -> int:
     for key, pick in (("sse_median", max), ("return", min)):
         name = pick(scripted, key=lambda n: scripted[n][key])
         out[f"strongest_scripted_by_{key}"] = {"name": name, **scripted[name]}
-    base = attacker_config(DEFENDER, BUDGET, SCENARIO, 0)
+    base = attacker_config(DEFENDER, BUDGET, SCENARIO, 0, objective="tracking")
     with tempfile.TemporaryDirectory() as tmp:
         for name, changes in VARIANTS.items():
             train(replace(base, **changes), Path(tmp) / name, progress_bar=False)

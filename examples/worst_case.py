@@ -80,7 +80,7 @@ def gamma_sweep(names: dict[str, str], n_eval: int) -> dict:
             b = AttackBudget(f"sensor-{g:g}", sensor=g)
             worst = 0.0
             for wave in scripted_attacks(b, 20.0).values():
-                m = run_attack(wave, spec, b, SCENARIO, seeds, 10, "tracking", random_init=True)
+                m = run_attack(wave, spec, b, SCENARIO, seeds, 10, "steady", random_init=True)
                 s = summarise(m)["steady_state_error"]["median"]
                 worst = max(worst, float(s))
             row.append(worst)
@@ -154,7 +154,7 @@ def main(argv: list[str] | None = None) -> int:
     table = json.loads(TABLE.read_text()) if TABLE.exists() else {}
     table.setdefault("cells", {})
     table.update({"scenario": SCENARIO, "random_init": True, "eval_seeds": args.eval_seeds,
-                  "objective": "tracking", "metric": "team SSE (docs/model.md §7), median"})  # fmt: skip
+                  "objective": "steady", "metric": "team SSE (docs/model.md §7), median"})  # fmt: skip
     for budget in args.budgets.split(","):
         for label, spec in names.items():
             out = Path(args.out) / f"{label}-{budget}"

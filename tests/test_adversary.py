@@ -155,3 +155,33 @@ def test_bad_input_is_one_line_and_changes_nothing():
 
     assert_same_snapshot(before, env.game.core.snapshot())
     np.testing.assert_array_equal(left, env.game.jam_left)
+
+
+def test_the_games_pay_what_they_say():
+    """``tracking``: the defenders' reward without its effort and rate terms; ``steady``: that,
+    summed from t = 10 s on only. Both zero-sum; checked step by step against the core."""
+    from mas_envs.adversary.core import STEADY_FROM
+
+    totals = {}
+    for objective in ("reward", "tracking", "steady"):
+        game = AdversaryCore("paper-fault-attack", "pd", "paper", 1, objective=objective)
+        game.reset(seeds=[0])
+        steps, paid = [], 0.0
+        rec = lambda res, steps=steps: steps.append(
+            (float(res.time[0]), float(res.reward[0].mean()))
+        )  # noqa: E731
+        while True:
+            n = len(steps)
+            out = game.step(np.full((1, 4, 3), -1.0), on_step=rec)
+            expect = sum(
+                r for t, r in steps[n:] if objective != "steady" or t >= STEADY_FROM - 1e-9
+            )
+            assert out["team_reward"][0] == pytest.approx(expect, rel=1e-12, abs=1e-15)
+            assert (out["reward"] == -out["team_reward"][0]).all()
+            paid += out["team_reward"][0]
+            if out["truncated"][0]:
+                break
+        totals[objective] = paid
+        if objective == "tracking":
+            assert game.scenario.reward.rate_weight == game.scenario.reward.effort_weight == 0
+    assert totals["reward"] < totals["tracking"] < totals["steady"] < 0

@@ -31,7 +31,7 @@ def test_it_writes_the_attack_and_the_scripted_grid(attack_dir):
     res = json.loads((out / "attack.json").read_text())
     scripted = json.loads((out / "scripted.json").read_text())
     assert res["format"] == "mas-envs-attack/1" and res["budget"]["name"] == "paper"
-    assert res["eval_seeds"] == [10_000, 10_001] and res["objective"] == "tracking"
+    assert res["eval_seeds"] == [10_000, 10_001] and res["objective"] == "steady"
     assert len(scripted) == 1 + 15  # no attack + the sensor grid of the paper budget
     assert res["strongest_scripted"]["name"] == res["scripted_ranking"][0]
     for key in ("no_attack", "strongest_scripted", "learned"):

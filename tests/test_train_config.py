@@ -66,7 +66,10 @@ def test_attacker_and_adversary_fields_are_checked():
 
     cases = [
         ({"defender": "adaptive-fuzzy", "budget": "ful"}, "did you mean 'full'"),
-        ({"defender": "adaptive-fuzzy", "algo": "sac"}, "algo = 'sac' is not allowed for an attacker"),
+        (
+            {"defender": "adaptive-fuzzy", "algo": "sac"},
+            "algo = 'sac' is not allowed for an attacker",
+        ),
         ({"defender": "adaptive-fuzzy", "attack_objective": "damage"}, "attack_objective"),
         ({"use_sde": True, "algo": "sac"}, "use_sde applies to ppo only"),
         ({"sde_sample_freq": 0}, "sde_sample_freq = 0"),

@@ -3,8 +3,8 @@ alternation of two learners, each an ordinary resumable :func:`training.train.tr
 
 Round ``r`` of ``cfg.adversary_rounds``:
 
-1. the attacker (``DIR/attacker``, a run of ``mas-envs attack``'s configuration paid on the
-   tracking cost, :func:`training.attack.attacker_config`) trains ``cfg.adversary_timesteps``
+1. the attacker (``DIR/attacker``, a run of ``mas-envs attack``'s configuration,
+   :func:`training.attack.attacker_config`) trains ``cfg.adversary_timesteps``
    more agent-steps against the current defender: the base law ``cfg.residual`` (the
    defender's starting point) in round 0, the defender run ``DIR`` after;
 2. the defender (``DIR``, the followers' run) trains ``cfg.timesteps / rounds`` more against
@@ -55,7 +55,7 @@ def _record(cfg: TrainConfig, out: Path, round_: int) -> dict:
     line: dict = {"round": round_}
     for name, attack in (("no_attack", None), ("attacked", attacker)):
         m = run_attack(attack, str(out), cfg.adversary, cfg.eval_scenario, list(EVAL_SEEDS),
-                       attacker.decision_interval, "tracking", random_init=True)  # fmt: skip
+                       attacker.decision_interval, "steady", random_init=True)  # fmt: skip
         sse = np.where(m["diverged"], np.inf, m["steady_state_error"])
         line[name] = {"sse_median": float(np.median(sse)), "diverged": int(m["diverged"].sum())}
     with (out / "adversary.jsonl").open("a") as f:

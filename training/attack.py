@@ -14,9 +14,11 @@
 * ``attack.png`` — the median team SSE of the strongest attacks, and the per-seed SSE with no
   attack, under the strongest scripted attack and under the learned attacker.
 
-The attacker is paid on the defenders' tracking cost (``objective="tracking"``,
-:mod:`mas_envs.adversary.core`): on their full reward it learns to make their command move
-(the rate term) more than to move their output, and the §7 metrics rank attacks on the output.
+The attacker is paid on the defenders' tracking cost from t = 10 s on (``objective="steady"``,
+:mod:`mas_envs.adversary.core`), the window of the steady-state error that the §7 metrics rank
+attacks on: paid on their whole reward it learns to make their command move (the rate term),
+and paid on the tracking cost of the whole episode it spends its jam in the transient
+(benchmarks/results/attacker_objective.json).
 It trains on ``scenario`` with random initial states, its envs seeded from ``seed``;
 every evaluation runs on the seeds ``10000 + seed·1000 + j``, ``j < eval_seeds``, which training
 never uses. The strongest attack is the one with the largest median team SSE (a divergence
@@ -55,7 +57,7 @@ SUMMARY = ("steady_state_error", "settling_time", "control_effort", "iae")
 
 def attacker_config(defender: str, budget: str, scenario: str = "paper-fault-attack",
                     seed: int = 0, timesteps: int | None = None,
-                    objective: str = "tracking") -> TrainConfig:  # fmt: skip
+                    objective: str = "steady") -> TrainConfig:  # fmt: skip
     """The :class:`TrainConfig` of an attacker run (:data:`ATTACKER_DEFAULTS`)."""
     cfg = TrainConfig(scenario=scenario, eval_scenario=scenario, seed=seed, defender=defender,
                       budget=budget, attack_objective=objective, **ATTACKER_DEFAULTS)  # fmt: skip
@@ -127,7 +129,7 @@ def _train_attacker(cfg: TrainConfig, run: Path, progress: bool) -> dict[str, An
 
 def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
            timesteps: int | None = None, scenario: str = "paper-fault-attack",
-           n_eval: int = 16, objective: str = "tracking", progress: bool = True,
+           n_eval: int = 16, objective: str = "steady", progress: bool = True,
            figures: bool = True) -> dict[str, Any]:  # fmt: skip
     """Train an attacker against ``defender`` within ``budget`` and measure it beside the
     scripted grid (module docstring); returns what ``attack.json`` holds."""

@@ -10,6 +10,20 @@ import numpy as np
 
 from training.config import ALGOS, RECURRENT, TrainConfig
 
+#: the initial mean of an attacker's jam action (jam while > 0): off
+JAM_PRIOR = -1.0
+
+
+def jam_off_at_start(model: Any) -> None:
+    """Start a fresh attacker with its jam off (the mean of its third action at
+    :data:`JAM_PRIOR`): an attacker that explores the jam from a mean of 0 spends its duty in
+    the first seconds and does not find the late jam that the scripted grid does
+    (docs/adversary.md)."""
+    import torch
+
+    with torch.no_grad():
+        model.policy.action_net.bias[2] = JAM_PRIOR
+
 
 def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
     """A fresh ``cfg.algo`` model on ``venv`` (TensorBoard logs in ``tb_dir`` if given)."""
@@ -25,9 +39,12 @@ def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
         if cfg.algo in RECURRENT:
             policy_kwargs["lstm_hidden_size"] = cfg.lstm_hidden_size
         sde = {"use_sde": True, "sde_sample_freq": cfg.sde_sample_freq} if cfg.use_sde else {}
-        return algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
-                    gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef, clip_range=cfg.clip_range,
-                    policy_kwargs=policy_kwargs, **sde)  # fmt: skip
+        model = algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
+                     n_epochs=cfg.n_epochs, gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef,
+                     clip_range=cfg.clip_range, policy_kwargs=policy_kwargs, **sde)  # fmt: skip
+        if cfg.attacker:
+            jam_off_at_start(model)
+        return model
     kwargs: dict[str, Any] = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
                                   batch_size=cfg.batch_size, train_freq=cfg.train_freq,
                                   gradient_steps=cfg.gradient_steps, tau=cfg.tau,

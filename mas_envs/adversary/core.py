@@ -28,7 +28,9 @@ the decision: the mean over followers of their rewards (docs/model.md §10), sum
 control steps each env took. With ``objective="tracking"`` the game is played on the
 defenders' tracking cost alone: the scenario's reward with its effort and rate weights set to
 0 (its error term and divergence penalty stay), so that an attacker is paid for tracking error
-and not for making the defender's command move. An episode ends when the defenders' does
+and not for making the defender's command move; with ``objective="steady"`` on that tracking
+cost from ``STEADY_FROM`` = 10 s on (the window of the steady-state error, docs/model.md §7),
+and on a divergence whenever it happens. An episode ends when the defenders' does
 (divergence: terminated; the time limit: truncated).
 """
 
@@ -46,7 +48,9 @@ from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
 
 #: the games an attacker can be paid on (module docstring, "Reward")
-OBJECTIVES = ("reward", "tracking")
+OBJECTIVES = ("reward", "tracking", "steady")
+#: where ``objective="steady"`` starts paying (s): the steady-state window of docs/model.md §7
+STEADY_FROM = 10.0
 #: the attacker's observation fields (name -> width in units of m: (a, b) = a·m + b)
 OBS_FIELDS = ("time", "x_measured", "leader", "error", "u", "jam_left")
 
@@ -90,7 +94,7 @@ class AdversaryCore:
         check_choice("objective", objective, OBJECTIVES)
         self.objective = objective
         base = make_scenario(scenario, **overrides)
-        if objective == "tracking":
+        if objective in ("tracking", "steady"):
             base = base.replace(**{"reward.effort_weight": 0.0, "reward.rate_weight": 0.0})
         self.scenario = sc = attacked_scenario(base, self.budget)
         self.channels = self.budget.channels
@@ -199,6 +203,7 @@ class AdversaryCore:
         E, N = self.n_envs, self.n_agents
         running = ~(core.diverged | (core.steps >= sc.max_steps))
         follower = np.zeros((E, N))
+        game = follower if self.objective != "steady" else np.zeros((E, N))  # what R sums
         taken = np.zeros(E, np.int64)
         res = None
         for j in range(self.decision_interval):
@@ -218,12 +223,15 @@ class AdversaryCore:
                 on_step(res)
             self._obs = res.obs
             follower += np.where(running[:, None], res.reward, 0.0)
+            if self.objective == "steady":
+                paid = running & ((res.time >= STEADY_FROM - 1e-9) | res.diverged)
+                game += np.where(paid[:, None], res.reward, 0.0)
             taken += running
             running &= ~(res.terminated | res.truncated)
             if not running.any():
                 break
         self.last_result = res
-        team = follower.mean(axis=1)
+        team = game.mean(axis=1)
         return {
             "obs": self.observe(), "reward": np.repeat(-team[:, None], N, axis=1),
             "team_reward": team, "follower_reward": follower,
