@@ -11,7 +11,8 @@ again. The table (``benchmarks/results/worst_case.json``) is rewritten after eve
 cell the defenders' median team SSE with its bootstrap CI and the divergences with no attack,
 under the strongest scripted attack and under the learned attacker. ``--sweep`` adds the
 strongest scripted attack's SSE against the sensor bound Γ̄ (0.02 … 0.3, budget ``paper``'s
-channels) for every defender, and the figure ``docs/figures/adversary/gamma_sweep.png``.
+channels) for the defenders run (``benchmarks/results/gamma_sweep.json``) and the figure
+``docs/figures/adversary/gamma_sweep.png``; ``--budgets ''`` runs the sweep alone.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ LEARNED = ("ppo-randomized-s0", "residual-ppo-s0", "sac-s0", "direction-aware", 
 BUDGET_NAMES = ("paper", "injection", "full")
 GAMMAS = (0.02, 0.05, 0.1, 0.2, 0.3)
 TABLE = ROOT / "benchmarks" / "results" / "worst_case.json"
+SWEEP = ROOT / "benchmarks" / "results" / "gamma_sweep.json"
 SCENARIO = "paper-fault-attack"
 
 
@@ -155,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     table.setdefault("cells", {})
     table.update({"scenario": SCENARIO, "random_init": True, "eval_seeds": args.eval_seeds,
                   "objective": "steady", "metric": "team SSE (docs/model.md §7), median"})  # fmt: skip
-    for budget in args.budgets.split(","):
+    for budget in [b for b in args.budgets.split(",") if b]:
         for label, spec in names.items():
             out = Path(args.out) / f"{label}-{budget}"
             t0 = time.perf_counter()
@@ -169,11 +171,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"{c['learned']['sse_median']:.4g}  [{time.perf_counter() - t0:.0f} s]",
                   flush=True)  # fmt: skip
     if args.sweep:
-        table["gamma_sweep"] = gamma_sweep(names, args.eval_seeds)
-        write_json(TABLE, table)
-        plot_sweep(
-            table["gamma_sweep"], ROOT / "docs" / "figures" / "adversary" / "gamma_sweep.png"
-        )
+        sweep = gamma_sweep(names, args.eval_seeds)
+        write_json(SWEEP, sweep)
+        plot_sweep(sweep, ROOT / "docs" / "figures" / "adversary" / "gamma_sweep.png")
     return 0
 
 
