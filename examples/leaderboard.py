@@ -1,11 +1,14 @@
 """Regenerate docs/leaderboard.md: every analytic controller and every committed learned run,
-scored on a benchmark suite with ``mas-envs benchmark``, sorted by score, with training cost.
+scored on a benchmark suite with ``mas-envs benchmark --graded``, sorted by score, with
+training cost; the binary table, then the graded one.
 
     python examples/leaderboard.py [--suite v1] [--out results/leaderboard] [--doc docs/leaderboard.md]
 
 Learned runs are the directories under ``examples/runs/`` (each a run ``mas-envs train``
 wrote); their training cost is read from their ``train_log.jsonl`` and ``meta.json``. The
-benchmark resumes: a re-run scores only what is not in ``--out`` yet.
+graded scorecard, with each task's separation (:func:`separation`), is written to
+``benchmarks/results/leaderboard_graded.json`` (``--results``), which the graded table quotes.
+The benchmark resumes: a re-run scores only what is not in ``--out`` yet.
 """
 
 from __future__ import annotations
@@ -32,13 +35,90 @@ def training_cost(run: Path) -> str:
     return f"{steps:,} steps, {wall / 60:.1f} min" if steps else "—"
 
 
+def label(run: Path) -> str:
+    """The run's name, with its algorithm when that is not PPO (``config.yaml``'s ``algo``)."""
+    cfg = run / "config.yaml"
+    lines = cfg.read_text().splitlines() if cfg.exists() else []
+    algo = next((x.split(":", 1)[1].strip() for x in lines if x.startswith("algo:")), "ppo")
+    return run.name if algo in ("ppo", "recurrent-ppo") else f"{run.name} (`{algo}`)"
+
+
 def tuned_on(run: Path) -> str:
     """The suite a run's configuration was tuned on (``meta.json``, ``--tuned-on-suite``)."""
     return (_meta(run).get("tuned_on_suite") or {}).get("suite", "—")
 
 
+#: a task separates methods when its graded scores differ by at least this much
+SEPARATION = 0.1
+
+#: the paragraph under the tables: which runs saw the suite while they were configured
+TUNED_NOTE = """**Runs tuned on the suite.** `sac-s0` is a `sac-sliding` run (SAC with the sliding term in the
+actor's loss, [SAC and TD3](offpolicy.md)) and the only run whose `meta.json` records
+`tuned_on_suite: v1` (its parameters were chosen on `paper-fault-attack` evaluations, a suite
+task), so its score is not a held-out result. The configurations of `robust`,
+`robust-dos-half` and `robust-dos-half-memory` were chosen on the robustness maps of
+[robustness](robustness.md), of which the suite's three map tasks are coarse versions; their
+`meta.json` records no suite. Every other learned run is plain PPO, residual PPO or the
+recurrent `direction-aware` residual ([experiments](experiments.md))."""
+
+
+def separation(card: dict, gcard: dict, floor: str = "zero") -> dict:
+    """Per task, how far the graded score separates the methods (the floor controller, 0 by
+    construction, left out): ``spread``, the best minus the worst task score; ``tied_spread``,
+    the largest spread among methods whose binary success rates on the task are equal (what
+    the graded score tells apart that the binary one cannot); ``separates``: ``spread`` is at
+    least :data:`SEPARATION`."""
+    names = [n for n in gcard["methods"] if n != floor]
+    out = {}
+    for task in next(iter(gcard["methods"].values()))["tasks"]:
+        score = {n: gcard["methods"][n]["tasks"][task]["score"] for n in names}
+        ties: dict[float, list[float]] = {}
+        for n in names:
+            ties.setdefault(card["methods"][n]["tasks"][task]["success_rate"], []).append(score[n])
+        best, worst = max(score, key=score.get), min(score, key=score.get)
+        spread = score[best] - score[worst]
+        out[task] = {"spread": spread, "best": best, "worst": worst,
+                     "tied_spread": max(max(v) - min(v) for v in ties.values()),
+                     "separates": spread >= SEPARATION}  # fmt: skip
+    return out
+
+
+def _relative(source: str) -> str:
+    path = Path(source)
+    return (
+        path.relative_to(ROOT).as_posix() if path.is_absolute() and ROOT in path.parents else source
+    )
+
+
+def _q(file: str, key: str, spec: str = ".3f") -> str:
+    return f'{{{{ results("{file}", "{key}", "{spec}") }}}}'
+
+
+def graded_lines(gcard: dict, file: str, labels: dict[str, str]) -> list[str]:
+    """The graded table: every figure a placeholder into ``file`` (docs/hooks/results.py)."""
+    tasks = list(next(iter(gcard["methods"].values()))["tasks"])
+    lines = [
+        "| rank | method | graded score [95 % CI] | P(> next) [95 % CI] | "
+        + " | ".join(tasks)
+        + " |",
+        "|" + "---|" * (len(tasks) + 4),
+    ]
+    for rank, (name, m) in enumerate(gcard["methods"].items(), 1):
+        k = f"methods.{name}"
+        score = f"{_q(file, k + '.score')} [{_q(file, k + '.score_ci.0')}, {_q(file, k + '.score_ci.1')}]"
+        poi = "—"
+        if "improvement_over_next" in m:
+            i = k + ".improvement_over_next"
+            poi = (f"{_q(file, i + '.probability', '.2f')} [{_q(file, i + '.ci.0', '.2f')}, "
+                   f"{_q(file, i + '.ci.1', '.2f')}] over {m['improvement_over_next']['method']}")  # fmt: skip
+        cells = " | ".join(_q(file, f"{k}.tasks.{t}.score", ".2f") for t in tasks)
+        lines.append(f"| {rank} | {labels.get(name, name)} | {score} | {poi} | {cells} |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     import controllers
+    from mas_envs.files import write_json
     from training.cli.policies import policy_method
     from training.evaluation.benchmark import benchmark
 
@@ -46,27 +126,42 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--suite", default="v1")
     p.add_argument("--out", default="results/leaderboard")
     p.add_argument("--doc", default=str(ROOT / "docs" / "leaderboard.md"))
+    p.add_argument(
+        "--results", default=str(ROOT / "benchmarks" / "results" / "leaderboard_graded.json")
+    )
     args = p.parse_args(argv)
     runs = sorted(d for d in (ROOT / "examples" / "runs").iterdir() if (d / "model.zip").exists())
     t0 = time.perf_counter()
     card = benchmark(controllers.list_controllers(), [policy_method(r) for r in runs], suite=args.suite,
-                     out_dir=args.out, progress=False)  # fmt: skip
+                     out_dir=args.out, progress=False, graded=True)  # fmt: skip
     wall = time.perf_counter() - t0
+    gcard = json.loads((Path(args.out) / "graded.json").read_text())
+    for m in gcard["methods"].values():
+        m["runs"] = [_relative(r) for r in m["runs"]]
+    gcard["separation_threshold"] = SEPARATION
+    gcard["separation"] = separation(card, gcard)
+    write_json(args.results, gcard)
+    file = Path(args.results).name
     cost = {r.name: training_cost(r) for r in runs}
     tuned = {r.name: tuned_on(r) for r in runs}
+    labels = {r.name: label(r) for r in runs}
     tasks = list(next(iter(card["methods"].values()))["tasks"])
+    ref = gcard["reference"]
     lines = [
         f"# Leaderboard: suite {card['suite']}",
         "",
         "Every analytic controller and every committed learned run (`examples/runs/`), scored",
-        f"with `mas-envs benchmark` on suite `{card['suite']}` (hash `{card['suite_hash'][:16]}…`,",
-        "docs/benchmark.md). Score: the success rate (no divergence, settling time ≤ 5 s,",
-        "steady-state error ≤ 0.15; docs/model.md §12) averaged over the suite's 11 tasks with",
+        f"with `mas-envs benchmark --graded` on suite `{card['suite']}` (hash "
+        f"`{card['suite_hash'][:16]}…`,",
+        "[benchmark](benchmark.md)). Score: the success rate (no divergence, settling time ≤ 5 s,",
+        "steady-state error ≤ 0.15; [model §12](model.md#12-robustness-sweeps-not-in-the-paper)) "
+        "averaged over the suite's 11 tasks with",
         'equal weight, with its 95 % stratified-bootstrap CI. "Tuned on": the suite whose tasks',
         "guided the run's configuration (`mas-envs train --tuned-on-suite`, its `meta.json`).",
         "Regenerate with",
         "`python examples/leaderboard.py` (this run: "
-        f"{wall:.0f} s for {len(card['methods'])} methods on this machine's 2 cores).",
+        f"{wall:.0f} s for {len(card['methods'])} methods, the graded scores included, on this "
+        "machine's 2 cores).",
         "",
         "| rank | method | kind | score [95 % CI] | training cost | tuned on | "
         + " | ".join(tasks)
@@ -77,7 +172,7 @@ def main(argv: list[str] | None = None) -> int:
         lo, hi = m["score_ci"]
         kind = "learned" if m["kind"] == "policy" else "analytic"
         rates = " | ".join(f"{m['tasks'][t]['success_rate']:.2f}" for t in tasks)
-        lines.append(f"| {rank} | {name} | {kind} | {m['score']:.3f} [{lo:.3f}, {hi:.3f}] | "
+        lines.append(f"| {rank} | {labels.get(name, name)} | {kind} | {m['score']:.3f} [{lo:.3f}, {hi:.3f}] | "
                      f"{cost.get(name, '—')} | {tuned.get(name, '—')} | {rates} |")  # fmt: skip
     lines += [
         "",
@@ -85,9 +180,25 @@ def main(argv: list[str] | None = None) -> int:
         "RUN_DIR --out results/mine` (or `--policy package.module:function`; several training "
         "seeds of one method: `--policy NAME=RUN1,RUN2,...`).",
         "",
+        "## Graded scores",
+        "",
+        "The same episodes, each scored in [0, 1] ([benchmark](benchmark.md#graded-score-graded)):",
+        "the mean of two log-linear ramps, each 1 at the reference (steady-state error",
+        f"{ref['steady_state_error']:g}, settling time {ref['settling_time']:g} s) and 0 at the "
+        "task's zero-control level, and 0 if the",
+        "episode diverged; a method's score is the mean over each task's",
+        "episodes, then over the tasks, with its 95 % stratified-bootstrap CI. P(> next): the",
+        "probability that an episode of the method scores higher than one of the next method,",
+        "averaged over the tasks (rliable's probability of improvement), with its 95 % CI.",
+        f"Figures: `benchmarks/results/{file}`, written by `python examples/leaderboard.py`.",
+        "",
+        *graded_lines(gcard, file, labels),
+        "",
+        TUNED_NOTE,
+        "",
     ]
     Path(args.doc).write_text("\n".join(lines))
-    print(f"wrote {args.doc}")
+    print(f"wrote {args.doc} and {args.results}")
     return 0
 
 

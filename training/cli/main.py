@@ -3,7 +3,7 @@
 mas-envs simulate --scenario NAME [--policy zero|random|CONTROLLER] [--seed K] --out DIR
 mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--policy PATH ...] [--out DIR]
 mas-envs sweep --scenario S --axis PATH=LO:HI:N [--axis PATH=v1,v2,...] [--controllers a,b] [--policy RUN ...] [--seeds K] --out DIR
-mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1] --out DIR
+mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1] [--graded] --out DIR
 mas-envs train [--algo ALGO] [--scenario S] [--timesteps N] ... [--out DIR]   (ALGO: training.config.ALGO_NAMES)
 mas-envs attack --defender D --budget paper|injection|full [--seed S] [--timesteps T] --out DIR
 mas-envs report --runs DIR --compare DIR --out DIR
@@ -73,8 +73,8 @@ def _benchmark(args: argparse.Namespace) -> int:
     ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
     groups = [(name, [policy_method(r) for r in runs]) if name else policy_method(runs[0])
               for name, runs in parse_groups(args.policy or ())]  # fmt: skip
-    benchmark(ctls, groups, suite=args.suite, out_dir=args.out,
-              progress=not args.no_progress, figures=not args.no_figures)  # fmt: skip
+    benchmark(ctls, groups, suite=args.suite, out_dir=args.out, progress=not args.no_progress,
+              figures=not args.no_figures, graded=args.graded)  # fmt: skip
     return 0
 
 
@@ -243,6 +243,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument(
         "--out", default="results/benchmark",
         help="folder for scorecard.json, scorecard.md and scorecard.png (default %(default)s)",
+    )  # fmt: skip
+    b.add_argument(
+        "--graded", action="store_true",
+        help="also write graded.json and graded.md: every episode scored in [0, 1] from its "
+        "steady-state error and settling time, with the probability of improvement between "
+        "methods (docs/benchmark.md)",
     )  # fmt: skip
     b.add_argument("--no-figures", action="store_true", help="no scorecard.png")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -14,7 +14,7 @@ object (or an :class:`~training.evaluation.methods.Method` that builds it); it i
   :mod:`~training.evaluation.grid`, :mod:`~training.evaluation.chunks` and
   :mod:`~training.evaluation.ray_backend`;
 - :mod:`~training.evaluation.benchmark` ``mas-envs benchmark`` on a frozen
-  :mod:`~training.evaluation.suite`;
+  :mod:`~training.evaluation.suite`, its graded scores in :mod:`~training.evaluation.graded`;
 - :mod:`~training.evaluation.report` ``mas-envs report`` (IQM and bootstrap CIs over training
   seeds);
 - :mod:`~training.evaluation.plots`, :mod:`~training.evaluation.simulate`,

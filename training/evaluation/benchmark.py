@@ -11,6 +11,11 @@ disk, so an interrupted benchmark continues where it stopped.
 [0, 1]; its CI resamples each task's episodes (stratified bootstrap). A method given as several
 runs (``NAME=RUN1,RUN2,...``: training seeds) scores the IQM of its runs' scores, and its CI
 resamples the runs independently in every task (rliable's stratified bootstrap).
+
+**Graded** (``graded=True``, ``--graded``): ``graded.{json,md}`` beside the scorecard, the same
+episodes scored in [0, 1] by :mod:`training.evaluation.graded` against each task's floor, the
+zero controller's episodes (a benchmarked ``zero``'s, else computed into ``OUT/floor/``). The
+scorecard's files and numbers are the same with or without it.
 """
 
 from __future__ import annotations
@@ -32,9 +37,11 @@ from mas_envs.files import (
 )
 from training.evaluation.budget import check_episodes
 from training.evaluation.chunks import Thresholds, plan, run_chunk
+from training.evaluation.graded import FLOOR_CONTROLLER, graded_card, task_floor
+from training.evaluation.graded import markdown as graded_markdown
 from training.evaluation.methods import ALL_CONTROLLERS, Method
 from training.evaluation.metrics import COLUMNS
-from training.evaluation.stats import iqm, stratified_bootstrap_ci, task_bootstrap_ci
+from training.evaluation.stats import iqm, runs_iqm_ci, task_bootstrap_ci
 from training.evaluation.suite import Suite, get_suite
 from training.evaluation.sweep import _methods
 
@@ -50,12 +57,15 @@ def benchmark(
     progress: bool = True,
     figures: bool = True,
     log: Callable[[str], None] = print,
+    graded: bool = False,
 ) -> dict[str, Any]:
     """Score every controller and policy on ``suite``; write ``scorecard.{json,md}`` (and a
     figure) in ``out_dir``; returns the scorecard.
 
     ``policies``: policy objects or :class:`~training.evaluation.methods.Method`, each a method of its
-    own, or ``(NAME, [policies...])``: the runs (training seeds) of one method NAME."""
+    own, or ``(NAME, [policies...])``: the runs (training seeds) of one method NAME.
+    ``graded``: also write ``graded.{json,md}``, the graded scorecard
+    (:mod:`training.evaluation.graded`), from the same episodes and the zero controller's."""
     out = check_out_dir(out_dir, "benchmark", replace=False)
     s = get_suite(suite)
     items = [(p[0], list(p[1])) if isinstance(p, tuple) else (None, [p]) for p in policies]
@@ -79,14 +89,8 @@ def benchmark(
         rows[m.name] = {}
         folder = out / "episodes" / safe_name(m.name)
         folder.mkdir(parents=True, exist_ok=True)
-        ident = {"suite": s.version, "suite_hash": suite_hash, "method": m.to_dict()}
-        ident_file = folder / "method.json"
-        if ident_file.exists() and json.loads(ident_file.read_text()) != ident:
-            raise ValueError(
-                f"--out {out} holds a benchmark of another {m.name!r} (a different run or suite); "
-                "choose another --out"
-            )
-        write_json(ident_file, ident, newline=False)
+        _claim(folder, {"suite": s.version, "suite_hash": suite_hash, "method": m.to_dict()},
+               out, m.name)  # fmt: skip
         for task in s.tasks:
             rows[m.name][task.name] = _task_rows(task, m, thr, folder, bar)
     if bar is not None:
@@ -99,7 +103,49 @@ def benchmark(
 
         plot_scorecard(card, out / "scorecard.png")
     log(f"wrote {out / 'scorecard.json'}, scorecard.md{' and scorecard.png' if figures else ''}")
+    if graded:
+        floors = _floors(s, suite_hash, methods, rows, thr, out)
+        gcard = graded_card(s, suite_hash, members, rows, floors)
+        write_json(out / "graded.json", gcard)
+        atomic_write(out / "graded.md", lambda p: p.write_text(graded_markdown(gcard, s)))
+        log(f"wrote {out / 'graded.json'} and graded.md")
     return card
+
+
+def _claim(folder: Path, ident: dict[str, Any], out: Path, name: str) -> None:
+    """Mark ``folder`` as the episodes of ``ident`` (refused if it holds another method's)."""
+    ident_file = folder / "method.json"
+    if ident_file.exists() and json.loads(ident_file.read_text()) != ident:
+        raise ValueError(
+            f"--out {out} holds a benchmark of another {name!r} (a different run or suite); "
+            "choose another --out"
+        )
+    write_json(ident_file, ident, newline=False)
+
+
+def _floors(s: Suite, suite_hash: str, methods: list[Method], rows, thr: Thresholds,
+            out: Path) -> dict[str, dict[str, float]]:  # fmt: skip
+    """Every task's graded floor from the zero controller's episodes: a benchmarked method's
+    when it is one, else computed into ``OUT/floor/`` (and read from there on a re-run)."""
+    zero = next((m for m in methods
+                 if m.kind == "controller" and m.source == FLOOR_CONTROLLER), None)  # fmt: skip
+    if zero is not None:
+        zero_rows = rows[zero.name]
+    else:
+        zero = Method(FLOOR_CONTROLLER, "controller", FLOOR_CONTROLLER)
+        folder = out / "floor"
+        folder.mkdir(parents=True, exist_ok=True)
+        _claim(folder, {"suite": s.version, "suite_hash": suite_hash, "method": zero.to_dict()},
+               out, FLOOR_CONTROLLER)  # fmt: skip
+        zero_rows = {t.name: _task_rows(t, zero, thr, folder, None) for t in s.tasks}
+    floors = {}
+    for t in s.tasks:
+        data = zero_rows[t.name]
+        if isinstance(data, str):
+            raise ValueError(f"the {FLOOR_CONTROLLER} controller cannot run on {t.name}: {data}")
+        horizon = max(t.grid().scenario(c).duration for c in range(t.grid().n_cells))
+        floors[t.name] = task_floor(data, horizon, t.name)
+    return floors
 
 
 def _task_rows(task, method: Method, thr: Thresholds, folder: Path, bar) -> np.ndarray | str:
@@ -155,7 +201,7 @@ def scorecard(s: Suite, suite_hash: str, members: dict[str, list[Method]], rows)
             lo, hi = task_bootstrap_ci(per_run[0])
         else:
             score = iqm(run_scores.mean(axis=1))
-            lo, hi = _runs_ci(run_scores)
+            lo, hi = runs_iqm_ci(run_scores)
         tasks = {}
         for j, t in enumerate(s.tasks):
             datas = [rows[r.name][t.name] for r in runs]
@@ -177,11 +223,6 @@ def scorecard(s: Suite, suite_hash: str, members: dict[str, list[Method]], rows)
         "weight; several runs of a method: the IQM of their scores",
         "methods": {n: methods[n] for n in order},
     }
-
-
-def _runs_ci(run_scores: np.ndarray) -> tuple[float, float]:
-    """CI of the IQM over runs of the per-run mean over tasks; runs resampled per task."""
-    return stratified_bootstrap_ci(run_scores, statistic=lambda s: iqm(s.mean(axis=1)))
 
 
 def markdown(card: dict[str, Any], s: Suite) -> str:

@@ -1,5 +1,6 @@
-"""Aggregate statistics of the tables and the benchmark: the interquartile mean and
-stratified-bootstrap confidence intervals (Agarwal et al. 2021, the method of ``rliable``)."""
+"""Aggregate statistics of the tables and the benchmark: the interquartile mean,
+stratified-bootstrap confidence intervals and the probability of improvement (Agarwal et al.
+2021, the methods of ``rliable``)."""
 
 from __future__ import annotations
 
@@ -57,3 +58,36 @@ def task_bootstrap_ci(
         stats[r] = np.mean([a[rng.integers(0, len(a), len(a))].mean() for a in arrays])
     lo, hi = np.percentile(stats, [50 * (1 - level), 50 * (1 + level)])
     return float(lo), float(hi)
+
+
+def runs_iqm_ci(run_scores: np.ndarray) -> tuple[float, float]:
+    """CI of the IQM over runs of each run's mean over tasks, for a ``(runs, tasks)`` matrix of
+    task scores: the runs resampled independently in every task (:func:`stratified_bootstrap_ci`)."""
+    return stratified_bootstrap_ci(run_scores, statistic=lambda s: iqm(s.mean(axis=1)))
+
+
+def probability_of_improvement(
+    x_tasks: list[np.ndarray], y_tasks: list[np.ndarray], reps: int = 2000,
+    level: float = 0.95, seed: int = 0,
+) -> tuple[float, float, float]:  # fmt: skip
+    """rliable's probability of improvement ``P(X > Y)`` and its percentile CI: per task the
+    probability that a score of X exceeds a score of Y (every pair of X's and Y's scores on
+    the task, a tie counting 1/2: the Mann-Whitney U over the two sample sizes), averaged over
+    the tasks with equal weight. ``x_tasks``, ``y_tasks``: one array of scores per task (a
+    benchmark's episode scores). Each replicate resamples X's and Y's scores of every task with
+    replacement, independently (stratified bootstrap). Returns ``(p, lo, hi)``."""
+    if len(x_tasks) != len(y_tasks) or not x_tasks:
+        raise ValueError(f"give X and Y the same tasks; got {len(x_tasks)} and {len(y_tasks)}")
+    rng = np.random.default_rng(seed)
+    point = np.empty(len(x_tasks))
+    stats = np.empty((reps, len(x_tasks)))
+    for m, (x, y) in enumerate(zip(x_tasks, y_tasks)):
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        wins = (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])  # (n_x, n_y)
+        point[m] = wins.mean()
+        # a replicate's P is sum_ij cx_i cy_j wins_ij / (n_x n_y), c the resample's counts
+        cx = rng.multinomial(len(x), np.full(len(x), 1 / len(x)), size=reps)
+        cy = rng.multinomial(len(y), np.full(len(y), 1 / len(y)), size=reps)
+        stats[:, m] = np.sum((cx @ wins) * cy, axis=1) / (len(x) * len(y))
+    lo, hi = np.percentile(stats.mean(axis=1), [50 * (1 - level), 50 * (1 + level)])
+    return float(point.mean()), float(lo), float(hi)
