@@ -26,6 +26,7 @@ from mas_envs.core.plant import compile_plant
 from mas_envs.core.reward import reward_params
 from mas_envs.core.sensor_signals import sensor_signals
 from mas_envs.core.step_tail import step_tail, step_tail_parallel, tail_buffers
+from mas_envs.core.switching import GraphSchedule
 from mas_envs.core.tableau import method_code
 from mas_envs.core.terms import SIG_U_APPLIED
 from mas_envs.core.windowed import compile_terms
@@ -67,7 +68,7 @@ class BatchedCore:
         self.n_envs = E = int(n_envs)
         self.n_agents = N = sc.n_agents
         self.m = m = sc.order
-        self.a, self.b = sc.graph.matrices(N)
+        self._graphs = GraphSchedule(sc.graph, N, E, sc.control_dt)  # docs/model.md §5.2
         self.codes, self.params, self.dist = compile_plant(sc.plant, N)
         self.layout = observation_layout(N, m, sc.graph.mode)
         self.obs_dim = observation_size(self.layout)
@@ -75,7 +76,8 @@ class BatchedCore:
         self._offsets = np.array([self.layout[k].start for k in names], np.int64)
         # the leader's signal on the control grid t_k = k·Δ (the same values computed per step)
         self._ref_grid = sc.reference.derivatives(np.arange(sc.max_steps + 1) * sc.control_dt, m)
-        self.network = Network(E, self.a, self.b, m, sc.graph.mode, sc.attacks.dos)
+        g = self._graphs
+        self.network = Network(E, g.a, g.b, m, sc.graph.mode, sc.attacks.dos, g.links)
         # per-env parts, computed once per distinct scenario (a sweep repeats each cell per seed)
         if env_scenarios is None:
             distinct, self._which = [sc], np.zeros(E, np.intp)
@@ -149,6 +151,17 @@ class BatchedCore:
             rows = np.concatenate([rows, pad], axis=2)
         return rows
 
+    @property
+    def a(self) -> np.ndarray:
+        """The adjacency in force: ``(N, N)``, or ``(E, N, N)`` per env for a time-varying
+        graph (docs/model.md §5.2)."""
+        return self.network.a
+
+    @property
+    def b(self) -> np.ndarray:
+        """The pinning gains in force: ``(N,)``, or ``(E, N)`` per env (as :attr:`a`)."""
+        return self.network.b
+
     # ------------------------------------------------------------------ external channels
     def set_external(self, **values) -> None:
         """Drive the external channels for the next control step
@@ -203,6 +216,7 @@ class BatchedCore:
                         getattr(self, comp[0])[e, :, :k] = self._pad(comp, self._rows(comp, rng))[0]
                 self._kparams = None
             self.network.draw(int(e), sc.duration, rng, self._dos[w])
+            self._graphs.draw(int(e), rng)  # graph.randomize: the episode's graph, drawn last
         self._needs_reset = False
         sel = np.zeros(self.n_envs, bool)
         sel[idx] = True
@@ -383,6 +397,8 @@ class BatchedCore:
                             self._offsets, obs)  # fmt: skip
             return obs, gamma, inj
         x_meas, gamma, inj = self.measured(t)
+        if not self._graphs.static:  # the graph in force at t_k (docs/model.md §5.2)
+            net.set_graph(*self._graphs.at(self.steps))
         net.transmit(t, x_meas, ref, force)
         lay = self.layout
         obs[..., lay["time"]] = t[:, None, None]
@@ -393,8 +409,8 @@ class BatchedCore:
         if self.scenario.graph.mode == "graph":
             E, N = self.n_envs, self.n_agents
             obs[..., lay["neighbour_states"]] = net.neighbours.reshape(E, N, N * self.m)
-            obs[..., lay["neighbour_weights"]] = self.a
-            obs[..., lay["leader_weight"]] = self.b[:, None]
+            obs[..., lay["neighbour_weights"]] = net.a
+            obs[..., lay["leader_weight"]] = net.b[..., None]
             obs[..., lay["link_fresh"]] = net.fresh
         np.clip(obs, -OBS_CLIP, OBS_CLIP, out=obs)
         return obs, gamma, inj
@@ -411,6 +427,7 @@ class BatchedCore:
         snap = {k: copy.deepcopy(getattr(self, k)) for k in self._STATE}
         snap["rngs"] = copy.deepcopy(self.rngs)
         snap["network"] = copy.deepcopy(self.network.__dict__)
+        snap["graphs"] = {k: copy.deepcopy(getattr(self._graphs, k)) for k in ("a", "b", "_idx")}
         return snap
 
     def restore(self, snap: dict) -> None:
@@ -420,4 +437,5 @@ class BatchedCore:
             setattr(self, k, copy.deepcopy(snap[k]))
         self.rngs = copy.deepcopy(snap["rngs"])
         self.network.__dict__.update(copy.deepcopy(snap["network"]))
+        self._graphs.__dict__.update(copy.deepcopy(snap["graphs"]))  # the graph in force
         self._kparams = None

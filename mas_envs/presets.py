@@ -21,7 +21,7 @@ from mas_envs.core.faults import (
     SinusoidalBias,
     SinusoidalGain,
 )
-from mas_envs.core.graph import GraphConfig
+from mas_envs.core.graph import EpisodeGraphs, GraphConfig, TopologyChoice
 from mas_envs.scenario import Scenario
 
 #: paper §5 faults: ρ_i = 1 + 0.3 sin(x_i1 + i t), ζ_i = 0.15 cos(1.5 t), from t = 0
@@ -135,6 +135,35 @@ def _randomized_direction() -> Scenario:
     )
 
 
+#: the topologies ``randomized-graph`` draws from, one per episode (docs/model.md §8)
+RANDOM_GRAPHS = EpisodeGraphs(
+    topologies=(
+        TopologyChoice("ring"),
+        TopologyChoice("random-regular", degree=2),
+        TopologyChoice("erdos-renyi", p=0.5),
+    ),
+    pinned=(1, 3),
+)
+
+
+def _randomized_graph() -> Scenario:
+    base = _randomized()
+    return Scenario(
+        name="randomized-graph",
+        description=(
+            "For RL training in graph mode: `randomized` over 8 followers, with per episode a "
+            "graph drawn from the env's seed: a ring, a random 2-regular graph or an "
+            "Erdős-Rényi graph with p = 0.5, 1-3 pinned followers, the followers relabelled at "
+            "random (N is fixed: the observation size depends on it)."
+        ),
+        n_agents=8,
+        random_init=True,
+        graph=GraphConfig(mode="graph", randomize=RANDOM_GRAPHS),
+        faults=base.faults,
+        attacks=base.attacks,
+    )
+
+
 PRESETS: dict[str, Callable[[], Scenario]] = {
     "paper-nominal": _paper_nominal,
     "paper-fault-attack": _paper_fault_attack,
@@ -144,6 +173,7 @@ PRESETS: dict[str, Callable[[], Scenario]] = {
     "dos": _dos,
     "randomized": _randomized,
     "randomized-direction": _randomized_direction,
+    "randomized-graph": _randomized_graph,
 }
 
 

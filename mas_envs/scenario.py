@@ -186,7 +186,7 @@ class Scenario:
                     )
                 if any(abs(v) > self.x_limit for v in row):
                     raise ScenarioError(f"initial_state.values[{i}] = {row} exceeds x_limit")
-        self.graph.matrices(n)  # spanning tree, shapes
+        self.graph.check(n, self.duration)  # spanning trees, shapes (every graph in force)
         for comp in (
             *self.faults.gain,
             *self.faults.bias,

@@ -20,12 +20,13 @@ from tests.conftest import ROOT, SCENARIO
 
 
 def assert_same_snapshot(s1: dict, s2: dict) -> None:
-    """Two ``BatchedCore.snapshot()`` s are identical (arrays, generators, network buffers)."""
+    """Two ``BatchedCore.snapshot()`` s are identical (arrays, generators, network buffers,
+    the graphs in force)."""
     assert s1.keys() == s2.keys()
     for k in s1:
         if k == "rngs":
             assert [g.bit_generator.state for g in s1[k]] == [g.bit_generator.state for g in s2[k]]
-        elif k == "network":
+        elif k in ("network", "graphs"):
             for nk, v in s1[k].items():
                 if isinstance(v, np.ndarray):
                     np.testing.assert_array_equal(v, s2[k][nk], err_msg=nk)

@@ -13,6 +13,9 @@ from mas_envs import parallel_env
 from tests.conftest import AGENTS, PAPER_X0, PRESETS
 from tests.helpers import const_actions, leader, pd_actions
 
+#: the presets in graph mode
+GRAPH_PRESETS = ("dos", "randomized-graph")
+
 
 # --------------------------------------------------------------------------------------- layout
 @pytest.mark.parametrize("name", PRESETS)
@@ -22,7 +25,7 @@ def test_layout_covers_the_vector_without_gaps(name):
     for key in ("time", "x_measured", "ref", "error_measured", "u_prev"):
         assert key in lay
     graph_keys = ("neighbour_states", "neighbour_weights", "leader_weight", "link_fresh")
-    if name == "dos":
+    if name in GRAPH_PRESETS:
         assert all(k in lay for k in graph_keys)
     else:
         assert not any(k in lay for k in graph_keys)
@@ -35,9 +38,10 @@ def test_layout_covers_the_vector_without_gaps(name):
     m = 2
     assert lay["x_measured"].stop - lay["x_measured"].start == m
     assert lay["ref"].stop - lay["ref"].start == m + 1
-    if name == "dos":
-        assert lay["neighbour_states"].stop - lay["neighbour_states"].start == 4 * m
-        assert lay["link_fresh"].stop - lay["link_fresh"].start == 5
+    if name in GRAPH_PRESETS:
+        n = env.core.n_agents
+        assert lay["neighbour_states"].stop - lay["neighbour_states"].start == n * m
+        assert lay["link_fresh"].stop - lay["link_fresh"].start == n + 1
 
 
 # -------------------------------------------------------------------------- observation meaning

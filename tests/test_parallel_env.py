@@ -37,7 +37,9 @@ def test_pettingzoo_seed_test(name):
 @pytest.mark.parametrize("name", PRESETS)
 def test_spaces(name):
     env = parallel_env(name)
-    assert env.possible_agents == AGENTS
+    n = env.scenario.n_agents  # 4 (the paper's), 8 for randomized-graph
+    assert env.possible_agents == [f"follower_{i}" for i in range(1, n + 1)]
+    assert n == 4 or name == "randomized-graph"
     dim = max(s.stop for s in env.observation_layout.values())
     for a in env.possible_agents:
         act = env.action_space(a)
@@ -51,7 +53,7 @@ def test_spaces(name):
     with pytest.raises(KeyError, match="follower_9"):
         env.observation_space("follower_9")
     obs, _ = env.reset(seed=0)
-    for a in AGENTS:
+    for a in env.possible_agents:
         assert obs[a].dtype == np.float32 and obs[a] in env.observation_space(a)
 
 

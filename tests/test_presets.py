@@ -38,6 +38,7 @@ def test_list_scenarios_names_the_model_presets_in_order():
         "dos",
         "randomized",
         "randomized-direction",
+        "randomized-graph",
     ]
 
 
@@ -47,14 +48,15 @@ def test_every_preset_builds_and_is_consistent(name):
     assert isinstance(sc, Scenario)
     assert sc.name == name
     assert sc.description
-    assert sc.n_agents == 4 and sc.order == 2
+    n = 8 if name == "randomized-graph" else 4  # every other preset: the paper's 4 followers
+    assert sc.n_agents == n and sc.order == 2
     assert sc.control_dt == 0.01 and sc.sim_dt == 0.01 and sc.duration == 20.0
     assert sc.integrator == "rk6" and sc.substeps == 1 and sc.max_steps == 2000
-    assert sc.agents == [f"follower_{i}" for i in range(1, 5)]
+    assert sc.agents == [f"follower_{i}" for i in range(1, n + 1)]
     # a core can be built from it (graph, faults, attacks compile)
     core = mas_envs.BatchedCore(sc, 2)
     obs = core.reset(seeds=0)
-    assert obs.shape == (2, 4, core.obs_dim)
+    assert obs.shape == (2, n, core.obs_dim)
     assert np.all(np.isfinite(obs))
 
 
@@ -89,6 +91,13 @@ def test_preset_contents_match_model():
     dos = make_scenario("dos")
     assert dos.graph.mode == "graph" and dos.attacks.dos.duty_cycle == 0.3
     assert make_scenario("randomized").random_init is True
+    rg = make_scenario("randomized-graph")
+    assert rg.graph.mode == "graph" and rg.n_agents == 8 and rg.random_init
+    assert [(c.topology, c.degree, c.p) for c in rg.graph.randomize.topologies] == [
+        ("ring", None, None), ("random-regular", 2, None), ("erdos-renyi", None, 0.5)]  # fmt: skip
+    assert rg.graph.randomize.pinned == (1, 3)
+    assert rg.faults == make_scenario("randomized").faults
+    assert rg.attacks == make_scenario("randomized").attacks
 
 
 def test_unknown_preset_has_hint():

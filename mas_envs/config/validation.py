@@ -261,6 +261,15 @@ def _convert(tp: Any, value: Any, path: str, error: type[ConfigError] = Scenario
                 return _convert(a, value, path, error)
             except (TypeError, ValueError) as exc:
                 errors.append(exc)
+        # the error of an alternative of the value's shape (a list's, a mapping's) says what
+        # is wrong inside it; when none has that shape, say which shapes are allowed
+        shapes = [_shape(a) for a in non_none]
+        fitting = [e for e, k in zip(errors, shapes) if k is None or k == _shape_of(value)]
+        if fitting:
+            raise fitting[-1]
+        if len(set(shapes)) > 1:
+            raise type_error(f"{path} must be a {' or a '.join(dict.fromkeys(shapes))}, "
+                             f"got {value!r}")  # fmt: skip
         raise errors[-1]
     if origin is typing.Literal:
         check_choice(path, value, args, error)
@@ -311,6 +320,23 @@ def _convert(tp: Any, value: Any, path: str, error: type[ConfigError] = Scenario
             raise type_error(f"{path} must be a string, got {value!r}")
         return value
     return value
+
+
+def _shape(tp: Any) -> str | None:
+    """``"list"`` or ``"mapping"``: the shape of value the type ``tp`` takes (None: a scalar)."""
+    if typing.get_origin(tp) is tuple:
+        return "list"
+    if typing.get_origin(tp) is dict or dataclasses.is_dataclass(tp) or tp in _REGISTRIES:
+        return "mapping"
+    return None
+
+
+def _shape_of(value: Any) -> str | None:
+    if isinstance(value, Mapping):
+        return "mapping"
+    if isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
+        return "list"
+    return None
 
 
 def build_kind(base: type, value: Any, path: str) -> Any:

@@ -4,7 +4,9 @@ Follower i receives the transmitted (measured, possibly deceived) states x̄_j o
 in-neighbours and, if pinned, the leader's signal (y_r, ẏ_r, …). During a DoS interval on a
 link the receiver keeps the last value it received on that link (hold-last-value). In
 ``global`` mode every follower receives the leader's signal; a DoS attack there acts on that
-leader link.
+leader link. In graph mode the links are those of the graph in force (docs/model.md §5.2,
+:mod:`mas_envs.core.switching`): a link absent from it delivers nothing, and its receiver
+holds the last value received on it, exactly as during DoS.
 """
 
 from __future__ import annotations
@@ -18,18 +20,14 @@ class Network:
     """Received-value buffers for ``E`` envs and ``N`` followers of order ``m``."""
 
     def __init__(
-        self, n_env: int, a: np.ndarray, b: np.ndarray, m: int, mode: str, dos: DoSAttack | None
-    ):
-        n = len(b)
+        self, n_env: int, a: np.ndarray, b: np.ndarray, m: int, mode: str, dos: DoSAttack | None,
+        links: np.ndarray | None = None,
+    ):  # fmt: skip
+        n = b.shape[-1]
         self.mode = mode
-        self.a, self.b = a, b
         self.dos = dos
-        # link (i, j): i receives from j, j = 0 the leader, j >= 1 followers (column j)
-        exists = np.zeros((n, n + 1), bool)
-        exists[:, 0] = True if mode == "global" else b > 0
-        if mode == "graph":
-            exists[:, 1:] = a > 0
-        self.exists = exists
+        self.set_graph(a, b)
+        exists = self.exists
         attacked = np.zeros((n, n + 1), bool)
         if dos is not None:
             if dos.links:
@@ -37,7 +35,9 @@ class Network:
                     attacked[i - 1, j] = True
             else:
                 attacked[:] = True
-        self.attacked = attacked & exists
+        # the links a DoS attack can block: the static graph's, or (``links``, (N, N+1)) those
+        # of every graph a time-varying one can put in force (docs/model.md §5.2)
+        self.attacked = attacked & (exists if links is None else links)
         self.n_groups = int(self.attacked.sum()) if (dos and dos.per_link) else 1
         self.neighbours = np.zeros((n_env, n, n, m))  # received x̄_j
         self.leader = np.zeros((n_env, n, m + 1))  # received (y_r, ..., y_r^(m))
@@ -47,6 +47,21 @@ class Network:
         #: ``(E, N)`` True where follower i's incoming links are jammed this step (the
         #: external ``jam`` channel, :data:`mas_envs.core.families.EXTERNAL`); None: no jam
         self.jam: np.ndarray | None = None
+
+    def set_graph(self, a: np.ndarray, b: np.ndarray) -> None:
+        """The graph in force from now on: ``a`` (N, N) and ``b`` (N) for every env, or per env
+        ``(E, N, N)`` and ``(E, N)`` (a time-varying graph, docs/model.md §5.2). ``exists``
+        (``(N, N+1)`` or ``(E, N, N+1)``): link (i, j), i receives from j, j = 0 the leader,
+        j >= 1 followers (column j). A link absent from the graph in force delivers nothing:
+        its receiver holds the last value it received on it, as under DoS."""
+        if getattr(self, "a", None) is a and getattr(self, "b", None) is b:
+            return
+        self.a, self.b = a, b
+        exists = np.zeros(b.shape + (b.shape[-1] + 1,), bool)
+        exists[..., 0] = True if self.mode == "global" else b > 0
+        if self.mode == "graph":
+            exists[..., 1:] = a > 0
+        self.exists = exists
 
     @property
     def attacked_at_all(self) -> bool:
@@ -95,7 +110,7 @@ class Network:
         existing link without a DoS attack or where ``force`` (a reset), otherwise the existing
         links the attack does not block."""
         if not self.attacked_at_all:
-            ok = np.broadcast_to(self.exists, (len(t),) + self.exists.shape)
+            ok = np.broadcast_to(self.exists, (len(t),) + self.exists.shape[-2:])
         else:
             ok = self.exists & ~self.blocked(t)
             if force is not None:
@@ -120,10 +135,11 @@ class Network:
 
     def stale_links(self) -> np.ndarray:
         """``(E, N)`` fresh array: per follower, the existing links that did not deliver in the
-        last step (held stale by the DoS attack)."""
+        last step (held stale by the DoS attack; a link absent from the graph in force does
+        not count)."""
         if not self.attacked_at_all:  # every existing link delivers
             return np.zeros(self.fresh.shape[:2], np.int64)
-        return (self.exists[None] & ~self.fresh).sum(axis=2)
+        return (self.exists & ~self.fresh).sum(axis=-1)
 
     def stale_links_of(self, e: int) -> list[int]:
         """Row ``e`` of :meth:`stale_links` as Python ints (the ParallelEnv's per-agent info,

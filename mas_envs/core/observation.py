@@ -23,9 +23,11 @@ def observation_layout(n_agents: int, m: int, mode: str) -> dict[str, slice]:
     ``time`` (s), ``x_measured`` (m), ``ref`` (m+1: received y_r, ẏ_r, …, y_r^(m); zero for an
     unpinned follower in graph mode), ``error_measured`` (x̄_i1 - y_r, or ε_i in graph mode),
     ``u_prev`` (previous command / u_max), and in graph mode ``neighbour_states`` (N·m: the
-    x̄_j received from each follower j, row-major, zero where a_ij = 0), ``neighbour_weights``
-    (N: a_ij), ``leader_weight`` (b_i) and ``link_fresh`` (N+1: 1 where the link delivered
-    this step, leader first).
+    x̄_j received from each follower j, row-major, zero where no link from j has delivered
+    since the reset; a link absent from the graph in force holds its last value,
+    docs/model.md §5.2), ``neighbour_weights`` (N: a_ij of the graph in force),
+    ``leader_weight`` (b_i) and ``link_fresh`` (N+1: 1 where the link delivered this step,
+    leader first).
     """
     sizes = [("time", 1), ("x_measured", m), ("ref", m + 1), ("error_measured", 1), ("u_prev", 1)]
     if mode == "graph":

@@ -51,9 +51,10 @@ class LeaderFollowerParallelEnv(ParallelEnv):
     | 2m+2       | error_measured  | x̄_i1 - y_r (graph mode: ε_i, eq. 3.1)           |       |
     | 2m+3       | u_prev          | previous command / u_max                         | -     |
 
-    Graph mode appends ``neighbour_states`` (N·m received x̄_j, 0 for non-neighbours),
-    ``neighbour_weights`` (a_ij), ``leader_weight`` (b_i) and ``link_fresh`` (N+1 flags,
-    leader first; 0 while a link is under DoS and the value is held). The observation never
+    Graph mode appends ``neighbour_states`` (N·m received x̄_j, 0 for followers never heard
+    since the reset), ``neighbour_weights`` (a_ij) and ``leader_weight`` (b_i) of the graph in
+    force (docs/model.md §5.2), and ``link_fresh`` (N+1 flags, leader first; 0 while a link is
+    under DoS or absent from the graph in force, and the value is held). The observation never
     contains the true state or fault values; those are in ``info`` (for evaluation only).
 
     ## Rewards
