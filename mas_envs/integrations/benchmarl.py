@@ -131,6 +131,7 @@ class MasEnvsTask(Task):
     DOS = None
     RANDOMIZED = None
     RANDOMIZED_DIRECTION = None
+    RANDOMIZED_GRAPH = None
 
     @staticmethod
     def associated_class():
