@@ -14,3 +14,7 @@ for s in 0 1 2 3 4; do
   mas-envs attack --defender "$run" --budget full --seed 101 --out "results/fresh-attack/s$s" --no-progress
 done
 mas-envs attack --defender adaptive-fuzzy --budget full --seed 101 --out results/fresh-attack/adaptive-fuzzy --no-progress
+mas-envs benchmark --controllers adaptive-fuzzy \
+  --policy adversarial-defender=runs/adversarial-defender-s0,runs/adversarial-defender-s1,runs/adversarial-defender-s2,runs/adversarial-defender-s3,runs/adversarial-defender-s4 \
+  --graded --out results/bench-adv --no-progress
+python examples/adversarial_defender_report.py
