@@ -120,6 +120,7 @@ nav:
       - Gymnasium vector env: environments/vector.md
       - Batched core: environments/batched-core.md
       - SB3, TorchRL, BenchMARL: environments/integrations.md
+      - Adversary and game envs: environments/adversary.md
   - Model: model.md
   - Benchmark:
       - Protocol: benchmark.md
@@ -127,6 +128,7 @@ nav:
   - Results:
       - Learned vs analytic: experiments.md
       - Robustness maps: robustness.md
+      - Adversarial robustness: adversary.md
       - Reproducing the paper: reproduction.md
       - Integration accuracy: accuracy.md
       - SAC and TD3: offpolicy.md
@@ -139,6 +141,7 @@ nav:
       - mas_envs: api/mas_envs.md
       - Environments: api/envs.md
       - Batched core: api/batched.md
+      - Adversary game: api/adversary.md
       - Scenario: api/scenario.md
       - Controllers: api/controllers.md
       - Training: api/training.md
