@@ -37,7 +37,11 @@ TRAINED_WITH = {
         "examples/scenarios/randomized-dos-half.yaml",
     ),
     "direction-aware": ("direction_aware_residual_ppo.yaml", "randomized-direction"),
+    "adversarial-defender": ("adversarial_defender.yaml", "randomized"),
 }
+#: runs trained against attackers (docs/adversary.md): measured not to track better than the
+#: paper's law without attack (SSE 0.094, settling 7.9 s on the paper's initial states)
+ADVERSARIAL_RUNS = {"adversarial-defender"}
 
 
 #: settling time bound on the paper's initial states where a run does not settle faster than
@@ -70,13 +74,21 @@ def test_committed_run_matches_its_documented_configuration(name):
         assert meta["num_timesteps"] >= cfg.timesteps
 
 
-@pytest.mark.parametrize("name", sorted(set(TRAINED_WITH) - DIRECTION_RUNS))
+@pytest.mark.parametrize("name", sorted(set(TRAINED_WITH) - DIRECTION_RUNS - ADVERSARIAL_RUNS))
 def test_committed_run_tracks_better_than_the_paper_law(name):
     run = rollout(load_policy(RUNS / name), make_scenario("paper-fault-attack"), [0])
     m = run.metrics()
     assert not m["diverged"].any()
     assert float(m["steady_state_error"].max()) <= SSE_BY.get(name, 0.08)  # adaptive-fuzzy: 0.088
     assert float(m["settling_time"].max()) <= SETTLES_BY.get(name, 1.75)
+
+
+def test_the_adversarial_defender_tracks_without_attack():
+    """No divergence and SSE <= 0.1 on paper-fault-attack (measured 0.094; adaptive-fuzzy
+    0.089); its training for the worst case did not buy a better nominal error."""
+    m = rollout(load_policy(RUNS / "adversarial-defender"), make_scenario("paper-fault-attack"),
+                [0]).metrics()  # fmt: skip
+    assert not m["diverged"].any() and float(m["steady_state_error"].max()) <= 0.1
 
 
 def test_the_direction_aware_run_tracks_a_reversed_and_a_switched_direction():
