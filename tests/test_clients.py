@@ -28,7 +28,8 @@ def test_torchrl_pettingzoo_wrapper_passes_its_spec_check(preset):
     env = PettingZooWrapper(mas_envs.parallel_env(preset, decision_interval=10), use_mask=False)
     check_env_specs(env, seed=0)
     td = env.rollout(20)
-    assert td["next", "follower", "observation"].shape[-2:] == (4, env.observation_spec[
+    n = mas_envs.make_scenario(preset).n_agents
+    assert td["next", "follower", "observation"].shape[-2:] == (n, env.observation_spec[
         "follower", "observation"].shape[-1])  # fmt: skip
 
 
