@@ -116,7 +116,9 @@ def markdown_table(table: dict) -> str:
     def cell(path: str, c: dict) -> str:
         if not isinstance(c["sse_median"], (int, float)):  # "inf": most seeds diverged
             return f"diverged ({c['diverged']})"
-        text = f"{q(path + '.sse_median')} [{q(path + '.sse_ci95.0')}, {q(path + '.sse_ci95.1')}]"
+        lo, hi = (q(f"{path}.sse_ci95.{j}") if isinstance(c["sse_ci95"][j], (int, float))
+                  else "∞" for j in (0, 1))  # fmt: skip
+        text = f"{q(path + '.sse_median')} [{lo}, {hi}]"
         return text + (f", {c['diverged']} div." if c["diverged"] else "")
 
     out = []
@@ -144,6 +146,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-seeds", type=int, default=16)
     p.add_argument("--sweep", action="store_true")
     p.add_argument("--table", action="store_true", help="print the docs table and stop")
+    p.add_argument(
+        "--rebuild",
+        action="store_true",
+        help="rebuild the table from every finished OUT/<defender>-<budget> folder",
+    )
     args = p.parse_args(argv)
     if args.table:
         import json
@@ -152,6 +159,19 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     names = {k: v for k, v in defenders().items() if not args.only or k in args.only}
     import json
+
+    if args.rebuild:
+        table = json.loads(TABLE.read_text()) if TABLE.exists() else {"cells": {}}
+        for label in defenders():
+            for budget in BUDGET_NAMES:
+                done = Path(args.out) / f"{label}-{budget}" / "attack.json"
+                if done.exists():
+                    table["cells"].setdefault(label, {})[budget] = _cell(
+                        json.loads(done.read_text())
+                    )
+        table["cells"] = {k: table["cells"][k] for k in defenders() if k in table["cells"]}
+        write_json(TABLE, table)
+        return 0
 
     table = json.loads(TABLE.read_text()) if TABLE.exists() else {}
     table.setdefault("cells", {})
