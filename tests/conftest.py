@@ -68,7 +68,7 @@ def one_torch_thread():
 @pytest.fixture(scope="session")
 def run(tmp_path_factory) -> Path:
     """One quick PPO run through the CLI, shared by the tests that only read it (trained once
-    per session, on one torch thread)."""
+    per test run, on one torch thread)."""
     torch = pytest.importorskip("torch")
     pytest.importorskip("stable_baselines3")
     from tests.helpers import train_argv, write_config
