@@ -325,51 +325,13 @@ class TrainConfig:
         import mas_envs
 
         mas_envs.make_scenario(self.scenario)  # a bad scenario fails here, before training
+        from training.adversary_config import check_adversary, check_attacker
+
         if self.defender is not None:
-            self._check_attacker()
+            check_attacker(self, TrainConfigError)
         if self.adversary is not None:
-            self._check_adversary()
+            check_adversary(self, TrainConfigError)
         mas_envs.make_scenario(self.eval_scenario)
-
-    def _check_attacker(self) -> None:
-        """An attacker run: a known budget, PPO in shared mode, nothing of the followers'."""
-        from mas_envs.adversary import OBJECTIVES, BudgetError, make_budget
-
-        try:
-            make_budget(self.budget)
-        except BudgetError as exc:
-            raise TrainConfigError(str(exc)) from None
-        check_choice("attack_objective", self.attack_objective, OBJECTIVES, error=TrainConfigError)
-        if not isinstance(self.defender, str) or not self.defender:
-            raise TrainConfigError(f"defender = {self.defender!r} is not allowed; allowed: a "
-                                   "controller name, a run directory or package.module:function")  # fmt: skip
-        wrong = {"algo": (self.algo, "ppo"), "mode": (self.mode, "shared"),
-                 "residual": (self.residual, None), "frame_stack": (self.frame_stack, 1)}  # fmt: skip
-        for name, (value, allowed) in wrong.items():
-            if value != allowed:
-                raise TrainConfigError(
-                    f"{name} = {value!r} is not allowed for an attacker run (defender "
-                    f"{self.defender!r}); allowed: {allowed!r}"
-                )
-
-    def _check_adversary(self) -> None:
-        """Adversarial training: a known budget, shared mode, whole rounds."""
-        from mas_envs.adversary import BudgetError, make_budget
-
-        try:
-            make_budget(self.adversary)
-        except BudgetError as exc:
-            raise TrainConfigError(str(exc).replace("budget", "adversary budget", 1)) from None
-        if self.defender is not None or self.mode != "shared":
-            raise TrainConfigError(
-                f"adversary = {self.adversary!r} trains the followers in shared mode; mode is "
-                f"{self.mode!r}, defender {self.defender!r} (allowed: mode 'shared', no defender)"
-            )
-        for name in ("adversary_rounds", "adversary_timesteps"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise TrainConfigError(f"{name} = {v!r} is not allowed; allowed: an integer >= 1")
-        check_range("attacked_share", self.attacked_share, 0.0, 1.0, error=TrainConfigError)
 
     @property
     def attacker(self) -> bool:

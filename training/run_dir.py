@@ -38,6 +38,7 @@ import numpy as np
 
 from mas_envs.files import atomic_write, write_json
 from mas_envs.presets import make_scenario
+from training.adversary_config import run_layout
 from training.config import TrainConfig
 from training.model import build_model
 
@@ -344,17 +345,6 @@ def run_lock(out: Path) -> Iterator[None]:
 
 
 # ---------------------------------------------------------------------------------- saving
-def run_layout(cfg: TrainConfig, scenario: Any) -> tuple[dict[str, slice], int]:
-    """The observation layout and size of one slot of ``cfg``'s run: a follower's on
-    ``scenario``, or an attacker's (:func:`mas_envs.adversary.attacker_layout`)."""
-    if cfg.attacker:
-        from mas_envs.adversary import attacker_layout
-
-        layout = attacker_layout(scenario.order)
-        return layout, max(v.stop for v in layout.values())
-    return dict(scenario.observation_layout), scenario.obs_dim
-
-
 def save_run(
     out: Path, cfg: TrainConfig, model: Any, venv: Any, stopped: str | None = None
 ) -> None:
