@@ -63,12 +63,7 @@ class AdversaryVecEnv(SlotVecEnv):
         rewards = out["reward"].reshape(-1).astype(np.float32)
         dones = np.repeat(done_env, self.n_agents)
         infos = self._end_infos(obs, done_env, term, out["result"])
-        if done_env.any():
-            new_obs = self.game.reset(mask=done_env)
-            obs = obs.copy()
-            obs[done_env] = new_obs[done_env]
-        self._obs = obs
-        self._actions = None
+        obs = self._autoreset(obs, done_env, lambda mask: self.game.reset(mask=mask))
         return self._flat(obs), rewards, dones, infos
 
 
@@ -155,13 +150,11 @@ class DefenderVecEnv(SlotVecEnv):
         rewards = out["follower_reward"].reshape(-1).astype(np.float32)
         dones = np.repeat(done_env, self.n_agents)
         infos = self._end_infos(obs, done_env, term, out["result"])
-        if done_env.any():
-            att_obs = self.game.reset(mask=done_env)
-            obs = obs.copy()
-            obs[done_env] = self.game._obs[done_env]
-            self._att_obs = att_obs
-            if self.action_transform is not None:
-                self.action_transform.reset(done_env)
-        self._obs = obs
-        self._actions = None
+        obs = self._autoreset(obs, done_env, self._reset_envs)
         return self._flat(obs), rewards, dones, infos
+
+    def _reset_envs(self, mask: np.ndarray) -> np.ndarray:
+        """Reset the games in ``mask``: the attackers' observations kept, the followers'
+        returned."""
+        self._att_obs = self.game.reset(mask=mask)
+        return self.game._obs

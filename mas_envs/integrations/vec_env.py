@@ -75,6 +75,20 @@ class SlotVecEnv(VecEnv):
                 }
         return infos
 
+    def _autoreset(self, obs: np.ndarray, done_env: np.ndarray, reset: Any) -> np.ndarray:
+        """End a step: the envs in ``done_env`` are reset on the spot (``reset(mask)`` returns
+        every env's observation; the other envs' rows are kept) with their action transform,
+        if any; returns the observations the step hands back."""
+        if done_env.any():
+            new = reset(done_env)
+            obs = obs.copy()
+            obs[done_env] = new[done_env]
+            transform = getattr(self, "action_transform", None)
+            if transform is not None:
+                transform.reset(done_env)
+        self._obs, self._actions = obs, None
+        return obs
+
     def _flat(self, obs: np.ndarray) -> np.ndarray:
         return obs.reshape(self.num_envs, -1).astype(np.float32)  # a copy: the caller's
 
@@ -157,12 +171,5 @@ class MultiAgentVecEnv(SlotVecEnv):
         rewards = res.reward.reshape(-1).astype(np.float32)
         dones = np.repeat(done_env, self.n_agents)
         infos = self._end_infos(obs, done_env, res.terminated, res)
-        if done_env.any():
-            new_obs = self.core.reset(mask=done_env)
-            obs = obs.copy()
-            obs[done_env] = new_obs[done_env]
-            if self.action_transform is not None:
-                self.action_transform.reset(done_env)
-        self._obs = obs
-        self._actions = None
+        obs = self._autoreset(obs, done_env, lambda mask: self.core.reset(mask=mask))
         return self._flat(obs), rewards, dones, infos
