@@ -38,6 +38,7 @@ import numpy as np
 
 from mas_envs.adversary import AdversaryCore, make_budget
 from mas_envs.files import check_out_dir, read_manifest, write_json, write_manifest
+from mas_envs.presets import make_scenario
 from training.attacker import run_attack
 from training.config import TrainConfig
 from training.scripted_attacks import scripted_attacks
@@ -149,7 +150,7 @@ def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
     if scripted_file.exists():
         scripted = json.loads(scripted_file.read_text())
     else:
-        duration = AdversaryCore(scenario, "zero", b, 1, k, **over).scenario.duration
+        duration = make_scenario(scenario).duration
         grid = scripted_attacks(b, duration)
         scripted = {"none": summarise(run_attack(None, defender, b, scenario, seeds, k, **over))}
         for i, (name, wave) in enumerate(grid.items()):

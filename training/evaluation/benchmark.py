@@ -41,7 +41,7 @@ from training.evaluation.graded import FLOOR_CONTROLLER, graded_card, task_floor
 from training.evaluation.graded import markdown as graded_markdown
 from training.evaluation.methods import ALL_CONTROLLERS, Method
 from training.evaluation.metrics import COLUMNS
-from training.evaluation.stats import iqm, runs_iqm_ci, task_bootstrap_ci
+from training.evaluation.stats import iqm, method_score
 from training.evaluation.suite import Suite, get_suite
 from training.evaluation.sweep import _methods
 
@@ -195,13 +195,7 @@ def scorecard(s: Suite, suite_hash: str, members: dict[str, list[Method]], rows)
     methods = {}
     for name, runs in members.items():
         per_run = [[_successes(t, rows[r.name][t.name]) for t in s.tasks] for r in runs]
-        run_scores = np.array([[a.mean() for a in tasks] for tasks in per_run])  # (runs, tasks)
-        if len(runs) == 1:
-            score = float(run_scores.mean())
-            lo, hi = task_bootstrap_ci(per_run[0])
-        else:
-            score = iqm(run_scores.mean(axis=1))
-            lo, hi = runs_iqm_ci(run_scores)
+        run_scores, score, lo, hi = method_score(per_run)  # run_scores: (runs, tasks)
         tasks = {}
         for j, t in enumerate(s.tasks):
             datas = [rows[r.name][t.name] for r in runs]

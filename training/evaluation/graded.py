@@ -30,12 +30,7 @@ import numpy as np
 
 from mas_envs.files import strict_number
 from training.evaluation.metrics import COLUMNS
-from training.evaluation.stats import (
-    iqm,
-    probability_of_improvement,
-    runs_iqm_ci,
-    task_bootstrap_ci,
-)
+from training.evaluation.stats import method_score, probability_of_improvement
 
 #: the level at or below which a metric earns full credit (docs/benchmark.md argues the values):
 #: SSE 0.05 is half the settling band δ = 0.1, a third of the success rule's 0.15 and 10 % of the
@@ -110,13 +105,7 @@ def graded_card(
     for name, runs in members.items():
         per_run = [[_scores(t, rows[r.name][t.name], floors[t.name]) for t in s.tasks]
                    for r in runs]  # fmt: skip
-        run_scores = np.array([[a.mean() for a in tasks] for tasks in per_run])  # (runs, tasks)
-        if len(runs) == 1:
-            score = float(run_scores.mean())
-            lo, hi = task_bootstrap_ci(per_run[0])
-        else:
-            score = iqm(run_scores.mean(axis=1))
-            lo, hi = runs_iqm_ci(run_scores)
+        run_scores, score, lo, hi = method_score(per_run)  # run_scores: (runs, tasks)
         tasks = {}
         for j, t in enumerate(s.tasks):
             tasks[t.name] = {"score": float(run_scores[:, j].mean()),

@@ -66,6 +66,19 @@ def runs_iqm_ci(run_scores: np.ndarray) -> tuple[float, float]:
     return stratified_bootstrap_ci(run_scores, statistic=lambda s: iqm(s.mean(axis=1)))
 
 
+def method_score(per_run: list[list[np.ndarray]]) -> tuple[np.ndarray, float, float, float]:
+    """A method's suite score from its episode scores, ``per_run[r][t]`` (run r, task t):
+    ``(run_scores (runs, tasks), score, lo, hi)``. One run: the mean over tasks with the
+    episode-level CI of :func:`task_bootstrap_ci`; several: the IQM over runs of each run's
+    mean with :func:`runs_iqm_ci`."""
+    run_scores = np.array([[a.mean() for a in tasks] for tasks in per_run])
+    if len(per_run) == 1:
+        lo, hi = task_bootstrap_ci(per_run[0])
+        return run_scores, float(run_scores.mean()), lo, hi
+    lo, hi = runs_iqm_ci(run_scores)
+    return run_scores, iqm(run_scores.mean(axis=1)), lo, hi
+
+
 def probability_of_improvement(
     x_tasks: list[np.ndarray], y_tasks: list[np.ndarray], reps: int = 2000,
     level: float = 0.95, seed: int = 0,
