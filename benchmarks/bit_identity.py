@@ -29,6 +29,7 @@ CASES = (
     ("adaptive-fuzzy-nussbaum", "direction-switch", 70), ("pd", "randomized", 5),
     ("adaptive-fuzzy", "dos", 65), ("smc-paper", "reversed-direction", 4),
     ("conventional", "randomized-direction", 6), ("zero", "paper-nominal", 1),
+    ("adaptive-fuzzy", "randomized-graph", 9), ("pd", "randomized-graph", 3),
 )  # fmt: skip
 FIELDS = ("state", "error", "x_measured", "u_commanded", "u_applied", "reward", "diverged",
           "diverged_step")  # fmt: skip

@@ -209,13 +209,9 @@ class AdaptiveFuzzyController(StateRowPolicy):
         """Graph mode, eq. (3.4), into ``_aux``: ``Σ_j a_ij x̄_j2 + b_i ẏ_r`` and
         ``d_i = Σ_j a_ij + b_i`` from what follower i received."""
         ref = self.obs_field(obs, "ref")
-        a = self.obs_field(obs, "neighbour_weights")  # (E, N, N)
-        b = self.obs_field(obs, "leader_weight")[..., 0]
-        neigh = self.obs_field(obs, "neighbour_states").reshape(
-            obs.shape[0], self.n_agents, self.n_agents, self.m
-        )
-        self._aux[..., kernels.AUX_COUP] = (a * neigh[..., 1]).sum(-1) + b * ref[..., 1]
-        self._aux[..., kernels.AUX_D] = a.sum(-1) + b
+        coupled, deg, b = self.neighbour_terms(obs, 1)
+        self._aux[..., kernels.AUX_COUP] = coupled + b * ref[..., 1]
+        self._aux[..., kernels.AUX_D] = deg + b
 
     def _step(self, obs: np.ndarray) -> None:
         """Advance the law one step (state and ``u_last`` updated in place)."""

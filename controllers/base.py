@@ -73,6 +73,18 @@ class Policy:
         """``obs[..., layout[name]]`` as float64 (a fresh array unless ``obs`` is float64)."""
         return observation_field(obs, self.layout, name).astype(np.float64, copy=False)
 
+    def neighbour_terms(self, obs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Graph mode: ``(Σ_j a_ij x̄_jk, Σ_j a_ij, b_i)``, each ``(E, N)``, from what follower i
+        received (``k``: the state index, 0-based), read from either observation layout
+        (``dense``: the per-follower slots; ``local``: in-degree × neighbour mean)."""
+        b = self.obs_field(obs, "leader_weight")[..., 0]
+        if "neighbour_mean" in self.layout:  # the local layout
+            deg = self.obs_field(obs, "in_degree")[..., 0]
+            return deg * self.obs_field(obs, "neighbour_mean")[..., k], deg, b
+        a = self.obs_field(obs, "neighbour_weights")  # (E, N, N)
+        neigh = self.obs_field(obs, "neighbour_states").reshape(*a.shape, -1)
+        return (a * neigh[..., k]).sum(-1), a.sum(-1), b
+
     def _control(self, obs: np.ndarray) -> np.ndarray:
         """Commanded inputs ``u`` ``(E, N)`` in physical units from ``obs`` ``(E, N, D)``."""
         raise NotImplementedError

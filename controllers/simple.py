@@ -41,12 +41,8 @@ class PDController(Policy):
         ref = self.obs_field(obs, "ref")
         e = self.obs_field(obs, "error_measured")[..., 0]
         if self.scenario.graph.mode == "graph":
-            a = self.obs_field(obs, "neighbour_weights")
-            b = self.obs_field(obs, "leader_weight")[..., 0]
-            neigh = self.obs_field(obs, "neighbour_states").reshape(
-                *x.shape[:2], self.n_agents, self.m
-            )
-            e_dot = (a.sum(-1) + b) * x[..., 1] - (a * neigh[..., 1]).sum(-1) - b * ref[..., 1]
+            coupled, deg, b = self.neighbour_terms(obs, 1)
+            e_dot = (deg + b) * x[..., 1] - coupled - b * ref[..., 1]
             ff = np.where(b > 0, ref[..., self.m], 0.0)
         else:
             e_dot = x[..., 1] - ref[..., 1]

@@ -19,7 +19,6 @@ from mas_envs.core.network import Network
 from mas_envs.core.observation import (
     OBS_CLIP,
     assemble_global,
-    observation_layout,
     observation_size,
 )
 from mas_envs.core.plant import compile_plant
@@ -70,7 +69,7 @@ class BatchedCore:
         self.m = m = sc.order
         self._graphs = GraphSchedule(sc.graph, N, E, sc.control_dt)  # docs/model.md §5.2
         self.codes, self.params, self.dist = compile_plant(sc.plant, N)
-        self.layout = observation_layout(N, m, sc.graph.mode)
+        self.layout = sc.observation_layout
         self.obs_dim = observation_size(self.layout)
         names = ("time", "x_measured", "ref", "error_measured", "u_prev")
         self._offsets = np.array([self.layout[k].start for k in names], np.int64)
@@ -268,7 +267,7 @@ class BatchedCore:
         use_ok = glob and net.attacked_at_all
         if use_ok:  # the DoS schedule at the new time decides which leader links deliver
             ok = net.delivered((self.steps + live) * sc.control_dt)
-            leader_ok = np.ascontiguousarray(ok[:, :, 0])
+            leader_ok = np.ascontiguousarray(ok[:, net.lead])
         else:
             leader_ok = self._all_links
         out = tail_buffers(self.n_envs, self.n_agents, self.m, self.obs_dim, glob)
@@ -404,16 +403,38 @@ class BatchedCore:
         obs[..., lay["time"]] = t[:, None, None]
         obs[..., lay["x_measured"]] = x_meas
         obs[..., lay["ref"]] = net.leader
-        obs[..., lay["error_measured"]] = net.local_error(x_meas[..., 0])[..., None]
         obs[..., lay["u_prev"]] = self.u_prev[..., None]
-        if self.scenario.graph.mode == "graph":
-            E, N = self.n_envs, self.n_agents
-            obs[..., lay["neighbour_states"]] = net.neighbours.reshape(E, N, N * self.m)
-            obs[..., lay["neighbour_weights"]] = net.a
+        if self.scenario.graph.mode != "graph":
+            obs[..., lay["error_measured"]] = net.local_error(x_meas[..., 0])[..., None]
+        else:
+            err, sums = net.neighbourhood(x_meas[..., 0])
+            obs[..., lay["error_measured"]] = err[..., None]
             obs[..., lay["leader_weight"]] = net.b[..., None]
-            obs[..., lay["link_fresh"]] = net.fresh
+            if "neighbour_states" in lay:  # the dense layout
+                E, N = self.n_envs, self.n_agents
+                obs[..., lay["neighbour_states"]] = net.dense_neighbours().reshape(E, N, -1)
+                obs[..., lay["neighbour_weights"]] = net.a
+                obs[..., lay["link_fresh"]] = net.dense_fresh()
+            else:
+                self._observe_local(obs, sums)
         np.clip(obs, -OBS_CLIP, OBS_CLIP, out=obs)
         return obs, gamma, inj
+
+    def _observe_local(self, obs: np.ndarray, sums: np.ndarray) -> None:
+        """The ``local`` graph-mode fields (docs/model.md §6): the weighted mean of the held
+        neighbour states, the in-degree, and which incoming links delivered this step."""
+        net, lay = self.network, self.layout
+        deg = net.in_degree[..., None]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            obs[..., lay["neighbour_mean"]] = np.where(deg > 0, sums / deg, 0.0)
+        obs[..., lay["in_degree"]] = deg
+        fresh = np.broadcast_to(net.fresh, (self.n_envs, net.n_links))
+        obs[..., lay["leader_fresh"]] = fresh[:, net.lead, None]
+        n_in = np.add.reduceat(np.broadcast_to(net.exists, fresh.shape).astype(np.int64),
+                               net.ptr[:-1], axis=1) - net.exists[..., net.lead]  # fmt: skip
+        got = np.add.reduceat(fresh.astype(np.int64), net.ptr[:-1], axis=1) - fresh[:, net.lead]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            obs[..., lay["neighbour_fresh"]] = np.where(n_in > 0, got / n_in, 1.0)[..., None]
 
     # ------------------------------------------------------------------ snapshot
     _STATE = ("x", "steps", "u_prev", "diverged", "_active", "_needs_reset", "gain", "bias",

@@ -224,7 +224,9 @@ class Scenario:
     @property
     def observation_layout(self) -> dict[str, slice]:
         """Per-follower observation layout (name -> slice), without building a simulator."""
-        return observation_layout(self.n_agents, self.order, self.graph.mode)
+        return observation_layout(
+            self.n_agents, self.order, self.graph.mode, self.graph.observation
+        )
 
     @property
     def obs_dim(self) -> int:

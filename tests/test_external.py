@@ -54,7 +54,9 @@ def test_a_dos_schedule_replayed_as_the_jam_is_the_same_run():
     seen = []
 
     def feed(a, b):
-        blocked = a.network.blocked((a.steps + 1) * a.scenario.control_dt).any(axis=2)
+        net = a.network
+        per_link = net.blocked((a.steps + 1) * a.scenario.control_dt)  # (E, links)
+        blocked = np.logical_or.reduceat(per_link, net.ptr[:-1], axis=1)  # per receiver
         seen.append(blocked.sum())
         b.set_external(jam=blocked)
 

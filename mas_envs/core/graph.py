@@ -34,6 +34,8 @@ from mas_envs.core.topology import (
 from mas_envs.core.topology import ring as _ring
 
 MODES = ("global", "graph")
+#: the observation layouts of graph mode (``graph.observation``, docs/model.md §6)
+GRAPH_OBSERVATIONS = ("dense", "local")
 #: a switch time ``S`` is in force from the first control instant ``t_k = k·Δ`` with
 #: ``(k + SWITCH_MARGIN)·Δ >= S``: a switch time on the control grid takes effect at its own
 #: step whatever the rounding of ``k·Δ`` (docs/model.md §5.2)
@@ -300,6 +302,10 @@ class GraphConfig(GraphSpec):
     ``switching``, a list of :class:`SwitchGraph` (graphs with dwell times, cycled) or a
     :class:`RandomSwitching` (a new random draw every ``tau`` seconds); or ``randomize``, an
     :class:`EpisodeGraphs` (one graph drawn per episode).
+
+    ``observation`` (graph mode): the layout of what a follower observes of its neighbours
+    (:func:`~mas_envs.core.observation.observation_layout`): ``dense`` (one slot per follower,
+    sized by N) or ``local`` (aggregates of the same size whatever N is).
     """
 
     mode: str = "global"
@@ -312,9 +318,16 @@ class GraphConfig(GraphSpec):
     seed: int = 0
     switching: tuple[SwitchGraph, ...] | RandomSwitching | None = None
     randomize: EpisodeGraphs | None = None
+    observation: str = "dense"
 
     def __post_init__(self) -> None:
         check_choice("graph mode", self.mode, MODES)
+        check_choice("graph.observation", self.observation, GRAPH_OBSERVATIONS)
+        if self.observation != "dense" and self.mode != "graph":
+            raise ScenarioError(
+                f"graph.observation = {self.observation!r} needs graph mode = 'graph' "
+                f"(mode = {self.mode!r} observes no neighbours)"
+            )
         self._check_spec("graph.")
         if isinstance(self.switching, list):
             object.__setattr__(self, "switching", tuple(self.switching))
@@ -349,6 +362,7 @@ class GraphConfig(GraphSpec):
         unused ``switching`` and ``randomize``, and the empty matrices of a time-varying graph."""
         omit = self._spec_omits()
         omit += tuple(f for f in ("switching", "randomize") if getattr(self, f) is None)
+        omit += ("observation",) if self.observation == "dense" else ()
         if self.time_varying:
             omit += tuple(f for f in ("adjacency", "pinning") if not getattr(self, f))
         return omit

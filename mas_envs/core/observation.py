@@ -17,25 +17,41 @@ from mas_envs.core.jit import JIT, JIT_INLINE
 OBS_CLIP = 1e6
 
 
-def observation_layout(n_agents: int, m: int, mode: str) -> dict[str, slice]:
+def observation_layout(
+    n_agents: int, m: int, mode: str, graph_observation: str = "dense"
+) -> dict[str, slice]:
     """Ordered name -> slice of the flat float32 observation vector.
 
     ``time`` (s), ``x_measured`` (m), ``ref`` (m+1: received y_r, ẏ_r, …, y_r^(m); zero for an
     unpinned follower in graph mode), ``error_measured`` (x̄_i1 - y_r, or ε_i in graph mode),
-    ``u_prev`` (previous command / u_max), and in graph mode ``neighbour_states`` (N·m: the
-    x̄_j received from each follower j, row-major, zero where no link from j has delivered
-    since the reset; a link absent from the graph in force holds its last value,
-    docs/model.md §5.2), ``neighbour_weights`` (N: a_ij of the graph in force),
-    ``leader_weight`` (b_i) and ``link_fresh`` (N+1: 1 where the link delivered this step,
-    leader first).
+    ``u_prev`` (previous command / u_max). Graph mode appends, with ``graph_observation``:
+
+    * ``dense`` (sized by N): ``neighbour_states`` (N·m: the x̄_j received from each follower
+      j, row-major, zero where no link from j has delivered since the reset; a link absent from
+      the graph in force holds its last value, docs/model.md §5.2), ``neighbour_weights`` (N:
+      a_ij of the graph in force), ``leader_weight`` (b_i) and ``link_fresh`` (N+1: 1 where
+      the link delivered this step, leader first);
+    * ``local`` (the same size whatever N is): ``neighbour_mean`` (m: Σ_j a_ij x̄_j / Σ_j a_ij
+      over the values held from the in-neighbours, 0 without one), ``in_degree`` (Σ_j a_ij),
+      ``leader_weight`` (b_i), ``leader_fresh`` (1 where the leader link delivered this step)
+      and ``neighbour_fresh`` (the share of in-neighbour links that delivered this step, 1
+      without one).
     """
     sizes = [("time", 1), ("x_measured", m), ("ref", m + 1), ("error_measured", 1), ("u_prev", 1)]
-    if mode == "graph":
+    if mode == "graph" and graph_observation == "dense":
         sizes += [
             ("neighbour_states", n_agents * m),
             ("neighbour_weights", n_agents),
             ("leader_weight", 1),
             ("link_fresh", n_agents + 1),
+        ]
+    elif mode == "graph":
+        sizes += [
+            ("neighbour_mean", m),
+            ("in_degree", 1),
+            ("leader_weight", 1),
+            ("leader_fresh", 1),
+            ("neighbour_fresh", 1),
         ]
     layout, start = {}, 0
     for name, size in sizes:
