@@ -72,7 +72,9 @@ class BatchedCore:
         self.layout = sc.observation_layout
         self.obs_dim = observation_size(self.layout)
         names = ("time", "x_measured", "ref", "error_measured", "u_prev")
-        self._offsets = np.array([self.layout[k].start for k in names], np.int64)
+        # the compiled global-mode assembly's offsets (graph mode assembles in _observe)
+        self._offsets = np.array([self.layout[k].start if k in self.layout else -1
+                                  for k in names], np.int64)  # fmt: skip
         # the leader's signal on the control grid t_k = k·Δ (the same values computed per step)
         self._ref_grid = sc.reference.derivatives(np.arange(sc.max_steps + 1) * sc.control_dt, m)
         g = self._graphs
@@ -400,7 +402,8 @@ class BatchedCore:
             net.set_graph(*self._graphs.at(self.steps))
         net.transmit(t, x_meas, ref, force)
         lay = self.layout
-        obs[..., lay["time"]] = t[:, None, None]
+        if "time" in lay:  # not in the local layout (docs/model.md §5.3)
+            obs[..., lay["time"]] = t[:, None, None]
         obs[..., lay["x_measured"]] = x_meas
         obs[..., lay["ref"]] = net.leader
         obs[..., lay["u_prev"]] = self.u_prev[..., None]

@@ -77,8 +77,14 @@ def test_the_actor_is_rebuilt_from_its_spec_and_acts_as_computed(tmp_path, per_a
     assert got.shape == (5, sc.n_agents) and np.abs(got).max() <= 1.0
     env = mas_envs.BatchedCore(sc, 1)
     pol.bind(env)
-    with pytest.raises(ValueError, match="followers"):
-        pol.bind(mas_envs.BatchedCore(mas_envs.make_scenario("randomized", n_agents=3), 1))
+    three = mas_envs.BatchedCore(mas_envs.make_scenario("randomized", n_agents=3), 1)
+    if per_agent:  # one network per follower: only the trained N
+        with pytest.raises(ValueError, match="followers"):
+            pol.bind(three)
+    else:  # one shared network acts per follower on its own observation: any N
+        pol.bind(three)
+        obs3 = np.random.default_rng(2).normal(0, 2, (2, 3, sc.obs_dim))
+        np.testing.assert_allclose(pol.act_batch(obs3), _numpy_actor(obs3, w, arch), atol=1e-5)
 
 
 def _torchscript(path):

@@ -81,7 +81,8 @@ def test_local_fields_are_the_dense_fields_aggregated():
     u = np.random.default_rng(2).uniform(-1, 1, (40, 2, 8))
     for k in range(40):
         ld, ll = cd.layout, cl.layout
-        for name in ("time", "x_measured", "ref", "error_measured", "u_prev", "leader_weight"):
+        assert "time" in ld and "time" not in ll  # the local layout leaves time out
+        for name in ("x_measured", "ref", "error_measured", "u_prev", "leader_weight"):
             np.testing.assert_array_equal(od[..., ld[name]], ol[..., ll[name]])
         a = od[..., ld["neighbour_weights"]].astype(float)
         xs = od[..., ld["neighbour_states"]].astype(float).reshape(2, 8, 8, 2)
@@ -126,4 +127,4 @@ def test_a_large_ring_stores_links_not_a_dense_buffer():
     assert net.n_links == 2 * 2048  # a leader slot and one ring link per follower
     assert net.neighbours.shape == (2, 2048, 2)
     res = core.step(np.zeros((2, 2048)))
-    assert res.obs.shape == (2, 2048, core.obs_dim) and core.obs_dim == 14
+    assert res.obs.shape == (2, 2048, core.obs_dim) and core.obs_dim == 13

@@ -65,7 +65,10 @@ class LearnedPolicy(Policy):
                 f"(one decision every {self.decision_interval} steps); scenario "
                 f"{scenario.name!r} has control_dt = {scenario.control_dt} s"
             )
-        if layout != self.trained_layout or scenario.n_agents != self.scenario.n_agents:
+        # one shared policy acts per follower on its own observation: any N whose layout is
+        # the trained one (global mode, graph mode's local layout); central mode: the same N
+        other_n = scenario.n_agents != self.scenario.n_agents and self.config.mode != "shared"
+        if layout != self.trained_layout or other_n:
             raise ValueError(
                 f"policy {self.name!r} was trained on observations {list(self.trained_layout)} "
                 f"({self.scenario.n_agents} followers, obs size {self.obs_dim}); scenario "

@@ -157,7 +157,9 @@ class ActorPolicy(CallablePolicy):
         target = getattr(env, "unwrapped", env)
         layout = getattr(target, "observation_layout", None) or getattr(target, "layout", None)
         sc, meta = target.scenario, self.meta
-        if dict(layout) != self.trained_layout or sc.n_agents != meta["n_agents"]:
+        # a shared actor acts per follower: any N with the trained layout; per-agent: that N
+        other_n = sc.n_agents != meta["n_agents"] and self.actor.arch["per_agent"]
+        if dict(layout) != self.trained_layout or other_n:
             raise ValueError(
                 f"policy {self.name!r} was trained on observations {list(self.trained_layout)} "
                 f"({meta['n_agents']} followers); scenario {sc.name!r} has {list(layout)} "

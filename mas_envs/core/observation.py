@@ -31,7 +31,8 @@ def observation_layout(
       the graph in force holds its last value, docs/model.md §5.2), ``neighbour_weights`` (N:
       a_ij of the graph in force), ``leader_weight`` (b_i) and ``link_fresh`` (N+1: 1 where
       the link delivered this step, leader first);
-    * ``local`` (the same size whatever N is): ``neighbour_mean`` (m: Σ_j a_ij x̄_j / Σ_j a_ij
+    * ``local`` (the same size whatever N is; without ``time``: the leader's trajectory reaches
+      a follower only through the network, docs/model.md §5.3): ``neighbour_mean`` (m: Σ_j a_ij x̄_j / Σ_j a_ij
       over the values held from the in-neighbours, 0 without one), ``in_degree`` (Σ_j a_ij),
       ``leader_weight`` (b_i), ``leader_fresh`` (1 where the leader link delivered this step)
       and ``neighbour_fresh`` (the share of in-neighbour links that delivered this step, 1
@@ -46,7 +47,7 @@ def observation_layout(
             ("link_fresh", n_agents + 1),
         ]
     elif mode == "graph":
-        sizes += [
+        sizes = sizes[1:] + [
             ("neighbour_mean", m),
             ("in_degree", 1),
             ("leader_weight", 1),
