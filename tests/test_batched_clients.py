@@ -193,6 +193,56 @@ def test_benchmarl_task_family_has_every_preset():
     assert "state" in task.state_spec(env) and "state" not in task.observation_spec(env)
 
 
+def test_benchmarl_task_normalises_observations_and_state_by_default():
+    needs("torchrl", "tensordict", "benchmarl")
+    import torch
+    from torchrl.envs import ObservationNorm, TransformedEnv
+
+    from mas_envs.integrations.benchmarl import MasEnvsTask, TaskConfig
+
+    assert TaskConfig().normalize_obs and TaskConfig().decision_interval == 10
+    task = MasEnvsTask.RANDOMIZED.get_task()
+    env = task.get_env_fun(num_envs=4, continuous_actions=True, seed=0, device="cpu")()
+    norms = task.get_env_transforms(env)
+    assert all(isinstance(t, ObservationNorm) and t.standard_normal for t in norms)
+    assert [t.in_keys for t in norms] == [[("followers", "observation")], ["state"]]
+    zero = lambda td: td.set(("followers", "action"), torch.zeros(4, 4, 1))  # noqa: E731
+    td = TransformedEnv(env, norms[0].clone()).rollout(200, zero)
+    obs = td.get(("next", "followers", "observation"))
+    assert obs.abs().mean() < 3 and torch.isfinite(obs).all()  # seeded stats: O(1) inputs
+    off = MasEnvsTask.RANDOMIZED.get_task(config={"normalize_obs": False})
+    assert off.get_env_transforms(env) == []
+
+
+def test_the_committed_benchmarl_run_has_the_script_defaults():
+    """examples/runs/benchmarl-mappo was trained by examples/benchmarl_mappo.py with its
+    defaults (seed 0) in at most 20 minutes; tests/test_example_runs.py checks it tracks."""
+    needs("torchrl", "tensordict", "benchmarl")
+    import json
+
+    from examples import benchmarl_mappo
+
+    meta = json.loads((ROOT / "examples" / "runs" / "benchmarl-mappo" / "meta.json").read_text())
+    assert meta["settings"] == benchmarl_mappo.settings(benchmarl_mappo.parser().parse_args([]))
+    assert meta["wall_s"] <= 1200 and meta["frames"] == 400 * 6000
+
+
+def test_benchmarl_export_folds_the_normalisation_into_the_first_layer():
+    needs("torchrl", "tensordict", "benchmarl")
+    import torch
+
+    from examples.benchmarl_mappo import fold_normalization
+
+    torch.manual_seed(0)
+    w, b = torch.randn(2, 5, 3), torch.randn(2, 5)  # per-agent weights
+    loc, scale = torch.randn(3), torch.rand(3) + 0.1
+    x = torch.randn(7, 2, 3)
+    folded = fold_normalization({"0.weight": w, "0.bias": b}, loc, scale)
+    want = torch.einsum("bni,noi->bno", (x - loc) / scale, w) + b
+    got = torch.einsum("bni,noi->bno", x, folded["0.weight"]) + folded["0.bias"]
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-5)
+
+
 @pytest.mark.parametrize("algorithm", ["ippo", "masac"])
 def test_benchmarl_algorithms_run_unchanged(tmp_path, algorithm):
     needs("torchrl", "tensordict", "benchmarl")
@@ -218,14 +268,17 @@ def test_benchmarl_mappo_trains_and_is_compared_on_the_same_metrics(tmp_path):
                           "--minibatch", "200", "--minibatch-iters", "4", "--out", str(run)])  # fmt: skip
     meta = json.loads((run / "meta.json").read_text())
     assert meta["frames"] == 2400 and meta["algorithm"] == "mappo"
+    assert meta["observation_norm"] == "folded into layer 0" and meta["wall_s"] > 0
+    assert [line["iteration"] for line in meta["log"][:-1]] == [0, 1, 2]
     pol = load_policy(run)
     assert pol.decision_interval == 10 and pol.name == "benchmarl-mappo:benchmarl-mappo"
     res = compare(["paper-fault-attack"], ["zero"], 2, tmp_path / "cmp", policies=[policy_method(run)],
                   figures=False, progress=False, log=lambda s: None)  # fmt: skip
     m = res["scenarios"]["paper-fault-attack"]["controllers"][pol.name]
     assert set(m) >= {"settling_time", "steady_state_error", "control_effort"}
-    with pytest.raises(ValueError, match="followers"):
-        pol.bind(mas_envs.BatchedCore(mas_envs.make_scenario("randomized", n_agents=3)))
+    pol.bind(mas_envs.BatchedCore(mas_envs.make_scenario("randomized", n_agents=3)))  # shared
+    with pytest.raises(ValueError, match="followers"):  # another observation layout
+        pol.bind(mas_envs.BatchedCore(mas_envs.make_scenario("randomized-graph")))
 
 
 # ------------------------------------------------------------------------------ PettingZoo lean

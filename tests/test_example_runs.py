@@ -53,8 +53,25 @@ SETTLES_BY = {"robust-dos-half": 2.45}
 SSE_BY = {"robust-dos-half-memory": 0.085, "sac-s0": 0.085}  # SAC (sliding term): 0.080
 
 
+#: runs exported by examples/benchmarl_mappo.py (an actor's weights and meta.json, no
+#: TrainConfig; their defaults are checked in tests/test_batched_clients.py)
+ACTOR_RUNS = {"benchmarl-mappo"}
+
+
 def test_every_committed_run_is_listed():
-    assert {p.name for p in RUNS.iterdir() if p.is_dir()} == set(TRAINED_WITH)
+    assert {p.name for p in RUNS.iterdir() if p.is_dir()} == set(TRAINED_WITH) | ACTOR_RUNS
+
+
+def test_the_benchmarl_mappo_run_tracks_on_the_fault_attack_scenario():
+    """BenchMARL's MAPPO, trained on ``randomized`` in at most 20 minutes (meta.json's wall_s),
+    tracks on ``paper-fault-attack`` from random initial states: SSE <= 0.15 and no divergence
+    (docs/experiments.md, "BenchMARL MAPPO")."""
+    meta = json.loads((RUNS / "benchmarl-mappo" / "meta.json").read_text())
+    assert meta["algorithm"] == "mappo" and meta["scenario"] == "randomized"
+    assert meta["seed"] == 0 and meta["wall_s"] <= 1200
+    sc = make_scenario("paper-fault-attack", random_init=True)
+    m = rollout(load_policy(RUNS / "benchmarl-mappo"), sc, [0, 1]).metrics()
+    assert not m["diverged"].any() and float(m["steady_state_error"].max()) <= 0.15
 
 
 @pytest.mark.parametrize("name", sorted(TRAINED_WITH))

@@ -17,10 +17,16 @@ actions, a ``state`` entry (BenchMARL's centralised critics — MAPPO, MASAC —
 episodes of ``max_steps = ceil(max_steps_of_scenario / decision_interval)`` steps.
 
 Task config (:class:`TaskConfig`, the ``config`` dict): ``decision_interval`` (control steps per
-decision, default 10), ``action_limit`` (default 1.0), ``overrides`` (scenario fields,
-``make_scenario(preset, **overrides)``, default none). BenchMARL reads task configs of its own
-families from YAML files inside its package; :meth:`MasEnvsTask.get_from_yaml` reads
-``path`` if given and otherwise returns the defaults.
+decision, default 10), ``action_limit`` (default 1.0), ``normalize_obs`` (default True: the
+task's env transforms are two ``ObservationNorm`` — ``(x − mean)/std`` of the followers'
+observations and of the state, the statistics of one seeded episode of 32 envs under Gaussian
+actions of std 0.14, fixed for the whole training, so an exported actor can fold them into its
+first layer), ``overrides`` (scenario fields, ``make_scenario(preset, **overrides)``, default
+none). With these defaults BenchMARL's MAPPO tracks on ``paper-fault-attack`` after training
+on ``randomized`` (``examples/benchmarl_mappo.py``, which also sets the initial policy and the
+budget; docs/experiments.md). BenchMARL reads task configs of its own families from YAML files
+inside its package; :meth:`MasEnvsTask.get_from_yaml` reads ``path`` if given and otherwise
+returns the defaults.
 
 Needs the ``clients`` extra and BenchMARL (``pip install --no-deps benchmarl``; README).
 """
@@ -35,7 +41,7 @@ from typing import Any
 
 from benchmarl.environments.common import Task, TaskClass
 from torchrl.data import Composite
-from torchrl.envs import EnvBase
+from torchrl.envs import EnvBase, ObservationNorm
 
 from mas_envs.integrations.torchrl_env import GROUP, LeaderFollowerTorchRLEnv
 from mas_envs.presets import make_scenario
@@ -47,7 +53,40 @@ class TaskConfig:
 
     decision_interval: int = 10
     action_limit: float = 1.0
+    normalize_obs: bool = True
     overrides: dict = field(default_factory=dict)
+
+
+#: the observation-normalisation rollout: envs, action std (a policy's initial spread) and the
+#: floor of a feature's std (a feature constant over the rollout is only centred)
+NORM_ENVS, NORM_ACTION_STD, NORM_MIN_STD = 32, 0.14, 1e-2
+
+
+def _normalization_stats(preset: str, cfg: dict) -> dict:
+    import torch
+
+    env = LeaderFollowerTorchRLEnv(
+        preset, n_envs=NORM_ENVS, decision_interval=cfg["decision_interval"],
+        action_limit=cfg["action_limit"], seed=0, **cfg["overrides"],
+    )  # fmt: skip
+    gen = torch.Generator().manual_seed(0)
+    lim = cfg["action_limit"]
+    keys = ((GROUP, "observation"), "state")
+    seen: dict = {k: [] for k in keys}
+    td = env.reset()
+    for _ in range(math.ceil(env.scenario.max_steps / cfg["decision_interval"])):
+        a = torch.randn(env.action_spec[GROUP, "action"].shape, generator=gen)
+        td.set((GROUP, "action"), (a * NORM_ACTION_STD * lim).clamp(-lim, lim))
+        td = env.step(td)["next"]
+        for k in keys:
+            seen[k].append(td.get(k).reshape(-1, td.get(k).shape[-1]))
+        if td["done"].any():  # a diverged env: the stats of the decisions so far
+            break
+    out = {}
+    for k in keys:
+        x = torch.cat(seen[k])
+        out[k] = (x.mean(0), x.std(0).clamp_min(NORM_MIN_STD))
+    return out
 
 
 def preset_of(task_name: str) -> str:
@@ -82,6 +121,23 @@ class MasEnvsClass(TaskClass):
 
     def supports_discrete_actions(self) -> bool:
         return False
+
+    def get_env_transforms(self, env: EnvBase) -> list:
+        if not self._config()["normalize_obs"]:
+            return []
+        stats = self.normalization_stats()
+        return [
+            ObservationNorm(loc=loc, scale=scale, in_keys=[key], standard_normal=True)
+            for key, (loc, scale) in stats.items()
+        ]
+
+    def normalization_stats(self) -> dict:
+        """``{key: (mean, std)}`` of the observations and the state over one episode of
+        :data:`NORM_ENVS` envs (seed 0) under Gaussian actions of std :data:`NORM_ACTION_STD`;
+        the std is floored at :data:`NORM_MIN_STD`."""
+        if getattr(self, "_norm_stats", None) is None:
+            self._norm_stats = _normalization_stats(preset_of(self.name), self._config())
+        return self._norm_stats
 
     def max_steps(self, env: EnvBase) -> int:
         cfg = self._config()
