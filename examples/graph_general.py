@@ -5,8 +5,9 @@
 Every cell is ``paper-fault-attack`` (the paper's faults from t = 0 and its deception on
 10–18 s) in graph mode with the ``local`` observation (docs/model.md §5.3), random start
 states, evaluation seeds 0…K-1, on a directed ring (the leader pinned to follower 1), a random
-2-regular digraph and an Erdős–Rényi digraph of mean in-degree 3 (``p = 3/(N-1)``; one pinned
-follower, graph seed 1). The policies were trained on 8 followers
+2-regular digraph (one pinned follower) and an Erdős–Rényi digraph of mean in-degree 6
+(``p = 6/(N-1)``, ``max(1, N/16)`` pinned followers; sparser draws of 128 or more followers
+leave some follower without a path from the leader), graph seed 1. The policies were trained on 8 followers
 (``examples/scenarios/graph-general.yaml``); their runs are loaded on each N unchanged. The
 figure is the team steady-state error (max over followers of max |e_i| on t ≥ 10 s, docs/model.md
 §7), median over seeds, against N; a diverged episode counts as diverged, not as a number.
@@ -38,7 +39,7 @@ def scenario(n: int, topology: str):
     if topology == "random-regular":
         graph |= {"degree": 2, "seed": 1}
     elif topology == "erdos-renyi":
-        graph |= {"p": min(1.0, 3.0 / (n - 1)), "seed": 1}
+        graph |= {"p": min(1.0, 6.0 / (n - 1)), "seed": 1, "pinned": max(1, n // 16)}
     return mas_envs.make_scenario("paper-fault-attack", n_agents=n, random_init=True, graph=graph)
 
 

@@ -20,7 +20,10 @@ from training.evaluation.suite import SUITES, V1, Suite, Task
 
 #: the frozen hash of every suite version; a change to a preset, a default or a suite's
 #: definition must come as a new version (add it here), never as an edit of an old one
-FROZEN = {"v1": "4c8ad35680ea4f69b04e3b004bb9a808aa8d94a55bc253f9a4a19f0cae436690"}
+FROZEN = {
+    "v1": "4c8ad35680ea4f69b04e3b004bb9a808aa8d94a55bc253f9a4a19f0cae436690",
+    "v2": "d3dac2efb4a0cc6cd184e53535314423d967b25332fdc8c8653a7c15ed566d1e",
+}
 
 
 def test_every_suite_version_is_frozen():

@@ -38,7 +38,11 @@ TRAINED_WITH = {
     ),
     "direction-aware": ("direction_aware_residual_ppo.yaml", "randomized-direction"),
     "adversarial-defender": ("adversarial_defender.yaml", "randomized"),
+    "graph-general": ("graph_general.yaml", "examples/scenarios/graph-general.yaml"),
 }
+#: runs on graph mode's local observation (docs/model.md §5.3): they cannot run on the global
+#: paper scenario; tests/test_graph_general.py checks them on graphs of 16 to 64 followers
+GRAPH_RUNS = {"graph-general"}
 #: runs trained against attackers (docs/adversary.md): measured not to track better than the
 #: paper's law without attack (SSE 0.094, settling 7.9 s on the paper's initial states)
 ADVERSARIAL_RUNS = {"adversarial-defender"}
@@ -91,7 +95,9 @@ def test_committed_run_matches_its_documented_configuration(name):
         assert meta["num_timesteps"] >= cfg.timesteps
 
 
-@pytest.mark.parametrize("name", sorted(set(TRAINED_WITH) - DIRECTION_RUNS - ADVERSARIAL_RUNS))
+@pytest.mark.parametrize(
+    "name", sorted(set(TRAINED_WITH) - DIRECTION_RUNS - ADVERSARIAL_RUNS - GRAPH_RUNS)
+)
 def test_committed_run_tracks_better_than_the_paper_law(name):
     run = rollout(load_policy(RUNS / name), make_scenario("paper-fault-attack"), [0])
     m = run.metrics()

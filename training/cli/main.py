@@ -3,7 +3,7 @@
 mas-envs simulate --scenario NAME [--policy zero|random|CONTROLLER] [--seed K] --out DIR
 mas-envs compare [--scenario S ...] [--controllers a,b,...] [--seeds K] [--policy PATH ...] [--out DIR]
 mas-envs sweep --scenario S --axis PATH=LO:HI:N [--axis PATH=v1,v2,...] [--controllers a,b] [--policy RUN ...] [--seeds K] --out DIR
-mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1] [--graded] --out DIR
+mas-envs benchmark [--controllers a,b] [--policy RUN|module:function|NAME=RUN1,RUN2]... [--suite v1|v2] [--graded [--exploit]] --out DIR
 mas-envs train [--algo ALGO] [--scenario S] [--timesteps N] ... [--out DIR]   (ALGO: training.config.ALGO_NAMES)
 mas-envs attack --defender D --budget paper|injection|full [--seed S] [--timesteps T] --out DIR
 mas-envs report --runs DIR --compare DIR --out DIR
@@ -74,7 +74,7 @@ def _benchmark(args: argparse.Namespace) -> int:
     groups = [(name, [policy_method(r) for r in runs]) if name else policy_method(runs[0])
               for name, runs in parse_groups(args.policy or ())]  # fmt: skip
     benchmark(ctls, groups, suite=args.suite, out_dir=args.out, progress=not args.no_progress,
-              figures=not args.no_figures, graded=args.graded)  # fmt: skip
+              figures=not args.no_figures, graded=args.graded, exploit=args.exploit)  # fmt: skip
     return 0
 
 
@@ -239,7 +239,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--policy", action="append",
         help="a trained run, package.module:function, or NAME=RUN1,RUN2,... (runs of one method)",
     )  # fmt: skip
-    b.add_argument("--suite", default="v1", help="the frozen suite's version (default v1)")
+    b.add_argument("--suite", default="v1", help="the frozen suite's version: v1 (default) or "
+                   "v2 (graded; adversarial and distributed tracks)")  # fmt: skip
     b.add_argument(
         "--out", default="results/benchmark",
         help="folder for scorecard.json, scorecard.md and scorecard.png (default %(default)s)",
@@ -249,6 +250,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="also write graded.json and graded.md: every episode scored in [0, 1] from its "
         "steady-state error and settling time, with the probability of improvement between "
         "methods (docs/benchmark.md)",
+    )  # fmt: skip
+    b.add_argument(
+        "--exploit", action="store_true",
+        help="with --graded on v2: also train a fresh attacker (mas-envs attack, budget full) "
+        "against each method and report its graded score beside the method's (minutes per "
+        "method; OUT/exploit/)",
     )  # fmt: skip
     b.add_argument("--no-figures", action="store_true", help="no scorecard.png")
     b.add_argument("--no-progress", action="store_true", help="no progress bar")

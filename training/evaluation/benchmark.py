@@ -22,11 +22,13 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from mas_envs.batched import BatchedCore
 from mas_envs.files import (
     atomic_write,
     check_out_dir,
@@ -35,15 +37,18 @@ from mas_envs.files import (
     write_json,
     write_manifest,
 )
+from training.evaluation.adversarial_track import exploit as exploit_attack
+from training.evaluation.adversarial_track import per_attacker, pool_rows, worst, worst_attacker
 from training.evaluation.budget import check_episodes
 from training.evaluation.chunks import Thresholds, plan, run_chunk
 from training.evaluation.graded import FLOOR_CONTROLLER, graded_card, task_floor
 from training.evaluation.graded import markdown as graded_markdown
-from training.evaluation.methods import ALL_CONTROLLERS, Method
+from training.evaluation.grid import SweepError
+from training.evaluation.methods import ALL_CONTROLLERS, Method, resolve
 from training.evaluation.metrics import COLUMNS
 from training.evaluation.stats import iqm, method_score
 from training.evaluation.suite import Suite, get_suite
-from training.evaluation.sweep import _methods
+from training.evaluation.sweep import cannot_run
 
 DEFAULT_CONTROLLERS = ALL_CONTROLLERS
 _COL = {c: j for j, c in enumerate(COLUMNS)}
@@ -58,6 +63,7 @@ def benchmark(
     figures: bool = True,
     log: Callable[[str], None] = print,
     graded: bool = False,
+    exploit: bool = False,
 ) -> dict[str, Any]:
     """Score every controller and policy on ``suite``; write ``scorecard.{json,md}`` (and a
     figure) in ``out_dir``; returns the scorecard.
@@ -65,13 +71,20 @@ def benchmark(
     ``policies``: policy objects or :class:`~training.evaluation.methods.Method`, each a method of its
     own, or ``(NAME, [policies...])``: the runs (training seeds) of one method NAME.
     ``graded``: also write ``graded.{json,md}``, the graded scorecard
-    (:mod:`training.evaluation.graded`), from the same episodes and the zero controller's."""
+    (:mod:`training.evaluation.graded`), from the same episodes and the zero controller's.
+    ``exploit`` (with ``graded``, a suite with an ``adversarial-full`` task): also train a fresh
+    attacker against every method but the zero controller (``OUT/exploit/<method>/``,
+    :func:`~training.evaluation.adversarial_track.exploit`) and report its graded score beside
+    the method's, as ``exploit`` in ``graded.json``."""
     out = check_out_dir(out_dir, "benchmark", replace=False)
     s = get_suite(suite)
+    if exploit and not (graded and any(t.name == "adversarial-full" for t in s.tasks)):
+        raise ValueError(f"--exploit needs --graded and a suite with an adversarial-full task "
+                         f"(v2); suite {s.version} has none" if graded else
+                         "--exploit needs --graded (its score is a graded one)")  # fmt: skip
     items = [(p[0], list(p[1])) if isinstance(p, tuple) else (None, [p]) for p in policies]
     sources = [src for _, runs in items for src in runs]
-    first = s.tasks[0].grid()
-    methods = _methods(list(controllers), sources, first)  # names, loading, did-you-mean
+    methods = _runnable(list(controllers), sources, s)  # names, loading, did-you-mean
     check_episodes(sum(t.n_episodes() for t in s.tasks) * len(methods), f"suite {suite}")
     thr = Thresholds(**s.thresholds)
     members: dict[str, list[Method]] = {m.name: [m] for m in methods[: len(controllers)]}
@@ -106,10 +119,45 @@ def benchmark(
     if graded:
         floors = _floors(s, suite_hash, methods, rows, thr, out)
         gcard = graded_card(s, suite_hash, members, rows, floors)
+        if exploit:
+            _exploit(gcard, members, floors, out, log)
         write_json(out / "graded.json", gcard)
         atomic_write(out / "graded.md", lambda p: p.write_text(graded_markdown(gcard, s)))
         log(f"wrote {out / 'graded.json'} and graded.md")
     return card
+
+
+def _runnable(controllers: list[str], sources: list[Any], s: Suite) -> list[Method]:
+    """The methods (names, loading, did-you-mean), each checked now to run on some task of
+    ``s``: a method that cannot run on a task scores 0 there (a global-mode policy on a
+    graph-mode task, or the reverse), one that runs on none is refused."""
+    try:
+        methods = resolve(controllers, sources, "benchmark")
+    except ValueError as exc:  # the did-you-mean message
+        raise SweepError(str(exc)) from None
+    scenarios = {t.scenario().observation_layout.__repr__() + str(t.scenario().n_agents):
+                 t.scenario() for t in s.tasks}  # fmt: skip
+    cores = [BatchedCore(sc, 1) for sc in scenarios.values()]
+    for m in methods:
+        errors = [cannot_run(m, core) for core in cores]
+        if all(errors):
+            raise SweepError(f"{errors[0]} (nor on any other task of suite {s.version})")
+    return methods
+
+
+def _exploit(gcard: dict, members: dict[str, list[Method]], floors: dict, out: Path,
+             log: Callable[[str], None]) -> None:  # fmt: skip
+    """A fresh attacker against each method's first run (``exploit=True``)."""
+    for name, runs in members.items():
+        if runs[0].kind == "controller" and runs[0].source == FLOOR_CONTROLLER:
+            continue
+        folder = out / "exploit" / safe_name(name)
+        try:
+            gcard["methods"][name]["exploit"] = exploit_attack(runs[0], folder,
+                                                               floors["adversarial-full"])  # fmt: skip
+        except ValueError as exc:  # the method cannot run on the attack's scenario
+            gcard["methods"][name]["exploit"] = {"error": f"cannot run: {exc}"}
+        log(f"exploit {name}: {gcard['methods'][name]['exploit']}")
 
 
 def _claim(folder: Path, ident: dict[str, Any], out: Path, name: str) -> None:
@@ -160,8 +208,11 @@ def _task_rows(task, method: Method, thr: Thresholds, folder: Path, bar) -> np.n
     else:
         grid = task.grid()
         try:
-            data = np.concatenate([run_chunk(grid, c, method, thr)
-                                   for c in plan(grid, 1, task.seeds, 1024)])  # fmt: skip
+            if task.kind == "adversarial":  # every attacker of the pool in turn
+                data = pool_rows(task, method, thr)
+            else:
+                data = np.concatenate([run_chunk(grid, c, method, thr)
+                                       for c in plan(grid, 1, task.seeds, 1024)])  # fmt: skip
             atomic_write(path, lambda p: np.save(p, data))
         except ValueError as exc:  # e.g. smc-paper on a graph-mode scenario
             data = f"cannot run: {exc}"
@@ -174,6 +225,11 @@ def _task_rows(task, method: Method, thr: Thresholds, folder: Path, bar) -> np.n
 def _task_entry(task, data: np.ndarray | str) -> dict[str, Any]:
     if isinstance(data, str):
         return {"success_rate": 0.0, "n_episodes": task.n_episodes(), "error": data}
+    if task.kind == "adversarial":  # the figures under the pool's worst attacker
+        by = per_attacker(task, np.arange(len(data)))
+        rows = data[by[int(np.argmin(per_attacker(task, data[:, _COL["success"]]).mean(1)))]]
+        entry = _task_entry(replace(task, kind="scenario"), rows)
+        return entry | {"worst_attacker": worst_attacker(task, data[:, _COL["success"]])}
     return {
         "success_rate": float(data[:, _COL["success"]].mean()),
         "sse_iqm": strict_number(iqm(data[:, _COL["steady_state_error"]])),
@@ -187,6 +243,8 @@ def _task_entry(task, data: np.ndarray | str) -> dict[str, Any]:
 def _successes(task, data: np.ndarray | str) -> np.ndarray:
     if isinstance(data, str):
         return np.zeros(task.n_episodes())
+    if task.kind == "adversarial":
+        return worst(task, data[:, _COL["success"]])
     return data[:, _COL["success"]]
 
 

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from mas_envs.files import strict_number
+from training.evaluation.adversarial_track import worst
 from training.evaluation.metrics import COLUMNS
 from training.evaluation.stats import method_score, probability_of_improvement
 
@@ -92,6 +93,8 @@ def task_floor(
 def _scores(task, data: np.ndarray | str, floor: Mapping[str, float]) -> np.ndarray:
     if isinstance(data, str):  # the method cannot run on the task: every episode scores 0
         return np.zeros(task.n_episodes())
+    if task.kind == "adversarial":  # the worst graded score over the attacker pool
+        return worst(task, episode_scores(data, floor))
     return episode_scores(data, floor)
 
 
@@ -153,10 +156,17 @@ def markdown(card: dict[str, Any], s) -> str:
         "| method | score [95 % CI] | P(>next) [95 % CI] | " + " | ".join(names) + " |",
         "|" + "---|" * (len(names) + 3),
     ]
+    exploit = any("exploit" in m for m in card["methods"].values())
+    if exploit:  # a fresh attacker's score, beside the suite's (not in it)
+        lines[-2] = lines[-2].replace(" | P(>next)", " | exploit | P(>next)")
+        lines[-1] += "---|"
     for name, m in card["methods"].items():
         lo, hi = m["score_ci"]
         poi = m.get("improvement_over_next")
         p = f"{poi['probability']:.2f} [{poi['ci'][0]:.2f}, {poi['ci'][1]:.2f}]" if poi else "—"
+        if exploit:
+            x = m.get("exploit", {})
+            p = (f"{x['score']:.3f}" if "score" in x else x.get("error", "—")) + f" | {p}"
         cells = [f"{m['tasks'][t]['score']:.3f}" for t in names]
         lines.append(f"| {name} | {m['score']:.3f} [{lo:.3f}, {hi:.3f}] | {p} | "
                      + " | ".join(cells) + " |")  # fmt: skip

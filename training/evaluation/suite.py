@@ -36,7 +36,7 @@ class Task:
     sweeps ``axes`` (``(path, lo, hi, n)``)."""
 
     name: str
-    kind: str  # "scenario" | "map" | "held-out"
+    kind: str  # "scenario" | "map" | "held-out" | "distributed" | "adversarial"
     base: str
     seeds: tuple[int, ...]
     overrides: dict[str, Any] = field(default_factory=dict)
@@ -45,6 +45,9 @@ class Task:
     #: the integration the suite was frozen with (``integrator``, ``sim_dt``): a later change
     #: of the package's default does not change a frozen suite's episodes
     integration: dict[str, Any] = field(default_factory=dict)
+    #: ``adversarial``: the attacker runs (paths from the repository root) and their budget
+    pool: tuple[str, ...] = ()
+    budget: str = ""
 
     def grid(self) -> Grid | _Single:
         """The task's cells (a map's grid, or one cell), random initial states."""
@@ -62,17 +65,25 @@ class Task:
         )
 
     def n_episodes(self) -> int:
+        """The episodes the task's score counts (an adversarial task: those of one attacker)."""
         return self.grid().n_cells * len(self.seeds)
 
     def resolved(self) -> dict[str, Any]:
-        """Everything that decides the task's episodes, as plain data (what the hash covers)."""
+        """Everything that decides the task's episodes, as plain data (what the hash covers;
+        an adversarial task adds its budget and every attacker's name and model digest)."""
         g = self.grid()
-        return {
+        out = {
             "name": self.name,
             "kind": self.kind,
             "seeds": list(self.seeds),
             "cells": [g.scenario(c).to_dict() for c in range(g.n_cells)],
         }
+        if self.kind == "adversarial":
+            from training.evaluation.adversarial_track import pool_digest
+
+            out |= {"budget": self.budget, "pool": list(self.pool),
+                    "pool_sha256": pool_digest(self.pool)}  # fmt: skip
+        return out
 
 
 class _Single:
@@ -172,7 +183,68 @@ V1 = Suite(
     )),
 )  # fmt: skip
 
-SUITES: dict[str, Suite] = {"v1": V1}
+# ---------------------------------------------------------------------------------- v2
+#: evaluation seeds of v2, disjoint from v1's and from every training env's
+_V2_SEEDS = tuple(range(20_000, 20_020))
+_V2_MAP_SEEDS = tuple(range(20_000, 20_005))
+_V2_ADV_SEEDS = tuple(range(20_000, 20_008))
+#: the defenders the committed attacker pool was trained against (examples/attacks/)
+POOL_DEFENDERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "conventional", "pd", "smc-paper",
+                  "direction-aware", "ppo-randomized-s0", "residual-ppo-s0", "robust",
+                  "robust-dos-half", "robust-dos-half-memory", "sac-s0")  # fmt: skip
+
+
+def _pool(budget: str) -> tuple[str, ...]:
+    return tuple(f"examples/attacks/{d}-{budget}/attacker" for d in POOL_DEFENDERS)
+
+
+def _graph(n: int, **graph: Any) -> dict[str, Any]:
+    """A graph-mode override of ``paper-fault-attack``: N followers, the local observation."""
+    return {"n_agents": n, "graph": {"mode": "graph", "observation": "local", **graph}}
+
+
+V2 = Suite(
+    version="v2",
+    thresholds=dict(V1.thresholds),
+    tasks=_frozen_with(_V1_INTEGRATION, tuple(
+        replace(t, seeds=_V2_MAP_SEEDS if t.kind == "map" else _V2_SEEDS) for t in V1.tasks
+    ) + (
+        Task(
+            "adversarial-paper", "adversarial", "paper-fault-attack", _V2_ADV_SEEDS,
+            pool=_pool("paper"), budget="paper",
+            note="the paper's faults; a trained attacker on the sensor channel (Γ̄ = 0.1): the "
+            "worst of the 12 committed attackers",
+        ),
+        Task(
+            "adversarial-full", "adversarial", "paper-fault-attack", _V2_ADV_SEEDS,
+            pool=_pool("full"), budget="full",
+            note="the paper's faults; a trained attacker on the sensor, the control channel "
+            "(Ω̄ = 2) and the leader link (jam duty ≤ 0.2): the worst of the 12 committed attackers",
+        ),
+        Task(
+            "graph-regular3-16", "distributed", "paper-fault-attack", _V2_SEEDS,
+            overrides={"name": "graph-regular3-16",
+                       **_graph(16, topology="random-regular", degree=3, seed=11, pinned=2)},
+            note="graph mode, 16 followers on a random 3-regular digraph (graph seed 11), 2 pinned",
+        ),
+        Task(
+            "graph-er-64", "distributed", "paper-fault-attack", _V2_SEEDS,
+            overrides={"name": "graph-er-64",
+                       **_graph(64, topology="erdos-renyi", p=0.06, seed=12, pinned=4)},
+            note="graph mode, 64 followers on an Erdős–Rényi digraph (p = 0.06, graph seed 12), "
+            "4 pinned",
+        ),
+        Task(
+            "graph-switching-16", "distributed", "paper-fault-attack", _V2_SEEDS,
+            overrides={"name": "graph-switching-16",
+                       **_graph(16, switching={"topology": "erdos-renyi", "p": 0.2, "tau": 2.0,
+                                               "pinned": 2, "seed": 13})},
+            note="graph mode, 16 followers; every 2 s a new Erdős–Rényi digraph (p = 0.2), 2 pinned",
+        ),
+    )),
+)  # fmt: skip
+
+SUITES: dict[str, Suite] = {"v1": V1, "v2": V2}
 
 
 def get_suite(version: str | Suite) -> Suite:

@@ -191,12 +191,20 @@ def _methods(controllers: Sequence[str], policies: Sequence[Any], grid: Grid) ->
                grid.scenario(c) for c in range(grid.n_cells)}.values():  # fmt: skip
         core = BatchedCore(sc, 1)
         for m in methods:
-            try:
-                pol = build_policy(policy_of(m), core, None)
-                pol.act_batch(core.reset(seeds=[0]))
-            except (ValueError, TypeError, KeyError) as exc:
-                raise SweepError(f"{m.kind} {m.name} cannot run on {sc.name}: {exc}") from None
+            error = cannot_run(m, core)
+            if error:
+                raise SweepError(error)
     return methods
+
+
+def cannot_run(m: Method, core: BatchedCore) -> str | None:
+    """Why method ``m`` cannot act on one env of ``core`` (one line), or None if it can."""
+    try:
+        pol = build_policy(policy_of(m), core, None)
+        pol.act_batch(core.reset(seeds=[0]))
+    except (ValueError, TypeError, KeyError) as exc:
+        return f"{m.kind} {m.name} cannot run on {core.scenario.name}: {exc}"
+    return None
 
 
 def _diff_pair(diff, methods: list[Method]) -> tuple[str, str] | None:
