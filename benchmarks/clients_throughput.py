@@ -4,7 +4,8 @@ speeds on a shared machine vary by tens of per cent):
 * Gymnasium ``make_vec(..., "vector_entry_point")`` vs ``make_vec(..., "sync")`` at E = 64
   (env steps/s; target: >= 20x), the bare core at E = 64 for reference;
 * the native TorchRL env (``mas_envs.torchrl_env``) ``rollout`` at E = 1024 vs the bare core's
-  ``step`` at E = 1024 (agent steps/s; target: >= 50 %);
+  ``step`` at E = 1024, both under a zero command and torch's default threads, and the same at
+  a decision interval of 10 against ``step_held`` (agent steps/s; target: >= 50 %);
 * TorchRL's ``PettingZooWrapper`` over the ParallelEnv with full and with lean infos
   (``lean_info=True``) vs the bare ParallelEnv (steps/s).
 
@@ -79,29 +80,38 @@ def gym_vector(E: int, steps: int, reps: int, min_s: float) -> dict:
     return res
 
 
-def torchrl_native(E: int, steps: int, reps: int, min_s: float) -> dict:
+def torchrl_native(E: int, steps: int, reps: int, min_s: float, k: int = 1) -> dict:
+    """``torchrl_env`` rollout against the bare core, both under the same zero command (no env
+    diverges or resets on either side) and torch's default threads; ``k`` > 1: one decision
+    per ``k`` control steps on both sides (the rollout against ``step_held``)."""
     import torch
 
-    torch.set_num_threads(1)
-    env = mas_envs.torchrl_env(SCENARIO, n_envs=E)
+    from mas_envs.integrations.torchrl_env import GROUP
+
+    env = mas_envs.torchrl_env(SCENARIO, n_envs=E, decision_interval=k)
     env.set_seed(0)
-    env.rollout(3)
+    zero = torch.zeros((E, env.n_agents, 1))
+
+    def policy(td):
+        return td.set((GROUP, "action"), zero)
+
+    env.rollout(3, policy)
     core = mas_envs.BatchedCore(mas_envs.make_scenario(SCENARIO), E)
     core.reset(seeds=0)
-    rng = np.random.default_rng(0)
-    u = rng.uniform(-1, 1, (E, core.n_agents)) * core.scenario.u_max  # as rollout's random actions
+    u = np.zeros((E, core.n_agents))
 
     def bare():
         for _ in range(steps):
-            core.step(u)
+            core.step_held(u, k) if k > 1 else core.step(u)
 
     def rollout():
-        env.rollout(steps, break_when_any_done=False)
+        env.rollout(steps, policy, break_when_any_done=False)
 
     N = core.n_agents
-    res = _pair("torchrl_env rollout / bare core", rollout, bare, E * N * steps, E * N * steps,
-                reps, min_s)  # fmt: skip
-    res.update(n_envs=E, unit="agent steps/s", target_ratio=0.5)
+    name = "torchrl_env rollout / bare core" + (f" (decision interval {k})" if k > 1 else "")
+    res = _pair(name, rollout, bare, E * N * steps * k, E * N * steps * k, reps, min_s)
+    res.update(n_envs=E, decision_interval=k, unit="agent steps/s", actions="zero, both sides",
+               torch_threads=torch.get_num_threads(), target_ratio=0.5)  # fmt: skip
     return res
 
 
@@ -167,10 +177,11 @@ def main(argv=None) -> int:
         )
     else:
         results["torchrl_native"] = t = torchrl_native(1024, 20, reps, min_s)
-        print(
-            f"TorchRL native E=1024: rollout {t['a_per_s']:,.0f} vs bare core "
-            f"{t['b_per_s']:,.0f} agent steps/s -> {t['ratio_median']:.0%} (target >= 50 %)"
-        )
+        results["torchrl_native_k10"] = t10 = torchrl_native(1024, 5, reps, min_s, k=10)
+        for key, r in (("step", t), ("step_held, k = 10", t10)):
+            print(f"TorchRL native E=1024 ({key}, zero actions, {r['torch_threads']} torch "
+                  f"threads): rollout {r['a_per_s']:,.0f} vs bare core {r['b_per_s']:,.0f} "
+                  f"agent steps/s -> {r['ratio_median']:.0%} (target >= 50 %)")  # fmt: skip
         results["pettingzoo_wrapper"] = w = pettingzoo_wrapper(100, reps, min_s)
         print(f"TorchRL PettingZooWrapper: full infos {w['full_per_s']:,.0f}, lean "
               f"{w['lean_per_s']:,.0f} steps/s (lean/full {w['lean_over_full']:.1f}x); bare "

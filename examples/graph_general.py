@@ -47,9 +47,17 @@ def cell(policy, n: int, topology: str, seeds: int) -> dict:
     run = rollout(policy, scenario(n, topology), seeds, record_estimates=False)
     sse = steady_state_error(run.t, run.error).max(axis=-1)  # the team's: max over followers
     finite = np.isfinite(sse)
-    return {"median_sse": float(np.median(sse)) if finite.all() else None,
-            "per_seed": [float(x) if np.isfinite(x) else None for x in sse],
-            "diverged": int((~finite).sum())}  # fmt: skip
+    return shown({"median_sse": float(np.median(sse)) if finite.all() else None,
+                  "per_seed": [float(x) if np.isfinite(x) else None for x in sse],
+                  "diverged": int((~finite).sum())})  # fmt: skip
+
+
+def shown(c: dict) -> dict:
+    """``c`` with ``shown``, the cell as the docs print it: the median SSE, or how many seeds
+    diverged."""
+    n = len(c["per_seed"])
+    c["shown"] = f"diverged {c['diverged']}/{n}" if c["diverged"] else f"{c['median_sse']:.2f}"
+    return c
 
 
 def figure(result: dict, path: Path) -> None:
@@ -65,8 +73,8 @@ def figure(result: dict, path: Path) -> None:
             ns = [int(n) for n in rows]
             sse = [rows[str(n)]["median_sse"] for n in ns]
             ok = [s is not None for s in sse]
-            line = ax.plot([n for n, o in zip(ns, ok) if o], [s for s, o in zip(sse, ok) if o],
-                           "o-", label=method)[0]  # fmt: skip
+            y = [s if o else np.nan for s, o in zip(sse, ok)]  # a divergence breaks the line
+            line = ax.plot(ns, y, "o-", label=method)[0]
             div = [n for n, o in zip(ns, ok) if not o]
             if div:
                 ax.plot(div, [3.0] * len(div), "x", color=line.get_color(), ms=9)
@@ -88,7 +96,11 @@ def main(argv=None) -> int:
     p.add_argument("--ns", default=",".join(map(str, NS)))
     p.add_argument("--json", default=str(ROOT / "benchmarks/results/graph_general.json"))
     p.add_argument("--figure", default=str(ROOT / "docs/figures/graph/sse_vs_n.png"))
+    p.add_argument("--replot", action="store_true", help="only redraw the figure from --json")
     args = p.parse_args(argv)
+    if args.replot:
+        figure(json.loads(Path(args.json).read_text()), Path(args.figure))
+        return 0
     ns = [int(n) for n in args.ns.split(",")]
     methods = {"adaptive-fuzzy": "adaptive-fuzzy"}
     methods |= {Path(r).name: load_policy(r) for r in args.runs}
@@ -102,9 +114,8 @@ def main(argv=None) -> int:
                 t0 = time.perf_counter()
                 c = cell(pol, n, topo, args.seeds)
                 result["methods"][name][topo][str(n)] = c
-                shown = f"diverged {c['diverged']}" if c["diverged"] else f"{c['median_sse']:.3f}"
                 print(
-                    f"{name:24s} {topo:15s} N = {n:4d}  SSE {shown}  "
+                    f"{name:24s} {topo:15s} N = {n:4d}  SSE {c['shown']}  "
                     f"({time.perf_counter() - t0:.0f} s)",
                     flush=True,
                 )
