@@ -82,8 +82,9 @@ def gym_vector(E: int, steps: int, reps: int, min_s: float) -> dict:
 
 def torchrl_native(E: int, steps: int, reps: int, min_s: float, k: int = 1) -> dict:
     """``torchrl_env`` rollout against the bare core, both under the same zero command (no env
-    diverges or resets on either side) and torch's default threads; ``k`` > 1: one decision
-    per ``k`` control steps on both sides (the rollout against ``step_held``)."""
+    diverges) and torch's default threads, both resetting the envs whose episode ends (every
+    ``max_steps / k`` decisions); ``k`` > 1: one decision per ``k`` control steps on both
+    sides (the rollout against ``step_held``)."""
     import torch
 
     from mas_envs.integrations.torchrl_env import GROUP
@@ -100,9 +101,12 @@ def torchrl_native(E: int, steps: int, reps: int, min_s: float, k: int = 1) -> d
     core.reset(seeds=0)
     u = np.zeros((E, core.n_agents))
 
-    def bare():
+    def bare():  # resets where an episode ends, as the rollout does
         for _ in range(steps):
-            core.step_held(u, k) if k > 1 else core.step(u)
+            res = core.step_held(u, k) if k > 1 else core.step(u)
+            done = res.terminated | res.truncated
+            if done.any():
+                core.reset(mask=done)
 
     def rollout():
         env.rollout(steps, policy, break_when_any_done=False)

@@ -14,6 +14,11 @@ control steps after a warm-up, in one process, so the ratios are taken side by s
 ``--memory`` adds N = 4096 × E = 4 (graph mode, ring, local layout), built and stepped in a
 fresh subprocess whose peak resident memory (``ru_maxrss``) is reported.
 
+The parallel kernels of large batches (E = 2048) lose most of their speed when another process
+holds one of the two cores (measured: 0.5 M agent-steps/s against 4.9 M with one thread), in
+global and graph mode alike; on a shared machine run with ``NUMBA_NUM_THREADS=1`` so that
+both sides of a ratio run the same serial kernels (the JSON records the thread count).
+
 Usage: ``python benchmarks/graph_scale.py [--steps 200] [--repeats 3] [--memory] [--json F]``.
 """
 
@@ -98,8 +103,14 @@ def main(argv=None) -> int:
     dense = row(64, 64, "graph", "dense")
     local = row(64, 64, "graph", "local")
     print(f"N = 64 × E = 64: local / dense = {local / dense:.2f}")
+    import os
+
+    import numba
+
     result = {"rows": rows, "ratio_1024x8_over_4x2048": ratio, "local_over_dense_64": local / dense,
-              "steps": args.steps, "repeats": args.repeats}  # fmt: skip
+              "steps": args.steps, "repeats": args.repeats,
+              "numba_threads": numba.config.NUMBA_NUM_THREADS,
+              "load_average_1min_at_end": os.getloadavg()[0]}  # fmt: skip
     if args.memory:
         mem = peak_memory(4096, 4, 50)
         result["n4096_e4"] = mem

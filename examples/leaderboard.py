@@ -1,8 +1,10 @@
-"""Regenerate docs/leaderboard.md: every analytic controller and every committed learned run,
-scored on a benchmark suite with ``mas-envs benchmark --graded``, sorted by score, with
-training cost; the binary table, then the graded one.
+"""Regenerate one suite's part of docs/leaderboard.md: every analytic controller and every
+committed learned run, scored on the suite with ``mas-envs benchmark --graded``, sorted by
+score, with training cost. v1: the binary table, then the graded one; v2: the graded score
+with its three tracks, then every task's graded score. Each suite's part sits between its own
+markers in the page; the other suite's part is left as it is.
 
-    python examples/leaderboard.py [--suite v1] [--out results/leaderboard] [--doc docs/leaderboard.md]
+    python examples/leaderboard.py [--suite v1|v2] [--out results/leaderboard] [--doc docs/leaderboard.md]
 
 Learned runs are the directories under ``examples/runs/`` (each a run ``mas-envs train``
 wrote); their training cost is read from their ``train_log.jsonl`` and ``meta.json``. The
@@ -63,14 +65,16 @@ recurrent `direction-aware` residual ([experiments](experiments.md))."""
 
 
 def separation(card: dict, gcard: dict, floor: str = "zero") -> dict:
-    """Per task, how far the graded score separates the methods (the floor controller, 0 by
-    construction, left out): ``spread``, the best minus the worst task score; ``tied_spread``,
+    """Per task, how far the graded score separates the methods that run on it (the floor
+    controller, 0 by construction, and methods that cannot run there left out): ``spread``, the best minus the worst task score; ``tied_spread``,
     the largest spread among methods whose binary success rates on the task are equal (what
     the graded score tells apart that the binary one cannot); ``separates``: ``spread`` is at
     least :data:`SEPARATION`."""
-    names = [n for n in gcard["methods"] if n != floor]
     out = {}
     for task in next(iter(gcard["methods"].values()))["tasks"]:
+        # the methods that run on the task (one that cannot scores 0 there by rule)
+        names = [n for n, m in gcard["methods"].items()
+                 if n != floor and "error" not in m["tasks"][task]]  # fmt: skip
         score = {n: gcard["methods"][n]["tasks"][task]["score"] for n in names}
         ties: dict[float, list[float]] = {}
         for n in names:
@@ -165,8 +169,9 @@ def v2_lines(card: dict, gcard: dict, file: str, labels, cost, tuned, wall: floa
         "stratified-bootstrap CI. Tracks: *core*, the 11 tasks of v1 on new seeds; "
         "*adversarial*, the worst of 12 committed attackers at the `paper` and `full` "
         "budgets; *distributed*, graph mode on 16 and 64 followers, one of them switching. "
-        f"Regenerate with `python examples/leaderboard.py --suite v2` (this run: {wall:.0f} s "
-        f"for {len(card['methods'])} methods on 2 cores).",
+        "Regenerate with `python examples/leaderboard.py --suite v2 --out DIR` (a re-run "
+        "scores only what DIR does not hold yet; the cost is in "
+        "[benchmark](benchmark.md#suite-v2-suite-v2-graded)).",
         "",
         "| rank | method | kind | v2 score [95 % CI] | P(> next) [95 % CI] | core | adversarial "
         "| distributed | training cost | tuned on |",
@@ -231,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     tasks = list(next(iter(card["methods"].values()))["tasks"])
     ref = gcard["reference"]
     lines = [
-        f"# Leaderboard: suite {card['suite']}",
+        f"## Suite {card['suite']} (frozen)",
         "",
         "Every analytic controller and every committed learned run (`examples/runs/`), scored",
         f"with `mas-envs benchmark --graded` on suite `{card['suite']}` (hash "
@@ -263,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
         "RUN_DIR --out results/mine` (or `--policy package.module:function`; several training "
         "seeds of one method: `--policy NAME=RUN1,RUN2,...`).",
         "",
-        "## Graded scores",
+        "### Graded scores",
         "",
         "The same episodes, each scored in [0, 1] ([benchmark](benchmark.md#graded-score-graded)):",
         "the mean of two log-linear ramps, each 1 at the reference (steady-state error",
@@ -280,8 +285,8 @@ def main(argv: list[str] | None = None) -> int:
         TUNED_NOTE,
         "",
     ]
-    Path(args.doc).write_text("\n".join(lines))
-    print(f"wrote {args.doc} and {args.results}")
+    replace_block(Path(args.doc), args.suite, "\n".join(lines))
+    print(f"wrote {args.doc} (suite {args.suite}) and {args.results}")
     return 0
 
 

@@ -174,7 +174,10 @@ def _claim(folder: Path, ident: dict[str, Any], out: Path, name: str) -> None:
 def _floors(s: Suite, suite_hash: str, methods: list[Method], rows, thr: Thresholds,
             out: Path) -> dict[str, dict[str, float]]:  # fmt: skip
     """Every task's graded floor from the zero controller's episodes: a benchmarked method's
-    when it is one, else computed into ``OUT/floor/`` (and read from there on a re-run)."""
+    when it is one, else computed into ``OUT/floor/`` (and read from there on a re-run). An
+    adversarial task's floor is the zero controller on the task's scenario and seeds without
+    attack (``OUT/floor/<task>-no-attack.npy``): under a trained attacker doing nothing is not
+    a fixed level (an injection can push an uncontrolled plant toward the reference)."""
     zero = next((m for m in methods
                  if m.kind == "controller" and m.source == FLOOR_CONTROLLER), None)  # fmt: skip
     if zero is not None:
@@ -189,6 +192,13 @@ def _floors(s: Suite, suite_hash: str, methods: list[Method], rows, thr: Thresho
     floors = {}
     for t in s.tasks:
         data = zero_rows[t.name]
+        if t.kind == "adversarial":  # doing nothing, unattacked (docs/benchmark.md, v2)
+            folder = out / "floor"
+            folder.mkdir(parents=True, exist_ok=True)
+            _claim(folder, {"suite": s.version, "suite_hash": suite_hash,
+                            "method": zero.to_dict()}, out, FLOOR_CONTROLLER)  # fmt: skip
+            data = _task_rows(replace(t, name=f"{t.name}-no-attack", kind="scenario"), zero,
+                              thr, folder, None)  # fmt: skip
         if isinstance(data, str):
             raise ValueError(f"the {FLOOR_CONTROLLER} controller cannot run on {t.name}: {data}")
         horizon = max(t.grid().scenario(c).duration for c in range(t.grid().n_cells))
