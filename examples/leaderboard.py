@@ -196,6 +196,7 @@ def v2_lines(card: dict, gcard: dict, file: str, labels, cost, tuned, wall: floa
 def main(argv: list[str] | None = None) -> int:
     import controllers
     from mas_envs.files import write_json
+    from training.attack import attack_tools
     from training.cli.policies import policy_method
     from training.evaluation.benchmark import benchmark
 
@@ -212,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
     runs = sorted(d for d in (ROOT / "examples" / "runs").iterdir() if (d / "model.zip").exists())
     t0 = time.perf_counter()
     card = benchmark(controllers.list_controllers(), [policy_method(r) for r in runs], suite=args.suite,
-                     out_dir=args.out, progress=False, graded=True)  # fmt: skip
+                     out_dir=args.out, progress=False, graded=True,
+                     attack_tools=attack_tools())  # fmt: skip
     wall = time.perf_counter() - t0
     gcard = json.loads((Path(args.out) / "graded.json").read_text())
     for m in gcard["methods"].values():

@@ -137,8 +137,9 @@ def test_bad_input_is_one_line_and_changes_nothing():
         AttackBudget(sensor=-0.1)
     with pytest.raises(BudgetError, match=r"budget duty = 1.5"):
         make_budget({"duty": 1.5})
-    with pytest.raises(ValueError, match=r"cannot run on scenario .*6 followers"):
-        mas_envs.adversary_env(defender=str(EXAMPLE_RUN), n_agents=6, random_init=True)
+    graph_run = EXAMPLE_RUN.parent / "graph-general"  # graph mode's local observation
+    with pytest.raises(ValueError, match=r"cannot run on scenario .*was trained on observations"):
+        mas_envs.adversary_env(defender=str(graph_run))
     with pytest.raises(ValueError, match=r"defender 'nope' is neither a controller"):
         mas_envs.adversary_env(defender="nope")
     env = mas_envs.adversary_env(budget="full")

@@ -41,7 +41,9 @@ def test_it_runs_on_a_ring_of_16_and_beats_the_papers_law_there():
     assert np.all(learned <= 0.7 * law), (learned, law)
 
 
-@pytest.mark.parametrize("n, topology, kw", [(64, "ring", {}), (48, "erdos-renyi", {"p": 0.06, "seed": 1})])
+@pytest.mark.parametrize(
+    "n, topology, kw", [(64, "ring", {}), (48, "erdos-renyi", {"p": 0.06, "seed": 1})]
+)
 def test_it_stays_bounded_on_larger_graphs(n, topology, kw):
     """Measured (median of 8 seeds): ring of 64 0.85, Erdős–Rényi of 64 0.41; adaptive-fuzzy
     diverges on the ring of 64 (8 of 8 seeds)."""

@@ -9,6 +9,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from training.attack import attack_tools
 from training.evaluation.adversarial_track import worst, worst_attacker
 from training.evaluation.benchmark import benchmark
 from training.evaluation.graded import episode_scores
@@ -50,7 +51,7 @@ def test_an_adversarial_task_scores_the_worst_attacker_graded_by_hand(tmp_path):
                integration={"integrator": "rk4", "sim_dt": 0.0025})  # fmt: skip
     suite = Suite("test", (adv,), dict(V1.thresholds))
     benchmark(["adaptive-fuzzy", "zero"], suite=suite, out_dir=tmp_path, progress=False,
-              figures=False, graded=True)  # fmt: skip
+              figures=False, graded=True, attack_tools=attack_tools())  # fmt: skip
     rows = np.load(tmp_path / "episodes" / "adaptive-fuzzy" / "adv.npy")
     assert rows.shape[0] == len(POOL) * 2
     g = json.loads((tmp_path / "graded.json").read_text())
@@ -62,6 +63,11 @@ def test_an_adversarial_task_scores_the_worst_attacker_graded_by_hand(tmp_path):
     entry = card["methods"]["adaptive-fuzzy"]["tasks"]["adv"]
     assert entry["worst_attacker"] in POOL and entry["n_episodes"] == 2
     assert g["methods"]["zero"]["tasks"]["adv"]["score"] == 0.0
+
+
+def test_a_suite_with_adversarial_tasks_needs_the_attack_tools(tmp_path):
+    with pytest.raises(ValueError, match="pass attack_tools"):
+        benchmark(["zero"], suite="v2", out_dir=tmp_path, graded=True, progress=False)
 
 
 def test_exploit_needs_the_graded_v2_suite(tmp_path):

@@ -182,3 +182,12 @@ def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
 
         plot_attack(result, scripted, out / "attack.png")
     return result
+
+
+def attack_tools():
+    """The :class:`~training.evaluation.adversarial_track.AttackTools` of this project: attacker
+    runs load with :func:`training.load_policy`, an exploit trains with :func:`attack`."""
+    from training.evaluation.adversarial_track import AttackTools
+    from training.policy import load_policy
+
+    return AttackTools(load_attacker=load_policy, train_attacker=attack)

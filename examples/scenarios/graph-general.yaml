@@ -5,6 +5,7 @@
 # and 0.9), and the local observation (docs/model.md §5.3), whose size does not depend on N.
 base: randomized-graph
 overrides:
+  name: graph-general
   graph.observation: local
   graph.randomize.topologies:
   - topology: ring

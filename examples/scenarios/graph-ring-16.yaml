@@ -3,6 +3,7 @@
 # (docs/model.md §5.3): a graph the graph-general policy never trains on.
 base: paper-fault-attack
 overrides:
+  name: graph-ring-16
   n_agents: 16
   random_init: true
   graph.mode: graph

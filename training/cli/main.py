@@ -73,8 +73,11 @@ def _benchmark(args: argparse.Namespace) -> int:
     ctls = _controllers(args.controllers, DEFAULT_CONTROLLERS)
     groups = [(name, [policy_method(r) for r in runs]) if name else policy_method(runs[0])
               for name, runs in parse_groups(args.policy or ())]  # fmt: skip
+    from training.attack import attack_tools
+
     benchmark(ctls, groups, suite=args.suite, out_dir=args.out, progress=not args.no_progress,
-              figures=not args.no_figures, graded=args.graded, exploit=args.exploit)  # fmt: skip
+              figures=not args.no_figures, graded=args.graded, exploit=args.exploit,
+              attack_tools=attack_tools())  # fmt: skip
     return 0
 
 

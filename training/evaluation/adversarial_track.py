@@ -13,6 +13,8 @@ attacker under which the method scores lowest (:func:`worst`).
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -41,17 +43,28 @@ def pool_digest(pool: tuple[str, ...]) -> list[str]:
     return [hashlib.sha256((pool_path(p) / "model.zip").read_bytes()).hexdigest() for p in pool]
 
 
-def pool_rows(task: Any, method: Any, thr: Thresholds) -> np.ndarray:
+@dataclass(frozen=True)
+class AttackTools:
+    """What the adversarial track needs from the layer above the evaluation (the benchmark's
+    caller passes it; ``training.attack.attack_tools()`` gives the project's):
+    ``load_attacker(path) -> attacker policy`` (``training.load_policy``) and, for
+    ``--exploit``, ``train_attacker(defender, budget, out, ...) -> attack.json``'s content
+    (``training.attack.attack``)."""
+
+    load_attacker: Callable[[Path], Any]
+    train_attacker: Callable[..., dict] | None = None
+
+
+def pool_rows(task: Any, method: Any, thr: Thresholds, tools: AttackTools) -> np.ndarray:
     """``(len(pool) · len(seeds), len(COLUMNS))``: the method's episodes under each attacker
     of ``task.pool`` in turn (a ``ValueError`` when the method cannot run on the scenario)."""
-    from training import load_policy
-    from training.attacker import run_attack
+    from training.evaluation.attack_runs import run_attack
 
-    defender = method.source if method.kind == "controller" else method.source
+    defender = method.source  # a controller's name, a run directory or module:function
     sc = task.scenario()
     out = []
     for rel in task.pool:
-        attacker = load_policy(pool_path(rel))
+        attacker = tools.load_attacker(pool_path(rel))
         m = run_attack(attacker, defender, task.budget, sc, list(task.seeds),
                        attacker.decision_interval, "steady")  # fmt: skip
         rows = np.full((len(task.seeds), len(COLUMNS)), np.nan)
@@ -80,27 +93,5 @@ def worst_attacker(task: Any, values: np.ndarray) -> str:
     return task.pool[int(np.argmin(per_attacker(task, values).mean(axis=1)))]
 
 
-def exploit(method: Any, out_dir: Path, floor: dict[str, float], budget: str = "full",
-            timesteps: int | None = None) -> dict[str, Any]:  # fmt: skip
-    """Train a fresh attacker against ``method`` (``mas-envs attack`` with its defaults, into
-    ``out_dir``; resumable) and score the method's episodes under it as the adversarial task of
-    ``budget`` would (``floor``: that task's graded floor). Reported beside a method's suite
-    score, never in it: it costs minutes per method."""
-    from training.attack import attack
-    from training.evaluation.graded import REFERENCE, ramp
-
-    result = attack(method.source, budget, out_dir, timesteps=timesteps, progress=False,
-                    figures=False)  # fmt: skip
-    per_seed = result["learned"]["per_seed"]
-    sse = np.array([float(x) for x in per_seed["steady_state_error"]])
-    st = np.array([float(x) for x in per_seed["settling_time"]])
-    scores = 0.5 * (ramp(sse, REFERENCE["steady_state_error"], floor["steady_state_error"])
-                    + ramp(st, REFERENCE["settling_time"], floor["settling_time"]))  # fmt: skip
-    return {"budget": budget, "score": float(scores.mean()),
-            "steady_state_error_median": float(np.median(sse)),
-            "diverged": int(result["learned"]["diverged"]), "episodes": int(len(sse)),
-            "attack_dir": str(out_dir)}  # fmt: skip
-
-
-__all__ = ["exploit", "per_attacker", "pool_digest", "pool_path", "pool_rows", "worst",
+__all__ = ["AttackTools", "per_attacker", "pool_digest", "pool_path", "pool_rows", "worst",
            "worst_attacker"]  # fmt: skip

@@ -37,11 +37,16 @@ from mas_envs.files import (
     write_json,
     write_manifest,
 )
-from training.evaluation.adversarial_track import exploit as exploit_attack
-from training.evaluation.adversarial_track import per_attacker, pool_rows, worst, worst_attacker
+from training.evaluation.adversarial_track import (
+    AttackTools,
+    per_attacker,
+    pool_rows,
+    worst,
+    worst_attacker,
+)
 from training.evaluation.budget import check_episodes
 from training.evaluation.chunks import Thresholds, plan, run_chunk
-from training.evaluation.graded import FLOOR_CONTROLLER, graded_card, task_floor
+from training.evaluation.graded import FLOOR_CONTROLLER, REFERENCE, graded_card, ramp, task_floor
 from training.evaluation.graded import markdown as graded_markdown
 from training.evaluation.grid import SweepError
 from training.evaluation.methods import ALL_CONTROLLERS, Method, resolve
@@ -64,6 +69,7 @@ def benchmark(
     log: Callable[[str], None] = print,
     graded: bool = False,
     exploit: bool = False,
+    attack_tools: AttackTools | None = None,
 ) -> dict[str, Any]:
     """Score every controller and policy on ``suite``; write ``scorecard.{json,md}`` (and a
     figure) in ``out_dir``; returns the scorecard.
@@ -75,7 +81,10 @@ def benchmark(
     ``exploit`` (with ``graded``, a suite with an ``adversarial-full`` task): also train a fresh
     attacker against every method but the zero controller (``OUT/exploit/<method>/``,
     :func:`~training.evaluation.adversarial_track.exploit`) and report its graded score beside
-    the method's, as ``exploit`` in ``graded.json``."""
+    the method's, as ``exploit`` in ``graded.json``. ``attack_tools``
+    (:class:`~training.evaluation.adversarial_track.AttackTools`; the project's:
+    ``training.attack.attack_tools()``) loads the pool's attackers and trains the exploit's; a
+    suite with adversarial tasks needs it."""
     out = check_out_dir(out_dir, "benchmark", replace=False)
     s = get_suite(suite)
     if exploit and not (graded and any(t.name == "adversarial-full" for t in s.tasks)):
@@ -84,6 +93,9 @@ def benchmark(
                          "--exploit needs --graded (its score is a graded one)")  # fmt: skip
     items = [(p[0], list(p[1])) if isinstance(p, tuple) else (None, [p]) for p in policies]
     sources = [src for _, runs in items for src in runs]
+    if attack_tools is None and any(t.kind == "adversarial" for t in s.tasks):
+        raise ValueError(f"suite {s.version} has adversarial tasks: pass attack_tools "
+                         "(training.attack.attack_tools())")  # fmt: skip
     methods = _runnable(list(controllers), sources, s)  # names, loading, did-you-mean
     check_episodes(sum(t.n_episodes() for t in s.tasks) * len(methods), f"suite {suite}")
     thr = Thresholds(**s.thresholds)
@@ -105,7 +117,7 @@ def benchmark(
         _claim(folder, {"suite": s.version, "suite_hash": suite_hash, "method": m.to_dict()},
                out, m.name)  # fmt: skip
         for task in s.tasks:
-            rows[m.name][task.name] = _task_rows(task, m, thr, folder, bar)
+            rows[m.name][task.name] = _task_rows(task, m, thr, folder, bar, attack_tools)
     if bar is not None:
         bar.close()
     card = scorecard(s, suite_hash, members, rows)
@@ -117,10 +129,10 @@ def benchmark(
         plot_scorecard(card, out / "scorecard.png")
     log(f"wrote {out / 'scorecard.json'}, scorecard.md{' and scorecard.png' if figures else ''}")
     if graded:
-        floors = _floors(s, suite_hash, methods, rows, thr, out)
+        floors = _floors(s, suite_hash, methods, rows, thr, out, attack_tools)
         gcard = graded_card(s, suite_hash, members, rows, floors)
         if exploit:
-            _exploit(gcard, members, floors, out, log)
+            _exploit(gcard, members, floors, out, log, attack_tools)
         write_json(out / "graded.json", gcard)
         atomic_write(out / "graded.md", lambda p: p.write_text(graded_markdown(gcard, s)))
         log(f"wrote {out / 'graded.json'} and graded.md")
@@ -146,18 +158,40 @@ def _runnable(controllers: list[str], sources: list[Any], s: Suite) -> list[Meth
 
 
 def _exploit(gcard: dict, members: dict[str, list[Method]], floors: dict, out: Path,
-             log: Callable[[str], None]) -> None:  # fmt: skip
+             log: Callable[[str], None], tools: AttackTools) -> None:  # fmt: skip
     """A fresh attacker against each method's first run (``exploit=True``)."""
     for name, runs in members.items():
         if runs[0].kind == "controller" and runs[0].source == FLOOR_CONTROLLER:
             continue
         folder = out / "exploit" / safe_name(name)
         try:
-            gcard["methods"][name]["exploit"] = exploit_attack(runs[0], folder,
-                                                               floors["adversarial-full"])  # fmt: skip
+            gcard["methods"][name]["exploit"] = exploit_attack(
+                runs[0], folder, floors["adversarial-full"], tools
+            )  # fmt: skip
         except ValueError as exc:  # the method cannot run on the attack's scenario
             gcard["methods"][name]["exploit"] = {"error": f"cannot run: {exc}"}
         log(f"exploit {name}: {gcard['methods'][name]['exploit']}")
+
+
+def exploit_attack(method: Any, out_dir: Path, floor: dict[str, float], tools: AttackTools,
+            budget: str = "full", timesteps: int | None = None) -> dict[str, Any]:  # fmt: skip
+    """Train a fresh attacker against ``method`` (``tools.train_attacker``: ``mas-envs attack``
+    with its defaults, into ``out_dir``; resumable) and score the method's episodes under it as
+    the adversarial task of ``budget`` would (``floor``: that task's graded floor). Reported
+    beside a method's suite score, never in it: it costs minutes per method."""
+    if tools.train_attacker is None:
+        raise ValueError("--exploit needs a train_attacker (training.attack.attack_tools())")
+    result = tools.train_attacker(method.source, budget, out_dir, timesteps=timesteps,
+                                  progress=False, figures=False)  # fmt: skip
+    per_seed = result["learned"]["per_seed"]
+    sse = np.array([float(x) for x in per_seed["steady_state_error"]])
+    st = np.array([float(x) for x in per_seed["settling_time"]])
+    scores = 0.5 * (ramp(sse, REFERENCE["steady_state_error"], floor["steady_state_error"])
+                    + ramp(st, REFERENCE["settling_time"], floor["settling_time"]))  # fmt: skip
+    return {"budget": budget, "score": float(scores.mean()),
+            "steady_state_error_median": float(np.median(sse)),
+            "diverged": int(result["learned"]["diverged"]), "episodes": int(len(sse)),
+            "attack_dir": str(out_dir)}  # fmt: skip
 
 
 def _claim(folder: Path, ident: dict[str, Any], out: Path, name: str) -> None:
@@ -172,7 +206,7 @@ def _claim(folder: Path, ident: dict[str, Any], out: Path, name: str) -> None:
 
 
 def _floors(s: Suite, suite_hash: str, methods: list[Method], rows, thr: Thresholds,
-            out: Path) -> dict[str, dict[str, float]]:  # fmt: skip
+            out: Path, tools: AttackTools | None) -> dict[str, dict[str, float]]:  # fmt: skip
     """Every task's graded floor from the zero controller's episodes: a benchmarked method's
     when it is one, else computed into ``OUT/floor/`` (and read from there on a re-run). An
     adversarial task's floor is the zero controller on the task's scenario and seeds without
@@ -188,7 +222,7 @@ def _floors(s: Suite, suite_hash: str, methods: list[Method], rows, thr: Thresho
         folder.mkdir(parents=True, exist_ok=True)
         _claim(folder, {"suite": s.version, "suite_hash": suite_hash, "method": zero.to_dict()},
                out, FLOOR_CONTROLLER)  # fmt: skip
-        zero_rows = {t.name: _task_rows(t, zero, thr, folder, None) for t in s.tasks}
+        zero_rows = {t.name: _task_rows(t, zero, thr, folder, None, tools) for t in s.tasks}
     floors = {}
     for t in s.tasks:
         data = zero_rows[t.name]
@@ -206,7 +240,8 @@ def _floors(s: Suite, suite_hash: str, methods: list[Method], rows, thr: Thresho
     return floors
 
 
-def _task_rows(task, method: Method, thr: Thresholds, folder: Path, bar) -> np.ndarray | str:
+def _task_rows(task, method: Method, thr: Thresholds, folder: Path, bar,
+               tools: AttackTools | None = None) -> np.ndarray | str:  # fmt: skip
     """The task's per-episode rows for ``method`` (from disk when already computed), or the
     reason it cannot run (every episode then counts as a failure)."""
     path = folder / f"{safe_name(task.name)}.npy"
@@ -219,7 +254,7 @@ def _task_rows(task, method: Method, thr: Thresholds, folder: Path, bar) -> np.n
         grid = task.grid()
         try:
             if task.kind == "adversarial":  # every attacker of the pool in turn
-                data = pool_rows(task, method, thr)
+                data = pool_rows(task, method, thr, tools)
             else:
                 data = np.concatenate([run_chunk(grid, c, method, thr)
                                        for c in plan(grid, 1, task.seeds, 1024)])  # fmt: skip
