@@ -76,3 +76,30 @@ def test_exploit_needs_the_graded_v2_suite(tmp_path):
     with pytest.raises(ValueError, match="adversarial-full"):
         benchmark(["zero"], suite="v1", out_dir=tmp_path / "b", exploit=True, graded=True,
                   progress=False)  # fmt: skip
+
+
+@pytest.mark.slow
+def test_exploit_reports_a_fresh_attackers_score_beside_the_suite_score(tmp_path):
+    """--exploit: a (tiny) fresh attacker per method, its graded score in graded.json beside the
+    method's score, which it does not change."""
+    from training.attack import attack
+    from training.evaluation.adversarial_track import AttackTools
+    from training.policy import load_policy
+
+    def tiny(defender, budget, out, **kw):
+        return attack(defender, budget, out, **(kw | {"timesteps": 4096}), n_eval=2)
+
+    adv = Task("adversarial-full", "adversarial", "paper-fault-attack", (7,), pool=POOL[1:],
+               budget="full", integration={"integrator": "rk4", "sim_dt": 0.0025})  # fmt: skip
+    suite = Suite("test", (adv,), dict(V1.thresholds))
+    kw = dict(suite=suite, progress=False, figures=False, graded=True)
+    benchmark(["pd", "zero"], out_dir=tmp_path / "a", attack_tools=AttackTools(load_policy), **kw)
+    benchmark(["pd", "zero"], out_dir=tmp_path / "b", exploit=True,
+              attack_tools=AttackTools(load_policy, tiny), **kw)  # fmt: skip
+    plain = json.loads((tmp_path / "a" / "graded.json").read_text())["methods"]
+    g = json.loads((tmp_path / "b" / "graded.json").read_text())["methods"]
+    assert g["pd"]["score"] == plain["pd"]["score"]  # beside the score, not in it
+    x = g["pd"]["exploit"]
+    assert x["budget"] == "full" and x["episodes"] == 2 and 0.0 <= x["score"] <= 1.0
+    assert (tmp_path / "b" / "exploit" / "pd" / "attack.json").is_file()
+    assert "exploit" not in g["zero"]

@@ -188,6 +188,13 @@ def test_data_of_a_graph_without_topology_is_unchanged_and_round_trips():
         ({"graph.topology": "ring", "graph.seed": 1}, r"graph\.seed is not used"),
         ({"graph.p": 0.5}, r"graph\.p is given without graph\.topology"),
         ({"graph.topology": "erdos-renyi", "graph.p": 0.5, "graph.seed": -1}, r"graph\.seed"),
+        ({"graph.adjacency": [[0, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]]},
+         r"no spanning tree rooted at the leader: follower_2, follower_3, follower_4"),
+        ({"graph.adjacency": [[0, 0, 0, -1], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0]]},
+         r"must be finite and >= 0"),
+        ({"n_agents": 0}, r"n_agents = 0 is not allowed"),
+        ({"graph.observation": "sparse"}, r"graph\.observation = 'sparse'"),
+        ({"graph.mode": "global", "graph.observation": "local"}, r"needs graph mode = 'graph'"),
     ],
 )  # fmt: skip
 def test_bad_graph_fields_are_refused_in_one_line(override, named):
