@@ -34,12 +34,16 @@ def training_cost(run: Path) -> str:
     if log.exists():
         wall = sum(json.loads(x).get("wall_s", 0.0) for x in log.read_text().splitlines() if x)
     steps = meta.get("num_timesteps")
+    if not steps and meta.get("frames"):  # an exported TorchRL/BenchMARL actor's meta.json
+        return f"{meta['frames']:,} decisions, {meta.get('wall_s', 0.0) / 60:.1f} min"
     return f"{steps:,} steps, {wall / 60:.1f} min" if steps else "—"
 
 
 def label(run: Path) -> str:
     """The run's name, with its algorithm when that is not PPO (``config.yaml``'s ``algo``)."""
     cfg = run / "config.yaml"
+    if not cfg.exists() and _meta(run).get("algorithm"):  # an exported BenchMARL actor
+        return f"{run.name} (BenchMARL `{_meta(run)['algorithm']}`)"
     lines = cfg.read_text().splitlines() if cfg.exists() else []
     algo = next((x.split(":", 1)[1].strip() for x in lines if x.startswith("algo:")), "ppo")
     return run.name if algo in ("ppo", "recurrent-ppo") else f"{run.name} (`{algo}`)"
@@ -167,7 +171,7 @@ def v2_lines(card: dict, gcard: dict, file: str, labels, cost, tuned, wall: floa
         "and settling in 1 s, 0 at the zero controller's level or on divergence) averaged over "
         "each task's episodes, then over the 16 tasks with equal weight, with its 95 % "
         "stratified-bootstrap CI. Tracks: *core*, the 11 tasks of v1 on new seeds; "
-        "*adversarial*, the worst of 12 committed attackers at the `paper` and `full` "
+        "*adversarial*, the worst of 14 committed attackers at the `paper` and `full` "
         "budgets; *distributed*, graph mode on 16 and 64 followers, one of them switching. "
         "Regenerate with `python examples/leaderboard.py --suite v2 --out DIR` (a re-run "
         "scores only what DIR does not hold yet; the cost is in "
@@ -210,7 +214,8 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.suite != "v1" and args.results == p.get_default("results"):
         args.results = str(ROOT / "benchmarks" / "results" / f"leaderboard_{args.suite}.json")
-    runs = sorted(d for d in (ROOT / "examples" / "runs").iterdir() if (d / "model.zip").exists())
+    runs = sorted(d for d in (ROOT / "examples" / "runs").iterdir()
+                  if (d / "model.zip").exists() or (d / "actor.pt").exists())  # fmt: skip
     t0 = time.perf_counter()
     card = benchmark(controllers.list_controllers(), [policy_method(r) for r in runs], suite=args.suite,
                      out_dir=args.out, progress=False, graded=True,

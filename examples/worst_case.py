@@ -36,7 +36,8 @@ from training.scripted_attacks import scripted_attacks  # noqa: E402
 
 ANALYTIC = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional", "pd")
 LEARNED = ("ppo-randomized-s0", "residual-ppo-s0", "sac-s0", "direction-aware", "robust",
-           "robust-dos-half", "robust-dos-half-memory")  # fmt: skip
+           "robust-dos-half", "robust-dos-half-memory", "adversarial-defender",
+           "benchmarl-mappo")  # fmt: skip
 BUDGET_NAMES = ("paper", "injection", "full")
 GAMMAS = (0.02, 0.05, 0.1, 0.2, 0.3)
 TABLE = ROOT / "benchmarks" / "results" / "worst_case.json"
