@@ -17,6 +17,13 @@ MAPPO") are set here, as SB3's PPO of ``mas-envs train`` is configured:
   entropy 0, clip 0.2;
 * 400 iterations × 6000 decisions (30 envs × one 200-decision episode each), 4 passes of
   minibatches of 1000 per batch (BenchMARL: 45 passes of 400);
+* MASAC (off-policy): the same initial policy (its std is then learned), models, lr and
+  γ; 150 iterations × 6000 decisions, 300 gradient steps of 256 decisions each per
+  iteration (45 k in all), a replay buffer of 1 M decisions (the whole run), BenchMARL's
+  MASAC config otherwise (temperature from 1, tuned to the target entropy);
+* ``--scenario`` is a preset or a scenario file ``{base: PRESET, overrides: ...}``
+  (``examples/scenarios/graph-general.yaml``: the ``randomized-graph`` task with the local
+  graph observation, ``integrations.benchmarl.task_of``);
 * no evaluation, loggers or checkpoints; per iteration ``{frames, wall_s, reward, diverged}``
   is printed and kept in ``meta.json``.
 
@@ -41,6 +48,24 @@ from benchmarl.experiment.callback import Callback
 from torch import nn
 
 ALGORITHMS = ("mappo", "ippo", "masac")
+#: the defaults of the options left unset (None) on the command line, per algorithm kind:
+#: on-policy, passes over each batch and their minibatch; off-policy (MASAC), gradient steps
+#: per iteration, their batch and the replay buffer (decisions)
+DEFAULTS = {
+    "on-policy": {"iterations": 400, "minibatch_iters": 4, "minibatch": 1000, "buffer": None},
+    "off-policy": {"iterations": 150, "minibatch_iters": 300, "minibatch": 256,
+                   "buffer": 1_000_000},
+}  # fmt: skip
+
+
+def resolve(args) -> argparse.Namespace:
+    """``args`` with the options left unset filled by :data:`DEFAULTS` of the algorithm."""
+    kind = "off-policy" if args.algorithm == "masac" else "on-policy"
+    out = argparse.Namespace(**vars(args))
+    for k, v in DEFAULTS[kind].items():
+        if getattr(out, k) is None:
+            setattr(out, k, v)
+    return out
 
 
 class IterationLog(Callback):
@@ -69,11 +94,13 @@ def make_experiment(args, save_folder, log: list | None = None):
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig
 
-    from mas_envs.integrations.benchmarl import MasEnvsTask
+    from mas_envs.integrations.benchmarl import task_of
 
     algo = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}[args.algorithm]
-    task = MasEnvsTask[args.scenario.upper().replace("-", "_")].get_task(
-        config={"decision_interval": args.decision_interval, "normalize_obs": args.normalize_obs}
+    args = resolve(args)
+    task = task_of(
+        args.scenario,
+        config={"decision_interval": args.decision_interval, "normalize_obs": args.normalize_obs},
     )
     cfg = ExperimentConfig.get_from_yaml()
     frames = args.frames_per_batch
@@ -87,23 +114,23 @@ def make_experiment(args, save_folder, log: list | None = None):
     cfg.off_policy_n_envs_per_worker = args.n_envs
     cfg.off_policy_n_optimizer_steps = args.minibatch_iters
     cfg.off_policy_train_batch_size = args.minibatch
-    cfg.off_policy_memory_size = max(10 * frames, 10_000)
+    if args.buffer is not None:  # off-policy
+        cfg.off_policy_memory_size = args.buffer
     cfg.lr = args.lr
     cfg.gamma = args.gamma
     cfg.evaluation, cfg.render, cfg.loggers, cfg.create_json = False, False, [], False
     cfg.checkpoint_at_end, cfg.checkpoint_interval = False, 0
     cfg.save_folder = str(save_folder)
     algo_cfg = algo.get_from_yaml()
+    algo_cfg.scale_mapping = f"biased_softplus_{args.init_std}"
     if args.algorithm in ("mappo", "ippo"):
-        algo_cfg.scale_mapping = f"biased_softplus_{args.init_std}"
         algo_cfg.lmbda, algo_cfg.entropy_coef = args.lmbda, args.entropy_coef
     model = MlpConfig.get_from_yaml()
     model.num_cells = list(args.num_cells)
     experiment = Experiment(task=task, algorithm_config=algo_cfg, model_config=model,
                             seed=args.seed, config=cfg,
                             callbacks=[IterationLog([] if log is None else log)])  # fmt: skip
-    if args.algorithm in ("mappo", "ippo"):
-        scale_output_layer(experiment, args.actor_out_init)
+    scale_output_layer(experiment, args.actor_out_init)
     return experiment
 
 
@@ -244,11 +271,14 @@ def export_policy(experiment, args, log: list) -> Path:
 
 
 def settings(args) -> dict:
-    """The command-line settings of the run (meta.json)."""
-    return {k: v for k, v in vars(args).items() if k != "out"}
+    """The settings of the run (meta.json): the command line, unset options resolved
+    (:func:`resolve`), those that do not apply to the algorithm left out."""
+    skip = {"out"} | ({"lmbda", "entropy_coef"} if args.algorithm == "masac" else set())
+    return {k: v for k, v in vars(resolve(args)).items() if k not in skip and v is not None}
 
 
 def train(args) -> dict:
+    args = resolve(args)
     torch.manual_seed(args.seed)
     t0 = time.perf_counter()
     iterations: list[dict] = []
@@ -285,22 +315,26 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--algorithm", choices=ALGORITHMS, default="mappo")
     p.add_argument("--scenario", default="randomized")
     p.add_argument("--decision-interval", type=int, default=10)
-    p.add_argument("--iterations", type=int, default=400)
+    p.add_argument("--iterations", type=int, default=None,
+                   help=f"default {DEFAULTS['on-policy']['iterations']} (MASAC: "
+                        f"{DEFAULTS['off-policy']['iterations']})")  # fmt: skip
     p.add_argument("--n-envs", type=int, default=30, help="batched envs of the collector")
     p.add_argument("--frames-per-batch", type=int, default=6000, help="decisions per iteration")
-    p.add_argument("--minibatch", type=int, default=1000)
-    p.add_argument(
-        "--minibatch-iters",
-        type=int,
-        default=4,
-        help="passes over the batch per iteration (on-policy; off-policy: gradient steps)",
-    )
+    p.add_argument("--minibatch", type=int, default=None,
+                   help="minibatch (off-policy: the batch of a gradient step); default 1000 "
+                        f"(MASAC: {DEFAULTS['off-policy']['minibatch']})")  # fmt: skip
+    p.add_argument("--minibatch-iters", type=int, default=None,
+                   help="passes over the batch per iteration, default 4 (off-policy: gradient "
+                        f"steps, MASAC: {DEFAULTS['off-policy']['minibatch_iters']})")  # fmt: skip
+    p.add_argument("--buffer", type=int, default=None,
+                   help="replay buffer in decisions (off-policy; MASAC: "
+                        f"{DEFAULTS['off-policy']['buffer']:,})")  # fmt: skip
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--gamma", type=float, default=0.99)
     p.add_argument("--lmbda", type=float, default=0.95, help="GAE lambda (MAPPO, IPPO)")
     p.add_argument("--entropy-coef", type=float, default=0.0, help="MAPPO, IPPO")
     p.add_argument("--init-std", type=float, default=0.14,
-                   help="the actor's initial std before the tanh (MAPPO, IPPO)")  # fmt: skip
+                   help="the actor's initial std before the tanh")  # fmt: skip
     p.add_argument("--num-cells", type=lambda s: [int(w) for w in s.split(",")], default=[64, 64],
                    help="hidden widths of actor and critic")  # fmt: skip
     p.add_argument("--normalize-obs", action=argparse.BooleanOptionalAction, default=True)

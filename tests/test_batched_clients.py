@@ -214,6 +214,50 @@ def test_benchmarl_task_normalises_observations_and_state_by_default():
     assert off.get_env_transforms(env) == []
 
 
+def test_benchmarl_task_of_a_scenario_file_is_its_preset_with_the_file_overrides(tmp_path):
+    needs("torchrl", "tensordict", "benchmarl")
+    from mas_envs.integrations.benchmarl import task_of
+
+    path = str(ROOT / "examples" / "scenarios" / "graph-general.yaml")
+    ring = [{"topology": "ring"}]
+    task = task_of(
+        path, {"decision_interval": 5, "overrides": {"graph.randomize.topologies": ring}}
+    )
+    assert task.name == "RANDOMIZED_GRAPH" and task.config["decision_interval"] == 5
+    over = task.config["overrides"]
+    assert over["graph.observation"] == "local"  # the file's
+    assert over["graph.randomize.topologies"] == ring  # the config's wins
+    env = task.get_env_fun(num_envs=2, continuous_actions=True, seed=0, device="cpu")()
+    layout = mas_envs.make_scenario(path).observation_layout
+    assert env.scenario.observation_layout == layout and "neighbour_mean" in layout
+    assert env.scenario.name == "graph-general"  # an override of the name, too
+    assert env.observation_spec["followers", "observation"].shape == (2, 8, env.core.obs_dim)
+    assert task_of("randomized").name == "RANDOMIZED"
+    assert task_of("randomized").config["overrides"] == {}
+    with pytest.raises(ValueError, match="not a preset"):
+        task_of("no-such-preset")
+    full = tmp_path / "full.yaml"
+    full.write_text("name: x\nn_agents: 4\n")
+    with pytest.raises(ValueError, match="base: PRESET"):
+        task_of(str(full))
+
+
+def test_benchmarl_script_defaults_depend_on_the_algorithm():
+    """MASAC (off-policy) has its own iterations, gradient steps, batch and buffer; the options
+    that do not apply to an algorithm are left out of its settings."""
+    needs("torchrl", "tensordict", "benchmarl")
+    from examples import benchmarl_mappo as bm
+
+    on = bm.settings(bm.parser().parse_args([]))
+    assert (on["iterations"], on["minibatch_iters"], on["minibatch"]) == (400, 4, 1000)
+    assert "buffer" not in on
+    off = bm.settings(bm.parser().parse_args(["--algorithm", "masac"]))
+    assert {k: off[k] for k in bm.DEFAULTS["off-policy"]} == bm.DEFAULTS["off-policy"]
+    assert "lmbda" not in off and "entropy_coef" not in off  # PPO's only
+    given = bm.settings(bm.parser().parse_args(["--algorithm", "masac", "--minibatch", "64"]))
+    assert given["minibatch"] == 64
+
+
 def test_the_committed_benchmarl_run_has_the_script_defaults():
     """examples/runs/benchmarl-mappo was trained by examples/benchmarl_mappo.py with its
     defaults (seed 0) in at most 20 minutes; tests/test_example_runs.py checks it tracks."""

@@ -21,12 +21,14 @@ decision, default 10), ``action_limit`` (default 1.0), ``normalize_obs`` (defaul
 task's env transforms are two ``ObservationNorm`` — ``(x − mean)/std`` of the followers'
 observations and of the state, the statistics of one seeded episode of 32 envs under Gaussian
 actions of std 0.14, fixed for the whole training, so an exported actor can fold them into its
-first layer), ``overrides`` (scenario fields, ``make_scenario(preset, **overrides)``, default
-none). With these defaults BenchMARL's MAPPO tracks on ``paper-fault-attack`` after training
-on ``randomized`` (``examples/benchmarl_mappo.py``, which also sets the initial policy and the
-budget; docs/experiments.md). BenchMARL reads task configs of its own families from YAML files
-inside its package; :meth:`MasEnvsTask.get_from_yaml` reads ``path`` if given and otherwise
-returns the defaults.
+first layer), ``overrides`` (scenario fields, ``make_scenario(preset).replace(**overrides)``,
+default none). :func:`task_of` builds the task of a preset name or of a scenario file
+``{base: PRESET, overrides: {...}}`` (``examples/scenarios/graph-general.yaml``: the
+``randomized-graph`` task with the file's overrides). With these defaults BenchMARL's MAPPO
+tracks on ``paper-fault-attack`` after training on ``randomized`` (``examples/benchmarl_mappo.py``,
+which also sets the initial policy and the budget; docs/experiments.md). BenchMARL reads task
+configs of its own families from YAML files inside its package;
+:meth:`MasEnvsTask.get_from_yaml` reads ``path`` if given and otherwise returns the defaults.
 
 Needs the ``clients`` extra and BenchMARL (``pip install --no-deps benchmarl``; README).
 """
@@ -44,7 +46,8 @@ from torchrl.data import Composite
 from torchrl.envs import EnvBase, ObservationNorm
 
 from mas_envs.integrations.torchrl_env import GROUP, LeaderFollowerTorchRLEnv
-from mas_envs.presets import make_scenario
+from mas_envs.presets import list_scenarios, make_scenario
+from mas_envs.scenario import Scenario
 
 
 @dataclass
@@ -62,12 +65,18 @@ class TaskConfig:
 NORM_ENVS, NORM_ACTION_STD, NORM_MIN_STD = 32, 0.14, 1e-2
 
 
+def _scenario(preset: str, overrides: dict) -> Scenario:
+    """The preset with the overrides (a ``name`` among them is the scenario's name)."""
+    base = make_scenario(preset)
+    return base.replace(**overrides) if overrides else base
+
+
 def _normalization_stats(preset: str, cfg: dict) -> dict:
     import torch
 
     env = LeaderFollowerTorchRLEnv(
-        preset, n_envs=NORM_ENVS, decision_interval=cfg["decision_interval"],
-        action_limit=cfg["action_limit"], seed=0, **cfg["overrides"],
+        _scenario(preset, cfg["overrides"]), n_envs=NORM_ENVS,
+        decision_interval=cfg["decision_interval"], action_limit=cfg["action_limit"], seed=0,
     )  # fmt: skip
     gen = torch.Generator().manual_seed(0)
     lim = cfg["action_limit"]
@@ -106,12 +115,12 @@ class MasEnvsClass(TaskClass):
         if not continuous_actions:
             raise ValueError("mas-envs tasks have continuous actions only")
         cfg = self._config()
-        preset = preset_of(self.name)
+        scenario = _scenario(preset_of(self.name), cfg["overrides"])
 
         def make() -> EnvBase:
             return LeaderFollowerTorchRLEnv(
-                preset, n_envs=num_envs, decision_interval=cfg["decision_interval"],
-                action_limit=cfg["action_limit"], device=device, seed=seed, **cfg["overrides"],
+                scenario, n_envs=num_envs, decision_interval=cfg["decision_interval"],
+                action_limit=cfg["action_limit"], device=device, seed=seed,
             )  # fmt: skip
 
         return make
@@ -141,7 +150,7 @@ class MasEnvsClass(TaskClass):
 
     def max_steps(self, env: EnvBase) -> int:
         cfg = self._config()
-        scenario = make_scenario(preset_of(self.name), **cfg["overrides"])
+        scenario = _scenario(preset_of(self.name), cfg["overrides"])
         return math.ceil(scenario.max_steps / cfg["decision_interval"])
 
     def has_render(self, env: EnvBase) -> bool:
@@ -205,4 +214,27 @@ class MasEnvsTask(Task):
         return self.get_task(config=asdict(TaskConfig(**config)))
 
 
-__all__ = ["GROUP", "MasEnvsClass", "MasEnvsTask", "TaskConfig", "preset_of"]
+def task_of(scenario: str, config: dict | None = None) -> TaskClass:
+    """The task of ``scenario``: a preset name (``"randomized"``), or a scenario file
+    ``{base: PRESET, overrides: {PATH: VALUE, ...}}`` — the preset's task with the file's
+    overrides, joined to ``config["overrides"]`` (where both set a path, the config's wins).
+    A file whose ``base`` is not a preset (a full scenario, another file) has no task."""
+    config = copy.deepcopy(dict(config or {}))
+    preset, overrides = scenario, {}
+    if scenario.endswith((".yaml", ".yml")):
+        from mas_envs.config.validation import read_yaml
+
+        data = read_yaml(scenario)
+        if not (isinstance(data, dict) and set(data) <= {"base", "overrides"}
+                and isinstance(data.get("base"), str)):  # fmt: skip
+            raise ValueError(f"{scenario}: a task needs a file of 'base: PRESET' and 'overrides'")
+        preset, overrides = data["base"], dict(data.get("overrides") or {})
+    name = preset.upper().replace("-", "_")
+    if name not in MasEnvsTask.__members__:
+        raise ValueError(f"{scenario}: {preset!r} is not a preset (tasks: {list_scenarios()})")
+    config["overrides"] = {**overrides, **config.get("overrides", {})}
+    _scenario(preset, config["overrides"])  # validated here, not in the first env
+    return MasEnvsTask[name].get_task(config=config)
+
+
+__all__ = ["GROUP", "MasEnvsClass", "MasEnvsTask", "TaskConfig", "preset_of", "task_of"]
