@@ -165,3 +165,18 @@ def test_simulate_command(tmp_path, capsys):
 
     img = matplotlib.image.imread(tmp_path / "trajectory.png")
     assert img.ndim == 3 and img.std() > 0.01
+
+
+def test_a_scenario_file_in_a_folder_is_compared(tmp_path):
+    """``--scenario path/to/file.yaml``: the run and figure files take a name made of the
+    path's characters (no sub-folder is created under runs/ or figures/)."""
+    from tests.conftest import ROOT
+
+    path = str(ROOT / "examples" / "scenarios" / "graph-ring-16.yaml")
+    out = tmp_path / "cmp"
+    assert main(["compare", "--scenario", path, "--controllers", "zero", "--seeds", "1",
+                 "--out", str(out), "--no-progress"]) == 0  # fmt: skip
+    results = json.loads((out / "results.json").read_text())
+    assert path in results["scenarios"]
+    (run,) = (out / "runs").iterdir()
+    assert run.name.endswith("graph-ring-16.yaml__zero.npz") and "/" not in run.name

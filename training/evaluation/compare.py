@@ -149,7 +149,7 @@ def _run_jobs(jobs, built, learned, rates, seeds, out: Path, results, progress, 
                 continue
             if bar and run.diverged.all():
                 bar.update(sc.max_steps - int(run.diverged_step.max()))
-            run.save(out / "runs" / f"{scen}__{safe_name(pol)}.npz")
+            run.save(out / "runs" / f"{safe_name(scen)}__{safe_name(pol)}.npz")
             runs.setdefault(scen, {})[pol] = run
             m = run.metrics()
             entry["controllers"][pol] = {k: summarise(m[v]) for k, v in METRICS.items()}

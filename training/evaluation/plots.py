@@ -47,6 +47,7 @@ from matplotlib.figure import Figure
 from controllers.fuzzy import PAPER_CENTRES, PAPER_SIGMA, gaussian_membership
 from mas_envs import Scenario
 from mas_envs.core.plant import evaluate_f
+from mas_envs.files import safe_name
 from training.evaluation.rollout import Rollout
 
 NOMINAL, FAULT_ATTACK = "paper-nominal", "paper-fault-attack"
@@ -325,7 +326,7 @@ def paper_figures(runs: dict[str, dict[str, Rollout]], out_dir: str | Path) -> l
     runs = {s: dict(c) for s, c in runs.items() if c}
     written = [plot_membership(out / "fig03_membership.png")]
     for s, ctrls in runs.items():
-        written.append(plot_tracking(ctrls, s, out / f"fig04_tracking_{s}.png"))
+        written.append(plot_tracking(ctrls, s, out / f"fig04_tracking_{safe_name(s)}.png"))
     for s, (fin, fsurf, fx1, fx2) in {
         NOMINAL: ("fig05_input_nominal", "fig12_surface_nominal", "fig14_x1_nominal", "fig16_x2_nominal"),
         FAULT_ATTACK: ("fig06_input_fault_attack", "fig13_surface_fault_attack",
