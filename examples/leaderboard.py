@@ -102,6 +102,19 @@ def _q(file: str, key: str, spec: str = ".3f") -> str:
     return f'{{{{ results("{file}", "{key}", "{spec}") }}}}'
 
 
+def _score_cells(file: str, k: str, m: dict) -> tuple[str, str]:
+    """A method's graded score with its CI, and its probability of improvement over the next
+    method with its CI ("—" for the last), as placeholders into ``file``."""
+    score = (
+        f"{_q(file, k + '.score')} [{_q(file, k + '.score_ci.0')}, {_q(file, k + '.score_ci.1')}]"
+    )
+    if "improvement_over_next" not in m:
+        return score, "—"
+    i = k + ".improvement_over_next"
+    return score, (f"{_q(file, i + '.probability', '.2f')} [{_q(file, i + '.ci.0', '.2f')}, "
+                   f"{_q(file, i + '.ci.1', '.2f')}]")  # fmt: skip
+
+
 def graded_lines(gcard: dict, file: str, labels: dict[str, str]) -> list[str]:
     """The graded table: every figure a placeholder into ``file`` (docs/hooks/results.py)."""
     tasks = list(next(iter(gcard["methods"].values()))["tasks"])
@@ -113,12 +126,9 @@ def graded_lines(gcard: dict, file: str, labels: dict[str, str]) -> list[str]:
     ]
     for rank, (name, m) in enumerate(gcard["methods"].items(), 1):
         k = f"methods.{name}"
-        score = f"{_q(file, k + '.score')} [{_q(file, k + '.score_ci.0')}, {_q(file, k + '.score_ci.1')}]"
-        poi = "—"
+        score, poi = _score_cells(file, k, m)
         if "improvement_over_next" in m:
-            i = k + ".improvement_over_next"
-            poi = (f"{_q(file, i + '.probability', '.2f')} [{_q(file, i + '.ci.0', '.2f')}, "
-                   f"{_q(file, i + '.ci.1', '.2f')}] over {m['improvement_over_next']['method']}")  # fmt: skip
+            poi += f" over {m['improvement_over_next']['method']}"
         cells = " | ".join(_q(file, f"{k}.tasks.{t}.score", ".2f") for t in tasks)
         lines.append(f"| {rank} | {labels.get(name, name)} | {score} | {poi} | {cells} |")
     return lines
@@ -183,12 +193,7 @@ def v2_lines(card: dict, gcard: dict, file: str, labels, cost, tuned, wall: floa
     ]
     for rank, (name, m) in enumerate(gcard["methods"].items(), 1):
         k = f"methods.{name}"
-        score = f"{_q(file, k + '.score')} [{_q(file, k + '.score_ci.0')}, {_q(file, k + '.score_ci.1')}]"
-        poi = "—"
-        if "improvement_over_next" in m:
-            i = k + ".improvement_over_next"
-            poi = (f"{_q(file, i + '.probability', '.2f')} [{_q(file, i + '.ci.0', '.2f')}, "
-                   f"{_q(file, i + '.ci.1', '.2f')}]")  # fmt: skip
+        score, poi = _score_cells(file, k, m)
         tr = " | ".join(_q(file, f"{k}.tracks.{t}") for t in TRACKS)
         kind = "learned" if m["kind"] == "policy" else "analytic"
         lines.append(f"| {rank} | {labels.get(name, name)} | {kind} | {score} | {poi} | {tr} | "
