@@ -433,11 +433,11 @@ class BatchedCore:
         obs[..., lay["in_degree"]] = deg
         fresh = np.broadcast_to(net.fresh, (self.n_envs, net.n_links))
         obs[..., lay["leader_fresh"]] = fresh[:, net.lead, None]
-        n_in = np.add.reduceat(np.broadcast_to(net.exists, fresh.shape).astype(np.int64),
-                               net.ptr[:-1], axis=1) - net.exists[..., net.lead]  # fmt: skip
         got = np.add.reduceat(fresh.astype(np.int64), net.ptr[:-1], axis=1) - fresh[:, net.lead]
         with np.errstate(invalid="ignore", divide="ignore"):
-            obs[..., lay["neighbour_fresh"]] = np.where(n_in > 0, got / n_in, 1.0)[..., None]
+            obs[..., lay["neighbour_fresh"]] = np.where(net.n_in > 0, got / net.n_in, 1.0)[
+                ..., None
+            ]
 
     # ------------------------------------------------------------------ snapshot
     _STATE = ("x", "steps", "u_prev", "diverged", "_active", "_needs_reset", "gain", "bias",

@@ -128,3 +128,15 @@ def test_a_large_ring_stores_links_not_a_dense_buffer():
     assert net.neighbours.shape == (2, 2048, 2)
     res = core.step(np.zeros((2, 2048)))
     assert res.obs.shape == (2, 2048, core.obs_dim) and core.obs_dim == 13
+
+
+def test_followers_without_in_neighbours_see_a_full_share_of_fresh_links():
+    """A star (follower 1 the hub, pinned): the hub hears no follower; its neighbour_fresh is 1,
+    its neighbour_mean and in_degree 0; the others hear the hub only."""
+    core = BatchedCore(_scenario(5, "local", topology="star"), 1)
+    obs = core.reset(seeds=0)
+    lay = core.layout
+    np.testing.assert_array_equal(core.network.n_in, (core.network.a > 0).sum(-1))
+    assert obs[0, 0, lay["in_degree"]][0] == 0 and obs[0, 0, lay["neighbour_fresh"]][0] == 1
+    np.testing.assert_array_equal(obs[0, 0, lay["neighbour_mean"]], 0)
+    assert (obs[0, 1:, lay["in_degree"]] == 1).all()

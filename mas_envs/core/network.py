@@ -115,6 +115,10 @@ class Network:
         exists[..., self.fidx] = self.w > 0
         self.exists = exists
         self.in_degree = a.sum(axis=-1)  # Σ_j a_ij, (N,) or (E, N)
+        #: per follower, how many of its in-neighbour links the graph in force has (every
+        #: follower's run of links starts with its leader slot: no run is empty)
+        self.n_in = (np.add.reduceat(exists.astype(np.int64), self.ptr[:-1], axis=-1)
+                     - exists[..., self.lead])  # fmt: skip
         self._w2 = np.ascontiguousarray(self.w if self.w.ndim == 2 else self.w[None])
 
     def _dense(self, per_link: np.ndarray) -> np.ndarray:
