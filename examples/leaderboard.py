@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -169,7 +168,7 @@ def tracks(gcard: dict, suite) -> None:
         }
 
 
-def v2_lines(card: dict, gcard: dict, file: str, labels, cost, tuned, wall: float) -> list[str]:
+def v2_lines(card: dict, gcard: dict, file: str, labels, cost, tuned) -> list[str]:
     """Suite v2's part of the leaderboard: the graded score with its CI, the probability of
     improvement, the three tracks, training cost; then every task's graded score."""
     lines = [
@@ -207,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     from mas_envs.files import write_json
     from training.attack import attack_tools
     from training.cli.policies import policy_method
-    from training.evaluation.benchmark import benchmark
+    from training.evaluation.benchmark import benchmark, cannot_run_suite
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--suite", default="v1")
@@ -221,11 +220,12 @@ def main(argv: list[str] | None = None) -> int:
         args.results = str(ROOT / "benchmarks" / "results" / f"leaderboard_{args.suite}.json")
     runs = sorted(d for d in (ROOT / "examples" / "runs").iterdir()
                   if (d / "model.zip").exists() or (d / "actor.pt").exists())  # fmt: skip
-    t0 = time.perf_counter()
+    # a run that acts on an observation no task of the suite has is listed, not scored
+    unscored = [r for r in runs if cannot_run_suite(policy_method(r), args.suite)]
+    runs = [r for r in runs if r not in unscored]
     card = benchmark(controllers.list_controllers(), [policy_method(r) for r in runs], suite=args.suite,
                      out_dir=args.out, progress=False, graded=True,
                      attack_tools=attack_tools())  # fmt: skip
-    wall = time.perf_counter() - t0
     gcard = json.loads((Path(args.out) / "graded.json").read_text())
     for m in gcard["methods"].values():
         m["runs"] = [_relative(r) for r in m["runs"]]
@@ -241,8 +241,8 @@ def main(argv: list[str] | None = None) -> int:
     tuned = {r.name: tuned_on(r) for r in runs}
     labels = {r.name: label(r) for r in runs}
     if args.suite == "v2":
-        replace_block(Path(args.doc), "v2", "\n".join(v2_lines(card, gcard, file, labels, cost,
-                                                               tuned, wall)))  # fmt: skip
+        lines = v2_lines(card, gcard, file, labels, cost, tuned)
+        replace_block(Path(args.doc), "v2", "\n".join(lines))
         print(f"wrote {args.doc} (suite v2) and {args.results}")
         return 0
     tasks = list(next(iter(card["methods"].values()))["tasks"])
@@ -259,9 +259,8 @@ def main(argv: list[str] | None = None) -> int:
         'equal weight, with its 95 % stratified-bootstrap CI. "Tuned on": the suite whose tasks',
         "guided the run's configuration (`mas-envs train --tuned-on-suite`, its `meta.json`).",
         "Regenerate with",
-        "`python examples/leaderboard.py` (this run: "
-        f"{wall:.0f} s for {len(card['methods'])} methods, the graded scores included, on this "
-        "machine's 2 cores).",
+        "`python examples/leaderboard.py --suite v1 --out DIR` (a re-run scores only what DIR",
+        "does not hold yet).",
         "",
         "| rank | method | kind | score [95 % CI] | training cost | tuned on | "
         + " | ".join(tasks)
@@ -297,6 +296,10 @@ def main(argv: list[str] | None = None) -> int:
         TUNED_NOTE,
         "",
     ]
+    if unscored:
+        names = ", ".join(f"`{r.name}`" for r in unscored)
+        lines[-1:-1] = [f"Not scored on {card['suite']}: {names}, whose observation layout no "
+                        "task of the suite has (graph mode's `local` observation).", ""]  # fmt: skip
     replace_block(Path(args.doc), args.suite, "\n".join(lines))
     print(f"wrote {args.doc} (suite {args.suite}) and {args.results}")
     return 0

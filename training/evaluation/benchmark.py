@@ -147,14 +147,23 @@ def _runnable(controllers: list[str], sources: list[Any], s: Suite) -> list[Meth
         methods = resolve(controllers, sources, "benchmark")
     except ValueError as exc:  # the did-you-mean message
         raise SweepError(str(exc)) from None
-    scenarios = {t.scenario().observation_layout.__repr__() + str(t.scenario().n_agents):
-                 t.scenario() for t in s.tasks}  # fmt: skip
-    cores = [BatchedCore(sc, 1) for sc in scenarios.values()]
     for m in methods:
-        errors = [cannot_run(m, core) for core in cores]
-        if all(errors):
-            raise SweepError(f"{errors[0]} (nor on any other task of suite {s.version})")
+        error = cannot_run_suite(m, s)
+        if error:
+            raise SweepError(error)
     return methods
+
+
+def cannot_run_suite(method: Method, s: Suite | str) -> str | None:
+    """Why ``method`` can run on no task of suite ``s`` (one line), or None if it runs on one
+    (each distinct observation layout and follower count tried on one env)."""
+    s = get_suite(s)
+    scenarios = {repr(t.scenario().observation_layout) + str(t.scenario().n_agents):
+                 t.scenario() for t in s.tasks}  # fmt: skip
+    errors = [cannot_run(method, BatchedCore(sc, 1)) for sc in scenarios.values()]
+    if all(errors):
+        return f"{errors[0]} (nor on any other task of suite {s.version})"
+    return None
 
 
 def _exploit(gcard: dict, members: dict[str, list[Method]], floors: dict, out: Path,
@@ -351,4 +360,4 @@ def _bar(total: int, enabled: bool):
     return tqdm(total=total, unit="ep", desc="benchmark")
 
 
-__all__ = ["benchmark", "scorecard"]
+__all__ = ["benchmark", "cannot_run_suite", "scorecard"]
