@@ -186,3 +186,22 @@ def test_the_games_pay_what_they_say():
         if objective == "tracking":
             assert game.scenario.reward.rate_weight == game.scenario.reward.effort_weight == 0
     assert totals["reward"] < totals["tracking"] < totals["steady"] < 0
+
+
+def test_the_peak_game_pays_the_steady_state_error():
+    """``peak``: each decision pays the rise of the team's running peak |e_i| from t = 10 s on,
+    so an episode's return is the team's steady-state error as the metrics compute it (an
+    independent computation from the recorded errors), under attack too."""
+    from training.evaluation.attack_runs import run_attack
+
+    for attack in (None, lambda t, n: np.tile([0.7, -0.4, -1.0], (len(t), n, 1))):
+        m = run_attack(attack, "pd", "injection", "paper-fault-attack", [0, 3], 10, "peak",
+                       random_init=True)  # fmt: skip
+        np.testing.assert_allclose(-m["team_return"], m["steady_state_error"], rtol=1e-12)
+    game = AdversaryCore("paper-fault-attack", "pd", "paper", 2, objective="peak")
+    game.reset(seeds=[0, 1])
+    rises = []
+    for _ in range(120):  # 12 s: nothing is paid before 10 s, every payment is a rise
+        rises.append(game.step(np.zeros((2, 4, 3)))["reward"][:, 0])
+    rises = np.array(rises)
+    assert (rises[:99] == 0).all() and (rises >= 0).all() and rises[99:].sum() > 0

@@ -30,7 +30,11 @@ defenders' tracking cost alone: the scenario's reward with its effort and rate w
 0 (its error term and divergence penalty stay), so that an attacker is paid for tracking error
 and not for making the defender's command move; with ``objective="steady"`` on that tracking
 cost from ``STEADY_FROM`` = 10 s on (the window of the steady-state error, docs/model.md §7),
-and on a divergence whenever it happens. An episode ends when the defenders' does
+and on a divergence whenever it happens; with ``objective="peak"`` on the steady-state error
+itself: ``R`` is minus the rise, during the decision, of the team's running peak
+``max_i |e_i|`` over t ≥ ``STEADY_FROM`` (capped at the reward's ``error_cap``; a divergence
+raises it to the cap), so the attackers' return over an episode is the team's steady-state
+error (docs/model.md §7) up to the cap. An episode ends when the defenders' does
 (divergence: terminated; the time limit: truncated).
 """
 
@@ -48,7 +52,7 @@ from mas_envs.presets import make_scenario
 from mas_envs.scenario import Scenario
 
 #: the games an attacker can be paid on (module docstring, "Reward")
-OBJECTIVES = ("reward", "tracking", "steady")
+OBJECTIVES = ("reward", "tracking", "steady", "peak")
 #: where ``objective="steady"`` starts paying (s): the steady-state window of docs/model.md §7
 STEADY_FROM = 10.0
 #: the attacker's observation fields (name -> width in units of m: (a, b) = a·m + b)
@@ -94,7 +98,7 @@ class AdversaryCore:
         check_choice("objective", objective, OBJECTIVES)
         self.objective = objective
         base = make_scenario(scenario, **overrides)
-        if objective in ("tracking", "steady"):
+        if objective in ("tracking", "steady", "peak"):
             base = base.replace(**{"reward.effort_weight": 0.0, "reward.rate_weight": 0.0})
         self.scenario = sc = attacked_scenario(base, self.budget)
         self.channels = self.budget.channels
@@ -111,6 +115,7 @@ class AdversaryCore:
         self.applied = {c: np.zeros((E, N)) for c in ("sensor", "injection", "jam")}
         self._obs: np.ndarray | None = None  # the defender's latest observation
         self._u = np.zeros((E, N))
+        self._peak = np.zeros(E)  # objective "peak": the team's running peak |e_i| (t >= 10 s)
         self.last_result: StepResult | None = None
 
     def set_defender(self, defender: Any) -> None:
@@ -165,7 +170,21 @@ class AdversaryCore:
         for v in self.applied.values():
             v[sel] = 0.0
         self._u[sel] = 0.0
+        self._peak[sel] = 0.0
         return self.observe()
+
+    def _raise_peak(self, res: StepResult, running: np.ndarray) -> np.ndarray:
+        """``(E,)`` the rise of the running peak of ``max_i |e_i|`` after step ``res`` of the
+        envs that were ``running`` (objective ``peak``; the error capped, a divergence at the
+        cap)."""
+        cap = float(self.scenario.reward.error_cap)
+        with np.errstate(invalid="ignore"):
+            err = np.minimum(np.nan_to_num(np.abs(res.tracking_error), nan=cap).max(axis=1), cap)
+        err = np.where(res.diverged, cap, err)
+        counts = running & ((res.time >= STEADY_FROM - 1e-9) | res.diverged)
+        new = np.where(counts, np.maximum(self._peak, err), self._peak)
+        rise, self._peak = new - self._peak, new
+        return rise
 
     def channel_values(self, actions: np.ndarray) -> dict[str, np.ndarray]:
         """The budget applied to attacker actions ``(E, N, 3)`` (finite; clipped to [-1, 1]):
@@ -205,6 +224,7 @@ class AdversaryCore:
         follower = np.zeros((E, N))
         game = follower if self.objective != "steady" else np.zeros((E, N))  # what R sums
         taken = np.zeros(E, np.int64)
+        rise = np.zeros(E)  # objective "peak": how much the running peak rose
         res = None
         for j in range(self.decision_interval):
             if "jam" in self.channels:
@@ -226,12 +246,14 @@ class AdversaryCore:
             if self.objective == "steady":
                 paid = running & ((res.time >= STEADY_FROM - 1e-9) | res.diverged)
                 game += np.where(paid[:, None], res.reward, 0.0)
+            if self.objective == "peak":
+                rise += self._raise_peak(res, running)
             taken += running
             running &= ~(res.terminated | res.truncated)
             if not running.any():
                 break
         self.last_result = res
-        team = game.mean(axis=1)
+        team = -rise if self.objective == "peak" else game.mean(axis=1)
         return {
             "obs": self.observe(), "reward": np.repeat(-team[:, None], N, axis=1),
             "team_reward": team, "follower_reward": follower,

@@ -26,10 +26,12 @@ def add_attack_arguments(p: argparse.ArgumentParser) -> None:
                    "on one core against an analytic law)")  # fmt: skip
     p.add_argument("--eval-seeds", type=int, default=16, dest="eval_seeds",
                    help="evaluation episodes per attack (default 16)")  # fmt: skip
-    p.add_argument("--objective", choices=["steady", "tracking", "reward"], default="steady",
+    p.add_argument("--objective", choices=["steady", "tracking", "reward", "peak"],
+                   default="steady",
                    help="what the attacker is paid: the defenders' tracking cost from t = 10 s "
-                   "on (steady, default), over the whole episode (tracking), or their whole "
-                   "reward, effort and rate terms included (reward)")  # fmt: skip
+                   "on (steady, default), over the whole episode (tracking), their whole "
+                   "reward, effort and rate terms included (reward), or the team's "
+                   "steady-state error itself, the peak |e_i| from t = 10 s on (peak)")  # fmt: skip
     p.add_argument("--out", required=True,
                    help="output folder: new, empty or an earlier attack's with the same "
                    "arguments (which is resumed)")  # fmt: skip
