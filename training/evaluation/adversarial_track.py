@@ -82,16 +82,20 @@ def per_attacker(task: Any, values: np.ndarray) -> np.ndarray:
     return np.asarray(values).reshape(len(task.pool), len(task.seeds))
 
 
+def worst_index(task: Any, values: np.ndarray) -> int:
+    """The index in ``task.pool`` of the attacker whose episodes have the lowest mean value."""
+    return int(np.argmin(per_attacker(task, values).mean(axis=1)))
+
+
 def worst(task: Any, values: np.ndarray) -> np.ndarray:
     """The ``(S,)`` episode values (scores, successes) of the attacker with the lowest mean."""
-    by = per_attacker(task, values)
-    return by[int(np.argmin(by.mean(axis=1)))]
+    return per_attacker(task, values)[worst_index(task, values)]
 
 
 def worst_attacker(task: Any, values: np.ndarray) -> str:
     """The pool entry whose episodes :func:`worst` returns."""
-    return task.pool[int(np.argmin(per_attacker(task, values).mean(axis=1)))]
+    return task.pool[worst_index(task, values)]
 
 
 __all__ = ["AttackTools", "per_attacker", "pool_digest", "pool_path", "pool_rows", "worst",
-           "worst_attacker"]  # fmt: skip
+           "worst_attacker", "worst_index"]  # fmt: skip

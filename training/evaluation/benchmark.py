@@ -37,13 +37,7 @@ from mas_envs.files import (
     write_json,
     write_manifest,
 )
-from training.evaluation.adversarial_track import (
-    AttackTools,
-    per_attacker,
-    pool_rows,
-    worst,
-    worst_attacker,
-)
+from training.evaluation.adversarial_track import AttackTools, pool_rows, worst, worst_index
 from training.evaluation.budget import check_episodes
 from training.evaluation.chunks import Thresholds, plan, run_chunk
 from training.evaluation.graded import FLOOR_CONTROLLER, REFERENCE, graded_card, ramp, task_floor
@@ -223,25 +217,22 @@ def _floors(s: Suite, suite_hash: str, methods: list[Method], rows, thr: Thresho
     a fixed level (an injection can push an uncontrolled plant toward the reference)."""
     zero = next((m for m in methods
                  if m.kind == "controller" and m.source == FLOOR_CONTROLLER), None)  # fmt: skip
-    if zero is not None:
-        zero_rows = rows[zero.name]
-    else:
-        zero = Method(FLOOR_CONTROLLER, "controller", FLOOR_CONTROLLER)
-        folder = out / "floor"
+    benchmarked = zero is not None
+    zero = zero or Method(FLOOR_CONTROLLER, "controller", FLOOR_CONTROLLER)
+    folder = out / "floor"
+    if not benchmarked or any(t.kind == "adversarial" for t in s.tasks):
         folder.mkdir(parents=True, exist_ok=True)
         _claim(folder, {"suite": s.version, "suite_hash": suite_hash, "method": zero.to_dict()},
                out, FLOOR_CONTROLLER)  # fmt: skip
-        zero_rows = {t.name: _task_rows(t, zero, thr, folder, None, tools) for t in s.tasks}
     floors = {}
     for t in s.tasks:
-        data = zero_rows[t.name]
         if t.kind == "adversarial":  # doing nothing, unattacked (docs/benchmark.md, v2)
-            folder = out / "floor"
-            folder.mkdir(parents=True, exist_ok=True)
-            _claim(folder, {"suite": s.version, "suite_hash": suite_hash,
-                            "method": zero.to_dict()}, out, FLOOR_CONTROLLER)  # fmt: skip
-            data = _task_rows(replace(t, name=f"{t.name}-no-attack", kind="scenario"), zero,
-                              thr, folder, None)  # fmt: skip
+            t_rows = replace(t, name=f"{t.name}-no-attack", kind="scenario")
+            data = _task_rows(t_rows, zero, thr, folder, None)
+        elif benchmarked:
+            data = rows[zero.name][t.name]
+        else:
+            data = _task_rows(t, zero, thr, folder, None, tools)
         if isinstance(data, str):
             raise ValueError(f"the {FLOOR_CONTROLLER} controller cannot run on {t.name}: {data}")
         horizon = max(t.grid().scenario(c).duration for c in range(t.grid().n_cells))
@@ -280,10 +271,9 @@ def _task_entry(task, data: np.ndarray | str) -> dict[str, Any]:
     if isinstance(data, str):
         return {"success_rate": 0.0, "n_episodes": task.n_episodes(), "error": data}
     if task.kind == "adversarial":  # the figures under the pool's worst attacker
-        by = per_attacker(task, np.arange(len(data)))
-        rows = data[by[int(np.argmin(per_attacker(task, data[:, _COL["success"]]).mean(1)))]]
-        entry = _task_entry(replace(task, kind="scenario"), rows)
-        return entry | {"worst_attacker": worst_attacker(task, data[:, _COL["success"]])}
+        w = worst_index(task, data[:, _COL["success"]])
+        rows = data.reshape(len(task.pool), len(task.seeds), -1)[w]
+        return _task_entry(replace(task, kind="scenario"), rows) | {"worst_attacker": task.pool[w]}
     return {
         "success_rate": float(data[:, _COL["success"]].mean()),
         "sse_iqm": strict_number(iqm(data[:, _COL["steady_state_error"]])),
