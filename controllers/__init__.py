@@ -16,6 +16,7 @@ from controllers.adaptive_fuzzy import (
 )
 from controllers.base import Policy, make_from_env
 from controllers.nussbaum import NussbaumFunction, get_nussbaum
+from controllers.reference_predictor import PredictiveAdaptiveFuzzyController
 from controllers.simple import PDController, ZeroController
 from controllers.smc_paper import SMCPaperController
 from mas_envs.config.validation import did_you_mean
@@ -26,6 +27,7 @@ CONTROLLERS: dict[str, type[Policy]] = {
     "smc-paper": SMCPaperController,
     "conventional": ConventionalController,
     "pd": PDController,
+    "adaptive-fuzzy-predictive": PredictiveAdaptiveFuzzyController,
     "zero": ZeroController,
 }
 
@@ -64,6 +66,7 @@ __all__ = [
     "ConventionalController",
     "NussbaumAdaptiveFuzzyController",
     "PDController",
+    "PredictiveAdaptiveFuzzyController",
     "Policy",
     "SMCPaperController",
     "ZeroController",

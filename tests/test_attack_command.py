@@ -93,3 +93,37 @@ def test_bad_input_is_one_line_and_writes_nothing(attack_dir, tmp_path):
     one_line_error(run(*ARGS, "--seed", "3", "--out", str(out)), r"holds an attack with other "
                    r"arguments")  # fmt: skip
     assert (out / "attack.json").read_bytes() == before
+
+
+def test_clock_and_base_reach_the_attacker_and_its_loaded_policy(tmp_path):
+    """--clock --base strongest: the run's config names the strongest scripted attack as its
+    base; the loaded attacker reads 6 + 12 inputs and acts as its base plus its own
+    correction, so that the correction is the action minus the base."""
+    from training import load_policy
+    from training.attacker import with_clock
+
+    out = tmp_path / "clock-base"
+    proc = run(*ARGS, "--clock", "--base", "strongest", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads((out / "attack.json").read_text())
+    pol = load_policy(out / "attacker")
+    assert pol.config.attacker_base == res["strongest_scripted"]["name"]
+    assert pol.model.observation_space.shape == (9 + 12,)
+    game = mas_envs.adversary.AdversaryCore(defender="zero", budget="paper", n_envs=2)
+    obs = game.reset(seeds=[0, 1])
+    for _ in range(30):
+        obs = game.step(pol.act_batch(obs))["obs"]
+    t = obs[:, 0, 0].astype(float)
+    x = with_clock(obs.reshape(-1, 9), slice(0, 1), pol.clock)
+    assert x.shape == (8, 21)
+    np.testing.assert_allclose(x[0, 9 + 3], np.sin(2 * np.pi * 0.5 * t[0]), atol=1e-6)  # 0.5 Hz
+    n = pol.norm
+    z = np.clip((x - n["mean"]) / np.sqrt(n["var"] + n["epsilon"]), -n["clip_obs"], n["clip_obs"])
+    own, _ = pol.model.predict(z.astype(np.float32), deterministic=True)
+    want = np.clip(own.reshape(2, 4, 3) + pol.base(t, 4), -1, 1)
+    np.testing.assert_allclose(pol.act_batch(obs), want, atol=1e-6)
+
+
+def test_an_unknown_base_is_one_line(tmp_path):
+    one_line_error(run(*ARGS, "--base", "square@7", "--out", str(tmp_path / "a")),
+                   r"scripted attack 'square@7' is not in budget 'paper'")  # fmt: skip

@@ -22,7 +22,8 @@ def team(run):
 
 def test_registry_and_errors():
     assert controllers.list_controllers() == [
-        "adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional", "pd", "zero",
+        "adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional", "pd",
+        "adaptive-fuzzy-predictive", "zero",
     ]  # fmt: skip
     env = mas_envs.parallel_env("paper-nominal")
     with pytest.raises(ValueError, match="did you mean 'adaptive-fuzzy'"):

@@ -22,6 +22,20 @@ def check_attacker(cfg: Any, error: type[Exception]) -> None:
     if not isinstance(cfg.defender, str) or not cfg.defender:
         raise error(f"defender = {cfg.defender!r} is not allowed; allowed: a controller name, a "
                     "run directory or package.module:function")  # fmt: skip
+    clock = cfg.attacker_clock or ()
+    if any(not (isinstance(f, (int, float)) and 0 < f < float("inf")) for f in clock):
+        raise error(f"attacker_clock = {cfg.attacker_clock!r} is not allowed; allowed: "
+                    "positive finite frequencies in Hz")  # fmt: skip
+    if cfg.attacker_base is not None:
+        from training.scripted_attacks import scripted_attack
+
+        try:
+            from mas_envs.presets import make_scenario
+
+            duration = make_scenario(cfg.scenario).duration
+            scripted_attack(make_budget(cfg.budget), duration, cfg.attacker_base)
+        except KeyError as exc:
+            raise error(exc.args[0]) from None
     wrong = {"algo": (cfg.algo, "ppo"), "mode": (cfg.mode, "shared"),
              "residual": (cfg.residual, None), "frame_stack": (cfg.frame_stack, 1)}  # fmt: skip
     for name, (value, allowed) in wrong.items():
@@ -32,6 +46,10 @@ def check_attacker(cfg: Any, error: type[Exception]) -> None:
 
 def check_adversary(cfg: Any, error: type[Exception]) -> None:
     """Adversarial training: a known budget, shared mode, whole rounds, a share in [0, 1]."""
+    for name in ("attacker_clock", "attacker_base"):
+        if getattr(cfg, name) and cfg.defender is None:
+            raise error(f"{name} = {getattr(cfg, name)!r} is for attacker runs (defender set), "
+                        "not for the followers")  # fmt: skip
     from mas_envs.adversary import BudgetError, make_budget
 
     try:

@@ -58,10 +58,14 @@ SUMMARY = ("steady_state_error", "settling_time", "control_effort", "iae")
 
 def attacker_config(defender: str, budget: str, scenario: str = "paper-fault-attack",
                     seed: int = 0, timesteps: int | None = None,
-                    objective: str = "steady") -> TrainConfig:  # fmt: skip
-    """The :class:`TrainConfig` of an attacker run (:data:`ATTACKER_DEFAULTS`)."""
+                    objective: str = "steady", clock: tuple[float, ...] | None = None,
+                    base: str | None = None) -> TrainConfig:  # fmt: skip
+    """The :class:`TrainConfig` of an attacker run (:data:`ATTACKER_DEFAULTS`; ``clock`` its
+    ``attacker_clock``, ``base`` its ``attacker_base``)."""
     cfg = TrainConfig(scenario=scenario, eval_scenario=scenario, seed=seed, defender=defender,
-                      budget=budget, attack_objective=objective, **ATTACKER_DEFAULTS)  # fmt: skip
+                      budget=budget, attack_objective=objective,
+                      attacker_clock=tuple(clock) if clock else None, attacker_base=base,
+                      **ATTACKER_DEFAULTS)  # fmt: skip
     return cfg if timesteps is None else replace(cfg, timesteps=int(timesteps))
 
 
@@ -131,11 +135,13 @@ def _train_attacker(cfg: TrainConfig, run: Path, progress: bool) -> dict[str, An
 def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
            timesteps: int | None = None, scenario: str = "paper-fault-attack",
            n_eval: int = 16, objective: str = "steady", progress: bool = True,
-           figures: bool = True) -> dict[str, Any]:  # fmt: skip
+           figures: bool = True, clock: tuple[float, ...] | None = None,
+           base: str | None = None) -> dict[str, Any]:  # fmt: skip
     """Train an attacker against ``defender`` within ``budget`` and measure it beside the
     scripted grid (module docstring); returns what ``attack.json`` holds."""
     b = make_budget(budget)
-    cfg = attacker_config(defender, b.name, scenario, seed, timesteps, objective)
+    named = None if base in (None, "strongest") else base
+    cfg = attacker_config(defender, b.name, scenario, seed, timesteps, objective, clock, named)
     k, over = cfg.decision_interval, {"random_init": True, "objective": objective}
     AdversaryCore(scenario, defender, b, 1, k, **over)  # can it run?
     out = check_out_dir(out, "attack", replace=False)
@@ -144,7 +150,9 @@ def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
         write_manifest(out, "attack")
     _check_same(out, {"defender": defender, "budget": b.name, "seed": seed,
                       "timesteps": cfg.timesteps, "scenario": scenario, "eval_seeds": n_eval,
-                      "objective": objective})  # fmt: skip
+                      "objective": objective,
+                      **({"clock": list(cfg.attacker_clock)} if cfg.attacker_clock else {}),
+                      **({"base": base} if base else {})})  # fmt: skip
     seeds = eval_seeds(seed, n_eval)
     scripted_file = out / "scripted.json"
     if scripted_file.exists():
@@ -160,12 +168,14 @@ def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
         if progress:
             print()
         write_json(scripted_file, scripted)
+    strongest = max((n for n in scripted if n != "none"), key=lambda n: _damage(scripted[n]))
+    if base == "strongest":
+        cfg = replace(cfg, attacker_base=strongest)
     training = _train_attacker(cfg, out / "attacker", progress)
     from training.policy import load_policy
 
     learned_pol = load_policy(out / "attacker")
     learned = summarise(run_attack(learned_pol, defender, b, scenario, seeds, k, **over))
-    strongest = max((n for n in scripted if n != "none"), key=lambda n: _damage(scripted[n]))
     result = {
         "format": "mas-envs-attack/1", "defender": defender, "budget": b.to_dict(),
         "scenario": scenario, "objective": objective, "seed": seed, "eval_seeds": seeds,

@@ -12,8 +12,77 @@ from training.config import TrainConfig
 from training.evaluation.attack_runs import run_attack  # noqa: F401  (re-exported)
 
 
+def with_clock(obs: np.ndarray, time_slice: slice, freqs: tuple[float, ...]) -> np.ndarray:
+    """``obs (..., D)`` with ``sin(2π f t), cos(2π f t)`` for each ``f`` of ``freqs`` (Hz)
+    appended, ``t`` the observation's ``time`` field: ``(..., D + 2F)`` float32 (the attacker's
+    clock features, ``TrainConfig.attacker_clock``)."""
+    obs = np.asarray(obs, dtype=np.float32)
+    if not freqs:
+        return obs
+    t = obs[..., time_slice].astype(float)
+    phase = 2.0 * np.pi * t * np.asarray(freqs, float)
+    return np.concatenate([obs, np.sin(phase).astype(np.float32),
+                           np.cos(phase).astype(np.float32)], axis=-1)  # fmt: skip
+
+
+def base_attack(config: TrainConfig) -> Any:
+    """The scripted waveform ``config.attacker_base`` of the run's budget and scenario, or None."""
+    if not config.attacker_base:
+        return None
+    from mas_envs.adversary import make_budget
+    from mas_envs.presets import make_scenario
+    from training.scripted_attacks import scripted_attack
+
+    duration = make_scenario(config.scenario).duration
+    return scripted_attack(make_budget(config.budget), duration, config.attacker_base)
+
+
+def attacker_vec_env(venv: Any, config: TrainConfig) -> Any:
+    """``venv`` (an :class:`~mas_envs.integrations.adversary_vec_env.AdversaryVecEnv`) as the
+    attacker's policy of ``config`` sees it: observations — terminal ones included — with
+    :func:`with_clock`'s features, actions added to the base attack (``attacker_base``) at the
+    time the decision starts."""
+    from gymnasium import spaces
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    clock, base = tuple(config.attacker_clock or ()), base_attack(config)
+    time_slice = venv.observation_layout["time"]
+    width = venv.observation_space.shape[0] + 2 * len(clock)
+    n_agents = venv.game.n_agents
+
+    class AttackerInputs(VecEnvWrapper):
+        def __init__(self) -> None:
+            space = spaces.Box(-np.inf, np.inf, (width,), np.float32)
+            super().__init__(venv, observation_space=space)
+            self._time = np.zeros(venv.num_envs // n_agents)
+
+        def _seen(self, obs: np.ndarray) -> np.ndarray:
+            self._time = obs[::n_agents, time_slice.start].astype(float)
+            return with_clock(obs, time_slice, clock)
+
+        def reset(self) -> np.ndarray:
+            return self._seen(self.venv.reset())
+
+        def step_async(self, actions: np.ndarray) -> None:
+            if base is not None:
+                a = np.asarray(actions, float).reshape(-1, n_agents, 3)
+                actions = np.clip(a + base(self._time, n_agents), -1, 1).reshape(-1, 3)
+            self.venv.step_async(actions)
+
+        def step_wait(self):
+            obs, rewards, dones, infos = self.venv.step_wait()
+            for info in infos:
+                if "terminal_observation" in info:
+                    info["terminal_observation"] = with_clock(info["terminal_observation"],
+                                                              time_slice, clock)  # fmt: skip
+            return self._seen(obs), rewards, dones, infos
+
+    return AttackerInputs()
+
+
 class AttackerPolicy:
-    """A trained attacker (an SB3 model on one attacker's observation, parameter sharing):
+    """A trained attacker (an SB3 model on one attacker's observation and its clock features,
+    parameter sharing; its action added to its base attack, ``TrainConfig.attacker_base``):
     ``act_batch(obs (E, N, D)) -> (E, N, 3)`` and the ParallelEnv form ``act({attacker_i:
     obs}) -> {attacker_i: action (3,)}``, deterministic."""
 
@@ -24,6 +93,8 @@ class AttackerPolicy:
         self.obs_dim = max(s.stop for s in self.layout.values())
         self.decision_interval = int(config.decision_interval)
         self.agents = [f"attacker_{i + 1}" for i in range(self.n_agents)]
+        self.clock = tuple(config.attacker_clock or ())
+        self.base = base_attack(config)
 
     def bind(self, env: Any) -> AttackerPolicy:
         """Check that ``env`` (an adversary ParallelEnv, VecEnv or core) has this attacker's
@@ -47,13 +118,16 @@ class AttackerPolicy:
         if obs.ndim != 3 or obs.shape[1:] != (self.n_agents, self.obs_dim):
             raise ValueError(f"{self.name}: observations have shape {obs.shape}; expected "
                              f"(E, {self.n_agents}, {self.obs_dim})")  # fmt: skip
-        x = obs.reshape(-1, self.obs_dim)
+        x = with_clock(obs.reshape(-1, self.obs_dim), self.layout["time"], self.clock)
         if self.norm is not None:
             n = self.norm
             x = np.clip((x - n["mean"]) / np.sqrt(n["var"] + n["epsilon"]), -n["clip_obs"],
                         n["clip_obs"]).astype(np.float32)  # fmt: skip
         a, _ = self.model.predict(x, deterministic=True)
-        return np.clip(np.asarray(a, dtype=float).reshape(obs.shape[0], self.n_agents, 3), -1, 1)
+        a = np.asarray(a, dtype=float).reshape(obs.shape[0], self.n_agents, 3)
+        if self.base is not None:
+            a = a + self.base(obs[:, 0, self.layout["time"].start].astype(float), self.n_agents)
+        return np.clip(a, -1, 1)
 
     def act(self, observations: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         missing = [a for a in self.agents if a not in observations]

@@ -166,7 +166,13 @@ class TrainConfig:
         ``injection``, ``full``), on :class:`~mas_envs.integrations.adversary_vec_env.AdversaryVecEnv`
         (shared mode, ``algo`` ``ppo``), paid per ``attack_objective`` (``reward``: the negative
         of the defenders' team reward; ``tracking``: of its tracking part alone); evaluation
-        records the defenders' metrics under the attack on ``scenario``.
+        records the defenders' metrics under the attack on ``scenario``. ``attacker_clock``
+        (Hz): the attacker's policy also reads ``sin(2π f t)`` and ``cos(2π f t)`` for each
+        frequency f, computed from the ``time`` it observes (:func:`training.attacker.with_clock`),
+        so that a periodic attack is a simple function of its input. ``attacker_base``: the
+        name of a scripted attack of ``budget`` (:mod:`training.scripted_attacks`) that the
+        attacker's action is added to, clipped to [-1, 1]: the attacker starts from that attack
+        (its initial mean action is about 0) and learns a correction of it.
     Adversarial training (``mas-envs train --adversary BUDGET``): with ``adversary`` a budget
         name the followers train against attackers that keep learning, in
         ``adversary_rounds`` rounds (RARL's alternation, :mod:`training.adversarial`): an
@@ -232,6 +238,8 @@ class TrainConfig:
     defender: str | None = None
     budget: str = "paper"
     attack_objective: str = "reward"
+    attacker_clock: tuple[float, ...] | None = None
+    attacker_base: str | None = None
     adversary: str | None = None
     adversary_rounds: int = 4
     adversary_timesteps: int = 400_000
@@ -344,7 +352,9 @@ class TrainConfig:
         return SLIDING.get(self.algo, self.algo)
 
     def obs_size(self, obs_dim: int, n_agents: int) -> int:
-        """Size of the policy's observation for this mode (and frame stack)."""
+        """Size of the policy's observation for this mode (and frame stack; an attacker's
+        with its clock features)."""
+        obs_dim += 2 * len(self.attacker_clock or ())
         return (obs_dim if self.mode == "shared" else obs_dim * n_agents) * self.frame_stack
 
     # ------------------------------------------------------------------ io

@@ -42,7 +42,7 @@ def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
         model = algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
                      n_epochs=cfg.n_epochs, gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef,
                      clip_range=cfg.clip_range, policy_kwargs=policy_kwargs, **sde)  # fmt: skip
-        if cfg.attacker:
+        if cfg.attacker and not cfg.attacker_base:  # a base attack decides the jam's start
             jam_off_at_start(model)
         return model
     kwargs: dict[str, Any] = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,

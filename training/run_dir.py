@@ -157,7 +157,7 @@ def spaces_env(cfg: TrainConfig, obs_dim: int, n_agents: int) -> Any:
     import gymnasium
     from gymnasium import spaces
 
-    width = obs_dim * (1 if cfg.mode == "shared" else n_agents)
+    width = cfg.obs_size(obs_dim, n_agents) // cfg.frame_stack
     act = 3 if cfg.attacker else 1 if cfg.mode == "shared" else n_agents  # an attacker: Γ, Ω, jam
 
     class _Spaces(gymnasium.Env):

@@ -73,3 +73,12 @@ def scripted_attacks(budget: AttackBudget, duration: float) -> dict[str, Wavefor
         out["jam:early"] = _waveform(None, False, False, lambda t: np.ones(np.shape(t)))
         out["jam:late"] = _waveform(None, False, False, jams["+jam-late"])
     return out
+
+
+def scripted_attack(budget: AttackBudget, duration: float, name: str) -> Waveform:
+    """The scripted attack ``name`` of ``budget``'s grid; ``KeyError`` with the allowed names."""
+    grid = scripted_attacks(budget, duration)
+    if name not in grid:
+        raise KeyError(f"scripted attack {name!r} is not in budget {budget.name!r}'s grid; "
+                       f"allowed: {', '.join(grid)}")  # fmt: skip
+    return grid[name]

@@ -65,6 +65,11 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
         venv = AdversaryVecEnv(cfg.scenario, cfg.defender, cfg.budget, n_envs=n_envs,
                                decision_interval=cfg.decision_interval,
                                objective=cfg.attack_objective, **overrides)  # fmt: skip
+        if cfg.attacker_clock or cfg.attacker_base:
+            from training.attacker import attacker_vec_env
+
+            venv.seed(cfg.seed if seed is None else seed)
+            return attacker_vec_env(venv, cfg)
     elif cfg.mode == "shared":
         from mas_envs.integrations.vec_env import MultiAgentVecEnv
         from training.residual import ResidualPolicy

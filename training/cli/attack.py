@@ -32,6 +32,14 @@ def add_attack_arguments(p: argparse.ArgumentParser) -> None:
                    "on (steady, default), over the whole episode (tracking), their whole "
                    "reward, effort and rate terms included (reward), or the team's "
                    "steady-state error itself, the peak |e_i| from t = 10 s on (peak)")  # fmt: skip
+    p.add_argument("--clock", action="store_true",
+                   help="the attacker's policy also reads sin and cos of 2π f t at the scripted "
+                   "grid's frequencies (0.05 … 2 Hz), so that a periodic attack is a simple "
+                   "function of its input")  # fmt: skip
+    p.add_argument("--base", metavar="strongest|NAME",
+                   help="the attacker learns a correction of a scripted attack of the budget "
+                   "(its action added to the attack's, clipped): the strongest one measured "
+                   "(strongest) or one by name (see scripted.json)")  # fmt: skip
     p.add_argument("--out", required=True,
                    help="output folder: new, empty or an earlier attack's with the same "
                    "arguments (which is resumed)")  # fmt: skip
@@ -41,11 +49,12 @@ def add_attack_arguments(p: argparse.ArgumentParser) -> None:
 
 def attack_from_args(args: argparse.Namespace) -> int:
     from training.attack import attack
+    from training.scripted_attacks import FREQUENCIES
 
     res = attack(args.defender, args.budget, args.out, seed=args.seed, timesteps=args.timesteps,
                  scenario=args.scenario, n_eval=args.eval_seeds, objective=args.objective,
-                 progress=not args.no_progress,
-                 figures=not args.no_figures)  # fmt: skip
+                 progress=not args.no_progress, figures=not args.no_figures,
+                 clock=FREQUENCIES if args.clock else None, base=args.base)  # fmt: skip
     none, strong, learned = (res[k]["steady_state_error"]["median"]
                              for k in ("no_attack", "strongest_scripted", "learned"))  # fmt: skip
     print(f"{args.defender} · budget {args.budget}: median team SSE {none:.3g} with no attack, "
