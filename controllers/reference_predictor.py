@@ -1,4 +1,4 @@
-"""Leader-reference prediction while the leader's link is down (docs/model.md §6.6).
+"""Leader-reference prediction while the leader's link is down (docs/model.md §6.5).
 
 A follower receives ``(y_r, ẏ_r, …, y_r^(m))`` from the leader; while the link is jammed or
 dropped (DoS) it holds the last value it received (docs/model.md §5). A law that tracks the
@@ -7,7 +7,7 @@ reference by a prediction from a model of the leader fitted to what it received 
 link delivered: the exosystem ``y_r^(2) = α + β·y_r`` (a harmonic oscillator around
 ``c = −α/β`` with ``ω² = −β`` for ``β < 0``; a ramp for ``β = 0``), its coefficients the least
 squares fit of every fresh ``(y_r, y_r^(2))`` pair since the reset. Held from time ``t₀`` on,
-the prediction at ``t₀ + τ`` is the oscillator's (eq. 6.6a)
+the prediction at ``t₀ + τ`` is the oscillator's (eq. 6.5a)
 
     y_r(t₀ + τ) = c + (y_r(t₀) − c)·cos(ωτ) + ẏ_r(t₀)/ω·sin(ωτ),
 

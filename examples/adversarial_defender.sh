@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Five training seeds of examples/adversarial_defender.yaml, then a fresh attacker (budget full,
-# a seed no training used) against each and against adaptive-fuzzy; resumable (re-run it).
+# a seed no training used) against each, against adaptive-fuzzy and against the base law alone
+# (adaptive-fuzzy-predictive); resumable (re-run it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export OMP_NUM_THREADS=1
@@ -13,8 +14,10 @@ for s in 0 1 2 3 4; do
   fi
   mas-envs attack --defender "$run" --budget full --seed 101 --out "results/fresh-attack/s$s" --no-progress
 done
-mas-envs attack --defender adaptive-fuzzy --budget full --seed 101 --out results/fresh-attack/adaptive-fuzzy --no-progress
-mas-envs benchmark --controllers adaptive-fuzzy \
+for law in adaptive-fuzzy adaptive-fuzzy-predictive; do
+  mas-envs attack --defender $law --budget full --seed 101 --out results/fresh-attack/$law --no-progress
+done
+mas-envs benchmark --controllers adaptive-fuzzy,adaptive-fuzzy-predictive \
   --policy adversarial-defender=runs/adversarial-defender-s0,runs/adversarial-defender-s1,runs/adversarial-defender-s2,runs/adversarial-defender-s3,runs/adversarial-defender-s4 \
   --graded --out results/bench-adv --no-progress
 python examples/adversarial_defender_report.py

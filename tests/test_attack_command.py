@@ -95,18 +95,29 @@ def test_bad_input_is_one_line_and_writes_nothing(attack_dir, tmp_path):
     assert (out / "attack.json").read_bytes() == before
 
 
-def test_clock_and_base_reach_the_attacker_and_its_loaded_policy(tmp_path):
-    """--clock --base strongest: the run's config names the strongest scripted attack as its
-    base; the loaded attacker reads 6 + 12 inputs and acts as its base plus its own
-    correction, so that the correction is the action minus the base."""
+def test_clock_base_and_keep_best_reach_the_attacker_and_its_loaded_policy(tmp_path):
+    """--clock --base strongest --keep-best: the run's config names the strongest scripted
+    attack as its base; the selected attacker is the stronger of the untrained and the trained
+    one; it reads 9 + 12 inputs and acts as its base plus its own correction."""
     from training import load_policy
     from training.attacker import with_clock
 
     out = tmp_path / "clock-base"
-    proc = run(*ARGS, "--clock", "--base", "strongest", "--out", str(out))
+    proc = run(*ARGS, "--clock", "--base", "strongest", "--keep-best", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     res = json.loads((out / "attack.json").read_text())
+    # --keep-best: the untrained attacker and the final one were the candidates; the
+    # strongest on the selection seeds is OUT/attacker
+    sel = json.loads((out / "attacker" / "selection.json").read_text())
+    steps = res["training"]["timesteps"]
+    assert sel == res["training"]["selection"]
+    assert set(sel["candidates"]) == {"attacker-training:0", f"attacker-training:{steps}"}
+    assert sel["candidates"][sel["selected"]] == max(sel["candidates"].values())
+    assert (out / "attacker-training" / "model.zip").exists()
     pol = load_policy(out / "attacker")
+    assert pol.config.attacker_clock and json.loads((out / "attacker" / "meta.json").read_text())[
+        "num_timesteps"
+    ] == int(sel["selected"].split(":")[1])
     assert pol.config.attacker_base == res["strongest_scripted"]["name"]
     assert pol.model.observation_space.shape == (9 + 12,)
     game = mas_envs.adversary.AdversaryCore(defender="zero", budget="paper", n_envs=2)
@@ -127,3 +138,29 @@ def test_clock_and_base_reach_the_attacker_and_its_loaded_policy(tmp_path):
 def test_an_unknown_base_is_one_line(tmp_path):
     one_line_error(run(*ARGS, "--base", "square@7", "--out", str(tmp_path / "a")),
                    r"scripted attack 'square@7' is not in budget 'paper'")  # fmt: skip
+
+
+def test_base_both_selects_over_two_trainings(tmp_path):
+    """--base both: one attacker from scratch, one from the strongest scripted attack, each
+    with its untrained and its final policy as candidates; the strongest of the four is the
+    attacker, and its SSE on the evaluation seeds is what attack.json reports."""
+    out = tmp_path / "both"
+    proc = run(*ARGS, "--base", "both", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads((out / "attack.json").read_text())
+    sel = res["training"]["selection"]
+    assert {c.split(":")[0] for c in sel["candidates"]} == {
+        "attacker-training",
+        "attacker-training-base",
+    }
+    assert len(sel["candidates"]) == 4
+    assert sel["candidates"][sel["selected"]] == max(sel["candidates"].values())
+    from training import load_policy
+
+    chosen_base = load_policy(out / "attacker").config.attacker_base
+    expected = (
+        res["strongest_scripted"]["name"]
+        if sel["selected"].startswith("attacker-training-base")
+        else None
+    )
+    assert chosen_base == expected

@@ -136,11 +136,13 @@ def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
            timesteps: int | None = None, scenario: str = "paper-fault-attack",
            n_eval: int = 16, objective: str = "steady", progress: bool = True,
            figures: bool = True, clock: tuple[float, ...] | None = None,
-           base: str | None = None) -> dict[str, Any]:  # fmt: skip
+           base: str | None = None, keep_best: bool = False) -> dict[str, Any]:  # fmt: skip
     """Train an attacker against ``defender`` within ``budget`` and measure it beside the
     scripted grid (module docstring); returns what ``attack.json`` holds."""
     b = make_budget(budget)
-    named = None if base in (None, "strongest") else base
+    if base == "both":
+        keep_best = True  # the stronger of the two trainings is itself a selection
+    named = None if base in (None, "strongest", "both") else base
     cfg = attacker_config(defender, b.name, scenario, seed, timesteps, objective, clock, named)
     k, over = cfg.decision_interval, {"random_init": True, "objective": objective}
     AdversaryCore(scenario, defender, b, 1, k, **over)  # can it run?
@@ -152,7 +154,8 @@ def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
                       "timesteps": cfg.timesteps, "scenario": scenario, "eval_seeds": n_eval,
                       "objective": objective,
                       **({"clock": list(cfg.attacker_clock)} if cfg.attacker_clock else {}),
-                      **({"base": base} if base else {})})  # fmt: skip
+                      **({"base": base} if base else {}),
+                      **({"keep_best": True} if keep_best else {})})  # fmt: skip
     seeds = eval_seeds(seed, n_eval)
     scripted_file = out / "scripted.json"
     if scripted_file.exists():
@@ -171,7 +174,18 @@ def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
     strongest = max((n for n in scripted if n != "none"), key=lambda n: _damage(scripted[n]))
     if base == "strongest":
         cfg = replace(cfg, attacker_base=strongest)
-    training = _train_attacker(cfg, out / "attacker", progress)
+    if keep_best:
+        from training.attacker_selection import select_attacker
+
+        runs = {out / "attacker-training": cfg}
+        if base == "both":
+            runs[out / "attacker-training-base"] = replace(cfg, attacker_base=strongest)
+        training = {run.name: _train_attacker(c, run, progress) for run, c in runs.items()}
+        training["timesteps"] = max(t["timesteps"] for t in training.values())
+        training["selection"] = select_attacker(list(runs), out / "attacker", defender, b,
+                                                scenario, k, **over)  # fmt: skip
+    else:
+        training = _train_attacker(cfg, out / "attacker", progress)
     from training.policy import load_policy
 
     learned_pol = load_policy(out / "attacker")

@@ -151,6 +151,8 @@ def _callbacks(cfg: TrainConfig, out: Path, venv, stop: dict, wall_offset: float
 
         def _on_training_start(self) -> None:
             self.next = (self.num_timesteps // cfg.checkpoint_freq + 1) * cfg.checkpoint_freq
+            if cfg.attacker and self.num_timesteps == 0:  # the untrained attacker is a candidate
+                save_checkpoint(out, cfg, self.model, venv)  # (training/attacker_selection.py)
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next:

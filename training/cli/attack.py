@@ -36,10 +36,16 @@ def add_attack_arguments(p: argparse.ArgumentParser) -> None:
                    help="the attacker's policy also reads sin and cos of 2π f t at the scripted "
                    "grid's frequencies (0.05 … 2 Hz), so that a periodic attack is a simple "
                    "function of its input")  # fmt: skip
-    p.add_argument("--base", metavar="strongest|NAME",
+    p.add_argument("--base", metavar="strongest|both|NAME",
                    help="the attacker learns a correction of a scripted attack of the budget "
                    "(its action added to the attack's, clipped): the strongest one measured "
-                   "(strongest) or one by name (see scripted.json)")  # fmt: skip
+                   "(strongest) or one by name (see scripted.json); both: train one attacker "
+                   "from scratch and one from the strongest, keep the stronger (implies "
+                   "--keep-best)")  # fmt: skip
+    p.add_argument("--keep-best", action="store_true", dest="keep_best",
+                   help="the attacker is the strongest checkpoint of its training (the "
+                   "untrained one included), chosen on seeds 1000-1007 against the defender; "
+                   "the training run goes to OUT/attacker-training")  # fmt: skip
     p.add_argument("--out", required=True,
                    help="output folder: new, empty or an earlier attack's with the same "
                    "arguments (which is resumed)")  # fmt: skip
@@ -54,7 +60,8 @@ def attack_from_args(args: argparse.Namespace) -> int:
     res = attack(args.defender, args.budget, args.out, seed=args.seed, timesteps=args.timesteps,
                  scenario=args.scenario, n_eval=args.eval_seeds, objective=args.objective,
                  progress=not args.no_progress, figures=not args.no_figures,
-                 clock=FREQUENCIES if args.clock else None, base=args.base)  # fmt: skip
+                 clock=FREQUENCIES if args.clock else None, base=args.base,
+                 keep_best=args.keep_best)  # fmt: skip
     none, strong, learned = (res[k]["steady_state_error"]["median"]
                              for k in ("no_attack", "strongest_scripted", "learned"))  # fmt: skip
     print(f"{args.defender} · budget {args.budget}: median team SSE {none:.3g} with no attack, "
