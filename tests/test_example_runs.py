@@ -107,11 +107,34 @@ def test_committed_run_tracks_better_than_the_paper_law(name):
 
 
 def test_the_adversarial_defender_tracks_without_attack():
-    """No divergence and SSE <= 0.1 on paper-fault-attack (measured 0.094; adaptive-fuzzy
-    0.089); its training for the worst case did not buy a better nominal error."""
+    """No divergence and SSE <= 0.07 on paper-fault-attack (measured 0.057; adaptive-fuzzy
+    0.089)."""
     m = rollout(load_policy(RUNS / "adversarial-defender"), make_scenario("paper-fault-attack"),
                 [0]).metrics()  # fmt: skip
-    assert not m["diverged"].any() and float(m["steady_state_error"].max()) <= 0.1
+    assert not m["diverged"].any() and float(m["steady_state_error"].max()) <= 0.07
+
+
+def test_the_adversarial_defender_withstands_the_strongest_scripted_full_attack():
+    """Under the scripted attack that is strongest against adaptive-fuzzy in the full budget
+    (sensor and injection at 0.5 Hz, the leader's link jammed for the last 4 s), 4 evaluation
+    seeds: adaptive-fuzzy's median SSE is about 0.40, the adversarial defender's below half of
+    it (its base law tracks a predicted leader while the link is jammed)."""
+    import numpy as np
+
+    from mas_envs.adversary import make_budget
+    from training.evaluation.attack_runs import run_attack
+    from training.scripted_attacks import scripted_attacks
+
+    b = make_budget("full")
+    wave = scripted_attacks(b, 20.0)["sensor+injection:sin@0.5+jam-late"]
+    seeds = [10_000, 10_001, 10_002, 10_003]
+    sse = {}
+    for d in ("adaptive-fuzzy", str(RUNS / "adversarial-defender")):
+        m = run_attack(wave, d, b, "paper-fault-attack", seeds, 10, random_init=True)
+        assert not m["diverged"].any()
+        sse[d] = float(np.median(m["steady_state_error"]))
+    assert sse["adaptive-fuzzy"] > 0.3
+    assert sse[str(RUNS / "adversarial-defender")] < 0.5 * sse["adaptive-fuzzy"]
 
 
 def test_the_direction_aware_run_tracks_a_reversed_and_a_switched_direction():

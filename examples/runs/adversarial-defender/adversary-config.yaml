@@ -4,7 +4,7 @@ timesteps: 2000000
 n_envs: 32
 seed: 0
 mode: shared
-residual: adaptive-fuzzy
+residual: adaptive-fuzzy-predictive
 residual_scale: 0.2
 residual_gate: null
 decision_interval: 1
@@ -49,6 +49,8 @@ random_init: false
 defender: null
 budget: paper
 attack_objective: reward
+attacker_clock: null
+attacker_base: null
 adversary: full
 adversary_rounds: 4
 adversary_timesteps: 400000
