@@ -3,7 +3,8 @@
 training seed the team SSE with no attack, under the fresh attacker's strongest scripted attack
 and under the fresh learned attacker (``mas-envs attack --budget full --seed 101``, a seed no
 training used), the worst case (the larger median), the IQM over seeds with a bootstrap CI, and
-the same for ``adaptive-fuzzy``; with the suite v1 scores.
+the same for ``adaptive-fuzzy`` and for the base law alone (``adaptive-fuzzy-predictive``);
+with the suite v1 scores.
 
     python examples/adversarial_defender_report.py [--bench results/bench-adv]
         # writes benchmarks/results/adversarial_defender.json
@@ -55,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
                                                             statistic=lambda s: iqm(s))),
                  "worst_median": float(np.median(worst)),
                  "diverged_learned": sum(c["diverged"]["learned"] for c in cells.values()),
-                 "adaptive_fuzzy": _cell(root / "adaptive-fuzzy" / "attack.json")}  # fmt: skip
+                 "adaptive_fuzzy": _cell(root / "adaptive-fuzzy" / "attack.json"),
+                 "adaptive_fuzzy_predictive": _cell(root / "adaptive-fuzzy-predictive" /
+                                                    "attack.json")}  # fmt: skip
     card = Path(args.bench) / "scorecard.json"
     if card.exists():
         sc = json.loads(card.read_text())

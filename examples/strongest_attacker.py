@@ -4,6 +4,7 @@ features (``--clock``), trained twice — from scratch and from the strongest sc
 with the strongest checkpoint of the two kept (``--base both``, training/attacker_selection.py).
 
     python examples/strongest_attacker.py [--out results/strongest-attacker] [--only LAW ...]
+    python examples/strongest_attacker.py --table    # the docs table
 
 Each (law, budget) is one resumable ``mas-envs attack`` folder ``OUT/<law>-<budget>/`` on the
 evaluation seeds of the worst-case table; ``benchmarks/results/strongest_attacker.json`` is
@@ -38,11 +39,47 @@ def _pick(s: dict) -> dict:
     return {"sse_median": sse["median"], "sse_ci95": sse["ci95"], "diverged": s["diverged"]}
 
 
+def markdown_table(data: dict) -> str:
+    """The docs/adversary.md table: per law and budget the median team SSE with no attack,
+    under the strongest scripted attack, the worst-case table's attacker and this one (each
+    quoted from strongest_attacker.json by the docs' ``results`` placeholder), and where the
+    selected attacker came from."""
+
+    def q(path: str, spec: str = ".3f") -> str:
+        return f'{{{{ results("strongest_attacker.json", "{path}", "{spec}") }}}}'
+
+    def sse(path: str, c: dict | None) -> str:
+        if c is None:
+            return "—"
+        if not isinstance(c["sse_median"], (int, float)):
+            return f"diverged ({c['diverged']})"
+        return q(f"{path}.sse_median") + (f", {c['diverged']} div." if c["diverged"] else "")
+
+    out = ["| law | budget | no attack | strongest scripted | table's attacker | strongest "
+           "learned | selected |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for law, cells in data["cells"].items():
+        for b, c in cells.items():
+            base = f"cells.{law}.{b}"
+            run, steps = c["selected"].split(":")
+            origin = ("from the scripted attack" if c["from_scripted"] else "from scratch") + (
+                ", untrained" if steps == "0" else f", {int(steps) / 1e6:.2f} M steps"
+            )
+            out.append(f"| `{law}` | `{b}` | {sse(base + '.no_attack', c['no_attack'])} | "
+                       f"{sse(base + '.scripted', c['scripted'])} | "
+                       f"{sse(base + '.learned_steady', c['learned_steady'])} | "
+                       f"{sse(base + '.learned', c['learned'])} | {origin} |")  # fmt: skip
+    return "\n".join(out)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="results/strongest-attacker")
     p.add_argument("--only", nargs="*", default=list(LAWS))
+    p.add_argument("--table", action="store_true", help="print the docs table and stop")
     args = p.parse_args(argv)
+    if args.table:
+        print(markdown_table(json.loads(OUT.read_text())))
+        return 0
     table = json.loads((ROOT / "benchmarks" / "results" / "worst_case.json").read_text())
     done = json.loads(OUT.read_text()) if OUT.exists() else {}
     cells = done.get("cells", {})

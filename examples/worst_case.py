@@ -34,7 +34,14 @@ from training.attack import attack, eval_seeds, summarise  # noqa: E402
 from training.attacker import run_attack  # noqa: E402
 from training.scripted_attacks import scripted_attacks  # noqa: E402
 
-ANALYTIC = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "smc-paper", "conventional", "pd")
+ANALYTIC = (
+    "adaptive-fuzzy",
+    "adaptive-fuzzy-nussbaum",
+    "smc-paper",
+    "conventional",
+    "pd",
+    "adaptive-fuzzy-predictive",
+)
 LEARNED = ("ppo-randomized-s0", "residual-ppo-s0", "sac-s0", "direction-aware", "robust",
            "robust-dos-half", "robust-dos-half-memory", "adversarial-defender",
            "benchmarl-mappo")  # fmt: skip

@@ -65,8 +65,9 @@ def select_attacker(train_dirs: list[Path], dest: Path, defender: Any, budget: A
                     scenario: Any, decision_interval: int,
                     **overrides: Any) -> dict[str, Any]:  # fmt: skip
     """Install the strongest candidate of the runs ``train_dirs`` as ``dest`` (module
-    docstring); returns ``{"selected": "RUN:n", "candidates": {"RUN:n": median team SSE}}``
-    (also ``dest / selection.json``; a divergence counts as infinite)."""
+    docstring); returns ``{"selected": "RUN:n", "candidates": {"RUN:n": median team SSE},
+    "diverged": {"RUN:n": divergences}}`` (also ``dest / selection.json``; a divergence counts
+    as infinite, and between two infinite medians the one with more divergences wins)."""
     from training.policy import load_policy
 
     record = dest / "selection.json"
@@ -74,6 +75,7 @@ def select_attacker(train_dirs: list[Path], dest: Path, defender: Any, budget: A
         return json.loads(record.read_text())
     scratch = dest.with_name(dest.name + ".candidate")
     scores: dict[str, float] = {}
+    diverged: dict[str, int] = {}
     where: dict[str, tuple[Path, Path, Path, int]] = {}
     for run in train_dirs:
         for steps, model, stats in candidates(run):
@@ -84,10 +86,14 @@ def select_attacker(train_dirs: list[Path], dest: Path, defender: Any, budget: A
                            decision_interval, **overrides)  # fmt: skip
             sse = np.where(m["diverged"], np.inf, m["steady_state_error"])
             scores[label] = float(np.median(sse))
+            diverged[label] = int(np.count_nonzero(m["diverged"]))
     shutil.rmtree(scratch, ignore_errors=True)
-    # a tie: the later candidate (the longer training, the later run)
-    best = max(scores, key=lambda label: (scores[label], list(scores).index(label)))
+    # the larger median SSE; on a tie (two medians of divergences) more divergences; then the
+    # later candidate (the longer training, the later run)
+    order = list(scores)
+    best = max(order, key=lambda c: (scores[c], diverged[c], order.index(c)))
     install(*where[best], dest)
-    out = {"selected": best, "seeds": list(SELECTION_SEEDS), "candidates": scores}
+    out = {"selected": best, "seeds": list(SELECTION_SEEDS), "candidates": scores,
+           "diverged": diverged}  # fmt: skip
     write_json(record, out)
     return out
