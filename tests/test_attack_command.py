@@ -135,6 +135,34 @@ def test_clock_base_and_keep_best_reach_the_attacker_and_its_loaded_policy(tmp_p
     np.testing.assert_allclose(pol.act_batch(obs), want, atol=1e-6)
 
 
+def test_an_untrained_correction_is_its_base_attack_exactly(tmp_path):
+    """The untrained attacker of --base strongest (the training's step-0 checkpoint) plays
+    exactly the strongest scripted attack (against the zero controller), here replayed against
+    adaptive-fuzzy: the same per-seed SSE, bit for bit."""
+    from training import load_policy
+    from training.attacker_selection import candidates, install
+    from training.evaluation.attack_runs import run_attack
+    from training.scripted_attacks import scripted_attacks
+
+    out = tmp_path / "base"
+    proc = run(*ARGS, "--clock", "--base", "strongest", "--keep-best", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    res = json.loads((out / "attack.json").read_text())
+    steps, model, stats = candidates(out / "attacker-training")[0]
+    assert steps == 0
+    pol = load_policy(install(out / "attacker-training", model, stats, 0, tmp_path / "step0"))
+    wave = scripted_attacks(mas_envs.adversary.make_budget("paper"), 20.0)[
+        res["strongest_scripted"]["name"]]  # fmt: skip
+    seeds = res["eval_seeds"]
+    over = {"random_init": True}
+    a = run_attack(pol, "adaptive-fuzzy", "paper", "paper-fault-attack", seeds, 10, **over)
+    b = run_attack(wave, "adaptive-fuzzy", "paper", "paper-fault-attack", seeds, 10, **over)
+    none = run_attack(None, "adaptive-fuzzy", "paper", "paper-fault-attack", seeds, 10, **over)
+    assert not a["diverged"].any()
+    np.testing.assert_array_equal(a["steady_state_error"], b["steady_state_error"])
+    assert np.all(a["steady_state_error"] > none["steady_state_error"])  # it does attack
+
+
 def test_an_unknown_base_is_one_line(tmp_path):
     one_line_error(run(*ARGS, "--base", "square@7", "--out", str(tmp_path / "a")),
                    r"scripted attack 'square@7' is not in budget 'paper'")  # fmt: skip

@@ -26,15 +26,23 @@ def with_clock(obs: np.ndarray, time_slice: slice, freqs: tuple[float, ...]) -> 
 
 
 def base_attack(config: TrainConfig) -> Any:
-    """The scripted waveform ``config.attacker_base`` of the run's budget and scenario, or None."""
+    """The scripted waveform ``config.attacker_base`` of the run's budget and scenario as a
+    function of the *observed* time ``(E,)`` (float32, rounded back to the control-step grid
+    the core's clock is on, so that the base sees the time a scripted attack sees), or None."""
     if not config.attacker_base:
         return None
     from mas_envs.adversary import make_budget
     from mas_envs.presets import make_scenario
     from training.scripted_attacks import scripted_attack
 
-    duration = make_scenario(config.scenario).duration
-    return scripted_attack(make_budget(config.budget), duration, config.attacker_base)
+    sc = make_scenario(config.scenario)
+    wave = scripted_attack(make_budget(config.budget), sc.duration, config.attacker_base)
+    dt = sc.control_dt
+
+    def base(t_observed: np.ndarray, n_agents: int) -> np.ndarray:
+        return wave(np.round(np.asarray(t_observed, float) / dt) * dt, n_agents)
+
+    return base
 
 
 def attacker_vec_env(venv: Any, config: TrainConfig) -> Any:

@@ -25,6 +25,16 @@ def jam_off_at_start(model: Any) -> None:
         model.policy.action_net.bias[2] = JAM_PRIOR
 
 
+def zero_correction_at_start(model: Any) -> None:
+    """Start an attacker that corrects a base attack (``attacker_base``) with a mean action of
+    exactly 0 (the output layer's weights and bias zeroed): untrained, it *is* its base."""
+    import torch
+
+    with torch.no_grad():
+        model.policy.action_net.weight.zero_()
+        model.policy.action_net.bias.zero_()
+
+
 def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
     """A fresh ``cfg.algo`` model on ``venv`` (TensorBoard logs in ``tb_dir`` if given)."""
     algo = ALGOS[cfg.learner]
@@ -42,7 +52,9 @@ def build_model(cfg: TrainConfig, venv: Any, tb_dir: Path | None) -> Any:
         model = algo(**common, n_steps=cfg.n_steps, batch_size=cfg.batch_size,
                      n_epochs=cfg.n_epochs, gae_lambda=cfg.gae_lambda, ent_coef=cfg.ent_coef,
                      clip_range=cfg.clip_range, policy_kwargs=policy_kwargs, **sde)  # fmt: skip
-        if cfg.attacker and not cfg.attacker_base:  # a base attack decides the jam's start
+        if cfg.attacker and cfg.attacker_base:  # the correction of a base attack starts at 0
+            zero_correction_at_start(model)
+        elif cfg.attacker:
             jam_off_at_start(model)
         return model
     kwargs: dict[str, Any] = dict(buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
