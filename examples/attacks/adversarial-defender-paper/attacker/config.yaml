@@ -49,6 +49,8 @@ random_init: true
 defender: examples/runs/adversarial-defender
 budget: paper
 attack_objective: steady
+attacker_clock: null
+attacker_base: null
 adversary: null
 adversary_rounds: 4
 adversary_timesteps: 400000
