@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     for d in args.defenders:
         name = Path(d).name
         res = attack(d, args.budget, Path(args.out) / f"{name}-{args.budget}", objective="peak",
-                     progress=False, figures=False)  # fmt: skip
+                     clock=None, base=None, progress=False, figures=False)  # fmt: skip
         med = lambda s: s["steady_state_error"]["median"]  # noqa: E731
         steady = table["cells"].get(name, {}).get(args.budget, {}).get("learned", {})
         rows[name] = {"no_attack": med(res["no_attack"]),

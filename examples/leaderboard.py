@@ -180,7 +180,7 @@ def v2_lines(card: dict, gcard: dict, file: str, labels, cost, tuned) -> list[st
         "and settling in 1 s, 0 at the zero controller's level or on divergence) averaged over "
         "each task's episodes, then over the 16 tasks with equal weight, with its 95 % "
         "stratified-bootstrap CI. Tracks: *core*, the 11 tasks of v1 on new seeds; "
-        "*adversarial*, the worst of 14 committed attackers at the `paper` and `full` "
+        "*adversarial*, the worst of 15 committed attackers at the `paper` and `full` "
         "budgets; *distributed*, graph mode on 16 and 64 followers, one of them switching. "
         "Regenerate with `python examples/leaderboard.py --suite v2 --out DIR` (a re-run "
         "scores only what DIR does not hold yet; the cost is in "

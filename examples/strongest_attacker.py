@@ -105,9 +105,12 @@ def main(argv=None) -> int:
                 "candidates": sel["candidates"],
             }  # fmt: skip
             c = cells[law][budget]
-            print(f"{law:>26} {budget:>9}: none {c['no_attack']['sse_median']:.3f}  scripted "
-                  f"{c['scripted']['sse_median']:.3f}  learned {c['learned']['sse_median']:.3f} "
-                  f"({c['selected']})", flush=True)  # fmt: skip
+            none, scr, lrn = (
+                float(c[k]["sse_median"]) for k in ("no_attack", "scripted", "learned")
+            )
+            print(f"{law:>26} {budget:>9}: none {none:.3f}  scripted {scr:.3f} "
+                  f"({c['scripted']['diverged']} div.)  learned {lrn:.3f} "
+                  f"({c['learned']['diverged']} div., {c['selected']})", flush=True)  # fmt: skip
             write_json(OUT, {"objective": "peak", "clock": list(FREQUENCIES), "base": "both",
                              "metric": "team SSE, median over the worst-case table's 16 "
                              "evaluation seeds", "cells": cells})  # fmt: skip

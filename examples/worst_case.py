@@ -50,6 +50,8 @@ GAMMAS = (0.02, 0.05, 0.1, 0.2, 0.3)
 TABLE = ROOT / "benchmarks" / "results" / "worst_case.json"
 SWEEP = ROOT / "benchmarks" / "results" / "gamma_sweep.json"
 SCENARIO = "paper-fault-attack"
+#: the table's attacker (suite v2's pool): the ``steady`` game, from scratch, no clock features
+TABLE_ATTACKER = {"objective": "steady", "clock": None, "base": None}
 
 
 def defenders() -> dict[str, str]:
@@ -189,7 +191,8 @@ def main(argv: list[str] | None = None) -> int:
         for label, spec in names.items():
             out = Path(args.out) / f"{label}-{budget}"
             t0 = time.perf_counter()
-            res = attack(spec, budget, out, seed=0, n_eval=args.eval_seeds, progress=False)
+            res = attack(spec, budget, out, seed=0, n_eval=args.eval_seeds, progress=False,
+                         **TABLE_ATTACKER)  # fmt: skip
             _slim(out)
             table["cells"].setdefault(label, {})[budget] = _cell(res)
             write_json(TABLE, table)

@@ -31,7 +31,7 @@ def test_it_writes_the_attack_and_the_scripted_grid(attack_dir):
     res = json.loads((out / "attack.json").read_text())
     scripted = json.loads((out / "scripted.json").read_text())
     assert res["format"] == "mas-envs-attack/1" and res["budget"]["name"] == "paper"
-    assert res["eval_seeds"] == [10_000, 10_001] and res["objective"] == "steady"
+    assert res["eval_seeds"] == [10_000, 10_001] and res["objective"] == "peak"
     assert len(scripted) == 1 + 15  # no attack + the sensor grid of the paper budget
     assert res["strongest_scripted"]["name"] == res["scripted_ranking"][0]
     for key in ("no_attack", "strongest_scripted", "learned"):
@@ -40,7 +40,9 @@ def test_it_writes_the_attack_and_the_scripted_grid(attack_dir):
         assert sse["q25"] <= sse["median"] <= sse["q75"]
     strongest = res["strongest_scripted"]["steady_state_error"]["median"]
     assert all(strongest >= scripted[n]["steady_state_error"]["median"] for n in scripted)
-    assert res["training"]["trained"] and (out / "attack.png").stat().st_size > 10_000
+    runs = ("attacker-training", "attacker-training-base")  # the default --base both
+    assert all(res["training"][r]["trained"] for r in runs)
+    assert (out / "attack.png").stat().st_size > 10_000
     assert "median team SSE" in proc.stdout
 
 
@@ -78,7 +80,8 @@ def test_the_same_command_again_skips_what_is_done(attack_dir):
     before = (out / "attacker" / "model.zip").stat().st_mtime_ns
     proc = run(*ARGS, "--out", str(out))
     assert proc.returncode == 0, proc.stderr
-    assert not json.loads((out / "attack.json").read_text())["training"]["trained"]
+    training = json.loads((out / "attack.json").read_text())["training"]
+    assert not any(training[r]["trained"] for r in ("attacker-training", "attacker-training-base"))
     assert (out / "attacker" / "model.zip").stat().st_mtime_ns == before
 
 
@@ -103,7 +106,7 @@ def test_clock_base_and_keep_best_reach_the_attacker_and_its_loaded_policy(tmp_p
     from training.attacker import with_clock
 
     out = tmp_path / "clock-base"
-    proc = run(*ARGS, "--clock", "--base", "strongest", "--keep-best", "--out", str(out))
+    proc = run(*ARGS, "--base", "strongest", "--keep-best", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     res = json.loads((out / "attack.json").read_text())
     # --keep-best: the untrained attacker and the final one were the candidates; the
@@ -145,7 +148,7 @@ def test_an_untrained_correction_is_its_base_attack_exactly(tmp_path):
     from training.scripted_attacks import scripted_attacks
 
     out = tmp_path / "base"
-    proc = run(*ARGS, "--clock", "--base", "strongest", "--keep-best", "--out", str(out))
+    proc = run(*ARGS, "--base", "strongest", "--keep-best", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     res = json.loads((out / "attack.json").read_text())
     steps, model, stats = candidates(out / "attacker-training")[0]

@@ -30,7 +30,7 @@ def test_v2_keeps_v1s_tasks_on_new_seeds_and_adds_the_two_tracks():
     assert len(kinds["distributed"]) == 3
     for name in kinds["adversarial"]:
         t = V2.task(name)
-        assert len(t.pool) == len(POOL_DEFENDERS) == 14 and t.budget == name.split("-")[1]
+        assert len(t.pool) == len(POOL_DEFENDERS) == 15 and t.budget == name.split("-")[1]
     sizes = sorted(V2.task(n).scenario().n_agents for n in kinds["distributed"])
     assert sizes == [16, 16, 64]
     assert V2.task("graph-switching-16").scenario().graph.time_varying

@@ -14,11 +14,18 @@
 * ``attack.png`` — the median team SSE of the strongest attacks, and the per-seed SSE with no
   attack, under the strongest scripted attack and under the learned attacker.
 
-The attacker is paid on the defenders' tracking cost from t = 10 s on (``objective="steady"``,
-:mod:`mas_envs.adversary.core`), the window of the steady-state error that the §7 metrics rank
-attacks on: paid on their whole reward it learns to make their command move (the rate term),
-and paid on the tracking cost of the whole episode it spends its jam in the transient
-(benchmarks/results/attacker_objective.json).
+By default the attacker plays the ``peak`` game (:mod:`mas_envs.adversary.core`): each
+decision pays the rise of the team's running peak |e_i| from t = 10 s on, so its return is the
+steady-state error that the §7 metrics rank attacks on. Its policy also reads sin and cos of
+2π f t at the scripted grid's frequencies (:func:`training.attacker.with_clock`), and it is
+trained twice — from scratch and as a correction of the strongest scripted attack
+(``base="both"``) — the strongest checkpoint of both trainings, the untrained ones included,
+kept on selection seeds (:mod:`training.attacker_selection`): PPO's updates do not always make
+it stronger (docs/adversary.md). ``objective="steady"`` (the tracking cost from t = 10 s on),
+``clock=None`` and ``base=None`` give the attacker of the worst-case table and of suite v2's
+pool: paid on their whole reward an attacker learns to make the defenders' command move (the
+rate term), and paid on the tracking cost of the whole episode it spends its jam in the
+transient (benchmarks/results/attacker_objective.json).
 It trains on ``scenario`` with random initial states, its envs seeded from ``seed``;
 every evaluation runs on the seeds ``10000 + seed·1000 + j``, ``j < eval_seeds``, which training
 never uses. The strongest attack is the one with the largest median team SSE (a divergence
@@ -41,7 +48,7 @@ from mas_envs.files import check_out_dir, read_manifest, write_json, write_manif
 from mas_envs.presets import make_scenario
 from training.attacker import run_attack
 from training.config import TrainConfig
-from training.scripted_attacks import scripted_attacks
+from training.scripted_attacks import FREQUENCIES, scripted_attacks
 
 #: the attacker's training defaults (PPO on the adversary VecEnv, about 1.5 min on one core
 #: against an analytic law). Exploration is correlated in time (gSDE, its noise resampled every
@@ -134,11 +141,13 @@ def _train_attacker(cfg: TrainConfig, run: Path, progress: bool) -> dict[str, An
 
 def attack(defender: str, budget: str, out: str | Path, seed: int = 0,
            timesteps: int | None = None, scenario: str = "paper-fault-attack",
-           n_eval: int = 16, objective: str = "steady", progress: bool = True,
-           figures: bool = True, clock: tuple[float, ...] | None = None,
-           base: str | None = None, keep_best: bool = False) -> dict[str, Any]:  # fmt: skip
+           n_eval: int = 16, objective: str = "peak", progress: bool = True,
+           figures: bool = True, clock: tuple[float, ...] | None = FREQUENCIES,
+           base: str | None = "both", keep_best: bool = False) -> dict[str, Any]:  # fmt: skip
     """Train an attacker against ``defender`` within ``budget`` and measure it beside the
-    scripted grid (module docstring); returns what ``attack.json`` holds."""
+    scripted grid (module docstring); returns what ``attack.json`` holds. The defaults are
+    the strongest recipe (``objective="peak"``, clock features, ``base="both"``); the
+    worst-case table's attacker is ``objective="steady", clock=None, base=None``."""
     b = make_budget(budget)
     if base == "both":
         keep_best = True  # the stronger of the two trainings is itself a selection

@@ -27,21 +27,22 @@ def add_attack_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--eval-seeds", type=int, default=16, dest="eval_seeds",
                    help="evaluation episodes per attack (default 16)")  # fmt: skip
     p.add_argument("--objective", choices=["steady", "tracking", "reward", "peak"],
-                   default="steady",
-                   help="what the attacker is paid: the defenders' tracking cost from t = 10 s "
-                   "on (steady, default), over the whole episode (tracking), their whole "
-                   "reward, effort and rate terms included (reward), or the team's "
-                   "steady-state error itself, the peak |e_i| from t = 10 s on (peak)")  # fmt: skip
-    p.add_argument("--clock", action="store_true",
-                   help="the attacker's policy also reads sin and cos of 2π f t at the scripted "
-                   "grid's frequencies (0.05 … 2 Hz), so that a periodic attack is a simple "
-                   "function of its input")  # fmt: skip
-    p.add_argument("--base", metavar="strongest|both|NAME",
-                   help="the attacker learns a correction of a scripted attack of the budget "
-                   "(its action added to the attack's, clipped): the strongest one measured "
-                   "(strongest) or one by name (see scripted.json); both: train one attacker "
-                   "from scratch and one from the strongest, keep the stronger (implies "
-                   "--keep-best)")  # fmt: skip
+                   default="peak",
+                   help="what the attacker is paid: the team's steady-state error itself, the "
+                   "peak |e_i| from t = 10 s on (peak, default), the defenders' tracking cost "
+                   "from t = 10 s on (steady: the worst-case table's attacker), over the whole "
+                   "episode (tracking), or their whole reward, effort and rate terms included "
+                   "(reward)")  # fmt: skip
+    p.add_argument("--no-clock", action="store_true", dest="no_clock",
+                   help="the attacker's policy reads the observation alone (by default it also "
+                   "reads sin and cos of 2π f t at the scripted grid's frequencies, 0.05 … 2 Hz, "
+                   "so that a periodic attack is a simple function of its input)")  # fmt: skip
+    p.add_argument("--base", metavar="both|strongest|none|NAME", default="both",
+                   help="both (default): train one attacker from scratch and one as a "
+                   "correction of the strongest scripted attack (its action added to the "
+                   "attack's, clipped), keep the strongest checkpoint of the two (implies "
+                   "--keep-best); strongest: the correction alone; NAME: a correction of that "
+                   "scripted attack (see scripted.json); none: from scratch alone")  # fmt: skip
     p.add_argument("--keep-best", action="store_true", dest="keep_best",
                    help="the attacker is the strongest checkpoint of its training (the "
                    "untrained one included), chosen on seeds 1000-1007 against the defender; "
@@ -60,7 +61,8 @@ def attack_from_args(args: argparse.Namespace) -> int:
     res = attack(args.defender, args.budget, args.out, seed=args.seed, timesteps=args.timesteps,
                  scenario=args.scenario, n_eval=args.eval_seeds, objective=args.objective,
                  progress=not args.no_progress, figures=not args.no_figures,
-                 clock=FREQUENCIES if args.clock else None, base=args.base,
+                 clock=None if args.no_clock else FREQUENCIES,
+                 base=None if args.base == "none" else args.base,
                  keep_best=args.keep_best)  # fmt: skip
     none, strong, learned = (res[k]["steady_state_error"]["median"]
                              for k in ("no_attack", "strongest_scripted", "learned"))  # fmt: skip

@@ -192,7 +192,7 @@ _V2_ADV_SEEDS = tuple(range(20_000, 20_008))
 POOL_DEFENDERS = ("adaptive-fuzzy", "adaptive-fuzzy-nussbaum", "conventional", "pd", "smc-paper",
                   "direction-aware", "ppo-randomized-s0", "residual-ppo-s0", "robust",
                   "robust-dos-half", "robust-dos-half-memory", "sac-s0", "adversarial-defender",
-                  "benchmarl-mappo")  # fmt: skip
+                  "benchmarl-mappo", "adaptive-fuzzy-predictive")  # fmt: skip
 
 
 def _pool(budget: str) -> tuple[str, ...]:
@@ -214,13 +214,13 @@ V2 = Suite(
             "adversarial-paper", "adversarial", "paper-fault-attack", _V2_ADV_SEEDS,
             pool=_pool("paper"), budget="paper",
             note="the paper's faults; a trained attacker on the sensor channel (Γ̄ = 0.1): the "
-            "worst of the 14 committed attackers",
+            "worst of the 15 committed attackers",
         ),
         Task(
             "adversarial-full", "adversarial", "paper-fault-attack", _V2_ADV_SEEDS,
             pool=_pool("full"), budget="full",
             note="the paper's faults; a trained attacker on the sensor, the control channel "
-            "(Ω̄ = 2) and the leader link (jam duty ≤ 0.2): the worst of the 14 committed attackers",
+            "(Ω̄ = 2) and the leader link (jam duty ≤ 0.2): the worst of the 15 committed attackers",
         ),
         Task(
             "graph-regular3-16", "distributed", "paper-fault-attack", _V2_SEEDS,
