@@ -65,11 +65,6 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
         venv = AdversaryVecEnv(cfg.scenario, cfg.defender, cfg.budget, n_envs=n_envs,
                                decision_interval=cfg.decision_interval,
                                objective=cfg.attack_objective, **overrides)  # fmt: skip
-        if cfg.attacker_clock or cfg.attacker_base:
-            from training.attacker import attacker_vec_env
-
-            venv.seed(cfg.seed if seed is None else seed)
-            return attacker_vec_env(venv, cfg)
     elif cfg.mode == "shared":
         from mas_envs.integrations.vec_env import MultiAgentVecEnv
         from training.residual import ResidualPolicy
@@ -87,6 +82,10 @@ def make_vec_env(cfg: TrainConfig, n_envs: int | None = None, seed: int | None =
 
         venv = DummyVecEnv([lambda: make_central_env(cfg) for _ in range(n_envs)])
     venv.seed(cfg.seed if seed is None else seed)
+    if cfg.attacker and (cfg.attacker_clock or cfg.attacker_base):
+        from training.attacker import attacker_vec_env
+
+        venv = attacker_vec_env(venv, cfg)
     if cfg.frame_stack > 1:
         from stable_baselines3.common.vec_env import VecFrameStack
 
