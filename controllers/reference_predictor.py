@@ -114,7 +114,7 @@ class PredictiveAdaptiveFuzzyController(AdaptiveFuzzyController):
             return super()._act(obs)
         ref_s, err_s = self.layout["ref"], self.layout["error_measured"]
         ref = obs[..., ref_s].astype(np.float64)
-        t = np.broadcast_to(obs[..., self.layout["time"]][..., 0], ref.shape[:2]).astype(float)
+        t = obs[..., self.layout["time"].start].astype(np.float64)
         pred = self._predictor(t, ref)
         if pred is ref:
             return super()._act(obs)
